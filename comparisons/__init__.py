@@ -1,0 +1,1 @@
+"""Comparison tools: inputs and the independent reference dynamics."""

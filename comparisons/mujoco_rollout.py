@@ -1,0 +1,217 @@
+"""MuJoCo rollouts of the coupled-sphere models with the fluid plugin installed.
+
+Commanded internal masses follow an :class:`~comparisons.inputs.Input` through their position
+servo (with velocity feed-forward, :func:`mjcf.builder.servo_ctrl`). The servo target is set by a
+MuJoCo control callback from the time MuJoCo is evaluating, so every RK4 stage sees the command at
+its own time (a control held over the step would make the command only first-order accurate).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+import hydro_plugin
+from comparisons.inputs import Input
+from hydro_plugin.fluid_model import FluidModel, sphere_centres
+from hydro_plugin.state import linear_momentum, set_zero_sphere_momenta, total_energy
+from mjcf.builder import servo_ctrl
+
+
+@dataclass
+class Rollout:
+    """Samples of a MuJoCo run. Sphere centres are in world coordinates (n, nspheres, 3)."""
+
+    t: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    centres: np.ndarray
+    ctrl_target: np.ndarray  # commanded xi at each sample, (n, ncommanded)
+    joint_names: tuple[str, ...]
+    commanded: tuple[str, ...]
+    contact_time: float | None = None
+    energy: np.ndarray | None = None
+    momentum: np.ndarray | None = None
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def joint(self, name: str) -> np.ndarray:
+        """qpos samples of the single-dof joint `name`."""
+        return self.qpos[:, self.joint_names.index(name)]
+
+    def joint_velocity(self, name: str) -> np.ndarray:
+        """qvel samples of the single-dof joint `name`."""
+        return self.qvel[:, self.joint_names.index(name)]
+
+    @property
+    def separation(self) -> np.ndarray:
+        """Distance between the centres of the first two spheres."""
+        return np.linalg.norm(self.centres[:, 1] - self.centres[:, 0], axis=1)
+
+
+def servo_for_joint(model: mujoco.MjModel, joint: str) -> int:
+    """Id of the actuator driving joint `joint` (raises KeyError naming the joint)."""
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+    if jid < 0:
+        raise KeyError(f"model has no joint '{joint}'")
+    for a in range(model.nu):
+        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and model.actuator_trnid[a, 0] == jid:
+            return a
+    raise KeyError(f"joint '{joint}' has no servo: it is not a commanded internal mass")
+
+
+def _single_dof_joints(model: mujoco.MjModel) -> tuple[str, ...]:
+    names = []
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) not in (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE):
+            raise ValueError("rollouts record models with slide and hinge joints only")
+        names.append(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j))
+    return tuple(names)
+
+
+def initial_state(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    inputs: Mapping[str, Input],
+    t0: float = 0.0,
+    fluid: FluidModel | None = None,
+    displaced: Mapping[str, float] | None = None,
+) -> None:
+    """Set the scenario initial state in `data` (the convention used everywhere).
+
+    Spheres at the model's initial positions (qpos0); commanded masses at their input's value at
+    t0, moving with the input's rate; compliant masses at rest at 0 (or at the position given in
+    `displaced`, by joint name); sphere velocities such that each sphere's generalized momentum
+    dL/dq' is zero.
+    """
+    fluid = fluid or hydro_plugin.read_fluid_model(model)
+    mujoco.mj_resetData(model, data)
+    data.time = t0
+    for joint, position in (displaced or {}).items():
+        if joint in inputs:
+            raise ValueError(f"joint '{joint}' is commanded; its position comes from its input")
+        data.qpos[model.joint(joint).qposadr[0]] = position
+    for joint, inp in inputs.items():
+        servo_for_joint(model, joint)
+        adr = model.joint(joint).qposadr[0]
+        dof = model.joint(joint).dofadr[0]
+        data.qpos[adr] = inp.value(t0)
+        data.qvel[dof] = inp.rate(t0)
+    set_zero_sphere_momenta(model, data, fluid)
+
+
+def rollout(
+    model: mujoco.MjModel,
+    inputs: Mapping[str, Input],
+    t_end: float,
+    *,
+    sample_every: int = 1,
+    stop_at_contact: bool = True,
+    record_invariants: bool = False,
+    data: mujoco.MjData | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Rollout:
+    """Run `model` with the fluid plugin from the scenario initial state to `t_end`.
+
+    `inputs` maps commanded joint names ('xi1', 'eta1', ...) to their inputs. Samples are taken
+    every `sample_every` steps (and at the start). With `stop_at_contact`, the run ends at the
+    first step where two spheres touch (centre distance <= R_i + R_j). `record_invariants` adds
+    total energy and linear momentum at each sample. `progress` is called with the fraction done.
+    Raises if MuJoCo reports a warning or the state becomes non-finite.
+    """
+    if not t_end > 0:
+        raise ValueError(f"t_end must be positive, got {t_end!r}")
+    with hydro_plugin.installed(model) as plugin, _commanding(model, inputs):
+        fluid = plugin.fluid
+        if data is None:
+            data = mujoco.MjData(model)
+            initial_state(model, data, inputs, fluid=fluid)
+        mujoco.mj_forward(model, data)
+        h = model.opt.timestep
+        nsteps = int(round((t_end - data.time) / h))
+        nsamples = nsteps // sample_every + 1
+        names = _single_dof_joints(model)
+        out = {
+            "t": np.empty(nsamples),
+            "qpos": np.empty((nsamples, model.nq)),
+            "qvel": np.empty((nsamples, model.nv)),
+            "centres": np.empty((nsamples, len(fluid.spheres), 3)),
+            "target": np.empty((nsamples, len(inputs))),
+        }
+        energy = np.empty(nsamples) if record_invariants else None
+        momentum = np.empty((nsamples, 3)) if record_invariants else None
+        contact_radius = [(i, j, fluid.spheres[i].R + fluid.spheres[j].R) for i, j in fluid.pairs]
+        contact_time = None
+        k = 0
+        for step in range(nsteps + 1):
+            if step % sample_every == 0:
+                out["t"][k] = data.time
+                out["qpos"][k] = data.qpos
+                out["qvel"][k] = data.qvel
+                out["centres"][k] = sphere_centres(fluid, data)
+                out["target"][k] = [inp.value(data.time) for inp in inputs.values()]
+                if record_invariants:
+                    energy[k] = total_energy(model, data, fluid)
+                    momentum[k] = linear_momentum(model, data, fluid)
+                k += 1
+            if step == nsteps:
+                break
+            centres = sphere_centres(fluid, data)
+            if stop_at_contact and any(
+                np.linalg.norm(centres[j] - centres[i]) <= r for i, j, r in contact_radius
+            ):
+                contact_time = float(data.time)
+                break
+            mujoco.mj_step(model, data)
+            _check_warnings(model, data)
+            if progress is not None and step % 1000 == 0:
+                progress(step / nsteps)
+        if progress is not None:
+            progress(1.0)
+    return Rollout(
+        t=out["t"][:k],
+        qpos=out["qpos"][:k],
+        qvel=out["qvel"][:k],
+        centres=out["centres"][:k],
+        ctrl_target=out["target"][:k],
+        joint_names=names,
+        commanded=tuple(inputs),
+        contact_time=contact_time,
+        energy=None if energy is None else energy[:k],
+        momentum=None if momentum is None else momentum[:k],
+    )
+
+
+@contextmanager
+def _commanding(model: mujoco.MjModel, inputs: Mapping[str, Input]) -> Iterator[None]:
+    """Drive the servos of `model` from `inputs` at MuJoCo's current time while inside."""
+    servos = [(servo_for_joint(model, j), inp) for j, inp in inputs.items()]
+    address = model._address
+    previous = mujoco.get_mjcb_control()
+
+    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        if m._address == address:
+            for actuator, inp in servos:
+                d.ctrl[actuator] = servo_ctrl(m, actuator, inp.value(d.time), inp.rate(d.time))
+        elif previous is not None:
+            previous(m, d)
+
+    mujoco.set_mjcb_control(control)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(previous)
+
+
+def _check_warnings(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    for name, w in mujoco.mjtWarning.__members__.items():
+        if name != "mjNWARNING" and data.warning[int(w)].number > 0:
+            raise RuntimeError(
+                f"MuJoCo warning {name} at t = {data.time:.6g} (info {data.warning[int(w)].lastinfo})"
+            )
+
+
+__all__ = ["Rollout", "initial_state", "rollout", "servo_for_joint"]

@@ -1,0 +1,34 @@
+"""MJCF models of the paper's four configurations, and their programmatic builder.
+
+``mjcf.path("line")`` is the installed XML file; ``mjcf.load("line")`` compiles it;
+``mjcf.builder`` builds any variant with `mujoco.MjSpec`. See :mod:`mjcf.builder` for the fluid
+declaration convention that :mod:`hydro_plugin` reads.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+
+from mjcf.builder import PAPER_MODELS
+
+#: Names of the shipped models: line, line_compliant, perpendicular, planar.
+MODEL_NAMES: tuple[str, ...] = tuple(PAPER_MODELS)
+
+
+def path(name: str) -> Path:
+    """Path of the shipped MJCF file of model `name` (works from an installed wheel)."""
+    if name not in MODEL_NAMES:
+        raise KeyError(f"unknown model {name!r}; available: {', '.join(MODEL_NAMES)}")
+    resource = resources.files(__name__).joinpath(f"{name}.xml")
+    return Path(str(resource))
+
+
+def load(name: str) -> mujoco.MjModel:
+    """Compile the shipped MJCF model `name`."""
+    return mujoco.MjModel.from_xml_path(str(path(name)))
+
+
+__all__ = ["MODEL_NAMES", "path", "load"]
