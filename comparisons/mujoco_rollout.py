@@ -58,7 +58,10 @@ def servo_for_joint(model: mujoco.MjModel, joint: str) -> int:
     if jid < 0:
         raise KeyError(f"model has no joint '{joint}'")
     for a in range(model.nu):
-        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and model.actuator_trnid[a, 0] == jid:
+        if (
+            model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+            and model.actuator_trnid[a, 0] == jid
+        ):
             return a
     raise KeyError(f"joint '{joint}' has no servo: it is not a commanded internal mass")
 
@@ -210,7 +213,8 @@ def _check_warnings(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     for name, w in mujoco.mjtWarning.__members__.items():
         if name != "mjNWARNING" and data.warning[int(w)].number > 0:
             raise RuntimeError(
-                f"MuJoCo warning {name} at t = {data.time:.6g} (info {data.warning[int(w)].lastinfo})"
+                f"MuJoCo warning {name} at t = {data.time:.6g} "
+                f"(info {data.warning[int(w)].lastinfo})"
             )
 
 

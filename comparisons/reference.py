@@ -210,8 +210,10 @@ def _validate_system(system: ReferenceSystem) -> None:
             raise ValueError(f"{where}.mass.mu must be non-negative, got {im.mu!r}")
         if len(im.axis) != 2:
             raise ValueError(f"{where}.mass.axis must have two components, got {im.axis!r}")
-        ax = (_finite(im.axis[0], f"{where}.mass.axis[0]"),
-              _finite(im.axis[1], f"{where}.mass.axis[1]"))
+        ax = (
+            _finite(im.axis[0], f"{where}.mass.axis[0]"),
+            _finite(im.axis[1], f"{where}.mass.axis[1]"),
+        )
         if abs(math.hypot(*ax) - 1.0) > _UNIT_TOL:
             raise ValueError(f"{where}.mass.axis must be a unit vector, got {im.axis!r}")
         if not system.planar and ax != (1.0, 0.0):
@@ -256,12 +258,12 @@ class _Compiled:
     """
 
     dim: int
-    compliant: tuple[int, ...]          # sphere indices (0, 1) with compliant masses
-    mass_and_force: Callable            # -> [M (flat nq*nq), f (nq)]: M q'' = f
-    gen_momentum_offset: Callable       # -> dL/dq' at q' = 0 (nq)
-    sphere_momenta: Callable            # -> dL/dp_i' (2*dim)
-    energy: Callable                    # -> T_fluid + T_mu + V
-    separation: Callable                # -> d
+    compliant: tuple[int, ...]  # sphere indices (0, 1) with compliant masses
+    mass_and_force: Callable  # -> [M (flat nq*nq), f (nq)]: M q'' = f
+    gen_momentum_offset: Callable  # -> dL/dq' at q' = 0 (nq)
+    sphere_momenta: Callable  # -> dL/dp_i' (2*dim)
+    energy: Callable  # -> T_fluid + T_mu + V
+    separation: Callable  # -> d
 
 
 def _fluid_coefficients(rho, R1, R2, d, self_coeff):
@@ -340,7 +342,7 @@ def _compile(planar: bool, variant: str, compliant: tuple[int, ...]) -> _Compile
         T_mu = sum(mu[i] * (V[i] + SD[i]) ** 2 / 2 for i in range(2))
         separation = d
 
-    V_spring = sum(k[i] * S[i] ** 2 / 2 for i in compliant)     # Eq. 7
+    V_spring = sum(k[i] * S[i] ** 2 / 2 for i in compliant)  # Eq. 7
     L = T_fluid + T_mu - V_spring
 
     def diff(expr, var):
@@ -354,7 +356,7 @@ def _compile(planar: bool, variant: str, compliant: tuple[int, ...]) -> _Compile
     commanded = [i for i in range(2) if i not in compliant]
     q = X + [S[i] for i in compliant]
     qd = V + [SD[i] for i in compliant]
-    Q = [0] * len(X) + [-c[i] * SD[i] for i in compliant]      # Rayleigh dissipation
+    Q = [0] * len(X) + [-c[i] * SD[i] for i in compliant]  # Rayleigh dissipation
 
     # Euler-Lagrange: d/dt(dL/dq'_a) - dL/dq_a = Q_a, with d/dt expanded by the chain rule
     # over the free coordinates and the commanded (time-dependent) displacements.
@@ -363,7 +365,7 @@ def _compile(planar: bool, variant: str, compliant: tuple[int, ...]) -> _Compile
     force = []
     for a, pa in enumerate(p_gen):
         rhs = diff(L, q[a]) + Q[a]
-        rhs -= sum(diff(pa, qb) * vb for qb, vb in zip(q, qd))
+        rhs -= sum(diff(pa, qb) * vb for qb, vb in zip(q, qd, strict=False))
         rhs -= sum(sp.diff(pa, S[i]) * SD[i] + sp.diff(pa, SD[i]) * SDD[i] for i in commanded)
         force.append(rhs)
     zero_qd = {v: 0 for v in qd}
@@ -403,11 +405,21 @@ def _compiled(system: ReferenceSystem) -> _Compiled:
 def _params(system: ReferenceSystem) -> list[float]:
     s1, s2 = system.spheres
     return [
-        float(system.rho), float(s1.R), float(s2.R), float(s1.m), float(s2.m),
-        float(s1.mass.mu), float(s2.mass.mu),
-        float(s1.mass.axis[0]), float(s1.mass.axis[1]),
-        float(s2.mass.axis[0]), float(s2.mass.axis[1]),
-        float(s1.mass.k), float(s2.mass.k), float(s1.mass.c), float(s2.mass.c),
+        float(system.rho),
+        float(s1.R),
+        float(s2.R),
+        float(s1.m),
+        float(s2.m),
+        float(s1.mass.mu),
+        float(s2.mass.mu),
+        float(s1.mass.axis[0]),
+        float(s1.mass.axis[1]),
+        float(s2.mass.axis[0]),
+        float(s2.mass.axis[1]),
+        float(s1.mass.k),
+        float(s2.mass.k),
+        float(s1.mass.c),
+        float(s2.mass.c),
     ]
 
 
@@ -433,7 +445,7 @@ class _Model:
         """(X, V, S, SD, SDD) lists from a state; commanded entries from the inputs at t."""
         npos, nq = self.npos, self.nq
         X = [float(v) for v in y[:npos]]
-        V = [float(v) for v in y[nq:nq + npos]]
+        V = [float(v) for v in y[nq : nq + npos]]
         S = [0.0, 0.0]
         SD = [0.0, 0.0]
         SDD = [0.0, 0.0]
@@ -540,7 +552,7 @@ def initial_state(
     # compliant velocities at zero.
     mass = model.mass_matrix(t0, y)
     off = model.offset(t0, y)
-    y[nq:nq + npos] = np.linalg.solve(mass[:npos, :npos], -off[:npos])
+    y[nq : nq + npos] = np.linalg.solve(mass[:npos, :npos], -off[:npos])
     return y
 
 
@@ -668,11 +680,17 @@ def integrate(
         else:
             mask = (t_eval >= a) & (t_eval < b)
         seg_t = t_eval[mask]
-        extra_end = seg_t.size == 0 or seg_t[-1] != b    # need the end state to continue
+        extra_end = seg_t.size == 0 or seg_t[-1] != b  # need the end state to continue
         if extra_end:
             seg_t = np.append(seg_t, b)
         res = solve_ivp(
-            model.rhs, (a, b), y, method="DOP853", t_eval=seg_t, rtol=rtol, atol=atol,
+            model.rhs,
+            (a, b),
+            y,
+            method="DOP853",
+            t_eval=seg_t,
+            rtol=rtol,
+            atol=atol,
             events=contact,
         )
         if res.status == -1:
@@ -701,7 +719,7 @@ def _solution(model: _Model, t: np.ndarray, y: np.ndarray, contact_time) -> Refe
     n = t.size
     dim, npos, nq = model.dim, model.npos, model.nq
     p = y[:, :npos].reshape(n, 2, dim)
-    v = y[:, nq:nq + npos].reshape(n, 2, dim)
+    v = y[:, nq : nq + npos].reshape(n, 2, dim)
     s = np.zeros((n, 2))
     s_dot = np.zeros((n, 2))
     for i, inp in enumerate(model.inputs):
@@ -726,8 +744,9 @@ def _per_sample(system: ReferenceSystem, sol: ReferenceSolution, fn: Callable) -
     V = np.asarray(sol.v, dtype=float).reshape(n, npos)
     P = _params(system)
     zero = [0.0, 0.0]
-    return [fn(list(X[j]), list(V[j]), list(sol.s[j]), list(sol.s_dot[j]), zero, P)
-            for j in range(n)]
+    return [
+        fn(list(X[j]), list(V[j]), list(sol.s[j]), list(sol.s_dot[j]), zero, P) for j in range(n)
+    ]
 
 
 def energy(system: ReferenceSystem, sol: ReferenceSolution) -> np.ndarray:

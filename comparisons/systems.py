@@ -23,7 +23,9 @@ def reference_system(config: SystemConfig, inputs: Mapping[str, Input]) -> Refer
     `config` needs one, and a compliant mass must not have one.
     """
     if len(config.spheres) != 2:
-        raise ValueError(f"{config.name}: the reference handles two spheres, got {len(config.spheres)}")
+        raise ValueError(
+            f"{config.name}: the reference handles two spheres, got {len(config.spheres)}"
+        )
     planar = any("y" in s.axes for s in config.spheres)
     spheres = []
     for i, s in enumerate(config.spheres):

@@ -10,7 +10,15 @@ installation in :mod:`hydro_plugin.callback`; momentum, energy and initial state
 :mod:`hydro_plugin.state`.
 """
 
-from hydro_plugin.callback import FluidPlugin, check_model, install, installed, plugin_for, uninstall
+from hydro_plugin.callback import (
+    FluidPlugin,
+    check_model,
+    install,
+    installed,
+    plugin_for,
+    suspended,
+    uninstall,
+)
 from hydro_plugin.fluid_model import FluidModel, FluidSphere, read_fluid_model
 
 __all__ = [
@@ -22,5 +30,6 @@ __all__ = [
     "installed",
     "plugin_for",
     "read_fluid_model",
+    "suspended",
     "uninstall",
 ]

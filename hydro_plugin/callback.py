@@ -85,7 +85,9 @@ class FluidPlugin:
     def __repr__(self) -> str:
         names = ", ".join(s.name for s in self.fluid.spheres)
         state = "active" if self.active else "removed"
-        return f"FluidPlugin({names}; rho={self.fluid.rho:g}, variant={self.fluid.variant}, {state})"
+        return (
+            f"FluidPlugin({names}; rho={self.fluid.rho:g}, variant={self.fluid.variant}, {state})"
+        )
 
     # ---------------------------------------------------------------- the force evaluation
     def apply(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -103,6 +105,7 @@ class FluidPlugin:
         control = mujoco.get_mjcb_control()
         if control is not None:
             control(m, d)
+        _check_finite_controls(m, d)
         mujoco.mj_fwdActuation(m, d)
         mujoco.mj_rne(m, d, 0, self._bias)
         f = d.qfrc_passive + d.qfrc_actuator + d.qfrc_applied - self._bias
@@ -126,7 +129,12 @@ class FluidPlugin:
         self._xfrc[:] = 0.0
         for body in np.flatnonzero(np.any(d.xfrc_applied != 0, axis=1)):
             mujoco.mj_applyFT(
-                m, d, d.xfrc_applied[body, :3], d.xfrc_applied[body, 3:], d.xipos[body], int(body),
+                m,
+                d,
+                d.xfrc_applied[body, :3],
+                d.xfrc_applied[body, 3:],
+                d.xipos[body],
+                int(body),
                 self._xfrc,
             )
         return self._xfrc
@@ -138,14 +146,17 @@ def _integrator_message(integrator: int) -> str:
     return (
         f"the fluid plugin supports the {supported} integrators, not {name}: implicit "
         f"integrators fold force derivatives into their solve, which the exact added-mass scheme "
-        f"does not replicate; set <option integrator=\"Euler\"/> or \"RK4\""
+        f'does not replicate; set <option integrator="Euler"/> or "RK4"'
     )
 
 
 def _check_finite(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     if np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all():
         return
-    for field, values, to_joint in (("qpos", d.qpos, m.jnt_qposadr), ("qvel", d.qvel, m.jnt_dofadr)):
+    for field, values, to_joint in (
+        ("qpos", d.qpos, m.jnt_qposadr),
+        ("qvel", d.qvel, m.jnt_dofadr),
+    ):
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
             joint = int(np.searchsorted(to_joint, bad[0], side="right") - 1)
@@ -153,6 +164,14 @@ def _check_finite(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             raise FloatingPointError(
                 f"non-finite {field} of joint '{name}' at t = {d.time:.6g}: {values[bad[0]]}"
             )
+
+
+def _check_finite_controls(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    # mujoco 4.0.1's mj_fwdActuation does not return on a NaN control: catch it first.
+    if m.nu and not np.isfinite(d.ctrl).all():
+        a = int(np.flatnonzero(~np.isfinite(d.ctrl))[0])
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a}"
+        raise FloatingPointError(f"non-finite ctrl of actuator '{name}' at t = {d.time:.6g}")
 
 
 # ------------------------------------------------------------------- registry and dispatch
@@ -240,6 +259,27 @@ def uninstall(model: mujoco.MjModel) -> None:
 def plugin_for(model: mujoco.MjModel) -> FluidPlugin | None:
     """The plugin installed on `model`, or None."""
     return _REGISTRY.get(model._address)
+
+
+@contextmanager
+def suspended() -> Iterator[None]:
+    """Clear MuJoCo's passive and control callbacks inside the block, restore them after.
+
+    With mujoco 4.0.1, compiling any model (``MjModel.from_xml_*``, ``MjSpec.compile``,
+    ``dm_control.mujoco.Physics.from_*``) while a *Python* callback is set fails with "engine
+    error: Python exception raised": compilation runs the pipeline on an mjModel that has no Python
+    wrapper yet, and the bindings cannot hand it to the callback. ``mjcf.load`` and
+    ``mjcf.builder.build_model`` compile inside this guard; wrap other compile calls in it while a
+    plugin is installed.
+    """
+    passive, control = mujoco.get_mjcb_passive(), mujoco.get_mjcb_control()
+    mujoco.set_mjcb_passive(None)
+    mujoco.set_mjcb_control(None)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_passive(passive)
+        mujoco.set_mjcb_control(control)
 
 
 @contextmanager

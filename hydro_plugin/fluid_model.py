@@ -78,28 +78,34 @@ def read_fluid_model(model: mujoco.MjModel) -> FluidModel:
     density = _custom_numeric(model, DENSITY_FIELD)
     if density is None:
         raise ValueError(
-            f"model has no fluid density: add <custom><numeric name=\"{DENSITY_FIELD}\" "
-            f"data=\"rho\"/></custom>"
+            f'model has no fluid density: add <custom><numeric name="{DENSITY_FIELD}" '
+            f'data="rho"/></custom>'
         )
     if density.size != 1 or not (math.isfinite(density[0]) and density[0] > 0):
-        raise ValueError(f"custom numeric '{DENSITY_FIELD}' must be one positive number, got {density}")
+        raise ValueError(
+            f"custom numeric '{DENSITY_FIELD}' must be one positive number, got {density}"
+        )
     rho = float(density[0])
 
     variant = _custom_text(model, VARIANT_FIELD) or "paper"
     if variant not in VARIANTS:
-        raise ValueError(f"custom text '{VARIANT_FIELD}' is {variant!r}; expected one of {VARIANTS}")
+        raise ValueError(
+            f"custom text '{VARIANT_FIELD}' is {variant!r}; expected one of {VARIANTS}"
+        )
 
     names_text = _custom_text(model, SPHERES_FIELD)
     if names_text is None or not names_text.split():
         raise ValueError(
-            f"model declares no fluid spheres: add <custom><text name=\"{SPHERES_FIELD}\" "
-            f"data=\"body1 body2\"/></custom>"
+            f'model declares no fluid spheres: add <custom><text name="{SPHERES_FIELD}" '
+            f'data="body1 body2"/></custom>'
         )
     names = names_text.split()
     if len(set(names)) != len(names):
         raise ValueError(f"custom text '{SPHERES_FIELD}' lists a body twice: {names}")
     if len(names) < 2:
-        raise ValueError(f"custom text '{SPHERES_FIELD}' must list at least two bodies, got {names}")
+        raise ValueError(
+            f"custom text '{SPHERES_FIELD}' must list at least two bodies, got {names}"
+        )
 
     spheres = tuple(_read_sphere(model, name, rho) for name in names)
     jac = _centre_jacobians(model, spheres)
@@ -116,7 +122,9 @@ def _read_sphere(model: mujoco.MjModel, name: str, rho: float) -> FluidSphere:
         raise ValueError(f"fluid sphere '{name}' (listed in '{SPHERES_FIELD}') is not a body")
     geoms = [
         g
-        for g in range(model.body_geomadr[body], model.body_geomadr[body] + model.body_geomnum[body])
+        for g in range(
+            model.body_geomadr[body], model.body_geomadr[body] + model.body_geomnum[body]
+        )
         if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
     ]
     if len(geoms) != 1:
@@ -161,7 +169,8 @@ def _check_translational(model: mujoco.MjModel, name: str, body: int) -> None:
                 )
             if int(model.jnt_type[j]) == mujoco.mjtJoint.mjJNT_FREE and b != body:
                 raise ValueError(
-                    f"fluid sphere '{name}': free joint '{joint}' on an ancestor body would rotate it"
+                    f"fluid sphere '{name}': free joint '{joint}' on an ancestor body would "
+                    f"rotate it"
                 )
             moves = True
         b = model.body_parentid[b]

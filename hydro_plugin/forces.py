@@ -139,7 +139,8 @@ def _pair_force(
 
     Each block B = phi I + psi e e^T. With r' = v_j - v_i:
       d/dr (a.B b) = phi' (a.b) e + psi' (e.a)(e.b) e + psi/d (a (e.b) + b (e.a) - 2 e (e.a)(e.b))
-      (dB/dt) w    = phi' (e.r') w + psi' (e.r')(e.w) e + psi/d (r' (e.w) + e (r'.w) - 2 e (e.r')(e.w))
+      (dB/dt) w    = phi' (e.r') w + psi' (e.r')(e.w) e
+                     + psi/d (r' (e.w) + e (r'.w) - 2 e (e.r')(e.w))
     """
     rdot = (vj[0] - vi[0], vj[1] - vi[1], vj[2] - vi[2])
     er, ei, ej = _dot(e, rdot), _dot(e, vi), _dot(e, vj)
@@ -148,7 +149,9 @@ def _pair_force(
     c_e = (
         0.5 * (dphi[0] * vii + dpsi[0] * ei * ei - 2.0 * psi[0] / d * ei * ei)
         + 0.5 * (dphi[1] * vjj + dpsi[1] * ej * ej - 2.0 * psi[1] / d * ej * ej)
-        + dphi[2] * vij + dpsi[2] * ei * ej - 2.0 * psi[2] / d * ei * ej
+        + dphi[2] * vij
+        + dpsi[2] * ei * ej
+        - 2.0 * psi[2] / d * ei * ej
     )
     c_vi = psi[0] / d * ei + psi[2] / d * ej
     c_vj = psi[1] / d * ej + psi[2] / d * ei

@@ -1,4 +1,4 @@
-"""Lamb's coefficients for two spheres in an unbounded ideal fluid (Dear, Kelly, Choset, Sec. II-III).
+"""Lamb's coefficients for two spheres in an unbounded ideal fluid (Dear, Kelly, Choset, II-III).
 
 Conventions, stated once for the whole package
 ----------------------------------------------
@@ -46,17 +46,24 @@ def added_mass(rho: float, R: float) -> float:
     return 2.0 / 3.0 * math.pi * rho * R**3
 
 
-def effective_mass(rho: float, R_i: float, R_1: float, R_2: float, d: float, m_i: float = 0.0) -> float:
+def effective_mass(
+    rho: float, R_i: float, R_1: float, R_2: float, d: float, m_i: float = 0.0
+) -> float:
     """Effective mass M_i of Eq. 3 (line of centres), including the shell mass m_i."""
     return m_i + added_mass(rho, R_i) * (1.0 + 3.0 * R_1**3 * R_2**3 / d**6)
 
 
 def longitudinal_excess(rho: float, R_i: float, R_1: float, R_2: float, d: float) -> float:
-    """M_i(d) - m_i - (2/3) pi rho R_i^3 along the line of centres (Eq. 3): 2 pi rho R_i^3 R1^3 R2^3 / d^6."""
+    """M_i(d) - m_i - (2/3) pi rho R_i^3 along the line of centres (Eq. 3).
+
+    Equals 2 pi rho R_i^3 R1^3 R2^3 / d^6.
+    """
     return 2.0 * math.pi * rho * R_i**3 * R_1**3 * R_2**3 / d**6
 
 
-def transverse_excess(rho: float, R_i: float, R_1: float, R_2: float, d: float, variant: str) -> float:
+def transverse_excess(
+    rho: float, R_i: float, R_1: float, R_2: float, d: float, variant: str
+) -> float:
     """M_i^perp(d) - m_i - (2/3) pi rho R_i^3 across the line of centres (Eq. 9, or Lamb's 3/4)."""
     if variant == "paper":
         return longitudinal_excess(rho, R_i, R_1, R_2, d)

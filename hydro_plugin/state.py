@@ -37,7 +37,9 @@ def sphere_dofs(fluid: FluidModel) -> np.ndarray:
     return np.flatnonzero(np.any(fluid.jac != 0, axis=0))
 
 
-def kinetic_energy(model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None) -> float:
+def kinetic_energy(
+    model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
+) -> float:
     """Kinetic energy of shells, internal masses and fluid: 1/2 q'.(M + A_q) q'."""
     fluid = fluid or read_fluid_model(model)
     _positions(model, data)
@@ -59,7 +61,9 @@ def spring_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     return float(energy)
 
 
-def total_energy(model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None) -> float:
+def total_energy(
+    model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
+) -> float:
     """Kinetic (bodies and fluid) plus spring energy."""
     return kinetic_energy(model, data, fluid) + spring_energy(model, data)
 
@@ -86,12 +90,14 @@ def set_zero_sphere_momenta(
     """Set the sphere-dof velocities so every sphere's generalized momentum dL/dq' is zero.
 
     The other velocities (internal masses) are kept. Solves
-    (M + A_q)[S, S] q'_S = -(M + A_q)[S, O] q'_O over the sphere dofs S and the others O.
+    (M + A_q)[S, S] q'_S = -(M + A_q)[S, R] q'_R over the sphere dofs S and the rest R.
     """
     fluid = fluid or read_fluid_model(model)
     _positions(model, data)
     check_separation(fluid, sphere_centres(fluid, data))
     inertia = generalized_inertia(model, data, fluid)
-    S = sphere_dofs(fluid)
-    O = np.setdiff1d(np.arange(model.nv), S)
-    data.qvel[S] = -np.linalg.solve(inertia[np.ix_(S, S)], inertia[np.ix_(S, O)] @ data.qvel[O])
+    spheres = sphere_dofs(fluid)
+    others = np.setdiff1d(np.arange(model.nv), spheres)
+    data.qvel[spheres] = -np.linalg.solve(
+        inertia[np.ix_(spheres, spheres)], inertia[np.ix_(spheres, others)] @ data.qvel[others]
+    )

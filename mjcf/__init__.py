@@ -27,8 +27,11 @@ def path(name: str) -> Path:
 
 
 def load(name: str) -> mujoco.MjModel:
-    """Compile the shipped MJCF model `name`."""
-    return mujoco.MjModel.from_xml_path(str(path(name)))
+    """Compile the shipped MJCF model `name` (safe while a fluid plugin is installed)."""
+    from hydro_plugin.callback import suspended
+
+    with suspended():
+        return mujoco.MjModel.from_xml_path(str(path(name)))
 
 
 __all__ = ["MODEL_NAMES", "path", "load"]

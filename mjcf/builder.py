@@ -343,8 +343,12 @@ PAPER_MODELS = {
 
 
 def build_model(config: SystemConfig) -> mujoco.MjModel:
-    """Compile `config` to an MjModel."""
-    return build_spec(config).compile()
+    """Compile `config` to an MjModel (safe while a fluid plugin is installed)."""
+    from hydro_plugin.callback import suspended
+
+    spec = build_spec(config)
+    with suspended():
+        return spec.compile()
 
 
 _HEADER = """

@@ -18,11 +18,19 @@ RHO, R1, R2 = 1.3, 2.0, 1.5
 
 def fluid(variant: str = "paper", n: int = 2, radii: tuple[float, ...] = (R1, R2, 1.0)):
     """A free-in-3D fluid model of n spheres (slide joints x, y and a z slide via a child)."""
-    config = builder.planar(rho=RHO, R=radii[:2], positions=((-4.0, 0.0), (4.0, 1.0)), variant=variant)
+    config = builder.planar(
+        rho=RHO, R=radii[:2], positions=((-4.0, 0.0), (4.0, 1.0)), variant=variant
+    )
     spec = builder.build_spec(config)
     if n == 3:
-        body = spec.worldbody.add_body(name="sphere3", pos=[0.0, 7.0, 0.0], mass=5.0,
-                                       ipos=[0, 0, 0], inertia=[1, 1, 1], explicitinertial=True)
+        body = spec.worldbody.add_body(
+            name="sphere3",
+            pos=[0.0, 7.0, 0.0],
+            mass=5.0,
+            ipos=[0, 0, 0],
+            inertia=[1, 1, 1],
+            explicitinertial=True,
+        )
         body.add_joint(name="x3", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
         body.add_joint(name="y3", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
         body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radii[2], 0, 0])
@@ -77,6 +85,7 @@ def test_lamb_variant_changes_only_the_transverse_self_term() -> None:
 
 def numerical_lagrange_force(f, P, V, Vdot, eps=1e-6):
     """-(d/dt dT/dV) + dT/dP by central differences of T = 1/2 V.A(P)V (nothing else)."""
+
     def T(Q):
         return 0.5 * V.ravel() @ added_inertia(f, Q) @ V.ravel()
 
@@ -95,10 +104,14 @@ def test_force_is_the_euler_lagrange_force_of_the_energy(variant: str, n: int) -
     f = fluid(variant, n)
     rng = np.random.default_rng(7)
     for _ in range(10):
-        P = np.array([[-4.0, 0.3, 0.2], [4.0, 1.0, -0.5], [0.5, 7.0, 1.0]])[:n] + rng.normal(0, 0.5, (n, 3))
+        P = np.array([[-4.0, 0.3, 0.2], [4.0, 1.0, -0.5], [0.5, 7.0, 1.0]])[:n] + rng.normal(
+            0, 0.5, (n, 3)
+        )
         V, Vdot = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
         force = -added_inertia(f, P) @ Vdot.ravel() + velocity_terms(f, P, V).ravel()
-        np.testing.assert_allclose(force, numerical_lagrange_force(f, P, V, Vdot), rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(
+            force, numerical_lagrange_force(f, P, V, Vdot), rtol=1e-6, atol=1e-9
+        )
 
 
 def random_rotation(rng):
@@ -190,7 +203,12 @@ def test_generalized_terms_map_through_the_joints() -> None:
     V[0, :2] = data.qvel[[0, 1]]
     V[1, :2] = data.qvel[[3, 4]]
     sphere_dofs = [0, 1, 3, 4]
-    np.testing.assert_allclose(A_q[np.ix_(sphere_dofs, sphere_dofs)],
-                               added_inertia(f, P)[np.ix_([0, 1, 3, 4], [0, 1, 3, 4])], atol=1e-15)
-    np.testing.assert_allclose(G_q[sphere_dofs], velocity_terms(f, P, V).ravel()[[0, 1, 3, 4]], atol=1e-14)
+    np.testing.assert_allclose(
+        A_q[np.ix_(sphere_dofs, sphere_dofs)],
+        added_inertia(f, P)[np.ix_([0, 1, 3, 4], [0, 1, 3, 4])],
+        atol=1e-15,
+    )
+    np.testing.assert_allclose(
+        G_q[sphere_dofs], velocity_terms(f, P, V).ravel()[[0, 1, 3, 4]], atol=1e-14
+    )
     np.testing.assert_allclose(A_q[:, [2, 5]], 0.0)  # internal masses do not move the fluid

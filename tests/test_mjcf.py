@@ -15,8 +15,20 @@ from mjcf import builder
 # The paper's parameters (Figs. 2, 7-8, 10), typed here independently of the builder defaults.
 PAPER = {
     "line": {"rho": 1.0, "R": 2.0, "m": 0.0, "mu": (5.0, 5.0), "centres": [(-4, 0), (4, 0)]},
-    "line_compliant": {"rho": 1.0, "R": 2.0, "m": 0.0, "mu": (5.0, 5.0), "centres": [(-4, 0), (4, 0)]},
-    "perpendicular": {"rho": 1.0, "R": 2.0, "m": 0.0, "mu": (20.0, 20.0), "centres": [(-4, 0), (4, 0)]},
+    "line_compliant": {
+        "rho": 1.0,
+        "R": 2.0,
+        "m": 0.0,
+        "mu": (5.0, 5.0),
+        "centres": [(-4, 0), (4, 0)],
+    },
+    "perpendicular": {
+        "rho": 1.0,
+        "R": 2.0,
+        "m": 0.0,
+        "mu": (20.0, 20.0),
+        "centres": [(-4, 0), (4, 0)],
+    },
     "planar": {"rho": 1.0, "R": 2.0, "m": 0.0, "mu": (5.0, 5.0), "centres": [(-4, -4), (4, 4)]},
 }
 
@@ -61,7 +73,11 @@ def test_sphere_joint_positions_are_world_coordinates(name: str) -> None:
 
 
 def test_commanded_and_compliant_masses() -> None:
-    line, compliant, perp = mjcf.load("line"), mjcf.load("line_compliant"), mjcf.load("perpendicular")
+    line, compliant, perp = (
+        mjcf.load("line"),
+        mjcf.load("line_compliant"),
+        mjcf.load("perpendicular"),
+    )
     assert {line.actuator(a).name for a in range(line.nu)} == {"servo_xi1", "servo_xi2"}
     assert compliant.nu == 1 and compliant.actuator(0).name == "servo_xi1"
     assert compliant.joint("xi2").stiffness[0] == 45.0  # Figs. 4-5
@@ -76,7 +92,9 @@ def test_internal_masses_stay_inside_their_sphere(name: str) -> None:
         sphere = model.body(f"sphere{i}").id
         R = model.geom_size[model.geom(f"shell{i}").id, 0]
         bead = model.geom_size[model.geom(f"bead{i}").id, 0]
-        joint = next(j for j in range(model.njnt) if model.jnt_bodyid[j] == model.body(f"mass{i}").id)
+        joint = next(
+            j for j in range(model.njnt) if model.jnt_bodyid[j] == model.body(f"mass{i}").id
+        )
         assert model.jnt_limited[joint]
         assert max(abs(model.jnt_range[joint])) + bead <= R
         assert model.body_parentid[model.body(f"mass{i}").id] == sphere

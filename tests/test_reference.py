@@ -111,7 +111,7 @@ def test_fig2_out_of_phase_masses_attract_until_contact(fig2_run):
     assert period_mean(sol, d, 60.0, 2 * math.pi) < 6.5
     # Samples stop before contact and the spheres never interpenetrate.
     assert sol.t[-1] < sol.contact_time and np.all(d > 4.0)
-    assert wall < 10.0   # ~0.1 s once lambdified (the symbolic derivation adds ~0.3 s)
+    assert wall < 10.0  # ~0.1 s once lambdified (the symbolic derivation adds ~0.3 s)
 
 
 def test_fig2_drift_follows_the_averaged_force_of_eq4(fig2_run):
@@ -123,17 +123,17 @@ def test_fig2_drift_follows_the_averaged_force_of_eq4(fig2_run):
     sol, _ = fig2_run
     big = added_mass(1.0, 2.0)
     a = 5.0 / (5.0 + big)
-    mean_x1x2 = 0.5 * a * a * math.cos(PHASE_FIG2)           # [x1' x2'] from Eq. 6
+    mean_x1x2 = 0.5 * a * a * math.cos(PHASE_FIG2)  # [x1' x2'] from Eq. 6
     d0 = 8.0 + a * (math.cos(PHASE_FIG2) - 1.0)
 
     def averaged(_t, y):
-        force = 6.0 * math.pi * 2.0**6 / y[0] ** 4 * mean_x1x2   # Eq. 4 (negative: attraction)
+        force = 6.0 * math.pi * 2.0**6 / y[0] ** 4 * mean_x1x2  # Eq. 4 (negative: attraction)
         return [y[1], 2.0 * force / (big + 5.0)]
 
     checkpoints = [20.0, 40.0]
     approx = solve_ivp(averaged, (0.0, 40.0), [d0, 0.0], t_eval=checkpoints, rtol=1e-10).y[0]
     d = separation(sol)
-    for t_c, d_avg in zip(checkpoints, approx):
+    for t_c, d_avg in zip(checkpoints, approx, strict=False):
         d_full = period_mean(sol, d, t_c, 2 * math.pi)
         # measured: 7.403 vs 7.371 at t = 20, 6.890 vs 6.802 at t = 40
         assert d_full < d0 - 0.1
@@ -150,20 +150,23 @@ def test_total_momentum_conserved_on_the_line(fig2_run):
     keep = sol.t <= 60.0
     P = momentum(fig2_system(), sol)[keep]
     assert P.shape == (keep.sum(), 1)
-    assert np.max(np.abs(P - P[0])) < 1e-9          # measured 4.1e-10
-    assert abs(P[0, 0]) < 1e-12                     # zero-momentum start
+    assert np.max(np.abs(P - P[0])) < 1e-9  # measured 4.1e-10
+    assert abs(P[0, 0]) < 1e-12  # zero-momentum start
 
 
 def test_total_momentum_conserved_in_the_plane(fig10_runs):
     for variant, sol in fig10_runs.items():
         P = momentum(fig10_system(variant), sol)
         assert P.shape == (sol.t.size, 2)
-        assert np.max(np.abs(P - P[0]), axis=0).max() < 1e-9, variant   # measured ~1e-13
+        assert np.max(np.abs(P - P[0]), axis=0).max() < 1e-9, variant  # measured ~1e-13
 
 
 def test_initial_state_gives_each_sphere_zero_momentum():
-    for system, p0 in [(fig2_system(), None), (fig10_system(), FIG10_P0),
-                       (compliant_system(), None)]:
+    for system, p0 in [
+        (fig2_system(), None),
+        (fig10_system(), FIG10_P0),
+        (compliant_system(), None),
+    ]:
         state = initial_state(system, p0, t0=0.3)
         assert np.max(np.abs(sphere_momenta(system, 0.3, state))) < 1e-13
 
@@ -180,8 +183,8 @@ def test_energy_conserved_with_compliant_mass():
     sol = integrate(system, np.linspace(0.0, 100 * period, 10001), state0=state0)
     assert sol.contact_time is None
     E = energy(system, sol)
-    assert E[0] == pytest.approx(0.5 * 45.0 * 0.5**2, rel=1e-14)   # all in the spring at t = 0
-    assert np.max(np.abs(E - E[0])) / E[0] < 1e-8                    # measured 2.2e-9
+    assert E[0] == pytest.approx(0.5 * 45.0 * 0.5**2, rel=1e-14)  # all in the spring at t = 0
+    assert np.max(np.abs(E - E[0])) / E[0] < 1e-8  # measured 2.2e-9
     # the compliant mass keeps oscillating with nearly its full amplitude
     assert np.max(np.abs(sol.s[-200:, 1])) > 0.45
 
@@ -191,17 +194,22 @@ def test_energy_conserved_in_the_plane_with_an_oblique_compliant_mass(variant):
     """Full planar EL equations (Eq. 12 + generalized Eq. 15): a held mass along eta (0, 1) and
     a compliant mass on an axis 40 degrees off x, spheres off any symmetry axis."""
     oblique = (math.cos(0.7), math.sin(0.7))
-    system = ReferenceSystem(rho=1.0, spheres=(
-        Sphere(R=2.0, m=0.3, mass=commanded(4.0, Hold(0.2), axis=(0.0, 1.0))),
-        Sphere(R=1.5, m=0.2, mass=InternalMass(mu=5.0, axis=oblique, k=30.0)),
-    ), planar=True, variant=variant)
+    system = ReferenceSystem(
+        rho=1.0,
+        spheres=(
+            Sphere(R=2.0, m=0.3, mass=commanded(4.0, Hold(0.2), axis=(0.0, 1.0))),
+            Sphere(R=1.5, m=0.2, mass=InternalMass(mu=5.0, axis=oblique, k=30.0)),
+        ),
+        planar=True,
+        variant=variant,
+    )
     state0 = initial_state(system, ((-3.0, 1.0), (2.5, -2.0)), compliant_s0=(0.0, 0.6))
     sol = integrate(system, np.linspace(0.0, 60.0, 3001), state0=state0)
     assert sol.contact_time is None
     E = energy(system, sol)
-    assert np.max(np.abs(E - E[0])) / E[0] < 1e-8                    # measured 1.3e-9
+    assert np.max(np.abs(E - E[0])) / E[0] < 1e-8  # measured 1.3e-9
     P = momentum(system, sol)
-    assert np.max(np.abs(P - P[0])) < 1e-9                           # measured ~1e-13
+    assert np.max(np.abs(P - P[0])) < 1e-9  # measured ~1e-13
     # the spheres really move in both directions, and the line of centres turns
     rel = sol.p[:, 1, :] - sol.p[:, 0, :]
     theta = np.arctan2(rel[:, 1], rel[:, 0])
@@ -252,9 +260,10 @@ def test_far_apart_spheres_follow_the_isolated_mechanical_connection():
 def test_planar_model_on_the_line_of_centres_reduces_to_the_line_model():
     t = np.linspace(0.0, 40.0, 801)
     line = integrate(fig2_system(planar=False), t, rtol=1e-12, atol=1e-14)
-    plane = integrate(fig2_system(planar=True), t, p0=((-4.0, 0.0), (4.0, 0.0)),
-                      rtol=1e-12, atol=1e-14)
-    assert np.max(np.abs(plane.p[:, :, 0] - line.p[:, :, 0])) < 1e-9   # measured 8e-12
+    plane = integrate(
+        fig2_system(planar=True), t, p0=((-4.0, 0.0), (4.0, 0.0)), rtol=1e-12, atol=1e-14
+    )
+    assert np.max(np.abs(plane.p[:, :, 0] - line.p[:, :, 0])) < 1e-9  # measured 8e-12
     assert np.max(np.abs(plane.v[:, :, 0] - line.v[:, :, 0])) < 1e-9
     assert np.max(np.abs(plane.p[:, :, 1])) < 1e-14
     assert np.max(np.abs(plane.v[:, :, 1])) < 1e-14
@@ -271,10 +280,14 @@ def test_eq15_internal_mass_energy_equals_the_inertial_form():
     u2 = (math.cos(math.radians(110)), math.sin(math.radians(110)))
     in1 = Sinusoid(amplitude=0.6, omega=1.7, phase=0.2)
     in2 = Sinusoid(amplitude=0.9, omega=0.8, phase=-1.0)
-    system = ReferenceSystem(rho=rho, spheres=(
-        Sphere(R=R1, m=m1, mass=commanded(mu1, in1, u1)),
-        Sphere(R=R2, m=m2, mass=commanded(mu2, in2, u2)),
-    ), planar=True)
+    system = ReferenceSystem(
+        rho=rho,
+        spheres=(
+            Sphere(R=R1, m=m1, mass=commanded(mu1, in1, u1)),
+            Sphere(R=R2, m=m2, mass=commanded(mu2, in2, u2)),
+        ),
+        planar=True,
+    )
     t = 0.9
     p = np.array([[-2.1, 0.4], [3.0, 2.7]])
     v = np.array([[0.3, -0.2], [-0.1, 0.5]])
@@ -284,21 +297,28 @@ def test_eq15_internal_mass_energy_equals_the_inertial_form():
         d = math.hypot(*diff)
         th = math.atan2(diff[1], diff[0])
         rot = np.array([[math.cos(th), math.sin(th)], [-math.sin(th), math.cos(th)]])
-        vb = vel @ rot.T                                       # Eq. 11
+        vb = vel @ rot.T  # Eq. 11
         r6 = R1**3 * R2**3
-        M = [m1 + added_mass(rho, R1) * (1 + 3 * r6 / d**6),
-             m2 + added_mass(rho, R2) * (1 + 3 * r6 / d**6)]
+        M = [
+            m1 + added_mass(rho, R1) * (1 + 3 * r6 / d**6),
+            m2 + added_mass(rho, R2) * (1 + 3 * r6 / d**6),
+        ]
         Nx = 2 * math.pi * rho * r6 / d**3
         Tx = 0.5 * M[0] * vb[0, 0] ** 2 - Nx * vb[0, 0] * vb[1, 0] + 0.5 * M[1] * vb[1, 0] ** 2
         Ty = 0.5 * M[0] * vb[0, 1] ** 2 + Nx / 2 * vb[0, 1] * vb[1, 1] + 0.5 * M[1] * vb[1, 1] ** 2
-        T_mu = sum(0.5 * mu * np.sum((vel[i] + inp.rate(t) * np.array(u)) ** 2)
-                   for i, (mu, inp, u) in enumerate([(mu1, in1, u1), (mu2, in2, u2)]))
-        return Tx + Ty + T_mu                                  # Eq. 12 + Eq. 15
+        T_mu = sum(
+            0.5 * mu * np.sum((vel[i] + inp.rate(t) * np.array(u)) ** 2)
+            for i, (mu, inp, u) in enumerate([(mu1, in1, u1), (mu2, in2, u2)])
+        )
+        return Tx + Ty + T_mu  # Eq. 12 + Eq. 15
 
     sol = ReferenceSolution(
-        t=np.array([t]), p=p[None], v=v[None],
+        t=np.array([t]),
+        p=p[None],
+        v=v[None],
         s=np.array([[in1.value(t), in2.value(t)]]),
-        s_dot=np.array([[in1.rate(t), in2.rate(t)]]), contact_time=None,
+        s_dot=np.array([[in1.rate(t), in2.rate(t)]]),
+        contact_time=None,
     )
     assert energy(system, sol)[0] == pytest.approx(lagrangian(v), rel=1e-13)
     state = np.concatenate([p.ravel(), v.ravel()])
@@ -320,11 +340,14 @@ def test_eq15_internal_mass_energy_equals_the_inertial_form():
 
 def _negated(system: ReferenceSystem) -> ReferenceSystem:
     """x -> -x for the (x-axis, sinusoidal) inputs: every commanded displacement changes sign."""
+
     def flip(sph: Sphere) -> Sphere:
         inp = sph.mass.input
-        neg = Sinusoid(amplitude=-inp.amplitude, omega=inp.omega, phase=inp.phase,
-                       offset=-inp.offset)
+        neg = Sinusoid(
+            amplitude=-inp.amplitude, omega=inp.omega, phase=inp.phase, offset=-inp.offset
+        )
         return replace(sph, mass=replace(sph.mass, input=neg))
+
     return replace(system, spheres=tuple(flip(sph) for sph in system.spheres))
 
 
@@ -376,14 +399,18 @@ def test_lamb_variant_is_irrelevant_along_the_line_of_centres():
 
 def test_lamb_variant_changes_motion_across_the_line_of_centres(fig10_runs):
     gap = np.max(np.abs(fig10_runs["paper"].p - fig10_runs["lamb"].p))
-    assert gap > 1e-4                                   # measured 1.4e-3 at t = 20
+    assert gap > 1e-4  # measured 1.4e-3 at t = 20
     # The pure perpendicular case of Sec. III.A (eta along inertial y) differs too.
     eta = (0.0, 1.0)
-    spheres = (Sphere(R=2.0, m=0.0, mass=commanded(5.0, Sinusoid(omega=1.5), eta)),
-               Sphere(R=2.0, m=0.0, mass=commanded(5.0, Sinusoid(omega=1.5, phase=0.5), eta)))
+    spheres = (
+        Sphere(R=2.0, m=0.0, mass=commanded(5.0, Sinusoid(omega=1.5), eta)),
+        Sphere(R=2.0, m=0.0, mass=commanded(5.0, Sinusoid(omega=1.5, phase=0.5), eta)),
+    )
     t = np.linspace(0.0, 20.0, 201)
-    runs = [integrate(ReferenceSystem(1.0, spheres, True, v), t, p0=((-4.0, 0.0), (4.0, 0.0)))
-            for v in ("paper", "lamb")]
+    runs = [
+        integrate(ReferenceSystem(1.0, spheres, True, v), t, p0=((-4.0, 0.0), (4.0, 0.0)))
+        for v in ("paper", "lamb")
+    ]
     assert np.max(np.abs(runs[0].p - runs[1].p)) > 1e-4
 
 
@@ -395,16 +422,19 @@ def test_lamb_variant_changes_motion_across_the_line_of_centres(fig10_runs):
 def test_rate_jump_at_a_switch_conserves_generalized_momenta():
     # cos t -> cos(2t - pi/2) at t = pi/2: the position is continuous, the rate jumps -1 -> -2.
     inp = Switched(Sinusoid(), Sinusoid(omega=2.0, phase=-math.pi / 2), t_switch=math.pi / 2)
-    system = replace(fig2_system(), spheres=(
-        Sphere(R=2.0, m=0.0, mass=commanded(5.0, inp)), fig2_system().spheres[1]))
+    system = replace(
+        fig2_system(),
+        spheres=(Sphere(R=2.0, m=0.0, mass=commanded(5.0, inp)), fig2_system().spheres[1]),
+    )
     t_switch = math.pi / 2
     t = np.sort(np.append(np.linspace(0.0, 10.0, 1001), t_switch))
     sol = integrate(system, t)
     P = momentum(system, sol)
     assert np.max(np.abs(P - P[0])) < 1e-9
     # The same run with the first piece only, up to the switch: the left limit there.
-    before = replace(system, spheres=(
-        Sphere(R=2.0, m=0.0, mass=commanded(5.0, Sinusoid())), system.spheres[1]))
+    before = replace(
+        system, spheres=(Sphere(R=2.0, m=0.0, mass=commanded(5.0, Sinusoid())), system.spheres[1])
+    )
     pre = integrate(before, t[t <= t_switch])
     k = np.searchsorted(sol.t, t_switch)
     assert sol.t[k] == t_switch and np.array_equal(pre.p[:-1], sol.p[:k])
@@ -417,8 +447,9 @@ def test_rate_jump_at_a_switch_conserves_generalized_momenta():
     p_right = sphere_momenta(system, t_switch, state(sol, k))
     assert np.allclose(p_left, p_right, rtol=0.0, atol=1e-12)
     # ... so sphere 1's velocity jumps by about -a * (rate jump) = -0.23 * (-1).
-    assert sol.v[k, 0, 0] - pre.v[-1, 0, 0] == pytest.approx(5.0 / (5.0 + added_mass(1, 2)),
-                                                             rel=0.05)
+    assert sol.v[k, 0, 0] - pre.v[-1, 0, 0] == pytest.approx(
+        5.0 / (5.0 + added_mass(1, 2)), rel=0.05
+    )
 
 
 def test_contact_ends_the_run():
@@ -449,24 +480,41 @@ def _one(**mass) -> Sphere:
     return Sphere(R=1.0, m=0.0, mass=InternalMass(**mass))
 
 
-@pytest.mark.parametrize("build, field", [
-    (lambda: ReferenceSystem(0.0, (_one(mu=1.0, input=Hold()),) * 2, False), "rho"),
-    (lambda: ReferenceSystem(-1.0, (_one(mu=1.0, input=Hold()),) * 2, False), "rho"),
-    (lambda: ReferenceSystem(1.0, (Sphere(0.0, 0.0, InternalMass(1.0, input=Hold())),) * 2,
-                             False), "R"),
-    (lambda: ReferenceSystem(1.0, (Sphere(1.0, -1.0, InternalMass(1.0, input=Hold())),) * 2,
-                             False), ".m"),
-    (lambda: ReferenceSystem(1.0, (_one(mu=-1.0, input=Hold()),) * 2, False), "mu"),
-    (lambda: ReferenceSystem(1.0, (_one(mu=1.0, k=-1.0),) * 2, False), "k"),
-    (lambda: ReferenceSystem(1.0, (_one(mu=1.0, c=-1.0),) * 2, False), ".c"),
-    (lambda: ReferenceSystem(1.0, (_one(mu=1.0, input=Hold(), k=2.0),) * 2, False), "k"),
-    (lambda: ReferenceSystem(1.0, (_one(mu=1.0, input=Hold()),) * 2, False, "milne"),
-     "variant"),
-    (lambda: ReferenceSystem(1.0, (_one(mu=1.0, input=Hold(), axis=(0.0, 1.0)),) * 2, False),
-     "axis"),
-    (lambda: ReferenceSystem(1.0, (_one(mu=1.0, input=Hold(), axis=(1.0, 1.0)),) * 2, True),
-     "axis"),
-])
+@pytest.mark.parametrize(
+    "build, field",
+    [
+        (lambda: ReferenceSystem(0.0, (_one(mu=1.0, input=Hold()),) * 2, False), "rho"),
+        (lambda: ReferenceSystem(-1.0, (_one(mu=1.0, input=Hold()),) * 2, False), "rho"),
+        (
+            lambda: ReferenceSystem(
+                1.0, (Sphere(0.0, 0.0, InternalMass(1.0, input=Hold())),) * 2, False
+            ),
+            "R",
+        ),
+        (
+            lambda: ReferenceSystem(
+                1.0, (Sphere(1.0, -1.0, InternalMass(1.0, input=Hold())),) * 2, False
+            ),
+            ".m",
+        ),
+        (lambda: ReferenceSystem(1.0, (_one(mu=-1.0, input=Hold()),) * 2, False), "mu"),
+        (lambda: ReferenceSystem(1.0, (_one(mu=1.0, k=-1.0),) * 2, False), "k"),
+        (lambda: ReferenceSystem(1.0, (_one(mu=1.0, c=-1.0),) * 2, False), ".c"),
+        (lambda: ReferenceSystem(1.0, (_one(mu=1.0, input=Hold(), k=2.0),) * 2, False), "k"),
+        (
+            lambda: ReferenceSystem(1.0, (_one(mu=1.0, input=Hold()),) * 2, False, "milne"),
+            "variant",
+        ),
+        (
+            lambda: ReferenceSystem(1.0, (_one(mu=1.0, input=Hold(), axis=(0.0, 1.0)),) * 2, False),
+            "axis",
+        ),
+        (
+            lambda: ReferenceSystem(1.0, (_one(mu=1.0, input=Hold(), axis=(1.0, 1.0)),) * 2, True),
+            "axis",
+        ),
+    ],
+)
 def test_invalid_systems_are_rejected(build, field):
     with pytest.raises(ValueError, match=field):
         build()
@@ -478,7 +526,7 @@ def test_overlapping_or_bad_starts_are_rejected():
     with pytest.raises(ValueError, match="overlap"):
         initial_state(line, (-1.0, 1.0))
     with pytest.raises(ValueError, match="overlap"):
-        integrate(line, [0.0, 1.0], p0=(0.0, 4.0))             # touching: d = R1 + R2
+        integrate(line, [0.0, 1.0], p0=(0.0, 4.0))  # touching: d = R1 + R2
     with pytest.raises(ValueError, match="overlap"):
         integrate(ReferenceSystem(1.0, (s, s), True), [0.0, 1.0], p0=((0, 0), (2.0, 2.0)))
     with pytest.raises(ValueError, match="p0"):
