@@ -1,0 +1,135 @@
+"""MuJoCo with the fluid plugin against the independent full-Lagrangian reference.
+
+Numbers (issue 2): Fig. 2 max sphere-position error over [0, 60] <= 2e-4 at the default timestep
+for Euler and RK4; error falling at least in proportion to the timestep; commanded masses within
+1e-4 of their inputs; total momentum drift <= 1e-4; energy without secular drift over 100
+periods of the compliant mass; Fig. 10 (planar) error <= 1e-3 over [0, 40].
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from comparisons import reference
+from comparisons.inputs import Hold
+from comparisons.mujoco_rollout import Rollout, initial_state, rollout
+from comparisons.paper_inputs import fig2_inputs, fig10_inputs
+from comparisons.systems import reference_positions, reference_system
+from mjcf import builder
+
+SAMPLE_DT = 0.005
+
+
+def run_and_reference(config: builder.SystemConfig, inputs, t_end: float, **kw):
+    model = builder.build_model(config)
+    every = max(1, int(round(SAMPLE_DT / config.timestep)))
+    run = rollout(model, inputs, t_end, sample_every=every, **kw)
+    sol = reference.integrate(
+        reference_system(config, inputs), run.t, p0=reference_positions(config)
+    )
+    return run, sol
+
+
+def position_error(run: Rollout, sol: reference.ReferenceSolution) -> float:
+    dim = sol.p.shape[2]
+    return float(np.abs(run.centres[:, :, :dim] - sol.p).max())
+
+
+@pytest.fixture(scope="module", params=["euler", "rk4"])
+def fig2(request):
+    config = builder.line(integrator=request.param)
+    assert config.timestep == builder.DEFAULT_TIMESTEP
+    run, sol = run_and_reference(config, fig2_inputs(), 60.0, record_invariants=True)
+    return request.param, run, sol
+
+
+def test_fig2_matches_the_reference(fig2) -> None:
+    integrator, run, sol = fig2
+    assert run.t[-1] == pytest.approx(60.0) and run.contact_time is None
+    error = position_error(run, sol)
+    print(f"fig2 {integrator}: max position error {error:.3g}")
+    assert error <= 2e-4
+    # and the physics is there to be matched: the spheres attract (Lamb, Fig. 2)
+    assert run.separation[-1] < 6.0
+
+
+def test_commanded_masses_follow_their_inputs(fig2) -> None:
+    _, run, _ = fig2
+    for k, joint in enumerate(run.commanded):
+        assert np.abs(run.joint(joint) - run.ctrl_target[:, k]).max() <= 1e-4
+
+
+def test_total_momentum_is_conserved(fig2) -> None:
+    _, run, sol = fig2
+    drift = np.abs(run.momentum - run.momentum[0]).max()
+    assert drift <= 1e-4
+    # the reference's own momentum agrees with MuJoCo's definition (shells + fluid + masses)
+    np.testing.assert_allclose(
+        run.momentum[0, 0],
+        reference.momentum(reference_system(builder.line(), fig2_inputs()), sol)[0, 0],
+        atol=1e-6,
+    )
+
+
+@pytest.mark.parametrize(
+    "integrator, steps",
+    [
+        # Euler is first order: its own error halves with the timestep.
+        ("euler", (5e-4, 2.5e-4, 1.25e-4)),
+        # RK4 from a coarse step: here the servo's tracking error, ~ |xi''| / omega^2 with
+        # omega h fixed, sets the floor and falls as h^2 (RK4's own error falls as h^4).
+        ("rk4", (4e-3, 2e-3, 1e-3)),
+    ],
+)
+def test_error_falls_with_the_timestep(integrator: str, steps) -> None:
+    """Halving the timestep twice (the servo stiffens with it) cuts the error at least as much."""
+    errors = []
+    for h in steps:
+        config = builder.line(integrator=integrator, timestep=h)
+        run, sol = run_and_reference(config, fig2_inputs(), 10.0)
+        errors.append(position_error(run, sol))
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    print(f"{integrator}: errors {errors}, ratios {ratios}")
+    assert min(ratios) >= 2.0 * 0.97  # in proportion to h, within 3 % of the asymptote
+
+
+def test_energy_has_no_secular_drift() -> None:
+    """No input (xi1 held), compliant mass released from 0.5: 100 periods of its oscillation."""
+    config = builder.line_compliant()
+    model = builder.build_model(config)
+    data = mujoco.MjData(model)
+    inputs = {"xi1": Hold(0.0)}
+    initial_state(model, data, inputs, displaced={"xi2": 0.5})
+    mu, M = 5.0, 2.0 / 3.0 * math.pi * 2.0**3
+    period = 2 * math.pi / math.sqrt(45.0 / (mu * M / (mu + M)))
+    every = 10
+    run = rollout(
+        model, inputs, 100 * period, data=data, sample_every=every, record_invariants=True
+    )
+    E = run.energy
+    relative = np.abs(E / E[0] - 1.0)
+    n10 = int(10 * period / (every * config.timestep))
+    secular = abs(E[-n10:].mean() / E[:n10].mean() - 1.0)
+    print(
+        f"energy: max relative deviation {relative.max():.3g}, first/last 10 periods {secular:.3g}"
+    )
+    assert relative.max() <= 5e-3
+    assert secular <= 1e-3
+    # the spring really exchanges energy with the fluid and the spheres all along
+    assert np.ptp(run.joint("xi2")[-n10:]) > 0.5
+
+
+@pytest.mark.parametrize("integrator", ["euler", pytest.param("rk4", marks=pytest.mark.slow)])
+def test_planar_fig10_matches_the_reference(integrator: str) -> None:
+    config = builder.planar(integrator=integrator)
+    run, sol = run_and_reference(config, fig10_inputs(), 40.0)
+    error = position_error(run, sol)
+    print(f"fig10 {integrator}: max position error {error:.3g}")
+    assert error <= 1e-3
+    # the spheres leave the diagonal: motion across the line of centres is in play (Eq. 14)
+    centre_line = run.centres[-1, 1, :2] - run.centres[-1, 0, :2]
+    assert abs(math.atan2(centre_line[1], centre_line[0]) - math.pi / 4) > 1e-3
