@@ -1,0 +1,44 @@
+# The only commands a new user needs:  make results   and   make test
+# Everything is installed from PyPI into .venv (created on first use, refreshed when
+# pyproject.toml changes).
+
+SHELL   := /bin/bash
+PYTHON  ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
+VENV    := .venv
+PY      := $(VENV)/bin/python
+STAMP   := $(VENV)/.installed
+
+# Headless rendering for MuJoCo / dm_control; override with e.g. `make results MUJOCO_GL=osmesa`.
+MUJOCO_GL ?= egl
+export MUJOCO_GL
+
+.PHONY: results test test-slow mjcf env FORCE
+
+results: $(STAMP)
+	$(PY) -m comparisons --out results
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+	$(VENV)/bin/ruff check .
+
+# pytest exits 5 when no test is selected (no slow tests yet); that is not a failure here.
+test-slow: $(STAMP)
+	$(PY) -m pytest -q -m slow || [ $$? -eq 5 ]
+
+mjcf: $(STAMP)
+	$(PY) scripts/generate_mjcf.py
+
+env: $(STAMP)
+
+# (Re)install when pyproject.toml is newer than the stamp, or when .venv/bin/python is missing;
+# the venv itself is only created when its interpreter is missing.
+$(STAMP): pyproject.toml $(if $(wildcard $(PY)),,FORCE)
+	@if [ ! -x $(PY) ]; then \
+	  test -n "$(PYTHON)" || { echo "error: neither python3.11 nor python3 found" >&2; exit 1; }; \
+	  echo "$(PYTHON) -m venv $(VENV)"; \
+	  $(PYTHON) -m venv $(VENV); \
+	fi
+	$(PY) -m pip install -e '.[test]'
+	touch $@
+
+FORCE:
