@@ -171,3 +171,59 @@ def test_models_compile_while_a_plugin_is_installed() -> None:
             direct = mujoco.MjModel.from_xml_path(str(mjcf.path("perpendicular")))
         assert mujoco.get_mjcb_passive() is not None
     assert other.nq == 6 and built.nq == 4 and direct.nq == 6
+
+
+def test_spheres_collide_through_contact_and_forces_stay_finite() -> None:
+    """Driven together, the spheres meet in MuJoCo contact, do not pass, and bounce apart."""
+    from hydro_plugin.state import linear_momentum
+
+    model = mjcf.load("line")
+    data = mujoco.MjData(model)
+    data.qvel[model.joint("x1").dofadr[0]] = 1.0
+    data.qvel[model.joint("x2").dofadr[0]] = -1.0
+    contact = 4.0  # R1 + R2
+    separations = []
+    with hydro_plugin.installed(model):
+        p0 = linear_momentum(model, data)
+        for _ in range(8000):  # 4 s: they meet at t ~ 2
+            mujoco.mj_step(model, data)
+            separations.append(data.qpos[model.joint("x2").qposadr[0]] - data.qpos[0])
+        assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qfrc_passive))
+        np.testing.assert_allclose(linear_momentum(model, data), p0, atol=1e-6)
+    separations = np.array(separations)
+    assert separations.min() > 0.97 * contact  # soft contact overlaps a little, never passes
+    assert separations.min() < 1.001 * contact  # they did touch
+    assert separations[-1] > separations.min() + 0.1  # and came apart again
+
+
+def test_a_third_sphere_added_in_mjcf_joins_the_fluid() -> None:
+    """No code change: a body listed in hydro/spheres is a fluid sphere; momentum is conserved."""
+    from hydro_plugin.state import linear_momentum
+
+    spec = builder.build_spec(builder.planar())
+    body = spec.worldbody.add_body(name="sphere3", pos=[0.0, 6.0, 0.0])
+    body.add_joint(name="x3", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    body.add_joint(name="y3", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.0, 0, 0])
+    body.mass = 2.0 / 3.0 * math.pi * 1.0**3  # hollow: the isolated added mass only
+    body.ipos = [0, 0, 0]
+    body.inertia = [0.4 * body.mass] * 3
+    body.explicitinertial = True
+    spec.text("hydro/spheres").data = "sphere1 sphere2 sphere3"
+    with hydro_plugin.suspended():
+        model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qvel[model.joint("y3").dofadr[0]] = -0.5
+    with hydro_plugin.installed(model) as plugin:
+        assert len(plugin.fluid.spheres) == 3
+        p0 = linear_momentum(model, data)
+        for _ in range(2000):
+            mujoco.mj_step(model, data)
+        # Euler is first order in momentum too: 5e-6 drift on |p| = 1.1 measured here
+        np.testing.assert_allclose(linear_momentum(model, data), p0, atol=2e-5)
+    # the third sphere moved the others through the fluid
+    bare = mujoco.MjData(model)
+    bare.qvel[model.joint("y3").dofadr[0]] = -0.5
+    for _ in range(2000):
+        mujoco.mj_step(model, bare)
+    assert np.abs(bare.qpos - data.qpos).max() > 1e-4
