@@ -1,0 +1,72 @@
+"""The main job: ``python -m comparisons [--out results] [--scenario NAME ...]``.
+
+Runs the paper's scenarios on MuJoCo with the fluid plugin and on the reference, writes one PNG
+per figure, ``report.md`` and ``metrics.json`` to the output directory, and exits with status 1
+when a comparison falls outside its stated tolerance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+from tqdm import tqdm  # noqa: E402
+
+from comparisons.report import write_metrics, write_report  # noqa: E402
+from comparisons.scenarios import SCENARIOS  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m comparisons",
+        description="Reproduce the paper's scenarios on MuJoCo and compare with the reference.",
+    )
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
+    parser.add_argument(
+        "--scenario",
+        action="append",
+        choices=sorted(SCENARIOS),
+        help="run only this scenario (repeatable); default: all",
+    )
+    parser.add_argument("--list", action="store_true", help="list the scenarios and exit")
+    args = parser.parse_args(argv)
+    if args.list:
+        for name, fn in SCENARIOS.items():
+            print(f"{name}: {(fn.__doc__ or '').strip().splitlines()[0]}")
+        return 0
+    names = args.scenario or list(SCENARIOS)
+    args.out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    results = []
+    with tqdm(total=len(names), unit="scenario", dynamic_ncols=True) as bar:
+        for name in names:
+            bar.set_description(name)
+            last = [0.0]
+
+            def progress(fraction: float, last: list[float] = last) -> None:
+                bar.update(fraction - last[0])
+                last[0] = fraction
+
+            result = SCENARIOS[name](args.out, progress)
+            bar.update(1.0 - last[0])
+            results.append(result)
+    elapsed = time.perf_counter() - start
+    write_metrics(results, args.out / "metrics.json")
+    write_report(results, args.out / "report.md", elapsed)
+    failed = [(r.name, m) for r in results for m in r.metrics.values() if not m.ok]
+    for r in results:
+        for m in r.metrics.values():
+            flag = "ok " if m.ok else "FAIL"
+            print(f"[{flag}] {r.name}: {m.description} = {m.value:.3g} (<= {m.tolerance:.3g})")
+    print(f"wrote {args.out / 'report.md'} and {args.out / 'metrics.json'} in {elapsed:.0f} s")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,516 @@
+"""The paper's figures as named scenarios: MuJoCo rollout, reference, averaged model, Bode plots.
+
+Each scenario function takes an output directory (and an optional progress callback and time
+scale) and returns a :class:`ScenarioResult`: its metrics, each with the tolerance it must meet,
+the figure it drew, and the JSON-ready samples for ``results/metrics.json``. Trajectory samples
+are taken every 0.5 s from t = 0. Curves: MuJoCo solid, reference dashed, averaged dotted.
+
+``horizon`` scales every scenario's simulated time (1.0 = the paper's horizons; the test suite
+runs short horizons); tolerances do not change with it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from comparisons import reference, transfer
+from comparisons.averaged import averaged
+from comparisons.inputs import Input, Sinusoid, continuous_switch
+from comparisons.mujoco_rollout import Rollout, rollout
+from comparisons.paper_inputs import fig2_inputs, fig10_inputs
+from comparisons.systems import reference_positions, reference_system
+from mjcf import builder
+
+JSON_DT = 0.5  # seconds between the samples written to metrics.json
+COLOURS = ("tab:blue", "tab:orange")
+
+
+@dataclass
+class Metric:
+    """A measured number and the bound it must meet (value <= tolerance)."""
+
+    value: float
+    tolerance: float
+    description: str
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.isfinite(self.value) and self.value <= self.tolerance)
+
+
+@dataclass
+class ScenarioResult:
+    name: str
+    title: str
+    metrics: dict[str, Metric]
+    figure: Path | None
+    data: dict[str, object]
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return all(m.ok for m in self.metrics.values())
+
+
+Progress = Callable[[float], None] | None
+
+
+# ------------------------------------------------------------------------------ trajectories
+
+
+@dataclass
+class Trajectories:
+    """The three models of one scenario, sampled on the MuJoCo run's times."""
+
+    config: builder.SystemConfig
+    inputs: Mapping[str, Input]
+    mujoco: Rollout
+    reference: reference.ReferenceSolution
+    averaged: object | None  # comparisons.averaged.AveragedSolution
+
+    @property
+    def planar(self) -> bool:
+        return self.reference.p.shape[2] == 2
+
+
+def _simulate(
+    config: builder.SystemConfig,
+    inputs: Mapping[str, Input],
+    t_end: float,
+    progress: Progress,
+    with_averaged: bool = True,
+) -> Trajectories:
+    model = builder.build_model(config)
+    every = max(1, int(round(0.05 / config.timestep)))
+    run = rollout(model, inputs, t_end, sample_every=every, progress=progress)
+    sol = reference.integrate(
+        reference_system(config, inputs), run.t, p0=reference_positions(config)
+    )
+    avg = averaged(config, inputs, run.t) if with_averaged else None
+    return Trajectories(config, inputs, run, sol, avg)
+
+
+def max_position_error(tr: Trajectories, t_max: float) -> float:
+    """max |p_MuJoCo - p_reference| over samples with t <= t_max (both runs still going)."""
+    n = min(len(tr.reference.t), len(tr.mujoco.t))
+    dim = tr.reference.p.shape[2]
+    mask = tr.mujoco.t[:n] <= t_max + 1e-9
+    return float(np.abs(tr.mujoco.centres[:n, :, :dim][mask] - tr.reference.p[:n][mask]).max())
+
+
+def separation_error(tr: Trajectories, d_min: float) -> tuple[float, float]:
+    """Averaged vs reference separation error while the reference separation stays >= d_min.
+
+    Returns (max error, time the reference separation first fell below d_min).
+    """
+    d_ref = np.linalg.norm(tr.reference.p[:, 1] - tr.reference.p[:, 0], axis=-1)
+    d_avg = tr.averaged.separation
+    n = min(len(d_ref), len(d_avg))
+    below = np.flatnonzero(d_ref[:n] < d_min)
+    end = below[0] if below.size else n
+    return float(np.abs(d_avg[:end] - d_ref[:end]).max()), float(tr.reference.t[end - 1])
+
+
+def _samples(t: np.ndarray, p: np.ndarray, planar: bool) -> dict[str, list[float]]:
+    times = np.arange(0.0, t[-1] + 1e-9, JSON_DT)
+    out: dict[str, list[float]] = {}
+    for k, axis in enumerate(("x", "y") if planar else ("x",)):
+        for i in range(2):
+            out[f"{axis}{i + 1}"] = np.interp(times, t, p[:, i, k]).tolist()
+    return out
+
+
+def _parameters(config: builder.SystemConfig, inputs: Mapping[str, Input]) -> dict[str, object]:
+    return {
+        "rho": config.rho,
+        "variant": config.variant,
+        "timestep": config.timestep,
+        "integrator": config.integrator,
+        "spheres": [
+            {
+                "R": s.R,
+                "m": s.m,
+                "mu": s.mass.mu,
+                "position": list(s.position),
+                "mass_axis": s.mass.axis,
+                "commanded": s.mass.commanded,
+                "k": s.mass.k,
+                "damping": s.mass.damping,
+            }
+            for s in config.spheres
+        ],
+        "inputs": {name: repr(inp) for name, inp in inputs.items()},
+    }
+
+
+def _trajectory_data(tr: Trajectories) -> dict[str, object]:
+    t_end = tr.mujoco.t[-1]
+    data: dict[str, object] = {
+        "t": np.arange(0.0, t_end + 1e-9, JSON_DT).tolist(),
+        "mujoco": _samples(tr.mujoco.t, tr.mujoco.centres, tr.planar),
+        "reference": _samples(tr.reference.t, tr.reference.p, tr.planar),
+        "parameters": _parameters(tr.config, tr.inputs),
+        "initial_state": {
+            "joints": list(tr.mujoco.joint_names),
+            "qpos": tr.mujoco.qpos[0].tolist(),
+            "qvel": tr.mujoco.qvel[0].tolist(),
+        },
+        "contact_time": {
+            "mujoco": tr.mujoco.contact_time,
+            "reference": tr.reference.contact_time,
+        },
+    }
+    if tr.averaged is not None:
+        data["averaged"] = _samples(tr.averaged.t, tr.averaged.p, tr.planar)
+        data["contact_time"]["averaged"] = tr.averaged.contact_time
+    return data
+
+
+def _contact_notes(tr: Trajectories) -> list[str]:
+    notes = []
+    for name, t in (
+        ("MuJoCo", tr.mujoco.contact_time),
+        ("reference", tr.reference.contact_time),
+        ("averaged model", None if tr.averaged is None else tr.averaged.contact_time),
+    ):
+        if t is not None:
+            notes.append(f"{name}: spheres touch at t = {t:.2f} (the run stops there)")
+    return notes
+
+
+def _plot_line(ax, tr: Trajectories) -> None:
+    for i, colour in enumerate(COLOURS):
+        ax.plot(
+            tr.mujoco.t,
+            tr.mujoco.centres[:, i, 0],
+            color=colour,
+            lw=1.0,
+            label=f"$x_{i + 1}$ MuJoCo",
+        )
+        ax.plot(
+            tr.reference.t,
+            tr.reference.p[:, i, 0],
+            "--",
+            color="k",
+            lw=0.7,
+            label="reference" if i == 0 else None,
+        )
+        if tr.averaged is not None:
+            ax.plot(
+                tr.averaged.t,
+                tr.averaged.p[:, i, 0],
+                ":",
+                color="tab:red",
+                lw=1.0,
+                label="averaged" if i == 0 else None,
+            )
+    ax.set_xlabel("t")
+    ax.set_ylabel("sphere centre x")
+    ax.legend(loc="best", fontsize=7)
+
+
+def _plot_plane(ax, tr: Trajectories) -> None:
+    for i, colour in enumerate(COLOURS):
+        ax.plot(
+            tr.mujoco.centres[:, i, 0],
+            tr.mujoco.centres[:, i, 1],
+            color=colour,
+            lw=0.8,
+            label=f"sphere {i + 1} MuJoCo",
+        )
+        ax.plot(
+            tr.reference.p[:, i, 0],
+            tr.reference.p[:, i, 1],
+            "--",
+            color="k",
+            lw=0.6,
+            label="reference" if i == 0 else None,
+        )
+        if tr.averaged is not None:
+            ax.plot(
+                tr.averaged.slow[:, i, 0],
+                tr.averaged.slow[:, i, 1],
+                ":",
+                color="tab:red",
+                lw=1.2,
+                label="averaged (slow part)" if i == 0 else None,
+            )
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.legend(loc="best", fontsize=7)
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 2: both masses commanded, xi1 = cos t, xi2 = cos(t - 11 pi/12): attraction."""
+    import matplotlib.pyplot as plt
+
+    tr = _simulate(builder.line(), fig2_inputs(), 100.0 * horizon, progress)
+    error = max_position_error(tr, 60.0)
+    avg_error, avg_until = separation_error(tr, d_min=6.0)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    _plot_line(ax, tr)
+    ax.set_title("Fig. 2: attraction with both masses commanded")
+    return ScenarioResult(
+        name="fig2",
+        title="Fig. 2 - attraction with both masses commanded",
+        metrics={
+            "mujoco_vs_reference": Metric(
+                error, 2e-4, "MuJoCo vs reference: max position error, t <= 60"
+            ),
+            "averaged_vs_reference": Metric(
+                avg_error,
+                0.25,
+                f"averaged vs reference: max separation error while d >= 6 (t <= {avg_until:.0f})",
+            ),
+        },
+        figure=_save(fig, out / "fig2.png"),
+        data=_trajectory_data(tr),
+        notes=_contact_notes(tr)
+        + [
+            "The averaged model (Eqs. 4, 6) starts its slow motion at the oscillation centres "
+            "implied by the zero-momentum start and moves each sphere with inertia M_i + mu_i; "
+            "it departs from the full model as the spheres near contact, where Eq. 4's "
+            "small-amplitude and far-field assumptions fail."
+        ],
+    )
+
+
+#: Fig. 5's switch from 3.2 rad/s (attraction) to 2 rad/s (repulsion); the paper gives none.
+FIG5_SWITCH = 20.0
+
+
+def fig5_inputs() -> dict[str, Input]:
+    """Fig. 5: xi1 at 3.2 rad/s, then 2 rad/s from FIG5_SWITCH (position and rate continuous)."""
+    return {"xi1": continuous_switch(Sinusoid(1.0, 3.2), 2.0, FIG5_SWITCH)}
+
+
+def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 5: one commanded mass (mu1 = 20, mu2 = 5, k = 45): attraction, then repulsion."""
+    import matplotlib.pyplot as plt
+
+    config = builder.line_compliant(mu=(20.0, 5.0), k=45.0)
+    tr = _simulate(config, fig5_inputs(), 100.0 * horizon, progress)
+    xi2 = tr.mujoco.joint("xi2")
+    reach = (1.0 - builder.MASS_RADIUS_FRACTION) * config.spheres[1].R
+    at_limit = np.flatnonzero(np.abs(xi2) >= reach - 1e-3)
+    t_limit = float(tr.mujoco.t[at_limit[0]]) if at_limit.size else None
+    t_cmp = tr.mujoco.t[-1] if t_limit is None else t_limit
+    error = max_position_error(tr, t_cmp)
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 6))
+    _plot_line(ax, tr)
+    ax.axvline(FIG5_SWITCH, color="grey", lw=0.6)
+    ax.set_title("Fig. 5: attraction at 3.2 rad/s, repulsion at 2 rad/s")
+    ref_xi2 = tr.reference.s[:, 1]
+    ax2.plot(tr.mujoco.t, tr.mujoco.joint("xi1"), color="k", lw=0.8, label=r"$\xi_1$")
+    ax2.plot(tr.mujoco.t, xi2, color="tab:green", lw=0.8, label=r"$\xi_2$ MuJoCo")
+    ax2.plot(tr.reference.t, ref_xi2, "--", color="tab:olive", lw=0.7, label=r"$\xi_2$ reference")
+    for sign in (-1, 1):
+        ax2.axhline(sign * reach, color="tab:red", lw=0.6, ls="-.")
+    ax2.set_xlim(FIG5_SWITCH - 10, FIG5_SWITCH + 10)
+    ax2.set_xlabel("t")
+    ax2.set_ylabel("internal masses")
+    ax2.legend(fontsize=7, loc="upper right")
+    d = tr.mujoco.separation
+    d_switch = float(np.interp(FIG5_SWITCH, tr.mujoco.t, d))
+    notes = _contact_notes(tr) + [
+        f"switch at t = {FIG5_SWITCH:g} s (the paper gives none); MuJoCo separation "
+        f"{d[0]:.2f} -> {d_switch:.2f} at the switch -> "
+        f"{d[-1]:.2f} at t = {tr.mujoco.t[-1]:.0f}",
+        f"compliant mass: max |xi2| = {np.abs(xi2).max():.3f}, joint range +-{reach:.2f} "
+        + (
+            f"reached at t = {t_limit:.2f}; MuJoCo and the reference (which has no limit) part "
+            "there"
+            if t_limit is not None
+            else "never reached"
+        ),
+    ]
+    return ScenarioResult(
+        name="fig5",
+        title="Fig. 5 - one commanded mass: attraction, then repulsion",
+        metrics={
+            "mujoco_vs_reference": Metric(
+                error, 2e-3, f"MuJoCo vs reference: max position error, t <= {t_cmp:.0f}"
+            ),
+            "attraction_before_switch": Metric(
+                d_switch - d[0], 0.0, "separation change before the switch (attraction: < 0)"
+            ),
+            "repulsion_after_switch": Metric(
+                d_switch - d[-1], 0.0, "minus separation change after it (repulsion: < 0)"
+            ),
+        },
+        figure=_save(fig, out / "fig5.png"),
+        data=_trajectory_data(tr),
+        notes=notes,
+    )
+
+
+def fig8_inputs() -> dict[str, Input]:
+    """Fig. 8: eta1 = cos(1.5 t) (perpendicular to the line of centres)."""
+    return {"eta1": Sinusoid(1.0, 1.5)}
+
+
+def fig8(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 8: perpendicular actuation at 1.5 rad/s from (-4, 0), (4, 0): attraction along x."""
+    import matplotlib.pyplot as plt
+
+    tr = _simulate(builder.perpendicular(), fig8_inputs(), 200.0 * horizon, progress)
+    error = max_position_error(tr, tr.mujoco.t[-1])
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    _plot_plane(ax, tr)
+    ax.set_title("Fig. 8: perpendicular actuation, attraction along x")
+    return ScenarioResult(
+        name="fig8",
+        title="Fig. 8 - perpendicular actuation",
+        metrics={
+            "mujoco_vs_reference": Metric(
+                error, 1e-3, "MuJoCo vs reference: max position error over the run"
+            )
+        },
+        figure=_save(fig, out / "fig8.png"),
+        data=_trajectory_data(tr),
+        notes=_contact_notes(tr),
+    )
+
+
+def fig10(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 10: planar, xi1 = cos 4t, xi2 = -cos 4t from (-4, -4), (4, 4): the spiral."""
+    import matplotlib.pyplot as plt
+
+    tr = _simulate(builder.planar(), fig10_inputs(), 100.0 * horizon, progress)
+    error = max_position_error(tr, min(40.0, tr.mujoco.t[-1]))
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    _plot_plane(ax, tr)
+    ax.set_title("Fig. 10: planar actuation, the spiral")
+    return ScenarioResult(
+        name="fig10",
+        title="Fig. 10 - planar actuation, the spiral",
+        metrics={
+            "mujoco_vs_reference": Metric(
+                error, 1e-3, "MuJoCo vs reference: max position error, t <= 40"
+            )
+        },
+        figure=_save(fig, out / "fig10.png"),
+        data=_trajectory_data(tr),
+        notes=_contact_notes(tr),
+    )
+
+
+# ------------------------------------------------------------------------------ Bode plots
+
+#: The stated damping of the damped Bode curves (the paper's phase peaks are finite, so its
+#: compliant mass had some damping it does not give): coefficient c of the force -c xi2'.
+BODE_DAMPING = {"fig3": 0.2, "fig4": 0.5, "fig7": 0.3}
+BODE_W = np.geomspace(0.1, 10.0, 801)
+#: Frequencies within this log-distance of the undamped zero or pole are left out of the
+#: MuJoCo-vs-analytic comparison (the response is singular or vanishes there).
+BODE_EXCLUDE = 0.02
+
+
+def bode_agreement(
+    config: builder.SystemConfig, w: np.ndarray, damping: float | None = None
+) -> tuple[float, float, dict[str, dict[str, list[float]]]]:
+    """(max relative magnitude error, max phase error, curves) of MuJoCo vs the analytic H(s)."""
+    analytic = transfer.bode(transfer.analytic_transfer(config, damping), w)
+    mujoco = transfer.bode(transfer.mujoco_transfer(config, damping), w)
+    w_z, w_p = transfer.zero_pole(config)
+    keep = (np.abs(np.log(w / w_z)) > BODE_EXCLUDE) & (np.abs(np.log(w / w_p)) > BODE_EXCLUDE)
+    mag_err = np.abs(mujoco[0][keep] / analytic[0][keep] - 1.0).max()
+    dphase = np.angle(np.exp(1j * (mujoco[1][keep] - analytic[1][keep])))
+    curves = {
+        "analytic": {"mag": analytic[0].tolist(), "phase": analytic[1].tolist()},
+        "mujoco": {"mag": mujoco[0].tolist(), "phase": mujoco[1].tolist()},
+    }
+    return float(mag_err), float(np.abs(dphase).max()), curves
+
+
+def _bode_scenario(
+    name: str, title: str, config: builder.SystemConfig, out: Path
+) -> ScenarioResult:
+    import matplotlib.pyplot as plt
+
+    damping = BODE_DAMPING[name]
+    mag_err, phase_err, curves = bode_agreement(config, BODE_W)
+    mag_err_d, phase_err_d, curves_d = bode_agreement(config, BODE_W, damping)
+    band = transfer.attraction_band(config, damping=0.0)
+    band_d = transfer.attraction_band(config, damping=damping)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    for column, (c, b, label) in enumerate(
+        ((0.0, band, "undamped"), (damping, band_d, f"damping c = {damping:g}"))
+    ):
+        transfer.plot_bode(
+            axes[0, column], axes[1, column], transfer.paper_curves(config, BODE_W, c), b
+        )
+        axes[0, column].set_title(f"{title}: {label}", fontsize=9)
+    path = _save(fig, out / f"{name}.png")
+    w_z, w_p = transfer.zero_pole(config)
+
+    def fmt(b):
+        return "none" if b is None else f"({b[0]:.4f}, {b[1]:.4f}) rad/s"
+
+    notes = [
+        f"attraction band (input frequencies where the phase offset passes a quarter period in "
+        f"the sense that attracts): undamped {fmt(band)}, edges sqrt(k/mu2) = {w_z:.4f} and the "
+        f"pole {w_p:.4f}; with c = {damping:g}: {fmt(band_d)}",
+        f"MuJoCo vs analytic, damped: magnitude {mag_err_d:.2g}, phase {phase_err_d:.2g} rad",
+        "The band is the paper's criterion (the sign of Eq. 4 / Eq. 10 cross-term forces). The "
+        "d-dependence of the effective masses adds a mean force that always attracts and is not "
+        "small here, so rollouts attract slightly below the band edge (comparisons/transfer.py).",
+    ]
+    return ScenarioResult(
+        name=name,
+        title=title,
+        metrics={
+            "magnitude": Metric(mag_err, 0.01, "MuJoCo vs analytic |H|: max relative error"),
+            "phase": Metric(phase_err, 0.02, "MuJoCo vs analytic arg H: max error (rad)"),
+        },
+        figure=path,
+        data={
+            "w": BODE_W.tolist(),
+            **curves,
+            "damped": {"damping": damping, "w": BODE_W.tolist(), **curves_d},
+            "parameters": _parameters(config, {}),
+            "attraction_band": {"undamped": band, "damped": band_d},
+            "excluded": f"|ln(w / w)| <= {BODE_EXCLUDE} around the zero {w_z} and pole {w_p}",
+        },
+        notes=notes,
+    )
+
+
+def fig3(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 3: transfer function x1' -> x2', line, mu = 5, k = 5 (resonance 1 rad/s)."""
+    return _bode_scenario("fig3", "Fig. 3 (k = 5)", builder.line_compliant(k=5.0), out)
+
+
+def fig4(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 4: transfer function x1' -> x2', line, mu = 5, k = 45 (resonance 3 rad/s)."""
+    return _bode_scenario("fig4", "Fig. 4 (k = 45)", builder.line_compliant(k=45.0), out)
+
+
+def fig7(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 7: transfer function y1' -> y2', perpendicular, mu = 20, k = 30."""
+    return _bode_scenario("fig7", "Fig. 7 (perpendicular)", builder.perpendicular(), out)
+
+
+SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
+    "fig2": fig2,
+    "fig3": fig3,
+    "fig4": fig4,
+    "fig5": fig5,
+    "fig7": fig7,
+    "fig8": fig8,
+    "fig10": fig10,
+}
