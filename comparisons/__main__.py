@@ -34,12 +34,21 @@ def main(argv: list[str] | None = None) -> int:
         choices=sorted(SCENARIOS),
         help="run only this scenario (repeatable); default: all",
     )
+    parser.add_argument(
+        "--horizon",
+        type=float,
+        default=1.0,
+        help="fraction of the paper's simulated time to run (default 1.0; e.g. 0.25 for a "
+        "quick look); tolerances do not change",
+    )
     parser.add_argument("--list", action="store_true", help="list the scenarios and exit")
     args = parser.parse_args(argv)
     if args.list:
         for name, fn in SCENARIOS.items():
             print(f"{name}: {(fn.__doc__ or '').strip().splitlines()[0]}")
         return 0
+    if not 0.0 < args.horizon <= 1.0:
+        parser.error(f"--horizon must be in (0, 1], got {args.horizon}")
     names = args.scenario or list(SCENARIOS)
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -53,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
                 bar.update(fraction - last[0])
                 last[0] = fraction
 
-            result = SCENARIOS[name](args.out, progress)
+            result = SCENARIOS[name](args.out, progress, horizon=args.horizon)
             bar.update(1.0 - last[0])
             results.append(result)
     elapsed = time.perf_counter() - start

@@ -303,7 +303,15 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     import matplotlib.pyplot as plt
 
     config = builder.line_compliant(mu=(20.0, 5.0), k=45.0)
-    tr = _simulate(config, fig5_inputs(), 100.0 * horizon, progress)
+    # never shorter than 60 s: the approach has to turn around after the switch to be seen
+    tr = _simulate(config, fig5_inputs(), max(100.0 * horizon, 60.0), progress)
+    t_end = float(tr.mujoco.t[-1])
+
+    def mean_d(t: float, period: float = np.pi) -> float:
+        """Separation averaged over the period (2 pi / 2 rad/s) centred on t."""
+        mask = np.abs(tr.mujoco.t - t) <= period / 2
+        return float(tr.mujoco.separation[mask].mean())
+
     xi2 = tr.mujoco.joint("xi2")
     reach = (1.0 - builder.MASS_RADIUS_FRACTION) * config.spheres[1].R
     at_limit = np.flatnonzero(np.abs(xi2) >= reach - 1e-3)
@@ -346,10 +354,14 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
                 error, 2e-3, f"MuJoCo vs reference: max position error, t <= {t_cmp:.0f}"
             ),
             "attraction_before_switch": Metric(
-                d_switch - d[0], 0.0, "separation change before the switch (attraction: < 0)"
+                mean_d(FIG5_SWITCH) - mean_d(3.0),
+                0.0,
+                "period-mean separation change before the switch (attraction: < 0)",
             ),
             "repulsion_after_switch": Metric(
-                d_switch - d[-1], 0.0, "minus separation change after it (repulsion: < 0)"
+                mean_d(t_end - 13.0) - mean_d(t_end - 3.0),
+                0.0,
+                "minus its change over the last 10 s (repulsion: < 0)",
             ),
         },
         figure=_save(fig, out / "fig5.png"),

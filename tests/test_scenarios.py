@@ -1,0 +1,95 @@
+"""The main job end to end (short horizons): every scenario meets its tolerances, the figures and
+the report are written, and results/metrics.json keeps its contract."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comparisons import __main__ as cli
+from comparisons import scenarios
+
+HORIZON = 0.25
+TRAJECTORY = {"fig2": False, "fig5": False, "fig8": True, "fig10": True}  # name: planar
+BODE = ("fig3", "fig4", "fig7")
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("results")
+    status = cli.main(["--out", str(out), "--horizon", str(HORIZON)])
+    assert status == 0, (out / "report.md").read_text()
+    return out
+
+
+def test_every_scenario_meets_its_tolerances(results: Path) -> None:
+    metrics = json.loads((results / "metrics.json").read_text())
+    assert set(metrics) == set(scenarios.SCENARIOS)
+    for name, entry in metrics.items():
+        for key, m in entry["metrics"].items():
+            assert m["ok"] and m["value"] <= m["tolerance"], (name, key, m)
+
+
+def test_figures_and_report(results: Path) -> None:
+    report = (results / "report.md").read_text()
+    for name in scenarios.SCENARIOS:
+        assert (results / f"{name}.png").stat().st_size > 10_000
+        assert f"![{name}]({name}.png)" in report
+    assert "| scenario | metric | value | tolerance | ok |" in report
+
+
+@pytest.mark.parametrize("name", sorted(TRAJECTORY))
+def test_metrics_json_trajectory_contract(results: Path, name: str) -> None:
+    entry = json.loads((results / "metrics.json").read_text())[name]
+    t = np.array(entry["t"])
+    np.testing.assert_allclose(t, 0.5 * np.arange(len(t)))  # every 0.5 s from 0
+    keys = ["x1", "x2"] + (["y1", "y2"] if TRAJECTORY[name] else [])
+    for model in ("mujoco", "reference", "averaged"):
+        assert sorted(entry[model]) == sorted(keys), model
+        for key in keys:
+            assert len(entry[model][key]) == len(t)
+            assert np.all(np.isfinite(entry[model][key]))
+    assert entry["parameters"]["rho"] == 1.0 and len(entry["parameters"]["spheres"]) == 2
+    assert len(entry["initial_state"]["qpos"]) == len(entry["initial_state"]["joints"])
+    # the MuJoCo and reference samples are the same motion
+    assert np.abs(np.array(entry["mujoco"]["x1"]) - np.array(entry["reference"]["x1"])).max() < 2e-3
+
+
+@pytest.mark.parametrize("name", BODE)
+def test_metrics_json_bode_contract(results: Path, name: str) -> None:
+    entry = json.loads((results / "metrics.json").read_text())[name]
+    w = np.array(entry["w"])
+    assert w[0] == pytest.approx(0.1) and w[-1] == pytest.approx(10.0)
+    for model in ("analytic", "mujoco"):
+        mag, phase = np.array(entry[model]["mag"]), np.array(entry[model]["phase"])
+        assert mag.shape == phase.shape == w.shape
+        assert np.all(mag[np.isfinite(mag)] >= 0)  # absolute magnitude, not dB
+        assert np.all(np.abs(phase) <= 2 * np.pi)  # radians
+
+
+def test_exit_status_is_1_when_a_comparison_fails(tmp_path: Path, monkeypatch) -> None:
+    def failing(out, progress=None, horizon=1.0):
+        return scenarios.ScenarioResult(
+            name="broken",
+            title="broken",
+            metrics={"e": scenarios.Metric(1.0, 0.5, "an error above its tolerance")},
+            figure=None,
+            data={},
+        )
+
+    monkeypatch.setitem(scenarios.SCENARIOS, "broken", failing)
+    monkeypatch.setattr(cli, "SCENARIOS", scenarios.SCENARIOS)
+    assert cli.main(["--out", str(tmp_path), "--scenario", "broken"]) == 1
+    assert "**NO**" in (tmp_path / "report.md").read_text()
+
+
+def test_help_and_list(capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["--help"])
+    assert exit_.value.code == 0
+    assert "--out" in capsys.readouterr().out
+    assert cli.main(["--list"]) == 0
+    assert "fig10" in capsys.readouterr().out
