@@ -3,6 +3,7 @@
     import mjcf, hydro_plugin
     model = mjcf.load("line")
     plugin = hydro_plugin.install(model)   # per model; plugin.uninstall() removes it
+    # implementation="compiled" (or "auto"): the numba callback of hydro_plugin.compiled
 
 The physics is in :mod:`hydro_plugin.lamb` (coefficients, Eqs. 3-4, 9-10) and
 :mod:`hydro_plugin.forces` (generalized forces, Eqs. 11-12); the integration scheme and
@@ -11,6 +12,7 @@ installation in :mod:`hydro_plugin.callback`; momentum, energy and initial state
 """
 
 from hydro_plugin.callback import (
+    IMPLEMENTATIONS,
     FluidPlugin,
     check_model,
     install,
@@ -22,6 +24,7 @@ from hydro_plugin.callback import (
 from hydro_plugin.fluid_model import FluidModel, FluidSphere, read_fluid_model
 
 __all__ = [
+    "IMPLEMENTATIONS",
     "FluidModel",
     "FluidPlugin",
     "FluidSphere",

@@ -32,6 +32,8 @@ model restores the previous callback.
 
 from __future__ import annotations
 
+import sys
+import warnings
 import weakref
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -53,13 +55,12 @@ PassiveCallback = Callable[[mujoco.MjModel, mujoco.MjData], None]
 class FluidPlugin:
     """The fluid forces installed on one model. Use :func:`install` to make one."""
 
+    implementation = "python"
+
     def __init__(self, model: mujoco.MjModel, fluid: FluidModel) -> None:
         self.fluid = fluid
         self._address = model._address
         self._model = weakref.ref(model)
-        self._M = np.zeros((model.nv, model.nv))
-        self._bias = np.zeros(model.nv)
-        self._xfrc = np.zeros(model.nv)
         self.ncalls = 0
 
     @property
@@ -107,26 +108,29 @@ class FluidPlugin:
             control(m, d)
         _check_finite_controls(m, d)
         mujoco.mj_fwdActuation(m, d)
-        mujoco.mj_rne(m, d, 0, self._bias)
-        f = d.qfrc_passive + d.qfrc_actuator + d.qfrc_applied - self._bias
+        # scratch is allocated per call: threads stepping this model must not share it
+        bias = np.empty(m.nv)
+        mujoco.mj_rne(m, d, 0, bias)
+        f = d.qfrc_passive + d.qfrc_actuator + d.qfrc_applied - bias
         if d.xfrc_applied.any():
             f = f + self._external(m, d)
 
-        mujoco.mj_fullM(m, d, self._M)
-        self._M += A_q
+        inertia = np.empty((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, inertia)
+        inertia += A_q
         if integrator == mujoco.mjtIntegrator.mjINT_EULER and not (
             m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP
         ):
             # MuJoCo's Euler integrates joint damping implicitly: it solves with M + h B.
-            self._M.flat[:: m.nv + 1] += m.opt.timestep * m.dof_damping
-        qacc = np.linalg.solve(self._M, f + G_q)
+            inertia.flat[:: m.nv + 1] += m.opt.timestep * m.dof_damping
+        qacc = np.linalg.solve(inertia, f + G_q)
         tau = G_q - A_q @ qacc
         if not np.all(np.isfinite(tau)):
             raise FloatingPointError(f"fluid force became non-finite at t = {d.time:.6g}: {tau}")
         d.qfrc_passive += tau
 
     def _external(self, m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
-        self._xfrc[:] = 0.0
+        qfrc = np.zeros(m.nv)
         for body in np.flatnonzero(np.any(d.xfrc_applied != 0, axis=1)):
             mujoco.mj_applyFT(
                 m,
@@ -135,9 +139,9 @@ class FluidPlugin:
                 d.xfrc_applied[body, 3:],
                 d.xipos[body],
                 int(body),
-                self._xfrc,
+                qfrc,
             )
-        return self._xfrc
+        return qfrc
 
 
 def _integrator_message(integrator: int) -> str:
@@ -235,13 +239,31 @@ def check_model(model: mujoco.MjModel) -> FluidModel:
     return fluid
 
 
-def install(model: mujoco.MjModel) -> FluidPlugin:
+def install(model: mujoco.MjModel, implementation: str = "auto") -> FluidPlugin:
     """Add the ideal-fluid forces to every simulation of `model`; returns the plugin handle.
 
     Raises ValueError naming the body or field when the model's fluid declaration is missing or
     wrong, or when the integrator is not supported. Installing twice replaces the first.
+
+    `implementation`: ``"python"`` is this module's dispatcher (the readable specification);
+    ``"compiled"`` the numba callback of :mod:`hydro_plugin.compiled` (same physics and scheme, no
+    GIL; needs numba, the ``fast`` extra; returns a ``CompiledFluidPlugin``); ``"auto"`` (default)
+    picks compiled when numba imports and nothing stands in its way, else python (see
+    :func:`_choose_implementation`). One
+    implementation serves a process at a time: asking for the other one while a different model
+    uses the first raises RuntimeError.
     """
     fluid = check_model(model)
+    if _choose_implementation(model, implementation) == "compiled":
+        from hydro_plugin import compiled
+
+        uninstall_python = _REGISTRY.get(model._address)
+        if uninstall_python is not None:
+            uninstall_python.uninstall()
+        return compiled.install(model, fluid)
+    compiled_module = _compiled_module()
+    if compiled_module is not None:
+        compiled_module.uninstall(model)
     plugin = FluidPlugin(model, fluid)
     _acquire_dispatcher()
     _REGISTRY[model._address] = plugin
@@ -254,11 +276,18 @@ def uninstall(model: mujoco.MjModel) -> None:
     plugin = _REGISTRY.get(model._address)
     if plugin is not None:
         plugin.uninstall()
+    compiled_module = _compiled_module()
+    if compiled_module is not None:
+        compiled_module.uninstall(model)
 
 
 def plugin_for(model: mujoco.MjModel) -> FluidPlugin | None:
-    """The plugin installed on `model`, or None."""
-    return _REGISTRY.get(model._address)
+    """The plugin installed on `model` (either implementation), or None."""
+    plugin = _REGISTRY.get(model._address)
+    compiled_module = _compiled_module()
+    if plugin is None and compiled_module is not None:
+        return compiled_module.plugin_for(model)
+    return plugin
 
 
 @contextmanager
@@ -283,10 +312,68 @@ def suspended() -> Iterator[None]:
 
 
 @contextmanager
-def installed(model: mujoco.MjModel) -> Iterator[FluidPlugin]:
+def installed(model: mujoco.MjModel, implementation: str = "auto") -> Iterator[FluidPlugin]:
     """Context manager: the fluid forces are active on `model` inside the block."""
-    plugin = install(model)
+    plugin = install(model, implementation)
     try:
         yield plugin
     finally:
         plugin.uninstall()
+
+
+# ------------------------------------------------------- choosing the implementation (compiled)
+
+IMPLEMENTATIONS = ("python", "compiled", "auto")
+
+
+def _compiled_module():
+    """hydro_plugin.compiled if something imported it already (this never imports numba)."""
+    return sys.modules.get("hydro_plugin.compiled")
+
+
+def _choose_implementation(model: mujoco.MjModel, implementation: str) -> str:
+    """Pick "python" or "compiled" for installing on `model` (one implementation per process).
+
+    "auto" is compiled unless numba (or the compiled module) does not import, another model uses
+    the Python implementation, or a Python passive callback is set (the compiled callback chains
+    only to C callbacks).
+    """
+    if implementation not in IMPLEMENTATIONS:
+        raise ValueError(f"implementation must be one of {IMPLEMENTATIONS}, got {implementation!r}")
+    compiled_module = _compiled_module()
+    python_others = any(address != model._address for address in _REGISTRY)
+    compiled_others = compiled_module is not None and any(
+        address != model._address for address in compiled_module._PLUGINS
+    )
+    if implementation == "python":
+        if compiled_others:
+            raise RuntimeError(
+                "the compiled fluid callback serves other models in this process; install this "
+                "one with implementation='compiled' too, or uninstall those first"
+            )
+        return "python"
+    if implementation == "auto":
+        if python_others:
+            return "python"
+        if compiled_others:
+            return "compiled"
+        try:
+            from hydro_plugin import compiled
+        except ImportError:  # no numba
+            return "python"
+        except Exception as exc:  # e.g. MuJoCo's structs not where the compiled callback reads
+            warnings.warn(f"using the Python fluid callback: {exc}", stacklevel=3)
+            return "python"
+        return "compiled" if compiled.chainable() else "python"
+    if python_others:
+        raise RuntimeError(
+            "the Python fluid callback serves other models in this process; install this one "
+            "with implementation='python' too, or uninstall those first"
+        )
+    try:
+        from hydro_plugin import compiled  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(
+            "implementation='compiled' needs numba: pip install 'coupled-spheres[fast]'"
+        ) from exc
+    return "compiled"
