@@ -38,7 +38,7 @@ $(STAMP): pyproject.toml $(if $(wildcard $(PY)),,FORCE)
 	  echo "$(PYTHON) -m venv $(VENV)"; \
 	  $(PYTHON) -m venv $(VENV); \
 	fi
-	$(PY) -m pip install -e '.[test]'
+	$(PY) -m pip install -e '.[test,fast]'
 	touch $@
 
 FORCE:

@@ -116,6 +116,7 @@ def rollout(
     record_invariants: bool = False,
     data: mujoco.MjData | None = None,
     progress: Callable[[float], None] | None = None,
+    implementation: str = "auto",
 ) -> Rollout:
     """Run `model` with the fluid plugin from the scenario initial state to `t_end`.
 
@@ -123,11 +124,12 @@ def rollout(
     every `sample_every` steps (and at the start). With `stop_at_contact`, the run ends at the
     first step where two spheres touch (centre distance <= R_i + R_j). `record_invariants` adds
     total energy and linear momentum at each sample. `progress` is called with the fraction done.
+    `implementation` picks the fluid callback (see :func:`hydro_plugin.install`).
     Raises if MuJoCo reports a warning or the state becomes non-finite.
     """
     if not t_end > 0:
         raise ValueError(f"t_end must be positive, got {t_end!r}")
-    with hydro_plugin.installed(model) as plugin, _commanding(model, inputs):
+    with hydro_plugin.installed(model, implementation) as plugin, _commanding(model, inputs):
         fluid = plugin.fluid
         if data is None:
             data = mujoco.MjData(model)

@@ -90,15 +90,19 @@ def test_a_previous_passive_callback_keeps_running_and_is_restored() -> None:
         mujoco.set_mjcb_passive(None)
 
 
-def test_unsupported_integrators_are_refused() -> None:
+@pytest.mark.parametrize(
+    "implementation", ["python", pytest.param("compiled", marks=pytest.mark.compiled)]
+)
+def test_unsupported_integrators_are_refused(implementation: str) -> None:
     model = mjcf.load("line")
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     with pytest.raises(ValueError, match="IMPLICITFAST"):
-        hydro_plugin.install(model)
+        hydro_plugin.install(model, implementation)
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    with hydro_plugin.installed(model):
+    with hydro_plugin.installed(model, implementation):
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICIT
-        with pytest.raises(RuntimeError, match="IMPLICIT"):
+        error = RuntimeError if implementation == "python" else mujoco.FatalError
+        with pytest.raises(error, match="IMPLICIT"):
             mujoco.mj_step(model, mujoco.MjData(model))
 
 

@@ -112,10 +112,17 @@ def test_spheres_that_start_overlapping() -> None:
         set_zero_sphere_momenta(model, data)
 
 
-def test_non_finite_state_during_a_run_names_the_joint() -> None:
+#: what a step-time error raises: the Python callback's own exception, or MuJoCo's FatalError
+#: carrying the compiled callback's message (it reports through mju_error).
+STEP_ERROR = {"python": FloatingPointError, "compiled": mujoco.FatalError}
+IMPLEMENTATIONS = ["python", pytest.param("compiled", marks=pytest.mark.compiled)]
+
+
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_non_finite_state_during_a_run_names_the_joint(implementation: str) -> None:
     model = mjcf.load("line")
     data = mujoco.MjData(model)
-    with hydro_plugin.installed(model):
+    with hydro_plugin.installed(model, implementation):
         mujoco.mj_step(model, data)
         data.qvel[model.joint("xi2").dofadr[0]] = math.nan
         # MuJoCo itself checks the state first: it warns and resets, it does not go on silently
@@ -124,7 +131,7 @@ def test_non_finite_state_during_a_run_names_the_joint() -> None:
         # with MuJoCo's auto-reset off, the plugin is the one that stops and names the joint
         model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         data.qvel[model.joint("xi2").dofadr[0]] = math.nan
-        with pytest.raises(FloatingPointError, match="qvel of joint 'xi2'"):
+        with pytest.raises(STEP_ERROR[implementation], match="qvel of joint 'xi2'"):
             mujoco.mj_step(model, data)
 
 
@@ -136,7 +143,8 @@ def test_rollout_stops_on_a_mujoco_warning() -> None:
         rollout(model, {}, 0.01, data=data)
 
 
-def test_non_finite_input_is_caught_in_a_rollout() -> None:
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_non_finite_input_is_caught_in_a_rollout(implementation: str) -> None:
     class Broken:
         def value(self, t: float) -> float:
             return math.nan if t > 0.01 else 0.0
@@ -149,8 +157,8 @@ def test_non_finite_input_is_caught_in_a_rollout() -> None:
 
     model = mjcf.load("line")
     inputs = {"xi1": Broken(), "xi2": fig2_inputs()["xi2"]}
-    with pytest.raises(FloatingPointError, match="ctrl of actuator 'servo_xi1'"):
-        rollout(model, inputs, 0.1)
+    with pytest.raises(STEP_ERROR[implementation], match="ctrl of actuator 'servo_xi1'"):
+        rollout(model, inputs, 0.1, implementation=implementation)
 
 
 def test_rollout_input_for_an_unknown_or_passive_joint() -> None:
