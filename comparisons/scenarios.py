@@ -338,6 +338,9 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
         f"switch at t = {FIG5_SWITCH:g} s (the paper gives none); MuJoCo separation "
         f"{d[0]:.2f} -> {d_switch:.2f} at the switch -> "
         f"{d[-1]:.2f} at t = {tr.mujoco.t[-1]:.0f}",
+        "the averaged model's passive response comes from the transfer function (Sec. II.C); "
+        "with a compliant mass its Eq. 4 force is of the order of the terms it drops, so it "
+        "repels about twice as fast as the full model after the switch",
         f"compliant mass: max |xi2| = {np.abs(xi2).max():.3f}, joint range +-{reach:.2f} "
         + (
             f"reached at t = {t_limit:.2f}; MuJoCo and the reference (which has no limit) part "
@@ -394,7 +397,13 @@ def fig8(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
         },
         figure=_save(fig, out / "fig8.png"),
         data=_trajectory_data(tr),
-        notes=_contact_notes(tr),
+        notes=_contact_notes(tr)
+        + [
+            "With a compliant mass the paper's mean force (Eq. 10) is itself of order d^-7, the "
+            "order of the terms it drops (the d-dependence of M_i, the coupled mechanical "
+            "connection): the averaged model attracts about half as fast as the full model here "
+            "(comparisons/averaged.py, near_field=True recovers it)."
+        ],
     )
 
 
@@ -417,7 +426,13 @@ def fig10(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenari
         },
         figure=_save(fig, out / "fig10.png"),
         data=_trajectory_data(tr),
-        notes=_contact_notes(tr),
+        notes=_contact_notes(tr)
+        + [
+            "The averaged model's transverse force is derived from the Eq. 12 Lagrangian: Eq. 14 "
+            "as printed is its negative for these inputs (it would turn the line of centres "
+            "counter-clockwise, against the full model) and is not equal and opposite on the two "
+            "spheres (comparisons/averaged.py, transverse='paper')."
+        ],
     )
 
 
