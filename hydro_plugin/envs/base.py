@@ -1,0 +1,370 @@
+"""dm_control plumbing shared by the coupled-sphere tasks: Physics, task base class, environment.
+
+Stepping: why every physics step is a full ``mj_step``
+-------------------------------------------------------
+The fluid plugin's exact added-mass scheme (:mod:`hydro_plugin.callback`) evaluates, inside the
+passive callback, every other smooth force *with the current ctrl* and solves the coupled system
+``(M + A_q) q'' = f + G_q``. dm_control's default ``Physics.step`` (``legacy_step=True``) finishes
+a step with ``mj_step2`` and then runs ``mj_step1`` on the new state, i.e. the passive stage of the
+next step (and with it the fluid callback) runs *before* the agent's next action is written to
+``ctrl``. ``mj_step2`` would then compute the actuator force from the new action while the fluid
+force was solved against the old one: on the first physics step of every control step the
+acceleration would not be the Lagrangian's. Two consistent fixes exist: re-run ``mj_step1`` /
+``mj_forward`` after setting the control (one extra callback evaluation, a dense solve, per
+control step), or make every physics step a plain ``mj_step`` after the action is set. We take the
+second: :class:`HydroPhysics` always steps with ``mujoco.mj_step`` (for Euler and RK4 alike), so an
+environment rollout is bit-for-bit the plain MuJoCo rollout ``ctrl = action; mj_step x
+n_sub_steps`` (tests/test_envs.py checks it). It refuses ``legacy_step=True`` with a clear error;
+:func:`make_environment` passes ``legacy_step=False``.
+
+After the ``n_sub_steps`` steps only the position stage is refreshed (``mj_kinematics``,
+``mj_comPos``, ``mj_camlight``: pure functions of ``qpos``), so that body positions used by the
+observations and by ``physics.render`` belong to the returned state; this leaves the trajectory
+untouched (``mj_step`` recomputes them anyway) and costs no fluid-callback evaluation.
+Velocity- and acceleration-dependent fields (``qacc``, ``qfrc_passive``, ...) are those of the last
+step's start, as with any ``mj_step``.
+
+Plugin lifetime
+---------------
+Each :class:`HydroPhysics` installs the fluid on its own model when it is created (also on
+``copy()`` and unpickling) and uninstalls it in :meth:`HydroPhysics.free`
+(``HydroEnvironment.close()`` frees its physics); a model that is garbage-collected loses its
+plugin anyway (``hydro_plugin.install`` registers a finalizer). Physics sharing one model
+(``copy(share_model=True)``) share one plugin, removed when the last of them is freed. Every
+physics is created inside ``hydro_plugin.suspended()`` because mujoco 4.0.1 cannot compile a model
+while a Python callback is set. The models are compiled with ``mujoco.MjModel`` directly and then
+wrapped: dm_control's own ``MjModel.from_xml_*`` keeps the last parsed model in a module global,
+which would keep that model (and its plugin) alive after its environment is dropped.
+"""
+
+from __future__ import annotations
+
+import collections
+import weakref
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_env import specs
+
+import hydro_plugin
+from hydro_plugin.fluid_model import FluidModel, sphere_centres
+from hydro_plugin.state import set_zero_sphere_momenta
+from mjcf import builder
+
+#: Default control step (s): 20 physics steps at the shipped timestep 5e-4.
+DEFAULT_CONTROL_TIMESTEP = 0.01
+#: Default episode length (s).
+DEFAULT_TIME_LIMIT = 60.0
+
+# mujoco.MjModel -> [plugin, number of HydroPhysics using it]
+_OWNERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _acquire_plugin(model: mujoco.MjModel, implementation: str) -> hydro_plugin.FluidPlugin:
+    entry = _OWNERS.get(model)
+    if entry is not None and entry[0].active:
+        entry[1] += 1
+        return entry[0]
+    if implementation == "auto":
+        plugin = hydro_plugin.install(model)
+    else:
+        plugin = hydro_plugin.install(model, implementation=implementation)
+    _OWNERS[model] = [plugin, 1]
+    return plugin
+
+
+def _release_plugin(model: mujoco.MjModel, plugin: hydro_plugin.FluidPlugin) -> None:
+    entry = _OWNERS.get(model)
+    if entry is None or entry[0] is not plugin:
+        plugin.uninstall()
+        return
+    entry[1] -= 1
+    if entry[1] <= 0:
+        del _OWNERS[model]
+        plugin.uninstall()
+
+
+class HydroPhysics(dm_mujoco.Physics):
+    """A dm_control Physics with the ideal-fluid plugin installed on its model.
+
+    Create it with :meth:`from_xml_path`, :meth:`from_xml_string` or :meth:`from_config` (they
+    compile inside ``hydro_plugin.suspended()``). See the module docstring for the stepping.
+    """
+
+    _fluid_plugin: hydro_plugin.FluidPlugin | None = None
+    _fluid_model_ref: mujoco.MjModel | None = None
+    #: Fluid-plugin implementation passed to ``hydro_plugin.install`` ("auto", "python",
+    #: "compiled"); set per instance by the constructors below.
+    _implementation = "auto"
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_model(cls, model, implementation: str = "auto") -> HydroPhysics:
+        """Physics of a ``dm_control.mujoco.wrapper.MjModel`` with the fluid installed."""
+        physics = cls.__new__(cls)
+        physics._implementation = implementation
+        physics.__init__(dm_mujoco.wrapper.MjData(model))
+        return physics
+
+    @classmethod
+    def from_xml_path(cls, file_path: str | Path, implementation: str = "auto") -> HydroPhysics:
+        with hydro_plugin.suspended():
+            model = mujoco.MjModel.from_xml_path(str(file_path))
+        return cls.from_model(dm_mujoco.wrapper.MjModel(model), implementation)
+
+    @classmethod
+    def from_xml_string(
+        cls, xml_string: str, assets: dict | None = None, implementation: str = "auto"
+    ) -> HydroPhysics:
+        with hydro_plugin.suspended():
+            model = mujoco.MjModel.from_xml_string(xml_string, assets or {})
+        return cls.from_model(dm_mujoco.wrapper.MjModel(model), implementation)
+
+    @classmethod
+    def from_config(
+        cls, config: builder.SystemConfig, implementation: str = "auto"
+    ) -> HydroPhysics:
+        """Physics of a :class:`mjcf.builder.SystemConfig` (through its full-precision MJCF)."""
+        with hydro_plugin.suspended():  # MjSpec.to_xml compiles the spec too
+            xml = builder.to_xml(config)
+        return cls.from_xml_string(xml, implementation=implementation)
+
+    def copy(self, share_model: bool = False) -> HydroPhysics:
+        """A copy (as ``Physics.copy``) with the fluid installed, same plugin implementation."""
+        new = self.__class__.__new__(self.__class__)
+        new._implementation = self._implementation
+        new._warnings_cause_exception = True
+        new._reload_from_data(self.data._make_copy(share_model=share_model))
+        return new
+
+    def _reload_from_data(self, data) -> None:
+        self._release_fluid()
+        super()._reload_from_data(data)
+        self._fluid_model_ref = self.model.ptr
+        self._fluid_plugin = _acquire_plugin(self.model.ptr, self._implementation)
+        self.after_reset()  # derived quantities again, now with the fluid
+
+    def _release_fluid(self) -> None:
+        if self._fluid_plugin is not None:
+            _release_plugin(self._fluid_model_ref, self._fluid_plugin)
+        self._fluid_plugin = None
+        self._fluid_model_ref = None
+
+    def free(self) -> None:
+        """Uninstall the fluid from this physics' model and free the MuJoCo structures."""
+        self._release_fluid()
+        super().free()
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def legacy_step(self) -> bool:
+        return False
+
+    @legacy_step.setter
+    def legacy_step(self, value: bool) -> None:
+        if value:
+            raise ValueError(
+                "HydroPhysics needs legacy_step=False: legacy stepping evaluates the fluid force "
+                "(which depends on ctrl) before the next action is set; build the environment "
+                "with control.Environment(..., legacy_step=False) or hydro_plugin.envs.load()"
+            )
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance `nstep` full ``mj_step`` s with the current ctrl, then refresh positions."""
+        m, d = self.model.ptr, self.data.ptr
+        with self.check_invalid_state():
+            mujoco.mj_step(m, d, nstep)
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_camlight(m, d)
+
+    # ------------------------------------------------------------------ accessors
+    @property
+    def fluid_plugin(self) -> hydro_plugin.FluidPlugin:
+        if self._fluid_plugin is None or not self._fluid_plugin.active:
+            raise RuntimeError("the fluid plugin of this physics is not installed (freed?)")
+        return self._fluid_plugin
+
+    @property
+    def fluid(self) -> FluidModel:
+        """The fluid parameters read from the model (rho, spheres, Jacobian)."""
+        return self.fluid_plugin.fluid
+
+    def sphere_centres(self) -> np.ndarray:
+        """World positions of the sphere centres, shape (n, 3)."""
+        return np.array(sphere_centres(self.fluid, self.data.ptr))
+
+    def separation(self) -> float:
+        """Distance between the centres of sphere 1 and sphere 2."""
+        c = self.sphere_centres()
+        return float(np.linalg.norm(c[1] - c[0]))
+
+    def contact_distance(self) -> float:
+        """R1 + R2: the centre distance at which spheres 1 and 2 touch."""
+        s = self.fluid.spheres
+        return float(s[0].R + s[1].R)
+
+    def in_contact(self) -> bool:
+        """Whether any two fluid spheres touch (centre distance <= R_i + R_j)."""
+        fluid = self.fluid
+        c = self.sphere_centres()
+        return any(
+            np.linalg.norm(c[j] - c[i]) <= fluid.spheres[i].R + fluid.spheres[j].R
+            for i, j in fluid.pairs
+        )
+
+    def sphere_joints(self) -> np.ndarray:
+        """Ids of the joints that move a fluid sphere (x1, y1, x2, ...), in model order."""
+        return np.flatnonzero(np.isin(self.model.jnt_bodyid, self.fluid.body_ids))
+
+    def mass_joints(self) -> np.ndarray:
+        """Ids of the internal-mass joints (xi1, xi2 or eta*), in model order."""
+        return np.setdiff1d(np.arange(self.model.njnt), self.sphere_joints())
+
+    def joint_names(self, joints: np.ndarray) -> list[str]:
+        return [self.model.id2name(int(j), "joint") for j in joints]
+
+    def actuated_joints(self) -> np.ndarray:
+        """Joint driven by each actuator (the commanded masses), in actuator order."""
+        return np.array(self.model.actuator_trnid[:, 0], dtype=int)
+
+
+class HydroEnvironment(control.Environment):
+    """``control.Environment`` whose ``close()`` frees the physics (and so removes its fluid)."""
+
+    def close(self) -> None:
+        physics = self._physics
+        if getattr(physics, "_data", None) is not None:
+            physics.free()
+
+
+def make_environment(
+    physics: HydroPhysics,
+    task: control.Task,
+    time_limit: float = DEFAULT_TIME_LIMIT,
+    environment_kwargs: dict | None = None,
+) -> HydroEnvironment:
+    """The environment of `task` on `physics`, with ``legacy_step=False``.
+
+    `environment_kwargs` go to ``control.Environment`` (``n_sub_steps`` or ``control_timestep``,
+    ``time_limit``, ``flat_observation``); without either step argument the control step is
+    :data:`DEFAULT_CONTROL_TIMESTEP` (an integer multiple of the physics timestep, else dm_control
+    raises).
+    """
+    kwargs = dict(environment_kwargs or {})
+    if kwargs.get("legacy_step", False):
+        raise ValueError(
+            "legacy_step=True is not supported: the fluid force must be evaluated after the "
+            "action is set (see hydro_plugin.envs.base)"
+        )
+    kwargs["legacy_step"] = False
+    kwargs.setdefault("time_limit", time_limit)
+    if "n_sub_steps" not in kwargs and "control_timestep" not in kwargs:
+        kwargs["control_timestep"] = DEFAULT_CONTROL_TIMESTEP
+    return HydroEnvironment(physics, task, **kwargs)
+
+
+class SphereTask(base.Task):
+    """Common part of the coupled-sphere tasks.
+
+    Actions: one servo target per commanded internal mass (actuator order, e.g. ``servo_xi1``,
+    ``servo_xi2``), the commanded position of the mass relative to its sphere centre. The spec is
+    bounded by the joint range (``jnt_range``, +-1.7 for R = 2); actions outside it are clipped
+    to it, non-finite ones or ones of the wrong shape raise ValueError. No velocity feed-forward is
+    applied: the servo (natural frequency 0.25/h, critically damped) then lags a moving target by
+    about ``2/omega`` = 4 ms at h = 5e-4 (``mjcf.builder.servo_ctrl`` gives the feed-forward
+    control if a scripted controller wants it). The action is held over the control step.
+
+    Initial state (the project's convention, ``comparisons.mujoco_rollout.initial_state``): spheres
+    at the model's positions, each coordinate displaced by ``uniform(-noise, noise)`` drawn from
+    the task's random state (``noise=0`` gives the model's positions exactly); every internal mass
+    at 0 and at rest; sphere velocities such that each sphere's generalized momentum is zero
+    (:func:`hydro_plugin.state.set_zero_sphere_momenta`; zero here, as the masses are at rest).
+
+    Common observations (float64 arrays): ``sphere_positions`` (qpos of the sphere joints, model
+    order: x1, [y1,] x2, [y2]), ``sphere_velocities`` (their qvel), ``separation`` (1,) centre
+    distance, ``mass_positions`` / ``mass_velocities`` (qpos / qvel of every internal-mass joint,
+    commanded and compliant, model order: xi1, xi2).
+
+    Termination: when two spheres touch (centre distance <= R1 + R2) the episode ends with
+    discount 0 (the fluid model is a far-field series, and in contact MuJoCo's constraint response
+    ignores the added inertia); otherwise at the time limit with discount 1.
+    """
+
+    def __init__(self, random=None, noise: float = 0.1) -> None:
+        super().__init__(random=random)
+        if not (np.isfinite(noise) and noise >= 0):
+            raise ValueError(f"noise must be a finite number >= 0, got {noise!r}")
+        self._noise = float(noise)
+        #: Sphere centres (n, 2) of the current episode before the noise was added.
+        self.start_positions: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ actions
+    def action_spec(self, physics: HydroPhysics) -> specs.BoundedArray:
+        joints = physics.actuated_joints()
+        lo, hi = physics.model.jnt_range[joints].T
+        names = [physics.model.id2name(a, "actuator") for a in range(physics.model.nu)]
+        return specs.BoundedArray(
+            shape=(physics.model.nu,),
+            dtype=np.float64,
+            minimum=np.array(lo, dtype=np.float64),
+            maximum=np.array(hi, dtype=np.float64),
+            name="\t".join(names),
+        )
+
+    def before_step(self, action, physics: HydroPhysics) -> None:
+        action = getattr(action, "continuous_actions", action)
+        spec = self.action_spec(physics)
+        try:
+            values = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action must be an array of {spec.shape[0]} floats: {exc}") from exc
+        if values.shape != spec.shape:
+            raise ValueError(
+                f"action must have shape {spec.shape} (targets for {spec.name.split()}), "
+                f"got shape {values.shape}"
+            )
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"action must be finite, got {values.tolist()}")
+        physics.set_control(np.clip(values, spec.minimum, spec.maximum))
+
+    # ------------------------------------------------------------------ episodes
+    def initial_positions(self, physics: HydroPhysics) -> np.ndarray:
+        """Sphere centres (n, 2) before noise: the model's (override to move them)."""
+        return physics.sphere_centres()[:, :2].copy()
+
+    def initialize_episode(self, physics: HydroPhysics) -> None:
+        m, d = physics.model.ptr, physics.data.ptr
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_kinematics(m, d)
+        positions = self.initial_positions(physics)
+        self.start_positions = positions.copy()
+        if self._noise > 0:
+            positions = positions + self.random.uniform(-self._noise, self._noise, positions.shape)
+        for i, body in enumerate(physics.fluid.body_ids):
+            for j in np.flatnonzero(m.jnt_bodyid == body):
+                axis = np.flatnonzero(m.jnt_axis[j])[0]
+                d.qpos[m.jnt_qposadr[j]] = positions[i, axis]
+        d.qpos[m.jnt_qposadr[physics.mass_joints()]] = 0.0
+        d.qvel[:] = 0.0
+        set_zero_sphere_momenta(m, d, physics.fluid)
+        super().initialize_episode(physics)
+
+    # ------------------------------------------------------------------ observations
+    def get_observation(self, physics: HydroPhysics) -> collections.OrderedDict:
+        m, d = physics.model.ptr, physics.data.ptr
+        spheres, masses = physics.sphere_joints(), physics.mass_joints()
+        obs = collections.OrderedDict()
+        obs["sphere_positions"] = np.array(d.qpos[m.jnt_qposadr[spheres]])
+        obs["sphere_velocities"] = np.array(d.qvel[m.jnt_dofadr[spheres]])
+        obs["separation"] = np.array([physics.separation()])
+        obs["mass_positions"] = np.array(d.qpos[m.jnt_qposadr[masses]])
+        obs["mass_velocities"] = np.array(d.qvel[m.jnt_dofadr[masses]])
+        return obs
+
+    def get_termination(self, physics: HydroPhysics) -> float | None:
+        return 0.0 if physics.in_contact() else None
