@@ -8,7 +8,8 @@ VENV    := .venv
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 
-# Headless rendering for MuJoCo / dm_control; override with e.g. `make results MUJOCO_GL=osmesa`.
+# Headless rendering for MuJoCo / dm_control (EGL, from Mesa). osmesa works only where libOSMesa
+# is installed: with MUJOCO_GL=osmesa and no library, `import mujoco` itself fails.
 MUJOCO_GL ?= egl
 export MUJOCO_GL
 
@@ -16,6 +17,7 @@ export MUJOCO_GL
 
 results: $(STAMP)
 	$(PY) -m comparisons --out results
+	$(PY) scripts/line_hold_controller.py --out results/line_hold_controller.md
 
 test: $(STAMP)
 	$(PY) -m pytest -q

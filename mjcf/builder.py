@@ -366,8 +366,11 @@ def to_xml(config: SystemConfig) -> str:
     ``MjSpec.to_xml`` rounds numbers to six significant digits, which would put the body mass a
     few parts per million off (2/3) pi rho R^3; the attributes derived here are rewritten exactly.
     """
+    from hydro_plugin.callback import suspended
+
     spec = build_spec(config)
-    root = ET.fromstring(spec.to_xml())
+    with suspended():  # MjSpec.to_xml compiles, which fails while a Python callback is set
+        root = ET.fromstring(spec.to_xml())
     for element in root.iter("body"):
         body = spec.body(element.get("name"))
         inertial = element.find("inertial")

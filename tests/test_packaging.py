@@ -107,6 +107,7 @@ _CHECK = textwrap.dedent(
     import json, sys
     from pathlib import Path
     import mjcf, hydro_plugin, comparisons
+    import hydro_plugin.envs
     models = {}
     for name in json.loads(sys.argv[1]):
         p = mjcf.path(name)
@@ -114,7 +115,10 @@ _CHECK = textwrap.dedent(
         models[name] = {"path": str(p), "is_file": p.is_file(), "nbody": int(m.nbody)}
     print(json.dumps({
         "prefix": sys.prefix,
-        "files": {mod.__name__: mod.__file__ for mod in (mjcf, hydro_plugin, comparisons)},
+        "files": {
+            mod.__name__: mod.__file__
+            for mod in (mjcf, hydro_plugin, hydro_plugin.envs, comparisons)
+        },
         "models": models,
     }))
     """
