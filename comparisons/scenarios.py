@@ -378,61 +378,69 @@ def fig8_inputs() -> dict[str, Input]:
     return {"eta1": Sinusoid(1.0, 1.5)}
 
 
-def fig8(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
-    """Fig. 8: perpendicular actuation at 1.5 rad/s from (-4, 0), (4, 0): attraction along x."""
+def _plane_scenario(
+    name: str,
+    title: str,
+    tr: Trajectories,
+    error_until: float,
+    out: Path,
+    figsize: tuple[float, float],
+    notes: list[str],
+) -> ScenarioResult:
+    """A planar trajectory scenario: drawn as y against x, judged on the position error."""
     import matplotlib.pyplot as plt
 
-    tr = _simulate(builder.perpendicular(), fig8_inputs(), 200.0 * horizon, progress)
-    error = max_position_error(tr, tr.mujoco.t[-1])
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    t_max = min(error_until, float(tr.mujoco.t[-1]))
+    fig, ax = plt.subplots(figsize=figsize)
     _plot_plane(ax, tr)
-    ax.set_title("Fig. 8: perpendicular actuation, attraction along x")
+    ax.set_title(title.replace(" - ", ": "))
     return ScenarioResult(
-        name="fig8",
-        title="Fig. 8 - perpendicular actuation",
+        name=name,
+        title=title,
         metrics={
             "mujoco_vs_reference": Metric(
-                error, 1e-3, "MuJoCo vs reference: max position error over the run"
+                max_position_error(tr, t_max),
+                1e-3,
+                f"MuJoCo vs reference: max position error, t <= {t_max:.0f}",
             )
         },
-        figure=_save(fig, out / "fig8.png"),
+        figure=_save(fig, out / f"{name}.png"),
         data=_trajectory_data(tr),
-        notes=_contact_notes(tr)
-        + [
-            "With a compliant mass the paper's mean force (Eq. 10) is itself of order d^-7, the "
-            "order of the terms it drops (the d-dependence of M_i, the coupled mechanical "
-            "connection): the averaged model attracts about half as fast as the full model here "
-            "(comparisons/averaged.py, near_field=True recovers it)."
-        ],
+        notes=_contact_notes(tr) + notes,
+    )
+
+
+def fig8(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 8: perpendicular actuation at 1.5 rad/s from (-4, 0), (4, 0): attraction along x."""
+    tr = _simulate(builder.perpendicular(), fig8_inputs(), 200.0 * horizon, progress)
+    note = (
+        "With a compliant mass the paper's mean force (Eq. 10) is itself of order d^-7, the order "
+        "of the terms it drops (the d-dependence of M_i, the coupled mechanical connection): the "
+        "averaged model attracts about half as fast as the full model here "
+        "(comparisons/averaged.py, near_field=True recovers it)."
+    )
+    return _plane_scenario(
+        "fig8",
+        "Fig. 8 - perpendicular actuation, attraction along x",
+        tr,
+        np.inf,
+        out,
+        (7, 3.5),
+        [note],
     )
 
 
 def fig10(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
     """Fig. 10: planar, xi1 = cos 4t, xi2 = -cos 4t from (-4, -4), (4, 4): the spiral."""
-    import matplotlib.pyplot as plt
-
     tr = _simulate(builder.planar(), fig10_inputs(), 100.0 * horizon, progress)
-    error = max_position_error(tr, min(40.0, tr.mujoco.t[-1]))
-    fig, ax = plt.subplots(figsize=(5.5, 5.5))
-    _plot_plane(ax, tr)
-    ax.set_title("Fig. 10: planar actuation, the spiral")
-    return ScenarioResult(
-        name="fig10",
-        title="Fig. 10 - planar actuation, the spiral",
-        metrics={
-            "mujoco_vs_reference": Metric(
-                error, 1e-3, "MuJoCo vs reference: max position error, t <= 40"
-            )
-        },
-        figure=_save(fig, out / "fig10.png"),
-        data=_trajectory_data(tr),
-        notes=_contact_notes(tr)
-        + [
-            "The averaged model's transverse force is derived from the Eq. 12 Lagrangian: Eq. 14 "
-            "as printed is its negative for these inputs (it would turn the line of centres "
-            "counter-clockwise, against the full model) and is not equal and opposite on the two "
-            "spheres (comparisons/averaged.py, transverse='paper')."
-        ],
+    note = (
+        "The averaged model's transverse force is derived from the Eq. 12 Lagrangian: Eq. 14 as "
+        "printed is its negative for these inputs (it would turn the line of centres "
+        "counter-clockwise, against the full model) and is not equal and opposite on the two "
+        "spheres (comparisons/averaged.py, transverse='paper')."
+    )
+    return _plane_scenario(
+        "fig10", "Fig. 10 - planar actuation, the spiral", tr, 40.0, out, (5.5, 5.5), [note]
     )
 
 

@@ -52,20 +52,50 @@ SUPPORTED_INTEGRATORS = {
 PassiveCallback = Callable[[mujoco.MjModel, mujoco.MjData], None]
 
 
-class FluidPlugin:
-    """The fluid forces installed on one model. Use :func:`install` to make one."""
+class PluginHandle:
+    """What both implementations' handles share: the model, its fluid, context management."""
 
-    implementation = "python"
+    implementation = ""
 
     def __init__(self, model: mujoco.MjModel, fluid: FluidModel) -> None:
         self.fluid = fluid
         self._address = model._address
         self._model = weakref.ref(model)
-        self.ncalls = 0
 
     @property
     def model(self) -> mujoco.MjModel | None:
         return self._model()
+
+    @property
+    def active(self) -> bool:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def uninstall(self) -> None:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def __enter__(self) -> PluginHandle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.uninstall()
+
+    def __repr__(self) -> str:
+        names = ", ".join(s.name for s in self.fluid.spheres)
+        state = "active" if self.active else "removed"
+        return (
+            f"{type(self).__name__}({names}; rho={self.fluid.rho:g}, "
+            f"variant={self.fluid.variant}, {state})"
+        )
+
+
+class FluidPlugin(PluginHandle):
+    """The fluid forces installed on one model. Use :func:`install` to make one."""
+
+    implementation = "python"
+
+    def __init__(self, model: mujoco.MjModel, fluid: FluidModel) -> None:
+        super().__init__(model, fluid)
+        self.ncalls = 0
 
     @property
     def active(self) -> bool:
@@ -76,19 +106,6 @@ class FluidPlugin:
         if _REGISTRY.get(self._address) is self:
             del _REGISTRY[self._address]
             _release_dispatcher()
-
-    def __enter__(self) -> FluidPlugin:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.uninstall()
-
-    def __repr__(self) -> str:
-        names = ", ".join(s.name for s in self.fluid.spheres)
-        state = "active" if self.active else "removed"
-        return (
-            f"FluidPlugin({names}; rho={self.fluid.rho:g}, variant={self.fluid.variant}, {state})"
-        )
 
     # ---------------------------------------------------------------- the force evaluation
     def apply(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:

@@ -96,6 +96,7 @@ from numba import carray, cfunc, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from hydro_plugin.callback import PluginHandle
 from hydro_plugin.fluid_model import FluidModel
 from hydro_plugin.forces import MIN_SEPARATION_FRACTION
 
@@ -808,7 +809,7 @@ def ensure_compiled():
 
 
 # ------------------------------------------------------------------------ installation
-class CompiledFluidPlugin:
+class CompiledFluidPlugin(PluginHandle):
     """The compiled fluid forces installed on one model (``install(model, "compiled")``).
 
     Same interface as :class:`hydro_plugin.callback.FluidPlugin`.
@@ -817,9 +818,7 @@ class CompiledFluidPlugin:
     implementation = "compiled"
 
     def __init__(self, model: mujoco.MjModel, fluid: FluidModel) -> None:
-        self.fluid = fluid
-        self._address = model._address
-        self._model = weakref.ref(model)
+        super().__init__(model, fluid)
         n, nv = len(fluid.spheres), model.nv
         colptr, rows, values = _compressed_columns(fluid.jac)
         header = np.zeros(_I_HEADER, dtype=np.int64)
@@ -835,10 +834,6 @@ class CompiledFluidPlugin:
         self._ints = np.concatenate((header, fluid.body_ids, colptr, rows)).astype(np.int64)
         self._floats = np.concatenate(([fluid.rho], fluid.radii, values)).astype(np.float64)
         self._messages = _model_messages(model, fluid)
-
-    @property
-    def model(self) -> mujoco.MjModel | None:
-        return self._model()
 
     @property
     def ncalls(self) -> int:
@@ -859,20 +854,6 @@ class CompiledFluidPlugin:
     def uninstall(self) -> None:
         """Remove the fluid forces from this model (idempotent)."""
         _forget(self._address, self)
-
-    def __enter__(self) -> CompiledFluidPlugin:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.uninstall()
-
-    def __repr__(self) -> str:
-        names = ", ".join(s.name for s in self.fluid.spheres)
-        state = "active" if self.active else "removed"
-        return (
-            f"CompiledFluidPlugin({names}; rho={self.fluid.rho:g}, variant={self.fluid.variant}, "
-            f"{state})"
-        )
 
 
 def _compressed_columns(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -164,6 +164,20 @@ def _split(kwargs: dict, names: tuple[str, ...]) -> tuple[dict, dict]:
 _SEPARATION_KWARGS = ("target", "noise", "initial_separation", "random")
 
 
+def _separation_env(
+    mode: str,
+    target: float,
+    time_limit: float,
+    environment_kwargs: dict | None,
+    kwargs: dict[str, object],
+) -> base.HydroEnvironment:
+    task_kwargs, model_kwargs = _split(kwargs, _SEPARATION_KWARGS)
+    task_kwargs.setdefault("target", target)
+    physics = _physics("line", model_kwargs)
+    task = Separation(mode, **task_kwargs)
+    return base.make_environment(physics, task, time_limit, environment_kwargs)
+
+
 def attract(
     time_limit: float = base.DEFAULT_TIME_LIMIT,
     environment_kwargs: dict | None = None,
@@ -174,11 +188,7 @@ def attract(
     Task keywords: ``target``, ``noise`` (0.1), ``initial_separation``, ``random``; any other
     keyword is a model parameter of :func:`mjcf.builder.line`.
     """
-    task_kwargs, model_kwargs = _split(kwargs, _SEPARATION_KWARGS)
-    task_kwargs.setdefault("target", 5.0)
-    physics = _physics("line", model_kwargs)
-    task = Separation("attract", **task_kwargs)
-    return base.make_environment(physics, task, time_limit, environment_kwargs)
+    return _separation_env("attract", 5.0, time_limit, environment_kwargs, kwargs)
 
 
 def repel(
@@ -191,11 +201,7 @@ def repel(
     Task keywords: ``target``, ``noise`` (0.1), ``initial_separation``, ``random``; any other
     keyword is a model parameter of :func:`mjcf.builder.line`.
     """
-    task_kwargs, model_kwargs = _split(kwargs, _SEPARATION_KWARGS)
-    task_kwargs.setdefault("target", 11.0)
-    physics = _physics("line", model_kwargs)
-    task = Separation("repel", **task_kwargs)
-    return base.make_environment(physics, task, time_limit, environment_kwargs)
+    return _separation_env("repel", 11.0, time_limit, environment_kwargs, kwargs)
 
 
 def hold(
