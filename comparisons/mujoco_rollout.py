@@ -152,6 +152,9 @@ def rollout(
         contact_time = None
         k = 0
         for step in range(nsteps + 1):
+            # after mj_step, xpos still holds the kinematics of the step's start: bring it to
+            # the current qpos before reading sphere centres (the dynamics are not affected)
+            mujoco.mj_kinematics(model, data)
             if step % sample_every == 0:
                 out["t"][k] = data.time
                 out["qpos"][k] = data.qpos

@@ -48,8 +48,8 @@ MASS_RADIUS_FRACTION = 0.15
 SERVO_OMEGA_TIMES_TIMESTEP = 0.25
 SERVO_DAMPING_RATIO = 1.0
 
-#: Default timestep. Euler is first order: at 5e-4 its Fig. 2 position error stays under 2e-4
-#: over 60 s (tests/test_agreement.py); RK4 is far more accurate at the same step.
+#: Default timestep. At 5e-4 the Fig. 2 position error over 60 s is 6.5e-6 with Euler (first
+#: order) and 8.6e-6 with RK4 (servo-limited), far inside 2e-4 (tests/test_agreement.py).
 DEFAULT_TIMESTEP = 5e-4
 INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
 

@@ -133,3 +133,11 @@ def test_planar_fig10_matches_the_reference(integrator: str) -> None:
     # the spheres leave the diagonal: motion across the line of centres is in play (Eq. 14)
     centre_line = run.centres[-1, 1, :2] - run.centres[-1, 0, :2]
     assert abs(math.atan2(centre_line[1], centre_line[0]) - math.pi / 4) > 1e-3
+
+
+def test_sampled_centres_are_those_of_the_sampled_state() -> None:
+    """Rollout.centres must match qpos at the same time (MuJoCo's xpos lags a step behind)."""
+    config = builder.line()
+    run = rollout(builder.build_model(config), fig2_inputs(), 1.0, sample_every=7)
+    np.testing.assert_array_equal(run.centres[:, 0, 0], run.joint("x1"))
+    np.testing.assert_array_equal(run.centres[:, 1, 0], run.joint("x2"))
