@@ -1,0 +1,157 @@
+"""Parameter sweeps (comparisons.sweeps): CSV and heatmap, resume, agreement with plain rollouts,
+threads against serial, and a Dask LocalCluster against the local run."""
+
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from comparisons import sweeps, transfer
+from comparisons.inputs import Sinusoid
+from comparisons.mujoco_rollout import rollout
+from mjcf import builder
+
+# the threaded rollouts need the compiled callback (numba, the fast extra) to be quick and safe
+pytestmark = pytest.mark.compiled
+
+GRID = {"omega": [2.6, 3.2, 3.6], "k": [30.0, 45.0]}
+NUMERICS = sweeps.Numerics(T=10.0)
+MEASURED = ("drift_rate", "d_start", "d_end", "contact_time", "xi2_max", "band_lo", "band_hi")
+
+
+def _values(rows, names=MEASURED):
+    """Measured values by point, NaN-safe for comparisons with ==."""
+    return {
+        tuple(row[n] for n in sweeps.LINE_HOLD_PARAMETERS): tuple(
+            "nan" if isinstance(row[n], float) and math.isnan(row[n]) else row[n] for n in names
+        )
+        for row in rows
+    }
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "full"
+    result = sweeps.run_sweep(GRID, out, numerics=NUMERICS, chunk_size=4, progress=False)
+    return out, result
+
+
+def test_grid_writes_csv_and_heatmap(full) -> None:
+    out, result = full
+    assert result.computed == 6 and result.skipped == 0 and len(result.rows) == 6
+    with (out / "results.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 6
+    assert {"omega", "k", "damping", "mu2", "d0", "amplitude", "drift_rate", "wall_s"} <= set(
+        rows[0]
+    )
+    assert {(float(r["omega"]), float(r["k"])) for r in rows} == {
+        (w, k) for w in GRID["omega"] for k in GRID["k"]
+    }
+    assert all(math.isfinite(float(r["drift_rate"])) for r in rows)
+    assert (out / "heatmap.png").stat().st_size > 10_000
+    assert result.figures == [out / "heatmap.png"]
+    # the band columns are transfer.attraction_band of the point's configuration
+    row = result.rows[0]
+    band = transfer.attraction_band(builder.line_compliant(k=row["k"]), 0.0)
+    assert (row["band_lo"], row["band_hi"]) == pytest.approx(band, rel=1e-12)
+
+
+def test_rerun_recomputes_nothing(full) -> None:
+    out, first = full
+    again = sweeps.run_sweep(GRID, out, numerics=NUMERICS, progress=False)
+    assert again.computed == 0 and again.skipped == 6
+    assert _values(again.rows) == _values(first.rows)
+    assert len(sweeps.load_rows(out / "results.csv")) == 6
+
+
+def test_interrupted_sweep_resumes_with_the_rest(full, tmp_path) -> None:
+    _, first = full
+    out = tmp_path / "resumed"
+    half = sweeps.run_sweep(GRID, out, numerics=NUMERICS, chunk_size=2, limit=3, progress=False)
+    assert half.computed == 3 and len(sweeps.load_rows(out / "results.csv")) == 3
+    # a write cut short leaves a partial line: it is dropped, not read as a point
+    with (out / "results.csv").open("a") as f:
+        f.write("3.6,45.0,0.0,5.0")
+    rest = sweeps.run_sweep(GRID, out, numerics=NUMERICS, chunk_size=2, progress=False)
+    assert rest.computed == 3 and rest.skipped == 3
+    assert len(sweeps.load_rows(out / "results.csv")) == 6
+    assert _values(rest.rows) == _values(first.rows)
+    # other numerics are other points
+    other = sweeps.run_sweep({"omega": [3.2]}, out, numerics=sweeps.Numerics(T=8.0), progress=False)
+    assert other.computed == 1
+
+
+def test_drift_sign_agrees_with_plain_rollout() -> None:
+    """omega = 3.2 attracts, 3.6 repels (k = 45): the sweep's rows against comparisons'
+    rollout of the same model, which sets the servo from its control callback."""
+    numerics = sweeps.Numerics(T=20.0)
+    points = sweeps.points(grid={"omega": [3.2, 3.6]})
+    rows = sweeps.run_chunk(points, numerics, threads=2)
+    for point, row in zip(points, rows, strict=True):
+        model = builder.build_model(sweeps.line_hold_config(point, numerics))
+        run = rollout(model, {"xi1": Sinusoid(1.0, point["omega"])}, numerics.T)
+        d = run.joint("x2") - run.joint("x1")
+        plain = sweeps.drift_rate(d, numerics.timestep, point["omega"])
+        assert row["drift_rate"] == pytest.approx(plain, rel=1e-6)
+        lagged = sweeps.drift_rate(run.separation, numerics.timestep, point["omega"])
+        assert np.sign(lagged) == np.sign(row["drift_rate"])
+    assert rows[0]["drift_rate"] < 0 < rows[1]["drift_rate"]
+    lo, hi = rows[0]["band_lo"], rows[0]["band_hi"]
+    assert lo < 3.2 < hi < 3.6  # and both agree with the analytic band
+
+
+def test_threads_and_chunking_do_not_change_results(full) -> None:
+    _, first = full
+    points = sweeps.points(grid=GRID)
+    serial = sweeps.run_chunk(points, NUMERICS, threads=1)
+    threaded = sweeps.run_chunk(points, NUMERICS, threads=2)
+    assert _values(serial) == _values(threaded) == _values(first.rows)
+
+
+def test_dask_local_cluster_matches_local_run(full) -> None:
+    distributed = pytest.importorskip("distributed")
+    out, first = full
+    target = out.parent / "dask"
+    shutil.rmtree(target, ignore_errors=True)
+    with (
+        distributed.LocalCluster(
+            n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        result = sweeps.run_sweep(
+            GRID, target, numerics=NUMERICS, chunk_size=2, executor=client, progress=False
+        )
+    assert result.computed == 6
+    assert _values(result.rows) == _values(first.rows)
+    assert _values(sweeps.load_rows(target / "results.csv")) == _values(first.rows)
+
+
+def test_grid_parsing_and_command_line(tmp_path, capsys) -> None:
+    assert sweeps.parse_axis("2:4:5") == [2.0, 2.5, 3.0, 3.5, 4.0]
+    assert sweeps.parse_axis("1,2.5") == [1.0, 2.5]
+    assert sweeps.parse_axis("3.2") == [3.2]
+    with pytest.raises(ValueError, match="no parameter"):
+        sweeps.points(grid={"omegaa": [1.0]})
+    code = sweeps.main(
+        ["--omega", "3.0,3.4", "--T", "6", "--out", str(tmp_path / "cli"), "--no-progress"]
+    )
+    assert code == 0
+    assert "2 points (2 computed" in capsys.readouterr().out
+    assert (tmp_path / "cli" / "heatmap.png").exists()  # one swept parameter: a line plot
+    with pytest.raises(SystemExit) as exit_info:
+        sweeps.main(["--help"])
+    assert exit_info.value.code == 0
+
+
+def test_drift_rate_of_a_known_signal() -> None:
+    h, omega = 1e-3, 3.0
+    t = h * np.arange(20001)
+    d = 8.0 - 0.01 * t + 0.3 * np.cos(omega * t + 0.4)
+    assert sweeps.drift_rate(d, h, omega) == pytest.approx(-0.01, rel=1e-3)
+    assert math.isnan(sweeps.drift_rate(d[:1000], h, omega))
