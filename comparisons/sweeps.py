@@ -463,8 +463,11 @@ def _execute(
 ) -> Iterable[list[dict[str, object]]]:
     """Rows of each chunk, as chunks finish."""
     if executor is None:
-        for chunk in chunks:
-            yield run_chunk(chunk, numerics, threads, scenario)
+        try:
+            for chunk in chunks:
+                yield run_chunk(chunk, numerics, threads, scenario)
+        finally:
+            clear_models()  # leave no fluid plugin installed in the caller's process
         return
     futures = [executor.submit(run_chunk, chunk, numerics, threads, scenario) for chunk in chunks]
     if _is_dask(executor):

@@ -15,3 +15,21 @@ def pytest_collection_modifyitems(config, items):  # noqa: ANN001, ANN201
     for item in items:
         if "compiled" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _no_plugin_left_installed():  # noqa: ANN202
+    """Each test module starts with no fluid plugin installed by an earlier one.
+
+    One callback implementation serves a process at a time, so a plugin left alive by a module
+    (a cached model, an environment not yet collected) would decide the next module's choice.
+    """
+    import gc
+    import sys
+
+    gc.collect()
+    yield
+    sweeps = sys.modules.get("comparisons.sweeps")
+    if sweeps is not None:  # its per-process model cache keeps plugins installed on purpose
+        sweeps.clear_models()
+    gc.collect()
