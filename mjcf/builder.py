@@ -342,6 +342,41 @@ PAPER_MODELS = {
 }
 
 
+def add_fluid_sphere(
+    spec: mujoco.MjSpec,
+    name: str,
+    R: float,
+    position: tuple[float, float],
+    m: float = 0.0,
+    axes: tuple[str, ...] = ("x", "y"),
+) -> mujoco.MjsBody:
+    """Add a sphere without internal mass to a built `spec` and declare it to the fluid.
+
+    Its body mass is m + (2/3) pi rho R^3 with the spec's own hydro/density; it translates on
+    slide joints ``{axis}{name}`` and is appended to hydro/spheres. (What this does is the whole
+    MJCF convention: a body, a sphere geom of size R, the mass, the name in the list.)
+    """
+    rho = float(spec.numeric("hydro/density").data[0])
+    total = m + added_mass(rho, R)
+    body = spec.worldbody.add_body(
+        name=name,
+        pos=[position[0], position[1], 0.0],
+        mass=total,
+        ipos=[0.0, 0.0, 0.0],
+        inertia=[0.4 * total * R**2] * 3,
+        explicitinertial=True,
+    )
+    for axis in axes:
+        coord = position[0] if axis == "x" else position[1]
+        body.add_joint(
+            name=f"{axis}_{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=_AXIS[axis], ref=coord
+        )
+    body.add_geom(name=f"shell_{name}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R, 0, 0], condim=1)
+    spheres = spec.text("hydro/spheres")
+    spheres.data = f"{spheres.data} {name}"
+    return body
+
+
 def build_model(config: SystemConfig) -> mujoco.MjModel:
     """Compile `config` to an MjModel (safe while a fluid plugin is installed)."""
     from hydro_plugin.callback import suspended
@@ -420,6 +455,7 @@ __all__: Sequence[str] = (
     "PAPER_MODELS",
     "build_spec",
     "build_model",
+    "add_fluid_sphere",
     "line",
     "line_compliant",
     "perpendicular",

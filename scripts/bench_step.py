@@ -15,7 +15,6 @@ extra).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
 import sys
@@ -36,15 +35,7 @@ def three_spheres() -> mujoco.MjModel:
     rho = 1.3
     config = builder.planar(rho=rho, R=(2.0, 1.5), positions=((-4.0, 0.0), (4.0, 1.0)))
     spec = builder.build_spec(config)
-    body = spec.worldbody.add_body(
-        name="sphere3", pos=[0.0, 7.0, 0.0], ipos=[0, 0, 0], inertia=[1, 1, 1]
-    )
-    body.explicitinertial = True
-    body.mass = 5.0 + 2 / 3 * math.pi * rho
-    body.add_joint(name="x3", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
-    body.add_joint(name="y3", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
-    body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.0, 0, 0])
-    spec.text("hydro/spheres").data = "sphere1 sphere2 sphere3"
+    builder.add_fluid_sphere(spec, "sphere3", R=1.0, position=(0.0, 7.0), m=5.0)
     with hydro_plugin.suspended():
         return spec.compile()
 

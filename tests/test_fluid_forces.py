@@ -17,25 +17,13 @@ RHO, R1, R2 = 1.3, 2.0, 1.5
 
 
 def fluid(variant: str = "paper", n: int = 2, radii: tuple[float, ...] = (R1, R2, 1.0)):
-    """A free-in-3D fluid model of n spheres (slide joints x, y and a z slide via a child)."""
+    """A planar fluid model of n spheres (the paper's planar model, plus a third sphere)."""
     config = builder.planar(
         rho=RHO, R=radii[:2], positions=((-4.0, 0.0), (4.0, 1.0)), variant=variant
     )
     spec = builder.build_spec(config)
     if n == 3:
-        body = spec.worldbody.add_body(
-            name="sphere3",
-            pos=[0.0, 7.0, 0.0],
-            mass=5.0,
-            ipos=[0, 0, 0],
-            inertia=[1, 1, 1],
-            explicitinertial=True,
-        )
-        body.add_joint(name="x3", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
-        body.add_joint(name="y3", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radii[2], 0, 0])
-        spec.text("hydro/spheres").data = "sphere1 sphere2 sphere3"
-        body.mass = 5.0 + 2 / 3 * math.pi * RHO * radii[2] ** 3
+        builder.add_fluid_sphere(spec, "sphere3", R=radii[2], position=(0.0, 7.0), m=5.0)
     return hydro_plugin.read_fluid_model(spec.compile())
 
 
