@@ -182,66 +182,38 @@ def _contact_notes(tr: Trajectories) -> list[str]:
     return notes
 
 
-def _plot_line(ax, tr: Trajectories) -> None:
-    for i, colour in enumerate(COLOURS):
-        ax.plot(
-            tr.mujoco.t,
-            tr.mujoco.centres[:, i, 0],
-            color=colour,
-            lw=1.0,
-            label=f"$x_{i + 1}$ MuJoCo",
-        )
-        ax.plot(
-            tr.reference.t,
-            tr.reference.p[:, i, 0],
-            "--",
-            color="k",
-            lw=0.7,
-            label="reference" if i == 0 else None,
-        )
-        if tr.averaged is not None:
-            ax.plot(
-                tr.averaged.t,
-                tr.averaged.p[:, i, 0],
-                ":",
-                color="tab:red",
-                lw=1.0,
-                label="averaged" if i == 0 else None,
-            )
-    ax.set_xlabel("t")
-    ax.set_ylabel("sphere centre x")
-    ax.legend(loc="best", fontsize=7)
+def _plot_models(ax, tr: Trajectories, planar: bool) -> None:
+    """Each sphere's curve: MuJoCo solid, reference dashed, averaged dotted (its slow part in the
+    plane). On the line, x against t; in the plane, y against x."""
 
+    def xy(t: np.ndarray, p: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray]:
+        return (p[:, i, 0], p[:, i, 1]) if planar else (t, p[:, i, 0])
 
-def _plot_plane(ax, tr: Trajectories) -> None:
+    avg = None if tr.averaged is None else (tr.averaged.slow if planar else tr.averaged.p)
     for i, colour in enumerate(COLOURS):
+        name = f"sphere {i + 1}" if planar else f"$x_{i + 1}$"
         ax.plot(
-            tr.mujoco.centres[:, i, 0],
-            tr.mujoco.centres[:, i, 1],
-            color=colour,
-            lw=0.8,
-            label=f"sphere {i + 1} MuJoCo",
+            *xy(tr.mujoco.t, tr.mujoco.centres, i), color=colour, lw=0.9, label=f"{name} MuJoCo"
         )
         ax.plot(
-            tr.reference.p[:, i, 0],
-            tr.reference.p[:, i, 1],
+            *xy(tr.reference.t, tr.reference.p, i),
             "--",
             color="k",
             lw=0.6,
             label="reference" if i == 0 else None,
         )
-        if tr.averaged is not None:
+        if avg is not None:
             ax.plot(
-                tr.averaged.slow[:, i, 0],
-                tr.averaged.slow[:, i, 1],
+                *xy(tr.averaged.t, avg, i),
                 ":",
                 color="tab:red",
-                lw=1.2,
-                label="averaged (slow part)" if i == 0 else None,
+                lw=1.1,
+                label=("averaged (slow part)" if planar else "averaged") if i == 0 else None,
             )
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    if planar:
+        ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x" if planar else "t")
+    ax.set_ylabel("y" if planar else "sphere centre x")
     ax.legend(loc="best", fontsize=7)
 
 
@@ -262,7 +234,7 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     error = max_position_error(tr, 60.0)
     avg_error, avg_until = separation_error(tr, d_min=6.0)
     fig, ax = plt.subplots(figsize=(7, 4))
-    _plot_line(ax, tr)
+    _plot_models(ax, tr, planar=False)
     ax.set_title("Fig. 2: attraction with both masses commanded")
     return ScenarioResult(
         name="fig2",
@@ -319,7 +291,7 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     t_cmp = tr.mujoco.t[-1] if t_limit is None else t_limit
     error = max_position_error(tr, t_cmp)
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 6))
-    _plot_line(ax, tr)
+    _plot_models(ax, tr, planar=False)
     ax.axvline(FIG5_SWITCH, color="grey", lw=0.6)
     ax.set_title("Fig. 5: attraction at 3.2 rad/s, repulsion at 2 rad/s")
     ref_xi2 = tr.reference.s[:, 1]
@@ -392,7 +364,7 @@ def _plane_scenario(
 
     t_max = min(error_until, float(tr.mujoco.t[-1]))
     fig, ax = plt.subplots(figsize=figsize)
-    _plot_plane(ax, tr)
+    _plot_models(ax, tr, planar=True)
     ax.set_title(title.replace(" - ", ": "))
     return ScenarioResult(
         name=name,
