@@ -96,19 +96,24 @@ def bench_step(steps: int, repeats: int) -> None:
         )
 
 
-def bench_rollout(nbatch: int, nstep: int, repeats: int) -> None:
-    try:
-        from mujoco import rollout
-    except ImportError:
-        print("\nmujoco.rollout is not available: no threaded rollout timing")
-        return
+def rollout_batch(nbatch: int) -> tuple[mujoco.MjModel, np.ndarray]:
+    """The damped line_compliant model and `nbatch` copies of its started full physics state."""
     model = builder.build_model(builder.line_compliant(damping=0.7))
     data = mujoco.MjData(model)
     start(model, data)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = np.zeros(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, state, spec)
-    initial = np.tile(state, (nbatch, 1))
+    return model, np.tile(state, (nbatch, 1))
+
+
+def bench_rollout(nbatch: int, nstep: int, repeats: int) -> None:
+    try:
+        from mujoco import rollout
+    except ImportError:
+        print("\nmujoco.rollout is not available: no threaded rollout timing")
+        return
+    model, initial = rollout_batch(nbatch)
     control = np.full((nbatch, nstep, model.nu), 0.2)
     print(
         f"\nthreaded mujoco.rollout, line_compliant, {nbatch} rollouts x {nstep} steps "
@@ -147,16 +152,10 @@ def rollout_without_gil(variant: str, wait: float = 3.0) -> str:
     (busy in Python, with a long switch interval, for at most `wait` seconds)."""
     from mujoco import rollout
 
-    model = builder.build_model(builder.line_compliant(damping=0.7))
-    data = mujoco.MjData(model)
-    start(model, data)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state = np.zeros(mujoco.mj_stateSize(model, spec))
-    mujoco.mj_getState(model, data, state, spec)
     nbatch, nstep = 4, 50000 if variant == "compiled" else 1000
-    initial = np.tile(state, (nbatch, 1))
+    model, initial = rollout_batch(nbatch)
     control = np.full((nbatch, nstep, model.nu), 0.2)
-    out = np.full((nbatch, nstep, state.size), np.nan)
+    out = np.full((nbatch, nstep, initial.shape[1]), np.nan)
     datas = [mujoco.MjData(model) for _ in range(2)]
     with hydro_plugin.installed(model, variant):
         worker = threading.Thread(
