@@ -21,7 +21,7 @@ Reference configurations (the lambdified equations are derived once before timin
 
 - ``reference.integrate`` at rtol 1e-10 (the loosest it accepts), atol 1e-12.
 - ``solve_ivp`` DOP853 called directly on the reference's right-hand side
-  (``reference._Model(system).rhs``, from ``reference.initial_state``) at looser tolerances, to
+  (``reference.Equations(system).rhs``, from ``reference.initial_state``) at looser tolerances, to
   find its cheapest setting that still meets the accuracy.
 
 Times are the best of ``--repeats`` runs (the machine is shared).
@@ -159,7 +159,7 @@ def main() -> None:
     print("reference (scipy DOP853 on the lambdified equations):")
     wall, sol = best_of(repeats, lambda: reference.integrate(system, t, p0=p0))
     record("reference.integrate rtol=1e-10 (its loosest)", wall, sol.p[:, :, 0])
-    model = reference._Model(system)  # the reference's own right-hand side
+    model = reference.Equations(system)  # the reference's own right-hand side
     y0 = reference.initial_state(system, p0)
     for rtol in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9):
 
