@@ -401,7 +401,7 @@ def _reference_jacobians(config: SystemConfig, step: float = 1e-6):
     joint = mass_joint_name(config, r.driven)
 
     def model(inp: _Point):
-        return reference._Model(reference_system(config, {joint: inp}))
+        return reference.Equations(reference_system(config, {joint: inp}))
 
     m0 = model(_Point())
     nq = m0.nq
