@@ -1,4 +1,4 @@
-"""Physics specification of the averaged model (comparisons/averaged.py).
+"""Physics specification of the averaged model (comparisons/averaged/).
 
 The paper (Dear, Kelly, Choset) approximates the coupled spheres by a fast kinematic oscillation
 (Eq. 6, or the Sec. II.C transfer function for a passive sphere) plus a slow drift driven by the
@@ -14,14 +14,9 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.averaged import (
-    AveragedSolution,
-    _passive_response,
-    _system,
-    averaged,
-    mean_rate_product,
-    slow_forces,
-)
+from comparisons.averaged import AveragedSolution, averaged, mean_rate_product, slow_forces
+from comparisons.averaged.compliant import passive_response
+from comparisons.averaged.system import build_system
 from comparisons.inputs import Hold, Sinusoid, Switched, continuous_switch
 from comparisons.paper_inputs import fig2_inputs, fig10_inputs
 from comparisons.reference import ReferenceSolution, integrate
@@ -380,13 +375,13 @@ def test_passive_sphere_response_is_the_linearised_transfer_function(omega):
 
     ratio_ref = ratio(ref.p)
     d_ref = float(np.mean(separation(ref.p[window])))
-    H = _passive_response(_system(config, inputs), 1, d_ref, omega, False)
+    H = passive_response(build_system(config, inputs), 1, d_ref, omega, False)
     assert abs(H - ratio_ref) < 0.03 * abs(ratio_ref)  # measured 0.6 % to 1.7 %
     # The averaged run's passive oscillation is that response, at its own slow separation.
     av = averaged(config, inputs, t)
     assert av.model == "line_compliant"
     d_av = float(np.mean(av.slow_separation[window]))
-    H_av = _passive_response(_system(config, inputs), 1, d_av, omega, False)
+    H_av = passive_response(build_system(config, inputs), 1, d_av, omega, False)
     assert abs(ratio(av.kinematic) - H_av) < 0.01 * abs(H_av)  # d drifts in the window
 
 
