@@ -40,7 +40,7 @@ $(STAMP): pyproject.toml $(if $(wildcard $(PY)),,FORCE)
 	  echo "$(PYTHON) -m venv $(VENV)"; \
 	  $(PYTHON) -m venv $(VENV); \
 	fi
-	$(PY) -m pip install -e '.[test,fast,cluster]'
+	$(PY) -m pip install -e '.[test,cluster]'
 	touch $@
 
 FORCE:

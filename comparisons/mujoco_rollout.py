@@ -1,4 +1,4 @@
-"""MuJoCo rollouts of the coupled-sphere models with the fluid plugin installed.
+"""MuJoCo rollouts of the coupled-sphere models (the fluid is the model's engine plugin).
 
 Commanded internal masses follow an :class:`~comparisons.inputs.Input` through their position
 servo (with velocity feed-forward, :func:`mjcf.builder.servo_ctrl`). The servo target is set by a
@@ -17,7 +17,8 @@ import numpy as np
 
 import hydro_plugin
 from comparisons.inputs import Input
-from hydro_plugin.fluid_model import FluidModel, sphere_centres
+from hydro_plugin.declaration import FluidModel
+from hydro_plugin.state import sphere_centres
 from hydro_plugin.state import linear_momentum, set_zero_sphere_momenta, total_energy
 from mjcf.builder import servo_ctrl
 
@@ -116,7 +117,6 @@ def rollout(
     record_invariants: bool = False,
     data: mujoco.MjData | None = None,
     progress: Callable[[float], None] | None = None,
-    implementation: str = "auto",
 ) -> Rollout:
     """Run `model` with the fluid plugin from the scenario initial state to `t_end`.
 
@@ -124,13 +124,12 @@ def rollout(
     every `sample_every` steps (and at the start). With `stop_at_contact`, the run ends at the
     first step where two spheres touch (centre distance <= R_i + R_j). `record_invariants` adds
     total energy and linear momentum at each sample. `progress` is called with the fraction done.
-    `implementation` picks the fluid callback (see :func:`hydro_plugin.install`).
     Raises if MuJoCo reports a warning or the state becomes non-finite.
     """
     if not t_end > 0:
         raise ValueError(f"t_end must be positive, got {t_end!r}")
-    with hydro_plugin.installed(model, implementation) as plugin, _commanding(model, inputs):
-        fluid = plugin.fluid
+    fluid = hydro_plugin.check(model)
+    with _commanding(model, inputs):
         if data is None:
             data = mujoco.MjData(model)
             initial_state(model, data, inputs, fluid=fluid)

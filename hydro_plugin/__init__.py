@@ -1,38 +1,53 @@
-"""Ideal-fluid (Lamb) added-mass and coupling forces for MuJoCo models of rigid spheres.
+"""The ideal fluid (Lamb's added mass and coupling) for MuJoCo models of rigid spheres.
 
-    import mjcf, hydro_plugin
+The fluid is a MuJoCo engine plugin, ``coupled_spheres.fluid``, declared in MJCF
+(:mod:`mjcf.schema`). Importing this package registers it; so does ``import mujoco`` alone once
+the package is installed (entry point ``mujoco.plugins``). A model that declares it carries the
+fluid everywhere MuJoCo steps it: ``mj_step``, ``mujoco.rollout``, ``mujoco.batch.Batch``,
+dm_control, the viewer. There is nothing to install::
+
+    import mujoco, mjcf
     model = mjcf.load("line")
-    plugin = hydro_plugin.install(model)   # per model; plugin.uninstall() removes it
-    # implementation="compiled" (or "auto"): the numba callback of hydro_plugin.compiled
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data)
 
-The physics is in :mod:`hydro_plugin.lamb` (coefficients, Eqs. 3-4, 9-10) and
-:mod:`hydro_plugin.forces` (generalized forces, Eqs. 11-12); the integration scheme and
-installation in :mod:`hydro_plugin.callback`; momentum, energy and initial states in
-:mod:`hydro_plugin.state`.
+- :mod:`hydro_plugin.kernel`: the physics (coefficients, fluid inertia, coupled solve), once;
+- :mod:`hydro_plugin.engine`: the plugin (layouts, C API, compiled compute, registration);
+- :mod:`hydro_plugin.declaration`: reading and checking a model's fluid declaration;
+- :mod:`hydro_plugin.state`: generalized inertia, energy, momentum, initial states;
+- :func:`upgrade_xml`: files in the old ``<custom>`` form to the plugin form.
 """
 
-from hydro_plugin.callback import (
-    IMPLEMENTATIONS,
-    FluidPlugin,
-    check_model,
-    install,
-    installed,
-    plugin_for,
-    suspended,
-    uninstall,
+from __future__ import annotations
+
+from hydro_plugin.compat import FluidHandle, install, installed
+from hydro_plugin.declaration import (
+    DeclarationError,
+    FluidModel,
+    FluidSphere,
+    LegacyDeclarationError,
 )
-from hydro_plugin.fluid_model import FluidModel, FluidSphere, read_fluid_model
+from hydro_plugin.declaration import read as read_fluid_model
+from hydro_plugin.engine.register import jit_disabled, register
+from hydro_plugin.loading import load_model
+from hydro_plugin.state import check
+from mjcf.upgrade import UpgradeError, upgrade_xml
+
+if not jit_disabled():
+    register()
 
 __all__ = [
-    "IMPLEMENTATIONS",
+    "DeclarationError",
+    "FluidHandle",
     "FluidModel",
-    "FluidPlugin",
     "FluidSphere",
-    "check_model",
+    "LegacyDeclarationError",
+    "UpgradeError",
+    "check",
     "install",
     "installed",
-    "plugin_for",
+    "load_model",
     "read_fluid_model",
-    "suspended",
-    "uninstall",
+    "register",
+    "upgrade_xml",
 ]

@@ -2,7 +2,8 @@
 
 All quantities include the fluid: the generalized inertia is M + A_q (MuJoCo's mass matrix plus
 the configuration-dependent fluid inertia), the kinetic energy is that of the Lamb Lagrangian
-(Eqs. 3, 5, 9, 12, 15), the potential energy that of the joint springs (Eq. 7).
+(Eqs. 3, 5, 9, 12, 15), the potential energy that of the joint springs (Eq. 7). The fluid terms
+come from the same kernel functions the engine plugin runs (:mod:`hydro_plugin.kernel`).
 """
 
 from __future__ import annotations
@@ -10,8 +11,26 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from hydro_plugin.fluid_model import FluidModel, check_separation, read_fluid_model, sphere_centres
-from hydro_plugin.forces import added_inertia, excess_impulse, excess_kinetic_energy
+from hydro_plugin import declaration
+from hydro_plugin.declaration import DeclarationError, FluidModel
+from hydro_plugin.kernel import generalized, pair_terms
+
+
+def fluid_of(model: mujoco.MjModel, fluid: FluidModel | None = None) -> FluidModel:
+    """`fluid`, or the model's only fluid declaration."""
+    return fluid if fluid is not None else declaration.read(model)
+
+
+def check(model: mujoco.MjModel) -> FluidModel:
+    """The model's fluid, after every check the plugin makes (raises DeclarationError)."""
+    fluid = declaration.read(model)
+    problem = declaration.unsupported(model)
+    if problem is not None:
+        raise DeclarationError(problem)
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    check_separation(fluid, sphere_centres(fluid, data))
+    return fluid
 
 
 def _positions(model: mujoco.MjModel, data: mujoco.MjData) -> None:
@@ -20,34 +39,88 @@ def _positions(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     mujoco.mj_crb(model, data)
 
 
+def sphere_centres(fluid: FluidModel, data: mujoco.MjData) -> np.ndarray:
+    """Sphere centres in world coordinates, (n, 3) (needs the kinematics of `data`)."""
+    return data.geom_xpos[fluid.geoms]
+
+
+def centre_jacobian(model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel) -> np.ndarray:
+    """J (3n, nv): the sphere-centre velocities are J q' (needs the kinematics of `data`)."""
+    J = np.zeros((3 * len(fluid.spheres), model.nv))
+    for i, s in enumerate(fluid.spheres):
+        mujoco.mj_jac(model, data, J[3 * i : 3 * i + 3], None, data.geom_xpos[s.geom], s.body)
+    return J
+
+
+def check_separation(fluid: FluidModel, centres: np.ndarray) -> None:
+    """Raise DeclarationError if any two fluid spheres overlap (centre distance <= R_i + R_j)."""
+    for i, j in fluid.pairs:
+        d = float(np.linalg.norm(centres[j] - centres[i]))
+        a, b = fluid.spheres[i], fluid.spheres[j]
+        if not d > a.R + b.R:
+            raise DeclarationError(
+                f"fluid spheres '{a.name}' and '{b.name}' overlap: centre distance {d:.6g} <= "
+                f"R + R = {a.R + b.R:.6g}"
+            )
+
+
+def fluid_terms(
+    model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(J, V, A, g) at the state of `data`: centre Jacobian, sphere velocities (3n), the fluid
+    inertia A(P) beyond the isolated added masses (3n, 3n) and g = -(dA/dt) V + dT/dP (3n)."""
+    fluid = fluid_of(model, fluid)
+    _positions(model, data)
+    J = centre_jacobian(model, data, fluid)
+    V = J @ data.qvel
+    n = len(fluid.spheres)
+    A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
+    P = np.ascontiguousarray(sphere_centres(fluid, data)).ravel()
+    status = pair_terms(fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g)
+    if status >= 0:
+        i, j = fluid.pairs[status]
+        raise FloatingPointError(
+            f"fluid spheres '{fluid.spheres[i].name}' and '{fluid.spheres[j].name}' have "
+            f"coincident centres; the line of centres is undefined"
+        )
+    return J, V, A, g
+
+
+def generalized_terms(
+    model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(A_q, G_q): the generalized fluid inertia J^T A J (nv, nv) and force J^T g (nv,).
+
+    The generalized fluid force at acceleration q'' is -A_q q'' + G_q."""
+    J, _, A, g = fluid_terms(model, data, fluid)
+    A_q, G_q = np.zeros((model.nv, model.nv)), np.zeros(model.nv)
+    generalized(J, A, g, A_q, G_q)
+    return A_q, G_q
+
+
 def generalized_inertia(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> np.ndarray:
     """M(q) + J^T A(P) J, the full generalized inertia of bodies and fluid, (nv, nv)."""
-    fluid = fluid or read_fluid_model(model)
-    _positions(model, data)
+    A_q, _ = generalized_terms(model, data, fluid)
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)
-    A = added_inertia(fluid, sphere_centres(fluid, data))
-    return M + fluid.jac.T @ A @ fluid.jac
+    return M + A_q
 
 
-def sphere_dofs(fluid: FluidModel) -> np.ndarray:
+def sphere_dofs(model: mujoco.MjModel, fluid: FluidModel | None = None) -> np.ndarray:
     """Indices of the dofs that move a fluid sphere centre."""
-    return np.flatnonzero(np.any(fluid.jac != 0, axis=0))
+    fluid = fluid_of(model, fluid)
+    data = mujoco.MjData(model)
+    _positions(model, data)
+    return np.flatnonzero(np.any(centre_jacobian(model, data, fluid) != 0, axis=0))
 
 
 def kinetic_energy(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> float:
     """Kinetic energy of shells, internal masses and fluid: 1/2 q'.(M + A_q) q'."""
-    fluid = fluid or read_fluid_model(model)
-    _positions(model, data)
-    Mv = np.zeros(model.nv)
-    mujoco.mj_mulM(model, data, Mv, data.qvel)
-    return 0.5 * float(data.qvel @ Mv) + excess_kinetic_energy(
-        fluid, sphere_centres(fluid, data), data.qvel
-    )
+    return 0.5 * float(data.qvel @ generalized_inertia(model, data, fluid) @ data.qvel)
 
 
 def spring_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
@@ -74,14 +147,13 @@ def linear_momentum(
     """Total linear momentum of shells, internal masses and fluid impulse, (3,).
 
     Bodies (with the isolated added mass in each sphere's body mass) contribute sum m_b v_b;
-    the fluid adds its configuration-dependent impulse A(P) V.
+    the fluid adds its configuration-dependent impulse A(P) V, summed over the spheres.
     """
-    fluid = fluid or read_fluid_model(model)
-    _positions(model, data)
+    _, V, A, _ = fluid_terms(model, data, fluid)
     mujoco.mj_comVel(model, data)
     mujoco.mj_subtreeVel(model, data)
     bodies = model.body_subtreemass[0] * data.subtree_linvel[0]
-    return bodies + excess_impulse(fluid, sphere_centres(fluid, data), data.qvel).sum(axis=0)
+    return bodies + (A @ V).reshape(-1, 3).sum(axis=0)
 
 
 def set_zero_sphere_momenta(
@@ -92,11 +164,11 @@ def set_zero_sphere_momenta(
     The other velocities (internal masses) are kept. Solves
     (M + A_q)[S, S] q'_S = -(M + A_q)[S, R] q'_R over the sphere dofs S and the rest R.
     """
-    fluid = fluid or read_fluid_model(model)
+    fluid = fluid_of(model, fluid)
     _positions(model, data)
     check_separation(fluid, sphere_centres(fluid, data))
     inertia = generalized_inertia(model, data, fluid)
-    spheres = sphere_dofs(fluid)
+    spheres = sphere_dofs(model, fluid)
     others = np.setdiff1d(np.arange(model.nv), spheres)
     data.qvel[spheres] = -np.linalg.solve(
         inertia[np.ix_(spheres, spheres)], inertia[np.ix_(spheres, others)] @ data.qvel[others]

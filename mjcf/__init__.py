@@ -1,8 +1,8 @@
 """MJCF models of the paper's four configurations, and their programmatic builder.
 
 ``mjcf.path("line")`` is the installed XML file; ``mjcf.load("line")`` compiles it;
-``mjcf.builder`` builds any variant with `mujoco.MjSpec`. See :mod:`mjcf.builder` for the fluid
-declaration convention that :mod:`hydro_plugin` reads.
+``mjcf.builder`` builds any variant with `mujoco.MjSpec`. See :mod:`mjcf.schema` for the fluid
+declaration that :mod:`hydro_plugin` reads, and :mod:`mjcf.upgrade` for old files.
 """
 
 from __future__ import annotations
@@ -27,11 +27,9 @@ def path(name: str) -> Path:
 
 
 def load(name: str) -> mujoco.MjModel:
-    """Compile the shipped MJCF model `name` (safe while a fluid plugin is installed)."""
-    from hydro_plugin.callback import suspended
-
-    with suspended():
-        return mujoco.MjModel.from_xml_path(str(path(name)))
+    """Compile the shipped MJCF model `name` (its fluid plugin registers on ``import mujoco``
+    once the package is installed, and on ``import hydro_plugin``)."""
+    return mujoco.MjModel.from_xml_path(str(path(name)))
 
 
 __all__ = ["MODEL_NAMES", "path", "load"]

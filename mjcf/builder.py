@@ -5,19 +5,15 @@ parameters (``scripts/generate_mjcf.py``), so every derived number in them (the 
 mass in each sphere's body mass, the servo gains) is computed here from rho and R, never typed.
 A test checks that the committed files equal what this module builds.
 
-MJCF convention for the fluid (read by :mod:`hydro_plugin.fluid_model`)
-----------------------------------------------------------------------
-``<custom>`` holds the model-wide fluid declaration::
-
-    <numeric name="hydro/density" data="1"/>          <!-- rho > 0 -->
-    <text name="hydro/variant" data="paper"/>          <!-- "paper" (default) or "lamb" -->
-    <text name="hydro/spheres" data="sphere1 sphere2"/> <!-- bodies that are fluid spheres -->
-
-Each listed body holds exactly one sphere geom centred on the body origin; its ``size`` is the
-sphere radius R used both for contact and for the fluid. The body's mass is the shell mass m_i
-plus the isolated added mass (2/3) pi rho R^3 (true inertia, which MuJoCo then carries). A sphere
-translates on slide joints (or a free joint); its internal mass is a child body on a slide joint.
-Adding a third sphere means adding such a body and its name to ``hydro/spheres``.
+MJCF convention for the fluid (names in :mod:`mjcf.schema`, read by :mod:`hydro_plugin`)
+------------------------------------------------------------------------------------------
+The fluid is an instance of the engine plugin ``coupled_spheres.fluid`` (config: density,
+variant, bodymass); every fluid sphere body is tagged ``<plugin instance="fluid"/>``. Each tagged
+body holds exactly one sphere geom centred on the body origin; its ``size`` is the sphere radius R
+used both for contact and for the fluid. The body's mass is the shell mass m_i plus the isolated
+added mass (2/3) pi rho R^3 (``bodymass="shell+added"``). A sphere translates on slide joints (or
+a free joint); its internal mass is a child body on a slide joint. A third sphere joins the fluid
+by being such a body with the tag (:func:`add_fluid_sphere`).
 
 Joint naming: sphere i translates on ``x{i}`` (and ``y{i}``), its internal mass on ``xi{i}``
 (along inertial x) or ``eta{i}`` (along inertial y). Slide joints carry ``ref`` equal to the
@@ -36,7 +32,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from hydro_plugin.lamb import VARIANTS, added_mass
+from mjcf import schema
+from mjcf.schema import VARIANTS
+from mjcf.schema import isolated_added_mass as added_mass
 
 #: Fraction of the sphere radius taken by the (visual) internal mass; the mass's joint range
 #: keeps it inside its sphere: |xi| <= (1 - MASS_RADIUS_FRACTION) * R.
@@ -149,6 +147,38 @@ def _check(config: SystemConfig) -> None:
 
 
 _AXIS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0)}
+
+
+def declare_fluid(
+    spec: mujoco.MjSpec,
+    rho: float,
+    variant: str = schema.DEFAULT_VARIANT,
+    instance: str = schema.INSTANCE_NAME,
+) -> mujoco.MjsPlugin:
+    """Declare the fluid in `spec`: an instance of the plugin with density, variant, bodymass."""
+    spec.activate_plugin(schema.PLUGIN_NAME)
+    plugin = spec.add_plugin(name=instance, plugin_name=schema.PLUGIN_NAME, active=True)
+    plugin.config = {
+        schema.DENSITY: repr(float(rho)),
+        schema.VARIANT: variant,
+        schema.BODYMASS: schema.DEFAULT_BODYMASS,
+    }
+    return plugin
+
+
+def tag_fluid_sphere(body: mujoco.MjsBody, instance: str = schema.INSTANCE_NAME) -> None:
+    """Make `body` a sphere of fluid `instance` (``<plugin instance="..."/>`` in MJCF)."""
+    body.plugin.name = instance
+    body.plugin.plugin_name = schema.PLUGIN_NAME
+    body.plugin.active = True
+
+
+def fluid_density(spec: mujoco.MjSpec, instance: str = schema.INSTANCE_NAME) -> float:
+    """The density declared by fluid `instance` of `spec`."""
+    for plugin in spec.plugins:
+        if plugin.name == instance and plugin.plugin_name == schema.PLUGIN_NAME:
+            return float(plugin.config[schema.DENSITY])
+    raise ValueError(f"spec declares no fluid instance {instance!r}")
 _MASS_JOINT = {"x": "xi", "y": "eta"}
 
 
@@ -167,11 +197,7 @@ def build_spec(config: SystemConfig) -> mujoco.MjSpec:
     spec.option.gravity = [0.0, 0.0, 0.0]
     spec.compiler.autolimits = True
 
-    spec.add_numeric(name="hydro/density", data=[config.rho])
-    spec.add_text(name="hydro/variant", data=config.variant)
-    spec.add_text(
-        name="hydro/spheres", data=" ".join(f"sphere{i + 1}" for i in range(len(config.spheres)))
-    )
+    declare_fluid(spec, config.rho, config.variant)
 
     spec.visual.global_.offwidth = 960
     spec.visual.global_.offheight = 540
@@ -191,6 +217,7 @@ def build_spec(config: SystemConfig) -> mujoco.MjSpec:
             inertia=[0.4 * total * s.R**2] * 3,
             explicitinertial=True,
         )
+        tag_fluid_sphere(body)
         for axis in s.axes:
             coord = s.position[0] if axis == "x" else s.position[1]
             body.add_joint(
@@ -352,11 +379,11 @@ def add_fluid_sphere(
 ) -> mujoco.MjsBody:
     """Add a sphere without internal mass to a built `spec` and declare it to the fluid.
 
-    Its body mass is m + (2/3) pi rho R^3 with the spec's own hydro/density; it translates on
-    slide joints ``{axis}{name}`` and is appended to hydro/spheres. (What this does is the whole
-    MJCF convention: a body, a sphere geom of size R, the mass, the name in the list.)
+    Its body mass is m + (2/3) pi rho R^3 with the spec's own fluid density; it translates on
+    slide joints ``{axis}_{name}`` and is tagged with the fluid instance. (What this does is the
+    whole MJCF convention: a body, a sphere geom of size R, the mass, the tag.)
     """
-    rho = float(spec.numeric("hydro/density").data[0])
+    rho = fluid_density(spec)
     total = m + added_mass(rho, R)
     body = spec.worldbody.add_body(
         name=name,
@@ -372,26 +399,23 @@ def add_fluid_sphere(
             name=f"{axis}_{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=_AXIS[axis], ref=coord
         )
     body.add_geom(name=f"shell_{name}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R, 0, 0], condim=1)
-    spheres = spec.text("hydro/spheres")
-    spheres.data = f"{spheres.data} {name}"
+    tag_fluid_sphere(body)
     return body
 
 
 def build_model(config: SystemConfig) -> mujoco.MjModel:
-    """Compile `config` to an MjModel (safe while a fluid plugin is installed)."""
-    from hydro_plugin.callback import suspended
-
-    spec = build_spec(config)
-    with suspended():
-        return spec.compile()
+    """Compile `config` to an MjModel (the fluid plugin must be registered: import hydro_plugin,
+    or have the package installed, whose entry point registers it on ``import mujoco``)."""
+    return build_spec(config).compile()
 
 
 _HEADER = """
   Generated by scripts/generate_mjcf.py from mjcf/builder.py ({name}); do not edit by hand.
-  The fluid is declared in <custom>: hydro/density (rho), hydro/variant ("paper" or "lamb") and
-  hydro/spheres (the fluid-sphere bodies; each one's sphere geom size is its radius R). Each
-  sphere's body mass is its shell mass plus the isolated added mass (2/3) pi rho R^3. Install the
-  fluid forces with hydro_plugin.install(model) before stepping.
+  The fluid is the MuJoCo engine plugin coupled_spheres.fluid (registered when the
+  coupled-spheres package is installed): its instance declares density (rho), variant ("paper"
+  or "lamb") and bodymass; each fluid-sphere body is tagged with the instance and its sphere
+  geom's size is its radius R. Each sphere's body mass is its shell mass plus the isolated added
+  mass (2/3) pi rho R^3 (bodymass="shell+added").
 """
 
 
@@ -401,11 +425,8 @@ def to_xml(config: SystemConfig) -> str:
     ``MjSpec.to_xml`` rounds numbers to six significant digits, which would put the body mass a
     few parts per million off (2/3) pi rho R^3; the attributes derived here are rewritten exactly.
     """
-    from hydro_plugin.callback import suspended
-
     spec = build_spec(config)
-    with suspended():  # MjSpec.to_xml compiles, which fails while a Python callback is set
-        root = ET.fromstring(spec.to_xml())
+    root = ET.fromstring(spec.to_xml())
     for element in root.iter("body"):
         body = spec.body(element.get("name"))
         inertial = element.find("inertial")
@@ -456,6 +477,9 @@ __all__: Sequence[str] = (
     "build_spec",
     "build_model",
     "add_fluid_sphere",
+    "declare_fluid",
+    "tag_fluid_sphere",
+    "fluid_density",
     "line",
     "line_compliant",
     "perpendicular",

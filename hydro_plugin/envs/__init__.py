@@ -18,11 +18,10 @@ Tasks (``TASK_NAMES``; ``ALL_TASKS`` holds the same as (domain, task) pairs):
 
 Each task's docstring gives its observation and action specs, reward and termination; the shared
 conventions (action = servo target, initial state, contact termination, stepping with a full
-``mj_step`` so the fluid force sees the current action, plugin lifetime) are in
+``mj_step`` after the action is set) are in
 :mod:`hydro_plugin.envs.base`. ``task_kwargs`` go to the task constructor (task keywords such as
 ``target``, ``noise``, ``random``, ``time_limit``, or any :mod:`mjcf.builder` model parameter,
-e.g. ``rho=2.0``, or ``implementation`` of the fluid plugin: "auto" (default), "python",
-"compiled"); ``environment_kwargs`` go to ``dm_control.rl.control.Environment``
+e.g. ``rho=2.0``); ``environment_kwargs`` go to ``dm_control.rl.control.Environment``
 (``n_sub_steps`` or ``control_timestep`` (default 0.01 s), ``time_limit`` (default 60 s),
 ``flat_observation``).
 """

@@ -1,46 +1,26 @@
 """dm_control plumbing shared by the coupled-sphere tasks: Physics, task base class, environment.
 
-Stepping: why every physics step is a full ``mj_step``
--------------------------------------------------------
-The fluid plugin's exact added-mass scheme (:mod:`hydro_plugin.callback`) evaluates, inside the
-passive callback, every other smooth force *with the current ctrl* and solves the coupled system
-``(M + A_q) q'' = f + G_q``. dm_control's default ``Physics.step`` (``legacy_step=True``) finishes
-a step with ``mj_step2`` and then runs ``mj_step1`` on the new state, i.e. the passive stage of the
-next step (and with it the fluid callback) runs *before* the agent's next action is written to
-``ctrl``. ``mj_step2`` would then compute the actuator force from the new action while the fluid
-force was solved against the old one: on the first physics step of every control step the
-acceleration would not be the Lagrangian's. Two consistent fixes exist: re-run ``mj_step1`` /
-``mj_forward`` after setting the control (one extra callback evaluation, a dense solve, per
-control step), or make every physics step a plain ``mj_step`` after the action is set. We take the
-second: :class:`HydroPhysics` always steps with ``mujoco.mj_step`` (for Euler and RK4 alike), so an
-environment rollout is bit-for-bit the plain MuJoCo rollout ``ctrl = action; mj_step x
-n_sub_steps`` (tests/test_envs.py checks it). It refuses ``legacy_step=True`` with a clear error;
-:func:`make_environment` passes ``legacy_step=False``.
+The fluid is part of the model (the engine plugin declared in its MJCF), so a plain
+``dm_control.mujoco.Physics.from_xml_path`` already simulates it. :class:`HydroPhysics` adds the
+fluid's bookkeeping (sphere centres, contact) and the stepping below.
 
-After the ``n_sub_steps`` steps only the position stage is refreshed (``mj_kinematics``,
-``mj_comPos``, ``mj_camlight``: pure functions of ``qpos``), so that body positions used by the
-observations and by ``physics.render`` belong to the returned state; this leaves the trajectory
-untouched (``mj_step`` recomputes them anyway) and costs no fluid-callback evaluation.
-Velocity- and acceleration-dependent fields (``qacc``, ``qfrc_passive``, ...) are those of the last
-step's start, as with any ``mj_step``.
-
-Plugin lifetime
----------------
-Each :class:`HydroPhysics` installs the fluid on its own model when it is created (also on
-``copy()`` and unpickling) and uninstalls it in :meth:`HydroPhysics.free`
-(``HydroEnvironment.close()`` frees its physics); a model that is garbage-collected loses its
-plugin anyway (``hydro_plugin.install`` registers a finalizer). Physics sharing one model
-(``copy(share_model=True)``) share one plugin, removed when the last of them is freed. Every
-physics is created inside ``hydro_plugin.suspended()`` because mujoco 4.0.1 cannot compile a model
-while a Python callback is set. The models are compiled with ``mujoco.MjModel`` directly and then
-wrapped: dm_control's own ``MjModel.from_xml_*`` keeps the last parsed model in a module global,
-which would keep that model (and its plugin) alive after its environment is dropped.
+Stepping
+--------
+dm_control's default ``legacy_step=True`` finishes a step with ``mj_step2`` and runs ``mj_step1``
+on the new state: the passive stage, where the fluid's exact coupled solve runs, comes before the
+agent's next action is written to ``ctrl``. The plugin notices that the controls changed and
+redoes that step (:mod:`hydro_plugin.engine.compute`), so legacy stepping is exact, at the cost
+of one extra step per control step. :func:`make_environment` therefore builds environments with
+``legacy_step=False``: every physics step is a plain ``mj_step`` after the action is set, so an
+environment rollout is bit-for-bit the MuJoCo rollout ``ctrl = action; mj_step x n_sub_steps``
+(tests/test_envs.py checks it). After the ``n_sub_steps`` steps the position stage is refreshed
+(``mj_kinematics``, ``mj_comPos``, ``mj_camlight``: pure functions of ``qpos``) so that the
+observations and ``physics.render`` belong to the returned state.
 """
 
 from __future__ import annotations
 
 import collections
-import weakref
 from pathlib import Path
 
 import mujoco
@@ -51,8 +31,8 @@ from dm_control.suite import base
 from dm_env import specs
 
 import hydro_plugin
-from hydro_plugin.fluid_model import FluidModel, sphere_centres
-from hydro_plugin.state import set_zero_sphere_momenta
+from hydro_plugin.declaration import FluidModel
+from hydro_plugin.state import set_zero_sphere_momenta, sphere_centres
 from mjcf import builder
 
 #: Default control step (s): 20 physics steps at the shipped timestep 5e-4.
@@ -60,121 +40,48 @@ DEFAULT_CONTROL_TIMESTEP = 0.01
 #: Default episode length (s).
 DEFAULT_TIME_LIMIT = 60.0
 
-# mujoco.MjModel -> [plugin, number of HydroPhysics using it]
-_OWNERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _acquire_plugin(model: mujoco.MjModel, implementation: str) -> hydro_plugin.FluidPlugin:
-    entry = _OWNERS.get(model)
-    if entry is not None and entry[0].active:
-        entry[1] += 1
-        return entry[0]
-    if implementation == "auto":
-        plugin = hydro_plugin.install(model)
-    else:
-        plugin = hydro_plugin.install(model, implementation=implementation)
-    _OWNERS[model] = [plugin, 1]
-    return plugin
-
-
-def _release_plugin(model: mujoco.MjModel, plugin: hydro_plugin.FluidPlugin) -> None:
-    entry = _OWNERS.get(model)
-    if entry is None or entry[0] is not plugin:
-        plugin.uninstall()
-        return
-    entry[1] -= 1
-    if entry[1] <= 0:
-        del _OWNERS[model]
-        plugin.uninstall()
-
 
 class HydroPhysics(dm_mujoco.Physics):
-    """A dm_control Physics with the ideal-fluid plugin installed on its model.
+    """A dm_control Physics of a model with the fluid, and the fluid's bookkeeping.
 
-    Create it with :meth:`from_xml_path`, :meth:`from_xml_string` or :meth:`from_config` (they
-    compile inside ``hydro_plugin.suspended()``). See the module docstring for the stepping.
+    Create it with :meth:`from_xml_path`, :meth:`from_xml_string` or :meth:`from_config`.
     """
 
-    _fluid_plugin: hydro_plugin.FluidPlugin | None = None
-    _fluid_model_ref: mujoco.MjModel | None = None
-    #: Fluid-plugin implementation passed to ``hydro_plugin.install`` ("auto", "python",
-    #: "compiled"); set per instance by the constructors below.
-    _implementation = "auto"
+    _fluid: FluidModel | None = None
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_model(cls, model, implementation: str = "auto") -> HydroPhysics:
-        """Physics of a ``dm_control.mujoco.wrapper.MjModel`` with the fluid installed."""
-        physics = cls.__new__(cls)
-        physics._implementation = implementation
-        physics.__init__(dm_mujoco.wrapper.MjData(model))
-        return physics
+    def from_xml_path(cls, file_path: str | Path) -> HydroPhysics:
+        # compiled with mujoco directly, then wrapped: dm_control's own MjModel.from_xml_* keeps
+        # the last parsed model in a module global
+        return cls.from_model(dm_mujoco.wrapper.MjModel(hydro_plugin.load_model(file_path)))
 
     @classmethod
-    def from_xml_path(cls, file_path: str | Path, implementation: str = "auto") -> HydroPhysics:
-        with hydro_plugin.suspended():
-            model = mujoco.MjModel.from_xml_path(str(file_path))
-        return cls.from_model(dm_mujoco.wrapper.MjModel(model), implementation)
+    def from_xml_string(cls, xml_string: str, assets: dict | None = None) -> HydroPhysics:
+        model = mujoco.MjModel.from_xml_string(xml_string, assets or {})
+        return cls.from_model(dm_mujoco.wrapper.MjModel(model))
 
     @classmethod
-    def from_xml_string(
-        cls, xml_string: str, assets: dict | None = None, implementation: str = "auto"
-    ) -> HydroPhysics:
-        with hydro_plugin.suspended():
-            model = mujoco.MjModel.from_xml_string(xml_string, assets or {})
-        return cls.from_model(dm_mujoco.wrapper.MjModel(model), implementation)
+    def from_model(cls, model) -> HydroPhysics:
+        """Physics of a ``dm_control.mujoco.wrapper.MjModel``."""
+        return cls(dm_mujoco.wrapper.MjData(model))
 
     @classmethod
-    def from_config(
-        cls, config: builder.SystemConfig, implementation: str = "auto"
-    ) -> HydroPhysics:
+    def from_config(cls, config: builder.SystemConfig) -> HydroPhysics:
         """Physics of a :class:`mjcf.builder.SystemConfig` (through its full-precision MJCF)."""
-        with hydro_plugin.suspended():  # MjSpec.to_xml compiles the spec too
-            xml = builder.to_xml(config)
-        return cls.from_xml_string(xml, implementation=implementation)
-
-    def copy(self, share_model: bool = False) -> HydroPhysics:
-        """A copy (as ``Physics.copy``) with the fluid installed, same plugin implementation."""
-        new = self.__class__.__new__(self.__class__)
-        new._implementation = self._implementation
-        new._warnings_cause_exception = True
-        new._reload_from_data(self.data._make_copy(share_model=share_model))
-        return new
+        return cls.from_xml_string(builder.to_xml(config))
 
     def _reload_from_data(self, data) -> None:
-        self._release_fluid()
         super()._reload_from_data(data)
-        self._fluid_model_ref = self.model.ptr
-        self._fluid_plugin = _acquire_plugin(self.model.ptr, self._implementation)
-        self.after_reset()  # derived quantities again, now with the fluid
-
-    def _release_fluid(self) -> None:
-        if self._fluid_plugin is not None:
-            _release_plugin(self._fluid_model_ref, self._fluid_plugin)
-        self._fluid_plugin = None
-        self._fluid_model_ref = None
-
-    def free(self) -> None:
-        """Uninstall the fluid from this physics' model and free the MuJoCo structures."""
-        self._release_fluid()
-        super().free()
+        self._fluid = hydro_plugin.check(self.model.ptr)
 
     # ------------------------------------------------------------------ stepping
-    @property
-    def legacy_step(self) -> bool:
-        return False
-
-    @legacy_step.setter
-    def legacy_step(self, value: bool) -> None:
-        if value:
-            raise ValueError(
-                "HydroPhysics needs legacy_step=False: legacy stepping evaluates the fluid force "
-                "(which depends on ctrl) before the next action is set; build the environment "
-                "with control.Environment(..., legacy_step=False) or hydro_plugin.envs.load()"
-            )
-
     def step(self, nstep: int = 1) -> None:
-        """Advance `nstep` full ``mj_step`` s with the current ctrl, then refresh positions."""
+        """Advance `nstep` steps; without legacy stepping, full ``mj_step`` s with the current
+        ctrl, then a refresh of the positions."""
+        if self.legacy_step:
+            super().step(nstep)
+            return
         m, d = self.model.ptr, self.data.ptr
         with self.check_invalid_state():
             mujoco.mj_step(m, d, nstep)
@@ -184,15 +91,9 @@ class HydroPhysics(dm_mujoco.Physics):
 
     # ------------------------------------------------------------------ accessors
     @property
-    def fluid_plugin(self) -> hydro_plugin.FluidPlugin:
-        if self._fluid_plugin is None or not self._fluid_plugin.active:
-            raise RuntimeError("the fluid plugin of this physics is not installed (freed?)")
-        return self._fluid_plugin
-
-    @property
     def fluid(self) -> FluidModel:
-        """The fluid parameters read from the model (rho, spheres, Jacobian)."""
-        return self.fluid_plugin.fluid
+        """The model's fluid declaration (rho, variant, spheres)."""
+        return self._fluid
 
     def sphere_centres(self) -> np.ndarray:
         """World positions of the sphere centres, shape (n, 3)."""
@@ -219,7 +120,7 @@ class HydroPhysics(dm_mujoco.Physics):
 
     def sphere_joints(self) -> np.ndarray:
         """Ids of the joints that move a fluid sphere (x1, y1, x2, ...), in model order."""
-        return np.flatnonzero(np.isin(self.model.jnt_bodyid, self.fluid.body_ids))
+        return np.flatnonzero(np.isin(self.model.jnt_bodyid, self.fluid.bodies))
 
     def mass_joints(self) -> np.ndarray:
         """Ids of the internal-mass joints (xi1, xi2 or eta*), in model order."""
@@ -234,7 +135,7 @@ class HydroPhysics(dm_mujoco.Physics):
 
 
 class HydroEnvironment(control.Environment):
-    """``control.Environment`` whose ``close()`` frees the physics (and so removes its fluid)."""
+    """``control.Environment`` whose ``close()`` frees the physics."""
 
     def close(self) -> None:
         physics = self._physics
@@ -248,7 +149,7 @@ def make_environment(
     time_limit: float = DEFAULT_TIME_LIMIT,
     environment_kwargs: dict | None = None,
 ) -> HydroEnvironment:
-    """The environment of `task` on `physics`, with ``legacy_step=False``.
+    """The environment of `task` on `physics`, with ``legacy_step=False`` unless asked for.
 
     `environment_kwargs` go to ``control.Environment`` (``n_sub_steps`` or ``control_timestep``,
     ``time_limit``, ``flat_observation``); without either step argument the control step is
@@ -256,12 +157,7 @@ def make_environment(
     raises).
     """
     kwargs = dict(environment_kwargs or {})
-    if kwargs.get("legacy_step", False):
-        raise ValueError(
-            "legacy_step=True is not supported: the fluid force must be evaluated after the "
-            "action is set (see hydro_plugin.envs.base)"
-        )
-    kwargs["legacy_step"] = False
+    kwargs.setdefault("legacy_step", False)
     kwargs.setdefault("time_limit", time_limit)
     if "n_sub_steps" not in kwargs and "control_timestep" not in kwargs:
         kwargs["control_timestep"] = DEFAULT_CONTROL_TIMESTEP
@@ -292,7 +188,7 @@ class SphereTask(base.Task):
 
     Termination: when two spheres touch (centre distance <= R1 + R2) the episode ends with
     discount 0 (the fluid model is a far-field series, and in contact MuJoCo's constraint response
-    ignores the added inertia); otherwise at the time limit with discount 1.
+    ignores the fluid's configuration-dependent inertia); otherwise at the time limit with discount 1.
     """
 
     def __init__(self, random=None, noise: float = 0.1) -> None:
@@ -345,7 +241,7 @@ class SphereTask(base.Task):
         self.start_positions = positions.copy()
         if self._noise > 0:
             positions = positions + self.random.uniform(-self._noise, self._noise, positions.shape)
-        for i, body in enumerate(physics.fluid.body_ids):
+        for i, body in enumerate(physics.fluid.bodies):
             for j in np.flatnonzero(m.jnt_bodyid == body):
                 axis = np.flatnonzero(m.jnt_axis[j])[0]
                 d.qpos[m.jnt_qposadr[j]] = positions[i, axis]

@@ -5,8 +5,7 @@
 keyword the shipped MJCF (``mjcf.path("line")`` / ``mjcf.path("line_compliant")``) is loaded;
 any keyword of :func:`mjcf.builder.line` / :func:`mjcf.builder.line_compliant` (``rho``, ``R``,
 ``m``, ``mu``, ``k``, ``damping``, ``x0``, ``timestep``, ``integrator``, ``variant``,
-``servo_omega``) builds that variant instead. ``implementation`` ("auto", "python" or
-"compiled") is passed to ``hydro_plugin.install``.
+``servo_omega``) builds that variant instead.
 
 Common to all three (see :class:`hydro_plugin.envs.base.SphereTask`): the episode starts from the
 project's initial-state convention with each sphere displaced by ``uniform(-noise, noise)``
@@ -31,11 +30,10 @@ _DEFAULT_NOISE = 0.1
 
 
 def _physics(model_name: str, model_kwargs: dict) -> base.HydroPhysics:
-    implementation = model_kwargs.pop("implementation", "auto")
     if not model_kwargs:
-        return base.HydroPhysics.from_xml_path(mjcf.path(model_name), implementation)
+        return base.HydroPhysics.from_xml_path(mjcf.path(model_name))
     config = builder.PAPER_MODELS[model_name](**model_kwargs)
-    return base.HydroPhysics.from_config(config, implementation)
+    return base.HydroPhysics.from_config(config)
 
 
 class _LineTask(base.SphereTask):

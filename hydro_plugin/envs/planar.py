@@ -4,7 +4,6 @@
 8 sqrt(2) = 11.31). With no model keyword the shipped MJCF (``mjcf.path("planar")``) is loaded;
 any keyword of :func:`mjcf.builder.planar` (``rho``, ``R``, ``m``, ``mu``, ``positions``,
 ``timestep``, ``integrator``, ``variant``, ``servo_omega``) builds that variant instead.
-``implementation`` ("auto", "python" or "compiled") is passed to ``hydro_plugin.install``.
 """
 
 from __future__ import annotations
@@ -73,11 +72,10 @@ def rendezvous(
     """
     task_kwargs = {k: v for k, v in kwargs.items() if k in ("target", "noise", "random")}
     model_kwargs = {k: v for k, v in kwargs.items() if k not in task_kwargs}
-    implementation = model_kwargs.pop("implementation", "auto")
     if model_kwargs:
-        physics = base.HydroPhysics.from_config(builder.planar(**model_kwargs), implementation)
+        physics = base.HydroPhysics.from_config(builder.planar(**model_kwargs))
     else:
-        physics = base.HydroPhysics.from_xml_path(mjcf.path("planar"), implementation)
+        physics = base.HydroPhysics.from_xml_path(mjcf.path("planar"))
     task = Rendezvous(**task_kwargs)
     return base.make_environment(physics, task, time_limit, environment_kwargs)
 

@@ -1,0 +1,287 @@
+"""Read the fluid declaration out of a compiled model (MJCF -> model parameters).
+
+The declaration is an instance of the engine plugin ``coupled_spheres.fluid`` with the bodies it
+tags (:mod:`mjcf.schema` has the MJCF form). One reader serves the engine plugin, which only has
+the C pointer of an mjModel when MuJoCo creates an mjData, and the Python API: both read through
+the ctypes Structures of :mod:`hydro_plugin.engine.layout`. Every check raises
+:class:`DeclarationError` naming the offending body, joint, actuator or field.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from hydro_plugin.engine import capi, layout
+from hydro_plugin.kernel import VARIANT_CODES, added_mass
+from mjcf import schema
+
+_SLIDE, _FREE = int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_FREE)
+_SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
+SUPPORTED_INTEGRATORS = {
+    int(mujoco.mjtIntegrator.mjINT_EULER): "Euler",
+    int(mujoco.mjtIntegrator.mjINT_RK4): "RK4",
+}
+
+
+class DeclarationError(ValueError):
+    """The model's fluid declaration is missing or wrong (the message names the culprit)."""
+
+
+class LegacyDeclarationError(DeclarationError):
+    """The model declares the fluid in the pre-plugin <custom> form."""
+
+
+@dataclass(frozen=True)
+class FluidSphere:
+    """One fluid sphere: its body, its sphere geom (whose size is R), R and shell mass m_i."""
+
+    name: str
+    body: int
+    geom: int
+    R: float
+    shell_mass: float
+
+
+@dataclass(frozen=True)
+class FluidModel:
+    """One fluid (one plugin instance): density, coefficient variant and spheres."""
+
+    instance: int
+    rho: float
+    variant: str
+    spheres: tuple[FluidSphere, ...]
+
+    @property
+    def variant_code(self) -> int:
+        return VARIANT_CODES[self.variant]
+
+    @property
+    def radii(self) -> np.ndarray:
+        return np.array([s.R for s in self.spheres])
+
+    @property
+    def geoms(self) -> np.ndarray:
+        return np.array([s.geom for s in self.spheres], dtype=np.int64)
+
+    @property
+    def bodies(self) -> np.ndarray:
+        return np.array([s.body for s in self.spheres], dtype=np.int64)
+
+    @property
+    def pairs(self) -> tuple[tuple[int, int], ...]:
+        n = len(self.spheres)
+        return tuple((i, j) for i in range(n) for j in range(i + 1, n))
+
+
+class ModelView:
+    """Read-only numpy views of an mjModel given by its address."""
+
+    def __init__(self, address: int) -> None:
+        self.address = address
+        self.m = layout.view("mjModel", address)
+
+    def array(self, field: str, count: int, ctype: type = ctypes.c_int) -> np.ndarray:
+        pointer = getattr(self.m, field)
+        if not count or not pointer:
+            return np.zeros(0)
+        return np.ctypeslib.as_array(ctypes.cast(pointer, ctypes.POINTER(ctype)), (count,))
+
+    def name(self, kind: str, index: int) -> str:
+        adr = self.array(f"name_{kind}adr", getattr(self.m, f"n{kind}"))
+        text = ctypes.string_at(self.m.names + int(adr[index])).decode()
+        return text or f"#{index}"
+
+    def custom_text(self, name: str) -> bool:
+        adr = self.array("name_textadr", self.m.ntext)
+        return any(ctypes.string_at(self.m.names + int(a)).decode() == name for a in adr)
+
+
+def plugin_slot() -> int:
+    """MuJoCo's slot of the registered fluid plugin, -1 when it is not registered."""
+    slot = ctypes.c_int(-1)
+    capi.LIB.mjp_getPlugin.restype = ctypes.c_void_p
+    capi.LIB.mjp_getPlugin.argtypes = [ctypes.c_char_p, ctypes.POINTER(ctypes.c_int)]
+    found = capi.LIB.mjp_getPlugin(schema.PLUGIN_NAME.encode(), ctypes.byref(slot))
+    return slot.value if found else -1
+
+
+def instances(view: ModelView) -> list[int]:
+    """Indices of the fluid plugin's instances in the model."""
+    slot = plugin_slot()
+    slots = view.array("plugin", view.m.nplugin)
+    return [i for i in range(view.m.nplugin) if slot >= 0 and slots[i] == slot]
+
+
+def read(model: mujoco.MjModel | int, instance: int | None = None) -> FluidModel:
+    """The fluid declared by plugin instance `instance` (default: the model's only one)."""
+    view = ModelView(model if isinstance(model, int) else model._address)
+    ours = instances(view)
+    if instance is None:
+        if not ours:
+            if view.custom_text(schema.LEGACY_SPHERES):
+                raise LegacyDeclarationError(
+                    "model declares the fluid in the old <custom> form (hydro/density, "
+                    "hydro/spheres), which MuJoCo alone cannot see; convert the file with "
+                    "hydro_plugin.upgrade_xml(text) or `python -m hydro_plugin.upgrade FILE`"
+                )
+            raise DeclarationError(
+                f"model has no instance of the fluid plugin: add <extension><plugin "
+                f'plugin="{schema.PLUGIN_NAME}"><instance name="{schema.INSTANCE_NAME}">... and '
+                f'tag each fluid sphere body with <plugin instance="{schema.INSTANCE_NAME}"/>'
+            )
+        if len(ours) > 1:
+            raise DeclarationError(f"model has {len(ours)} fluid instances; name one")
+        instance = ours[0]
+    return _read_instance(view, instance)
+
+
+def _config(view: ModelView, instance: int, key: str, default: str | None) -> str | None:
+    value = capi.plugin_config(view.address, instance, key)
+    return default if value is None or not value.strip() else value.strip()
+
+
+def _read_instance(view: ModelView, instance: int) -> FluidModel:
+    label = f"fluid plugin instance '{view.name('plugin', instance)}'"
+    text = _config(view, instance, schema.DENSITY, None)
+    if text is None:
+        raise DeclarationError(f'{label} has no density: add <config key="density" value="rho"/>')
+    try:
+        rho = float(text)
+    except ValueError:
+        rho = math.nan
+    if not (math.isfinite(rho) and rho > 0):
+        raise DeclarationError(f"{label}: config 'density' must be a positive number, got {text!r}")
+    variant = _config(view, instance, schema.VARIANT, schema.DEFAULT_VARIANT)
+    if variant not in schema.VARIANTS:
+        raise DeclarationError(
+            f"{label}: config 'variant' is {variant!r}; expected one of {schema.VARIANTS}"
+        )
+    bodymass = _config(view, instance, schema.BODYMASS, schema.DEFAULT_BODYMASS)
+    if bodymass not in schema.BODYMASS_CONVENTIONS:
+        raise DeclarationError(
+            f"{label}: config 'bodymass' is {bodymass!r}; expected one of "
+            f"{schema.BODYMASS_CONVENTIONS}"
+        )
+    m = view.m
+    tagged = np.flatnonzero(view.array("body_plugin", m.nbody) == instance)
+    if tagged.size == 0:
+        raise DeclarationError(
+            f"{label} tags no body: add <plugin instance=\"...\"/> to each fluid sphere body"
+        )
+    spheres = tuple(_read_sphere(view, int(b), rho) for b in tagged)
+    return FluidModel(instance=instance, rho=rho, variant=variant, spheres=spheres)
+
+
+def _read_sphere(view: ModelView, body: int, rho: float) -> FluidSphere:
+    m = view.m
+    name = view.name("body", body)
+    geomadr = int(view.array("body_geomadr", m.nbody)[body])
+    geomnum = int(view.array("body_geomnum", m.nbody)[body])
+    types = view.array("geom_type", m.ngeom)
+    geoms = [g for g in range(geomadr, geomadr + geomnum) if types[g] == _SPHERE]
+    if len(geoms) != 1:
+        raise DeclarationError(
+            f"fluid sphere '{name}' must hold exactly one sphere geom (its size is the radius "
+            f"R); found {len(geoms)}"
+        )
+    geom = geoms[0]
+    size = view.array("geom_size", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)
+    R = float(size[geom, 0])
+    if not (math.isfinite(R) and R > 0):
+        raise DeclarationError(f"fluid sphere '{name}': radius (geom size) must be positive, got {R}")
+    pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)[geom]
+    if np.any(np.abs(pos) > 1e-12 * R):
+        raise DeclarationError(
+            f"fluid sphere '{name}': its sphere geom must be centred on the body origin, "
+            f"got pos {pos}"
+        )
+    mass = float(view.array("body_mass", m.nbody, ctypes.c_double)[body])
+    isolated = added_mass(rho, R)
+    if mass - isolated < -1e-9 * isolated:
+        raise DeclarationError(
+            f"fluid sphere '{name}': body mass {mass:.9g} is below its isolated added mass "
+            f"(2/3) pi rho R^3 = {isolated:.9g}; with bodymass=\"shell+added\" the body mass "
+            f"is the shell mass m_i plus that added mass"
+        )
+    _check_translational(view, name, body)
+    return FluidSphere(name=name, body=body, geom=geom, R=R, shell_mass=max(mass - isolated, 0.0))
+
+
+def _check_translational(view: ModelView, name: str, body: int) -> None:
+    m = view.m
+    mocap = view.array("body_mocapid", m.nbody)
+    parent = view.array("body_parentid", m.nbody)
+    jntadr = view.array("body_jntadr", m.nbody)
+    jntnum = view.array("body_jntnum", m.nbody)
+    jtype = view.array("jnt_type", m.njnt)
+    if mocap[body] >= 0:
+        raise DeclarationError(f"fluid sphere '{name}' is a mocap body; it must move on joints")
+    moves, b = False, body
+    while b > 0:
+        for j in range(int(jntadr[b]), int(jntadr[b] + jntnum[b])):
+            joint = view.name("jnt", j)
+            if int(jtype[j]) not in (_SLIDE, _FREE):
+                raise DeclarationError(
+                    f"fluid sphere '{name}' moves on joint '{joint}', which rotates it; the fluid "
+                    f"plugin needs translation-only joints (slide or free) between the world and "
+                    f"each sphere"
+                )
+            if int(jtype[j]) == _FREE and b != body:
+                raise DeclarationError(
+                    f"fluid sphere '{name}': free joint '{joint}' on an ancestor body would "
+                    f"rotate it"
+                )
+            moves = True
+        b = int(parent[b])
+    if not moves:
+        raise DeclarationError(
+            f"fluid sphere '{name}' has no translational joint (slide or free): it cannot move"
+        )
+
+
+def unsupported(model: mujoco.MjModel | int) -> str | None:
+    """Why the plugin cannot integrate this model exactly, or None.
+
+    The coupled solve must form the matrix MuJoCo's integrator solves with; it does so for Euler
+    (M + h diag(dof_damping)) and RK4 (M). Implicit integrators, polynomial or actuator damping
+    (folded into Euler's implicit step), tendon armature (a bias term) and sleeping islands (the
+    fluid couples every sphere) are refused.
+    """
+    view = ModelView(model if isinstance(model, int) else model._address)
+    m = view.m
+    if int(m.opt.integrator) not in SUPPORTED_INTEGRATORS:
+        return integrator_message(int(m.opt.integrator))
+    if m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
+        return "the fluid plugin couples every sphere, so sleeping islands (enable 'sleep') are not supported"
+    npoly = mujoco.mjNPOLY
+    checks = {
+        "dof_dampingpoly (polynomial joint damping)": view.array(
+            "dof_dampingpoly", npoly * m.nv, ctypes.c_double
+        ),
+        "actuator_damping": view.array("actuator_damping", m.nu, ctypes.c_double),
+        "actuator_dampingpoly": view.array("actuator_dampingpoly", npoly * m.nu, ctypes.c_double),
+        "tendon_armature": view.array("tendon_armature", m.ntendon, ctypes.c_double),
+    }
+    for field, values in checks.items():
+        if np.any(values != 0):
+            return (
+                f"model sets {field}; the fluid plugin reproduces MuJoCo's implicit damping only "
+                f"for linear joint damping (dof_damping)"
+            )
+    return None
+
+
+def integrator_message(integrator: int) -> str:
+    try:
+        name = mujoco.mjtIntegrator(integrator).name.removeprefix("mjINT_")
+    except ValueError:
+        name = f"#{integrator}"
+    return (
+        f"the fluid plugin supports the Euler and RK4 integrators, not {name}: its coupled "
+        f"solve must form the matrix the integrator solves with (see docs/design.md)"
+    )

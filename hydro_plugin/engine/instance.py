@@ -1,0 +1,195 @@
+"""Per-instance state of the engine plugin: one buffer per (mjData, plugin instance).
+
+MuJoCo calls ``init`` whenever it creates an mjData (compiling a model creates one too). This
+module's :func:`init` (Python, called through ctypes) reads the declaration with
+:mod:`hydro_plugin.declaration`, and allocates with ``mju_malloc`` one buffer that holds
+everything the compiled functions need: sizes, sphere geoms, rho, the struct offsets of
+:mod:`hydro_plugin.engine.layout`, the C function addresses of :mod:`hydro_plugin.engine.capi`,
+the error messages (which name joints, actuators and spheres), scratch arrays and the snapshot of
+the inputs that the last force evaluation used. Its address goes into ``d->plugin_data``; the
+compiled ``destroy`` frees it with ``mju_free``, without Python, so no process-wide registry
+exists and nothing is left when the mjData goes.
+
+An invalid declaration does not stop the mjData from being made (MuJoCo would only say "init
+failed"): the buffer then holds the message, which is warned about here and raised by the first
+force evaluation, and the Python API raises it before any step.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import traceback
+import warnings
+
+import mujoco
+import numpy as np
+
+from hydro_plugin import declaration
+from hydro_plugin.engine import capi, layout
+
+MAGIC = 0x43535046  # "CSPF"
+MSG_WIDTH = 256  # bytes per message row (32 words)
+
+# header words (int64)
+H_MAGIC, H_STATUS, H_N, H_NV, H_NQ, H_NU, H_NBODY, H_VARIANT = range(8)
+H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY = range(8, 13)
+H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
+H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
+H_DATA = 32  # offsets of layout.DATA_ARRAYS, then of mjData.time
+H_TIME = H_DATA + len(layout.DATA_ARRAYS)
+H_MODEL = 48  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
+H_SECTION = 64  # word offsets of the sections below, in SECTIONS order
+SECTIONS = (
+    "geoms", "bodies", "rho", "radii", "P", "V", "g", "A", "J", "A_q", "M", "G_q", "bias", "f", "xfrc",
+    "qacc", "tau", "snap_ctrl", "snap_applied", "snap_xfrc", "snap_state", "snap_time",
+    "messages",
+)  # fmt: skip
+H_SIZE = H_SECTION + len(SECTIONS)
+S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
+
+#: Messages after the per-entity ones (qpos entries, dofs, actuators, sphere pairs), in order.
+GENERIC = (
+    "nonfinite",
+    "not_pd",
+    "inputs_changed",
+    "declaration",
+    "sleep",
+    "no_passive",
+    "integrator_0",
+    "integrator_1",
+    "integrator_2",
+    "integrator_3",
+    "integrator_other",
+)
+G = {name: k for k, name in enumerate(GENERIC)}
+FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+
+_PREFIX = "fluid plugin: "
+
+
+def encode(message: str) -> np.ndarray:
+    """A NUL-terminated row of MSG_WIDTH bytes; '%' doubled (mju_error formats like printf)."""
+    raw = (_PREFIX + message).replace("%", "%%").encode("utf-8", "replace")[: MSG_WIDTH - 1]
+    if (len(raw) - len(raw.rstrip(b"%"))) % 2:
+        raw = raw[:-1]
+    row = np.zeros(MSG_WIDTH, dtype=np.uint8)
+    row[: len(raw)] = np.frombuffer(raw, dtype=np.uint8)
+    return row
+
+
+def _entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel | None) -> list:
+    m = view.m
+
+    def joint_of(field: str, entry: int) -> str:
+        addresses = view.array(field, m.njnt)
+        return view.name("jnt", int(np.searchsorted(addresses, entry, side="right") - 1))
+
+    rows = [f"non-finite qpos of joint '{joint_of('jnt_qposadr', q)}'" for q in range(m.nq)]
+    rows += [f"non-finite qvel of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
+    rows += [f"non-finite ctrl of actuator '{view.name('actuator', a)}'" for a in range(m.nu)]
+    if fluid is not None:
+        rows += [
+            f"fluid spheres '{fluid.spheres[i].name}' and '{fluid.spheres[j].name}' have "
+            f"coincident centres; the line of centres is undefined"
+            for i, j in fluid.pairs
+        ]
+    return rows
+
+
+def _generic_messages(problem: str | None) -> list[str]:
+    rows = {
+        "nonfinite": "the fluid force became non-finite",
+        "not_pd": "the inertia of bodies and fluid (M + A_q) is not positive definite",
+        "inputs_changed": (
+            "the controls or applied forces changed between the force evaluation and the "
+            "integration of this step (a control callback that returns different controls on "
+            "each call?); the exact coupled solve needs them fixed within a step"
+        ),
+        "declaration": problem or "",
+        "sleep": (
+            "the fluid couples every sphere, so sleeping islands (enable 'sleep') are not supported"
+        ),
+        "no_passive": (
+            "the fluid force was not computed in this step (passive forces disabled with "
+            "mjDSBL_PASSIVE?); the fluid would be silently absent"
+        ),
+    }
+    for k in range(4):
+        rows[f"integrator_{k}"] = declaration.integrator_message(k)
+    rows["integrator_other"] = declaration.integrator_message(-1)
+    return [rows[name] for name in GENERIC]
+
+
+def _read(view: declaration.ModelView, instance: int):
+    try:
+        fluid = declaration._read_instance(view, instance)
+    except declaration.DeclarationError as exc:
+        return None, str(exc)
+    return fluid, declaration.unsupported(view.address)
+
+
+def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
+    """A new instance buffer for the model at `model_address`: (its address, problem or None)."""
+    view = declaration.ModelView(model_address)
+    m = view.m
+    fluid, problem = _read(view, instance)
+    n = 0 if fluid is None else len(fluid.spheres)
+    nv, nq, nu, nbody = int(m.nv), int(m.nq), int(m.nu), int(m.nbody)
+    nstate = capi.LIB.mj_stateSize(model_address, FULLPHYSICS)
+    entity = _entity_messages(view, fluid)
+    messages = [encode(row) for row in entity + _generic_messages(problem)]
+    sizes = {
+        "geoms": n, "bodies": n, "rho": 1, "radii": n, "P": 3 * n, "V": 3 * n, "g": 3 * n,
+        "A": 9 * n * n, "J": 3 * n * nv, "A_q": nv * nv, "M": nv * nv, "G_q": nv, "bias": nv,
+        "f": nv, "xfrc": nv, "qacc": nv, "tau": nv, "snap_ctrl": nu, "snap_applied": nv,
+        "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1,
+        "messages": len(messages) * MSG_WIDTH // 8,
+    }  # fmt: skip
+    words = H_SIZE + sum(sizes.values())
+    address = capi.LIB.mju_malloc(8 * words)
+    if not address:
+        raise MemoryError("mju_malloc failed for the fluid plugin's instance buffer")
+    ints = np.ctypeslib.as_array((ctypes.c_int64 * words).from_address(address))
+    floats = ints.view(np.float64)
+    ints[:] = 0
+    start = H_SIZE
+    for name in SECTIONS:
+        ints[S[name]] = start
+        start += sizes[name]
+    ints[H_MAGIC] = MAGIC
+    ints[H_STATUS] = -1 if problem is None else len(entity) + G["declaration"]
+    ints[H_N], ints[H_NV], ints[H_NQ], ints[H_NU], ints[H_NBODY] = n, nv, nq, nu, nbody
+    ints[H_VARIANT] = 0 if fluid is None else fluid.variant_code
+    ints[H_NSTATE] = nstate
+    ints[H_NMSG_ENTITY] = len(entity)
+    ints[H_FUNC:H_CONTROL] = [capi.address(f) for f in capi.FUNCTIONS]
+    ints[H_CONTROL] = capi.global_address("mjcb_control")
+    ints[H_DATA:H_TIME] = [layout.offset("mjData", f) for f in layout.DATA_ARRAYS]
+    ints[H_TIME] = layout.offset("mjData", "time")
+    fields = layout.MODEL_ARRAYS + layout.MODEL_VALUES
+    ints[H_MODEL : H_MODEL + len(fields)] = [layout.offset("mjModel", f) for f in fields]
+    if fluid is not None:
+        ints[ints[S["geoms"]] : ints[S["geoms"]] + n] = fluid.geoms
+        ints[ints[S["bodies"]] : ints[S["bodies"]] + n] = fluid.bodies
+        floats[ints[S["rho"]]] = fluid.rho
+    rows = ints[ints[S["messages"]] :].view(np.uint8).reshape(len(messages), MSG_WIDTH)
+    rows[:] = np.stack(messages)
+    return address, problem
+
+
+def _init(model_address: int, data_address: int, instance: int) -> int:
+    try:
+        address, problem = allocate(model_address, instance)
+        plugin_data = layout.view("mjData", data_address).plugin_data
+        ctypes.c_uint64.from_address(plugin_data + 8 * instance).value = address
+        if problem is not None:
+            warnings.warn(_PREFIX + problem, RuntimeWarning, stacklevel=1)
+        return 0
+    except Exception:  # noqa: BLE001 - MuJoCo can only be told "failed"; say why on stderr
+        traceback.print_exc()
+        return -1
+
+
+INIT_TYPE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int)
+#: MuJoCo's ``init`` for the plugin (kept alive here: MuJoCo holds only its address).
+init = INIT_TYPE(_init)

@@ -1,0 +1,43 @@
+"""The single physics kernel: Lamb coefficients, fluid inertia, velocity terms, coupled solve.
+
+Plain functions compiled by numba (:mod:`hydro_plugin.kernel.jit`). The engine plugin's compute,
+the Python API (:mod:`hydro_plugin.state`), the averaged model and the transfer functions all call
+these; only the independent reference (:mod:`comparisons.reference`) is written apart.
+"""
+
+from hydro_plugin.kernel.coefficients import (
+    LAMB,
+    PAPER,
+    VARIANT_CODES,
+    N_x,
+    N_y,
+    added_mass,
+    effective_mass,
+    longitudinal_excess,
+    mean_force_x,
+    mean_force_y,
+    pair_blocks,
+    transverse_excess,
+)
+from hydro_plugin.kernel.pairs import MIN_SEPARATION_FRACTION, pair_terms
+from hydro_plugin.kernel.solve import cholesky_solve, coupled_solve, generalized
+
+__all__ = [
+    "LAMB",
+    "MIN_SEPARATION_FRACTION",
+    "N_x",
+    "N_y",
+    "PAPER",
+    "VARIANT_CODES",
+    "added_mass",
+    "cholesky_solve",
+    "coupled_solve",
+    "effective_mass",
+    "generalized",
+    "longitudinal_excess",
+    "mean_force_x",
+    "mean_force_y",
+    "pair_blocks",
+    "pair_terms",
+    "transverse_excess",
+]

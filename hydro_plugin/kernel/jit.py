@@ -1,0 +1,13 @@
+"""The one compilation rule for the physics kernel.
+
+Every kernel function is plain Python that numba compiles with ``nogil`` (so the engine plugin
+runs it without the GIL) and ``cache`` (compiled once per machine). With ``NUMBA_DISABLE_JIT=1``
+the same functions run as ordinary Python: the test suite does that to check that the compiled
+plugin and the Python API run one source.
+"""
+
+from __future__ import annotations
+
+import numba
+
+kernel = numba.njit(cache=True, nogil=True, error_model="numpy")

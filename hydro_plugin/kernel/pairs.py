@@ -1,0 +1,94 @@
+"""The fluid inertia A(P) of n spheres and its velocity terms, pair by pair (Eqs. 3, 9, 11, 12).
+
+With sphere centres P and velocities V (each 3n, sphere s at [3s, 3s+3)), the fluid kinetic energy
+beyond the isolated added masses is T = 1/2 V.A(P) V, A a sum of pair blocks
+(:func:`hydro_plugin.kernel.coefficients.pair_blocks`). Three or more spheres superpose pairwise.
+The Euler-Lagrange equations of T give the force the fluid exerts on the spheres,
+F = -A V' + g with g = -(dA/dt) V + dT/dP: :func:`pair_terms` returns A and g.
+
+Arrays are filled in place (no allocation), so the engine plugin can call these without the GIL.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hydro_plugin.kernel.coefficients import pair_blocks
+from hydro_plugin.kernel.jit import kernel
+
+#: Centre distances below this fraction of R_i + R_j are a broken state (no line of centres).
+MIN_SEPARATION_FRACTION = 1e-6
+
+
+@kernel
+def pair_terms(rho, variant, radii, P, V, A, g):
+    """Fill A (3n, 3n) with A(P) and g (3n,) with -(dA/dt) V + dT/dP.
+
+    Returns -1, or the index (pairs (i, j), i < j, in order) of the first pair whose centres
+    coincide. For each block B = phi I + psi e e^T and r' = v_j - v_i:
+      d/dr (a.B b) = phi' (a.b) e + psi' (e.a)(e.b) e + psi/d (a (e.b) + b (e.a) - 2 e (e.a)(e.b))
+      (dB/dt) w    = phi' (e.r') w + psi' (e.r')(e.w) e
+                     + psi/d (r' (e.w) + e (r'.w) - 2 e (e.r')(e.w))
+    """
+    n = radii.shape[0]
+    A[:, :] = 0.0
+    g[:] = 0.0
+    p = -1
+    for i in range(n):
+        for j in range(i + 1, n):
+            p += 1
+            r = P[3 * j : 3 * j + 3] - P[3 * i : 3 * i + 3]
+            d = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+            if not d > MIN_SEPARATION_FRACTION * (radii[i] + radii[j]):
+                return p
+            e = r / d
+            phi0, phi1, phi2, psi0, psi1, psi2, dphi0, dphi1, dphi2, dpsi0, dpsi1, dpsi2 = (
+                pair_blocks(rho, radii[i], radii[j], d, variant)
+            )
+            for a in range(3):
+                for b in range(3):
+                    delta = 1.0 if a == b else 0.0
+                    ee = e[a] * e[b]
+                    A[3 * i + a, 3 * i + b] += phi0 * delta + psi0 * ee
+                    A[3 * j + a, 3 * j + b] += phi1 * delta + psi1 * ee
+                    c = phi2 * delta + psi2 * ee
+                    A[3 * i + a, 3 * j + b] += c
+                    A[3 * j + a, 3 * i + b] += c
+            vi = V[3 * i : 3 * i + 3]
+            vj = V[3 * j : 3 * j + 3]
+            rd = vj - vi
+            er = e[0] * rd[0] + e[1] * rd[1] + e[2] * rd[2]
+            ei = e[0] * vi[0] + e[1] * vi[1] + e[2] * vi[2]
+            ej = e[0] * vj[0] + e[1] * vj[1] + e[2] * vj[2]
+            vii = vi[0] * vi[0] + vi[1] * vi[1] + vi[2] * vi[2]
+            vjj = vj[0] * vj[0] + vj[1] * vj[1] + vj[2] * vj[2]
+            vij = vi[0] * vj[0] + vi[1] * vj[1] + vi[2] * vj[2]
+            ri = rd[0] * vi[0] + rd[1] * vi[1] + rd[2] * vi[2]
+            rj = rd[0] * vj[0] + rd[1] * vj[1] + rd[2] * vj[2]
+            # dT/dr = 1/2 grad(vi, vi; S_i) + 1/2 grad(vj, vj; S_j) + grad(vi, vj; C)
+            c_e = (
+                0.5 * (dphi0 * vii + dpsi0 * ei * ei - 2.0 * psi0 / d * ei * ei)
+                + 0.5 * (dphi1 * vjj + dpsi1 * ej * ej - 2.0 * psi1 / d * ej * ej)
+                + dphi2 * vij
+                + dpsi2 * ei * ej
+                - 2.0 * psi2 / d * ei * ej
+            )
+            c_vi = psi0 / d * ei + psi2 / d * ej
+            c_vj = psi1 / d * ej + psi2 / d * ei
+            # (dB/dt) w = a w + b e + c r' for (S_i, vi), (S_j, vj), (C, vj), (C, vi)
+            a_ii, a_jj, a_c = dphi0 * er, dphi1 * er, dphi2 * er
+            b_ii = dpsi0 * er * ei + psi0 / d * (ri - 2.0 * er * ei)
+            b_jj = dpsi1 * er * ej + psi1 / d * (rj - 2.0 * er * ej)
+            b_cj = dpsi2 * er * ej + psi2 / d * (rj - 2.0 * er * ej)
+            b_ci = dpsi2 * er * ei + psi2 / d * (ri - 2.0 * er * ei)
+            c_ii, c_jj = psi0 / d * ei, psi1 / d * ej
+            c_cj, c_ci = psi2 / d * ej, psi2 / d * ei
+            for k in range(3):
+                dT = c_e * e[k] + c_vi * vi[k] + c_vj * vj[k]
+                Si_vi = a_ii * vi[k] + b_ii * e[k] + c_ii * rd[k]
+                Sj_vj = a_jj * vj[k] + b_jj * e[k] + c_jj * rd[k]
+                C_vj = a_c * vj[k] + b_cj * e[k] + c_cj * rd[k]
+                C_vi = a_c * vi[k] + b_ci * e[k] + c_ci * rd[k]
+                g[3 * i + k] += -(Si_vi + C_vj) - dT
+                g[3 * j + k] += -(Sj_vj + C_vi) + dT
+    return -1

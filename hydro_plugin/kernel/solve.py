@@ -1,0 +1,99 @@
+"""Generalized fluid terms and the coupled solve (the scheme of docs/design.md).
+
+With the sphere-centre Jacobian J (3n, nv), V = J q', the generalized fluid inertia is
+A_q = J^T A J and the generalized velocity force G_q = J^T g; the fluid's generalized force at
+acceleration q'' is -A_q q'' + G_q. The equations of motion of bodies and fluid together are
+
+    (M_eff + A_q) q'' = f + G_q,
+
+M_eff being the matrix MuJoCo's integrator solves with (M, or M + h diag(damping) for Euler) and
+f every other smooth force. :func:`coupled_solve` solves them; the engine plugin then returns
+tau = G_q - A_q q''*, with which MuJoCo's own solve M_eff q'' = f + tau reproduces q''* exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+from hydro_plugin.kernel.jit import kernel
+
+
+@kernel
+def generalized(J, A, g, A_q, G_q):
+    """A_q = J^T A J (nv, nv) and G_q = J^T g (nv,), skipping dofs that move no sphere centre."""
+    m3, nv = J.shape
+    A_q[:, :] = 0.0
+    for a in range(nv):
+        acc = 0.0
+        for r in range(m3):
+            acc += J[r, a] * g[r]
+        G_q[a] = acc
+    for a in range(nv):
+        moves = False
+        for r in range(m3):
+            if J[r, a] != 0.0:
+                moves = True
+                break
+        if not moves:
+            continue
+        for b in range(a, nv):
+            acc = 0.0
+            for r in range(m3):
+                if J[r, a] == 0.0:
+                    continue
+                row = 0.0
+                for s in range(m3):
+                    row += A[r, s] * J[s, b]
+                acc += J[r, a] * row
+            A_q[a, b] = acc
+            A_q[b, a] = acc
+
+
+@kernel
+def cholesky_solve(H, x):
+    """Solve H y = x in place (x <- y) for symmetric positive definite H, overwritten by its
+    Cholesky factor. Returns False (x undefined) when H is not positive definite."""
+    n = x.shape[0]
+    for j in range(n):
+        s = H[j, j]
+        for k in range(j):
+            s -= H[j, k] * H[j, k]
+        if not s > 0.0:
+            return False
+        H[j, j] = math.sqrt(s)
+        for i in range(j + 1, n):
+            s = H[i, j]
+            for k in range(j):
+                s -= H[i, k] * H[j, k]
+            H[i, j] = s / H[j, j]
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= H[i, k] * x[k]
+        x[i] = s / H[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= H[k, i] * x[k]
+        x[i] = s / H[i, i]
+    return True
+
+
+@kernel
+def coupled_solve(M_eff, A_q, f, G_q, qacc, tau):
+    """qacc <- (M_eff + A_q)^-1 (f + G_q) and tau <- G_q - A_q qacc. M_eff is overwritten.
+
+    Returns False when M_eff + A_q is not positive definite (a broken model or state)."""
+    nv = f.shape[0]
+    for a in range(nv):
+        qacc[a] = f[a] + G_q[a]
+        for b in range(nv):
+            M_eff[a, b] += A_q[a, b]
+    if not cholesky_solve(M_eff, qacc):
+        return False
+    for a in range(nv):
+        acc = 0.0
+        for b in range(nv):
+            acc += A_q[a, b] * qacc[b]
+        tau[a] = G_q[a] - acc
+    return True

@@ -1,0 +1,48 @@
+"""Command line: convert MJCF files from the old ``<custom>`` fluid declaration to the plugin.
+
+    python -m hydro_plugin.upgrade OLD.xml            # prints the converted file
+    python -m hydro_plugin.upgrade OLD.xml -o NEW.xml
+    python -m hydro_plugin.upgrade --in-place A.xml B.xml
+
+The conversion is :func:`mjcf.upgrade.upgrade_xml` (same physics; see its module docstring).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from mjcf.upgrade import UpgradeError, upgrade_xml
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m hydro_plugin.upgrade",
+        description="Rewrite MJCF files that declare the fluid in <custom> (hydro/density, "
+        "hydro/spheres) into the coupled_spheres.fluid engine-plugin form, with the same physics.",
+    )
+    parser.add_argument("files", nargs="+", type=Path, help="MJCF files in the old form")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-o", "--output", type=Path, help="write the one converted file here")
+    group.add_argument("--in-place", action="store_true", help="overwrite each file")
+    args = parser.parse_args(argv)
+    if args.output is not None and len(args.files) != 1:
+        parser.error("--output takes exactly one input file")
+    for path in args.files:
+        try:
+            converted = upgrade_xml(path.read_text())
+        except (OSError, UpgradeError) as exc:
+            print(f"error: {path}: {exc}", file=sys.stderr)
+            return 1
+        if args.in_place:
+            path.write_text(converted)
+        elif args.output is not None:
+            args.output.write_text(converted)
+        else:
+            sys.stdout.write(converted)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
