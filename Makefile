@@ -13,7 +13,7 @@ STAMP   := $(VENV)/.installed
 MUJOCO_GL ?= egl
 export MUJOCO_GL
 
-.PHONY: results test test-slow mjcf env FORCE
+.PHONY: results test test-slow bench mjcf env FORCE
 
 results: $(STAMP)
 	$(PY) -m comparisons --out results
@@ -26,6 +26,10 @@ test: $(STAMP)
 # pytest exits 5 when no test is selected (no slow tests yet); that is not a failure here.
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow || [ $$? -eq 5 ]
+
+# Benchmarks (not part of the tests): the fluid plugin's cost against bare MuJoCo.
+bench: $(STAMP)
+	$(PY) scripts/bench_step.py --out results/bench_step.md
 
 mjcf: $(STAMP)
 	$(PY) scripts/generate_mjcf.py

@@ -403,6 +403,22 @@ def add_fluid_sphere(
     return body
 
 
+def remove_fluid(spec: mujoco.MjSpec) -> mujoco.MjSpec:
+    """`spec` without its fluid: the plugin instances and body tags removed, masses kept.
+
+    What remains is the same mechanism in vacuum (its bodies still carry the isolated added
+    masses): the baseline against which the fluid's cost and effect are measured."""
+    for body in spec.bodies:
+        if body.plugin.active and body.plugin.plugin_name in ("", schema.PLUGIN_NAME):
+            body.plugin.active = False
+            body.plugin.name = ""
+            body.plugin.plugin_name = ""
+    for plugin in list(spec.plugins):
+        if plugin.plugin_name == schema.PLUGIN_NAME:
+            spec.delete(plugin)
+    return spec
+
+
 def build_model(config: SystemConfig) -> mujoco.MjModel:
     """Compile `config` to an MjModel (the fluid plugin must be registered: import hydro_plugin,
     or have the package installed, whose entry point registers it on ``import mujoco``)."""
@@ -478,6 +494,7 @@ __all__: Sequence[str] = (
     "build_model",
     "add_fluid_sphere",
     "declare_fluid",
+    "remove_fluid",
     "tag_fluid_sphere",
     "fluid_density",
     "line",

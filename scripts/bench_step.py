@@ -1,50 +1,54 @@
-"""Cost of the fluid plugin per mj_step: bare MuJoCo, the Python callback, the compiled one.
+"""Cost of the fluid engine plugin: per step, in threaded rollouts, in mujoco.batch.
 
-    PYTHONPATH=. .venv/bin/python scripts/bench_step.py [--steps 2000] [--repeats 7]
+    .venv/bin/python scripts/bench_step.py [--steps 4000] [--repeats 9] [--out results/bench_step.md]
 
-For each model the three variants are timed side by side in one run (interleaved, fresh state
-each repeat; the median of the repeats is reported, in microseconds per step) with their ratio to
-the bare step. Then a threaded ``mujoco.rollout`` with the compiled callback on 1 and 2 threads
-(and bare MuJoCo for comparison): the compiled callback runs in parallel (the speed-up needs two
-free cores; on a loaded machine compare with bare MuJoCo's). Last, a load-independent check: a
-rollout running in another thread finishes while this thread holds the GIL (a busy Python loop
-with a long switch interval) only if the callback never takes the GIL. Needs numba (the ``fast``
-extra).
+Every figure compares the same model with the fluid and without it (``builder.remove_fluid``:
+the plugin and its tags removed, the bodies' masses kept), measured side by side in one run:
+
+1. microseconds per ``mj_step`` (interleaved repeats from a fresh state; median and fastest
+   repeat) on the four paper models, line_compliant with RK4, and three spheres;
+2. threaded ``mujoco.rollout`` on 1 and 2 threads: the speed-up (the plugin takes no GIL);
+3. ``mujoco.batch.Batch`` steps per second with 2 threads on line_compliant.
+
+Targets (issue 8): fluid/bare <= 1.3 on the paper models and <= 1.6 on three spheres; rollout
+speed-up on 2 threads >= 1.8; Batch throughput with the fluid >= 0.7 x bare. The table is
+printed and written to --out (markdown) with the machine it ran on.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import platform
 import statistics
-import sys
-import threading
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
+from mujoco import batch, rollout
 
-import hydro_plugin
+import hydro_plugin  # noqa: F401  (registers the plugin)
 import mjcf
 from mjcf import builder
 
-VARIANTS = ("bare", "python", "compiled")
 
-
-def three_spheres() -> mujoco.MjModel:
-    rho = 1.3
-    config = builder.planar(rho=rho, R=(2.0, 1.5), positions=((-4.0, 0.0), (4.0, 1.0)))
+def three_spheres_spec() -> mujoco.MjSpec:
+    config = builder.planar(rho=1.3, R=(2.0, 1.5), positions=((-4.0, 0.0), (4.0, 1.0)))
     spec = builder.build_spec(config)
     builder.add_fluid_sphere(spec, "sphere3", R=1.0, position=(0.0, 7.0), m=5.0)
-    with hydro_plugin.suspended():
-        return spec.compile()
+    return spec
 
 
-def bench_models() -> dict[str, mujoco.MjModel]:
-    out = {name: mjcf.load(name) for name in mjcf.MODEL_NAMES}
-    out["line_compliant (RK4)"] = builder.build_model(builder.line_compliant(integrator="rk4"))
-    out["three_spheres"] = three_spheres()
-    return out
+def model_pairs() -> dict[str, tuple[mujoco.MjModel, mujoco.MjModel]]:
+    """name -> (with fluid, without fluid)."""
+    specs = {name: mujoco.MjSpec.from_file(str(mjcf.path(name))) for name in mjcf.MODEL_NAMES}
+    specs["line_compliant (RK4)"] = builder.build_spec(builder.line_compliant(integrator="rk4"))
+    specs["three_spheres"] = three_spheres_spec()
+    return {
+        name: (spec.compile(), builder.remove_fluid(spec.copy()).compile())
+        for name, spec in specs.items()
+    }
 
 
 def start(model: mujoco.MjModel, data: mujoco.MjData) -> None:
@@ -53,153 +57,121 @@ def start(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     data.ctrl[:] = 0.2
 
 
-def time_steps(model: mujoco.MjModel, data: mujoco.MjData, variant: str, steps: int) -> float:
-    """Microseconds per mj_step with `variant` installed."""
+def us_per_step(model: mujoco.MjModel, data: mujoco.MjData, steps: int) -> float:
     start(model, data)
-    plugin = None if variant == "bare" else hydro_plugin.install(model, implementation=variant)
-    try:
-        mujoco.mj_step(model, data)  # warm up
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            mujoco.mj_step(model, data)
-        elapsed = time.perf_counter() - t0
-    finally:
-        if plugin is not None:
-            plugin.uninstall()
-    return 1e6 * elapsed / steps
+    mujoco.mj_step(model, data)
+    t0 = time.perf_counter()
+    mujoco.mj_step(model, data, steps)
+    return 1e6 * (time.perf_counter() - t0) / steps
 
 
-def bench_step(steps: int, repeats: int) -> None:
-    print(
-        f"us per mj_step, median of {repeats} x {steps} steps (python: {steps // 10});\n"
-        f"ratio = variant / bare; (fastest): the same from the fastest repeats\n"
-    )
-    header = (
-        f"{'model':22s} {'nv':>3s} {'bare':>7s} {'python':>8s} {'compiled':>9s} "
-        f"{'py/bare':>8s} {'comp/bare':>10s} {'(fastest)':>10s}"
-    )
-    print(header)
-    print("-" * len(header))
-    for name, model in bench_models().items():
-        data = mujoco.MjData(model)
-        times: dict[str, list[float]] = {v: [] for v in VARIANTS}
+def bench_steps(steps: int, repeats: int) -> list[str]:
+    rows = [
+        f"us per mj_step ({repeats} interleaved repeats of {steps} steps; fluid/bare from the "
+        "medians, and from the fastest repeats)",
+        "",
+        "| model | nv | bare | fluid | fluid/bare | (fastest) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, (fluid, bare) in model_pairs().items():
+        times: dict[str, list[float]] = {"bare": [], "fluid": []}
+        datas = {"bare": mujoco.MjData(bare), "fluid": mujoco.MjData(fluid)}
+        models = {"bare": bare, "fluid": fluid}
         for _ in range(repeats):
-            for variant in VARIANTS:
-                n = steps if variant != "python" else max(steps // 10, 50)
-                times[variant].append(time_steps(model, data, variant, n))
-        med = {v: statistics.median(t) for v, t in times.items()}
-        best = {v: min(t) for v, t in times.items()}
-        print(
-            f"{name:22s} {model.nv:3d} {med['bare']:7.2f} {med['python']:8.1f} "
-            f"{med['compiled']:9.2f} {med['python'] / med['bare']:8.1f} "
-            f"{med['compiled'] / med['bare']:10.2f} {best['compiled'] / best['bare']:10.2f}"
+            for key in ("bare", "fluid"):
+                times[key].append(us_per_step(models[key], datas[key], steps))
+        med = {k: statistics.median(v) for k, v in times.items()}
+        best = {k: min(v) for k, v in times.items()}
+        rows.append(
+            f"| {name} | {fluid.nv} | {med['bare']:.2f} | {med['fluid']:.2f} | "
+            f"{med['fluid'] / med['bare']:.2f} | {best['fluid'] / best['bare']:.2f} |"
         )
+    return rows
 
 
-def rollout_batch(nbatch: int) -> tuple[mujoco.MjModel, np.ndarray]:
-    """The damped line_compliant model and `nbatch` copies of its started full physics state."""
-    model = builder.build_model(builder.line_compliant(damping=0.7))
+def initial_states(model: mujoco.MjModel, n: int) -> np.ndarray:
     data = mujoco.MjData(model)
     start(model, data)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = np.zeros(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, state, spec)
-    return model, np.tile(state, (nbatch, 1))
+    return np.tile(state, (n, 1))
 
 
-def bench_rollout(nbatch: int, nstep: int, repeats: int) -> None:
-    try:
-        from mujoco import rollout
-    except ImportError:
-        print("\nmujoco.rollout is not available: no threaded rollout timing")
-        return
-    model, initial = rollout_batch(nbatch)
-    control = np.full((nbatch, nstep, model.nu), 0.2)
-    print(
-        f"\nthreaded mujoco.rollout, line_compliant, {nbatch} rollouts x {nstep} steps "
-        f"(median of {repeats}; {os.cpu_count()} CPUs visible)\n"
-    )
-    header = (
-        f"{'variant':10s} {'1 thread s':>11s} {'2 threads s':>12s} {'speed-up':>9s} "
-        f"{'(fastest)':>10s}"
-    )
-    print(header)
-    print("-" * len(header))
-    for variant in ("bare", "compiled"):
-        plugin = None if variant == "bare" else hydro_plugin.install(model, variant)
-        try:
-            result, fastest = {}, {}
-            for nthread in (1, 2):
-                datas = [mujoco.MjData(model) for _ in range(nthread)]
-                rollout.rollout(model, datas, initial[:1], control[:1, :10])  # warm up the pool
-                runs = []
-                for _ in range(repeats):
-                    t0 = time.perf_counter()
-                    rollout.rollout(model, datas, initial, control)
-                    runs.append(time.perf_counter() - t0)
-                result[nthread], fastest[nthread] = statistics.median(runs), min(runs)
-        finally:
-            if plugin is not None:
-                plugin.uninstall()
-        print(
-            f"{variant:10s} {result[1]:11.3f} {result[2]:12.3f} {result[1] / result[2]:9.2f} "
-            f"{fastest[1] / fastest[2]:10.2f}"
+def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
+    spec = builder.build_spec(builder.line_compliant(damping=0.7))
+    models = {"fluid": spec.compile(), "bare": builder.remove_fluid(spec.copy()).compile()}
+    rows = [
+        "",
+        f"threaded mujoco.rollout, damped line_compliant, {nbatch} rollouts x {nstep} steps "
+        f"(median of {repeats} s; {os.cpu_count()} CPUs)",
+        "",
+        "| variant | 1 thread s | 2 threads s | speed-up |",
+        "|---|---|---|---|",
+    ]
+    for key, model in models.items():
+        initial = initial_states(model, nbatch)
+        control = np.full((nbatch, nstep, model.nu), 0.2)
+        seconds = {}
+        for nthread in (1, 2):
+            datas = [mujoco.MjData(model) for _ in range(nthread)]
+            rollout.rollout(model, datas, initial[:1], control[:1, :10])
+            runs = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                rollout.rollout(model, datas, initial, control)
+                runs.append(time.perf_counter() - t0)
+            seconds[nthread] = statistics.median(runs)
+        rows.append(
+            f"| {key} | {seconds[1]:.3f} | {seconds[2]:.3f} | {seconds[1] / seconds[2]:.2f} |"
         )
+    return rows
 
 
-def rollout_without_gil(variant: str, wait: float = 3.0) -> str:
-    """Whether a 2-thread rollout in a worker thread finishes while this thread holds the GIL
-    (busy in Python, with a long switch interval, for at most `wait` seconds)."""
-    from mujoco import rollout
-
-    nbatch, nstep = 4, 50000 if variant == "compiled" else 1000
-    model, initial = rollout_batch(nbatch)
-    control = np.full((nbatch, nstep, model.nu), 0.2)
-    out = np.full((nbatch, nstep, initial.shape[1]), np.nan)
-    datas = [mujoco.MjData(model) for _ in range(2)]
-    with hydro_plugin.installed(model, variant):
-        worker = threading.Thread(
-            target=rollout.rollout, args=(model, datas, initial, control), kwargs={"state": out}
-        )
-        worker.start()
-        while np.isnan(out[0, 0, 0]) and worker.is_alive():  # until the rollout runs
-            time.sleep(1e-4)
-        interval = sys.getswitchinterval()
-        sys.setswitchinterval(10 * wait)
-        try:
-            done_before = not np.isnan(out[:, -1]).any()
-            t0, finished = time.perf_counter(), False
-            while time.perf_counter() - t0 < wait:  # busy in Python: this thread keeps the GIL
-                if not np.isnan(out[:, -1]).any():
-                    finished = True
-                    break
-            elapsed = time.perf_counter() - t0
-        finally:
-            sys.setswitchinterval(interval)
-        worker.join()
-    if done_before:
-        return f"inconclusive: {nbatch} x {nstep} steps were done before the check began"
-    if finished:
-        return f"{nbatch} x {nstep} steps finished {elapsed:.2f} s into the hold"
-    return f"{nbatch} x {nstep} steps not finished after {elapsed:.2f} s (waits for the GIL)"
+def bench_batch(nsim: int, nstep: int, repeats: int) -> list[str]:
+    spec = mujoco.MjSpec.from_file(str(mjcf.path("line_compliant")))
+    models = {"fluid": spec.compile(), "bare": builder.remove_fluid(spec.copy()).compile()}
+    rate = {}
+    for key, model in models.items():
+        b = batch.Batch(model, nsim, nthread=2)
+        b.ctrl = np.full(model.nu, 0.2)
+        b.step(nstep=10)
+        runs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            b.step(nstep=nstep)
+            runs.append(time.perf_counter() - t0)
+        rate[key] = nsim * nstep / statistics.median(runs)
+    return [
+        "",
+        f"mujoco.batch.Batch, line_compliant, {nsim} simulations x {nstep} steps, 2 threads "
+        f"(median of {repeats})",
+        "",
+        "| bare steps/s | fluid steps/s | fluid/bare |",
+        "|---|---|---|",
+        f"| {rate['bare']:.3g} | {rate['fluid']:.3g} | {rate['fluid'] / rate['bare']:.2f} |",
+    ]
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000, help="steps per timing")
-    parser.add_argument("--repeats", type=int, default=7, help="repeats (median)")
-    parser.add_argument("--rollout-batch", type=int, default=8)
-    parser.add_argument("--rollout-steps", type=int, default=5000)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--out", type=Path, default=Path("results/bench_step.md"))
     args = parser.parse_args()
-    t0 = time.perf_counter()
-    from hydro_plugin import compiled  # noqa: F401  (numba compiles or loads its cache here)
-
-    print(f"import hydro_plugin.compiled: {time.perf_counter() - t0:.2f} s\n")
-    bench_step(args.steps, args.repeats)
-    bench_rollout(args.rollout_batch, args.rollout_steps, max(3, args.repeats // 2))
-    print("\n2-thread rollout in a worker thread while the main thread holds the GIL:")
-    for variant in ("compiled", "python"):
-        print(f"  {variant:9s} {rollout_without_gil(variant)}")
+    machine = (
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"{platform.system()} {platform.release()}; Python {platform.python_version()}, "
+        f"mujoco {mujoco.__version__}"
+    )
+    rows = ["# Cost of the fluid plugin (scripts/bench_step.py)", "", machine, ""]
+    rows += bench_steps(args.steps, args.repeats)
+    rows += bench_rollout(nbatch=16, nstep=2000, repeats=max(3, args.repeats // 3))
+    rows += bench_batch(nsim=64, nstep=500, repeats=max(3, args.repeats // 3))
+    text = "\n".join(rows) + "\n"
+    print(text)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
 
 
 if __name__ == "__main__":

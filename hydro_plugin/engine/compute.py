@@ -49,7 +49,7 @@ _ENBL_SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 _FULLPHYSICS = I.FULLPHYSICS
 (_F_ACT, _F_RNE, _F_FULLM, _F_APPLYFT, _F_JAC, _F_ERROR, _F_GETSTATE, _F_SETSTATE, _F_STEP,
  _F_FREE) = range(I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
-(_D_QPOS, _D_QVEL, _D_CTRL, _D_APPLIED, _D_XFRC, _D_XIPOS, _D_GEOM_XPOS, _D_PASSIVE, _D_FLUID,
+(_D_QPOS, _D_QVEL, _D_ACT, _D_CTRL, _D_APPLIED, _D_XFRC, _D_XIPOS, _D_GEOM_XPOS, _D_PASSIVE, _D_FLUID,
  _D_ACTUATOR, _D_PLUGIN_DATA) = range(I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
 _M_DAMPING, _M_GEOM_SIZE, _M_TIMESTEP, _M_INTEGRATOR, _M_DISABLE, _M_ENABLE = range(
     I.H_MODEL, I.H_MODEL + 6
@@ -288,11 +288,33 @@ def _evaluate(m, d, buf, h):
     _section(buf, h, _S_SNAP_APPLIED, nv)[:] = applied
     _section(buf, h, _S_SNAP_XFRC, 6 * nbody)[:] = xfrc_applied
     _section(buf, h, _S_SNAP_TIME, 1)[0] = _f64(da + h[I.H_TIME])
-    state = _section(buf, h, _S_SNAP_STATE, h[I.H_NSTATE])
-    capi.call_state(
-        h[_F_GETSTATE], m, d, capi.voidptr(state.ctypes.data), np.int32(_FULLPHYSICS)
-    )
+    _state(m, d, buf, h, True)
     h[I.H_SNAP] = 1
+
+
+@njit(**_JIT)
+def _state(m, d, buf, h, save):
+    """Save (or restore) the snapshot state: qpos, qvel, act and time, or mjSTATE_FULLPHYSICS."""
+    state = _section(buf, h, _S_SNAP_STATE, h[I.H_NSTATE])
+    if h[I.H_FULLSNAP]:
+        function = h[_F_GETSTATE] if save else h[_F_SETSTATE]
+        capi.call_state(function, m, d, capi.voidptr(state.ctypes.data), np.int32(_FULLPHYSICS))
+        return
+    da = capi.address_of(d)
+    nq, nv, na = h[I.H_NQ], h[I.H_NV], h[I.H_NA]
+    parts = (
+        (_f64s(_i64(da + h[_D_QPOS]), nq), 0),
+        (_f64s(_i64(da + h[_D_QVEL]), nv), nq),
+        (_f64s(_i64(da + h[_D_ACT]), na), nq + nv),
+    )
+    for live, start in parts:
+        for k in range(live.shape[0]):
+            if save:
+                state[start + k] = live[k]
+            else:
+                live[k] = state[start + k]
+    if not save:
+        _f64s(da + h[I.H_TIME], 1)[0] = _section(buf, h, _S_SNAP_TIME, 1)[0]
 
 
 @cfunc(types.void(types.voidptr, types.voidptr, types.int32, types.int32), **_JIT)
@@ -351,10 +373,7 @@ def advance(m, d, instance):
         _fail(buf, h, _generic(h, _G_INPUTS_CHANGED))
         return
     # the step was integrated with a force computed for other inputs: redo it exactly
-    state = _section(buf, h, _S_SNAP_STATE, h[I.H_NSTATE])
-    capi.call_state(
-        h[_F_SETSTATE], m, d, capi.voidptr(state.ctypes.data), np.int32(_FULLPHYSICS)
-    )
+    _state(m, d, buf, h, False)
     h[I.H_REDO] = 1
     capi.call_generic(h[_F_STEP], m, d)
     h[I.H_REDO] = 0

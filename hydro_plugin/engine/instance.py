@@ -32,7 +32,7 @@ MSG_WIDTH = 256  # bytes per message row (32 words)
 
 # header words (int64)
 H_MAGIC, H_STATUS, H_N, H_NV, H_NQ, H_NU, H_NBODY, H_VARIANT = range(8)
-H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY = range(8, 13)
+H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP = range(8, 15)
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
 H_DATA = 32  # offsets of layout.DATA_ARRAYS, then of mjData.time
@@ -135,7 +135,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     fluid, problem = _read(view, instance)
     n = 0 if fluid is None else len(fluid.spheres)
     nv, nq, nu, nbody = int(m.nv), int(m.nq), int(m.nu), int(m.nbody)
-    nstate = capi.LIB.mj_stateSize(model_address, FULLPHYSICS)
+    # the snapshot for a redone step: qpos, qvel, act (and time), or MuJoCo's whole physics
+    # state where the step also advances history buffers or other plugins' state
+    na = int(m.na)
+    full = bool(m.nhistory or m.npluginstate)
+    nstate = capi.LIB.mj_stateSize(model_address, FULLPHYSICS) if full else nq + nv + na
     entity = _entity_messages(view, fluid)
     messages = [encode(row) for row in entity + _generic_messages(problem)]
     sizes = {
@@ -161,6 +165,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_N], ints[H_NV], ints[H_NQ], ints[H_NU], ints[H_NBODY] = n, nv, nq, nu, nbody
     ints[H_VARIANT] = 0 if fluid is None else fluid.variant_code
     ints[H_NSTATE] = nstate
+    ints[H_NA] = na
+    ints[H_FULLSNAP] = int(full)
     ints[H_NMSG_ENTITY] = len(entity)
     ints[H_FUNC:H_CONTROL] = [capi.address(f) for f in capi.FUNCTIONS]
     ints[H_CONTROL] = capi.global_address("mjcb_control")

@@ -97,7 +97,7 @@ def view(struct: str, address: int) -> ctypes.Structure:
 
 #: mjData pointer fields the plugin reads or writes.
 DATA_ARRAYS = (
-    "qpos", "qvel", "ctrl", "qfrc_applied", "xfrc_applied", "xipos", "geom_xpos",
+    "qpos", "qvel", "act", "ctrl", "qfrc_applied", "xfrc_applied", "xipos", "geom_xpos",
     "qfrc_passive", "qfrc_fluid", "qfrc_actuator", "plugin_data",
 )  # fmt: skip
 #: mjModel pointer fields the plugin reads.

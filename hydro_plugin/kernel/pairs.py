@@ -37,11 +37,13 @@ def pair_terms(rho, variant, radii, P, V, A, g):
     for i in range(n):
         for j in range(i + 1, n):
             p += 1
-            r = P[3 * j : 3 * j + 3] - P[3 * i : 3 * i + 3]
-            d = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+            r0 = P[3 * j] - P[3 * i]
+            r1 = P[3 * j + 1] - P[3 * i + 1]
+            r2 = P[3 * j + 2] - P[3 * i + 2]
+            d = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
             if not d > MIN_SEPARATION_FRACTION * (radii[i] + radii[j]):
                 return p
-            e = r / d
+            e = (r0 / d, r1 / d, r2 / d)
             phi0, phi1, phi2, psi0, psi1, psi2, dphi0, dphi1, dphi2, dpsi0, dpsi1, dpsi2 = (
                 pair_blocks(rho, radii[i], radii[j], d, variant)
             )
@@ -54,9 +56,9 @@ def pair_terms(rho, variant, radii, P, V, A, g):
                     c = phi2 * delta + psi2 * ee
                     A[3 * i + a, 3 * j + b] += c
                     A[3 * j + a, 3 * i + b] += c
-            vi = V[3 * i : 3 * i + 3]
-            vj = V[3 * j : 3 * j + 3]
-            rd = vj - vi
+            vi = (V[3 * i], V[3 * i + 1], V[3 * i + 2])
+            vj = (V[3 * j], V[3 * j + 1], V[3 * j + 2])
+            rd = (vj[0] - vi[0], vj[1] - vi[1], vj[2] - vi[2])
             er = e[0] * rd[0] + e[1] * rd[1] + e[2] * rd[2]
             ei = e[0] * vi[0] + e[1] * vi[1] + e[2] * vi[2]
             ej = e[0] * vj[0] + e[1] * vj[1] + e[2] * vj[2]

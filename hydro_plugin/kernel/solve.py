@@ -20,39 +20,31 @@ from hydro_plugin.kernel.jit import kernel
 
 @kernel
 def generalized(J, A, g, A_q, G_q):
-    """A_q = J^T A J (nv, nv) and G_q = J^T g (nv,), skipping dofs that move no sphere centre."""
+    """A_q = J^T A J (nv, nv) and G_q = J^T g (nv,), skipping the zero entries of J (a dof
+    moves a few centre coordinates at most)."""
     m3, nv = J.shape
     A_q[:, :] = 0.0
+    G_q[:] = 0.0
     for a in range(nv):
-        acc = 0.0
         for r in range(m3):
-            acc += J[r, a] * g[r]
-        G_q[a] = acc
-    for a in range(nv):
-        moves = False
-        for r in range(m3):
-            if J[r, a] != 0.0:
-                moves = True
-                break
-        if not moves:
-            continue
-        for b in range(a, nv):
-            acc = 0.0
-            for r in range(m3):
-                if J[r, a] == 0.0:
+            Jra = J[r, a]
+            if Jra == 0.0:
+                continue
+            G_q[a] += Jra * g[r]
+            # row a of J^T A J: sum_r J[r, a] sum_s A[r, s] J[s, b]
+            for s in range(m3):
+                w = Jra * A[r, s]
+                if w == 0.0:
                     continue
-                row = 0.0
-                for s in range(m3):
-                    row += A[r, s] * J[s, b]
-                acc += J[r, a] * row
-            A_q[a, b] = acc
-            A_q[b, a] = acc
+                for b in range(nv):
+                    A_q[a, b] += w * J[s, b]
 
 
 @kernel
 def cholesky_solve(H, x):
     """Solve H y = x in place (x <- y) for symmetric positive definite H, overwritten by its
-    Cholesky factor. Returns False (x undefined) when H is not positive definite."""
+    Cholesky factor (the diagonal holds the reciprocals). Returns False (x undefined) when H is
+    not positive definite."""
     n = x.shape[0]
     for j in range(n):
         s = H[j, j]
@@ -60,22 +52,23 @@ def cholesky_solve(H, x):
             s -= H[j, k] * H[j, k]
         if not s > 0.0:
             return False
-        H[j, j] = math.sqrt(s)
+        inv = 1.0 / math.sqrt(s)
+        H[j, j] = inv
         for i in range(j + 1, n):
             s = H[i, j]
             for k in range(j):
                 s -= H[i, k] * H[j, k]
-            H[i, j] = s / H[j, j]
+            H[i, j] = s * inv
     for i in range(n):
         s = x[i]
         for k in range(i):
             s -= H[i, k] * x[k]
-        x[i] = s / H[i, i]
+        x[i] = s * H[i, i]
     for i in range(n - 1, -1, -1):
         s = x[i]
         for k in range(i + 1, n):
             s -= H[k, i] * x[k]
-        x[i] = s / H[i, i]
+        x[i] = s * H[i, i]
     return True
 
 
