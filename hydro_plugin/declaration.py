@@ -171,7 +171,7 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
     tagged = np.flatnonzero(view.array("body_plugin", m.nbody) == instance)
     if tagged.size == 0:
         raise DeclarationError(
-            f"{label} tags no body: add <plugin instance=\"...\"/> to each fluid sphere body"
+            f'{label} tags no body: add <plugin instance="..."/> to each fluid sphere body'
         )
     spheres = tuple(_read_sphere(view, int(b), rho) for b in tagged)
     return FluidModel(instance=instance, rho=rho, variant=variant, spheres=spheres)
@@ -193,7 +193,9 @@ def _read_sphere(view: ModelView, body: int, rho: float) -> FluidSphere:
     size = view.array("geom_size", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)
     R = float(size[geom, 0])
     if not (math.isfinite(R) and R > 0):
-        raise DeclarationError(f"fluid sphere '{name}': radius (geom size) must be positive, got {R}")
+        raise DeclarationError(
+            f"fluid sphere '{name}': radius (geom size) must be positive, got {R}"
+        )
     pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)[geom]
     if np.any(np.abs(pos) > 1e-12 * R):
         raise DeclarationError(
@@ -205,7 +207,7 @@ def _read_sphere(view: ModelView, body: int, rho: float) -> FluidSphere:
     if mass - isolated < -1e-9 * isolated:
         raise DeclarationError(
             f"fluid sphere '{name}': body mass {mass:.9g} is below its isolated added mass "
-            f"(2/3) pi rho R^3 = {isolated:.9g}; with bodymass=\"shell+added\" the body mass "
+            f'(2/3) pi rho R^3 = {isolated:.9g}; with bodymass="shell+added" the body mass '
             f"is the shell mass m_i plus that added mass"
         )
     _check_translational(view, name, body)
@@ -257,7 +259,10 @@ def unsupported(model: mujoco.MjModel | int) -> str | None:
     if int(m.opt.integrator) not in SUPPORTED_INTEGRATORS:
         return integrator_message(int(m.opt.integrator))
     if m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
-        return "the fluid plugin couples every sphere, so sleeping islands (enable 'sleep') are not supported"
+        return (
+            "the fluid plugin couples every sphere, so sleeping islands (enable 'sleep') are "
+            "not supported"
+        )
     npoly = mujoco.mjNPOLY
     checks = {
         "dof_dampingpoly (polynomial joint damping)": view.array(

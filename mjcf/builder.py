@@ -179,6 +179,8 @@ def fluid_density(spec: mujoco.MjSpec, instance: str = schema.INSTANCE_NAME) -> 
         if plugin.name == instance and plugin.plugin_name == schema.PLUGIN_NAME:
             return float(plugin.config[schema.DENSITY])
     raise ValueError(f"spec declares no fluid instance {instance!r}")
+
+
 _MASS_JOINT = {"x": "xi", "y": "eta"}
 
 

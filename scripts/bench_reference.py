@@ -10,7 +10,8 @@ MuJoCo positions are the joint positions ``qpos`` at the sample time (sphere joi
 is ``data.xpos``, computed at the *start* of the last step, one step behind ``qpos``, and its
 error is printed alongside for the project rollout.
 
-MuJoCo configurations (model compilation excluded from the times, fluid callback installed):
+MuJoCo configurations (model compilation excluded from the times; the fluid is the models'
+engine plugin):
 
 - ``project rollout``: :func:`comparisons.mujoco_rollout.rollout` (Python loop over ``mj_step``,
   servo set by a Python control callback), the default Euler model (h = 5e-4); and RK4.
@@ -37,7 +38,7 @@ import mujoco
 import numpy as np
 from scipy.integrate import solve_ivp
 
-import hydro_plugin
+import hydro_plugin  # noqa: F401  (registers the fluid plugin)
 from comparisons import reference
 from comparisons.mujoco_rollout import initial_state, rollout, servo_for_joint
 from comparisons.paper_inputs import fig2_inputs
@@ -82,32 +83,31 @@ def mujoco_c(config: builder.SystemConfig, t_end: float, repeats: int):  # noqa:
     data = mujoco.MjData(model)
     x1 = model.joint("x1").qposadr[0]
     x2 = model.joint("x2").qposadr[0]
-    with hydro_plugin.installed(model):
-        # the first call also starts the thread pool: warm up outside the timing
+    # the first call also starts the thread pool: warm up outside the timing
+    initial_state(model, data, inputs)
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    mj_rollout.rollout(model, [data], state[None], np.zeros((1, 10, model.nu)))
+
+    def run():  # noqa: ANN202
         initial_state(model, data, inputs)
         state = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, state, spec)
-        mj_rollout.rollout(model, [data], state[None], np.zeros((1, 10, model.nu)))
+        t = h * np.arange(nstep)
+        control = np.zeros((1, nstep, model.nu))
+        for joint, inp in inputs.items():
+            a = servo_for_joint(model, joint)
+            kv_over_kp = -model.actuator_biasprm[a, 2] / model.actuator_gainprm[a, 0]
+            phase = inp.omega * t + inp.phase
+            control[0, :, a] = inp.offset + inp.amplitude * (
+                np.cos(phase) - kv_over_kp * inp.omega * np.sin(phase)
+            )
+        states, _ = mj_rollout.rollout(model, [data], state[None], control)
+        traj = states[0, every - 1 :: every, 1 : 1 + model.nq]  # after steps every, 2 every..
+        q = np.vstack([state[1 : 1 + model.nq], traj])
+        return np.stack([q[:, x1], q[:, x2]], axis=1)
 
-        def run():  # noqa: ANN202
-            initial_state(model, data, inputs)
-            state = np.empty(mujoco.mj_stateSize(model, spec))
-            mujoco.mj_getState(model, data, state, spec)
-            t = h * np.arange(nstep)
-            control = np.zeros((1, nstep, model.nu))
-            for joint, inp in inputs.items():
-                a = servo_for_joint(model, joint)
-                kv_over_kp = -model.actuator_biasprm[a, 2] / model.actuator_gainprm[a, 0]
-                phase = inp.omega * t + inp.phase
-                control[0, :, a] = inp.offset + inp.amplitude * (
-                    np.cos(phase) - kv_over_kp * inp.omega * np.sin(phase)
-                )
-            states, _ = mj_rollout.rollout(model, [data], state[None], control)
-            traj = states[0, every - 1 :: every, 1 : 1 + model.nq]  # after steps every, 2 every..
-            q = np.vstack([state[1 : 1 + model.nq], traj])
-            return np.stack([q[:, x1], q[:, x2]], axis=1)
-
-        wall, x = best_of(repeats, run)
+    wall, x = best_of(repeats, run)
     return wall, x
 
 

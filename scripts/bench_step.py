@@ -1,6 +1,6 @@
 """Cost of the fluid engine plugin: per step, in threaded rollouts, in mujoco.batch.
 
-    .venv/bin/python scripts/bench_step.py [--steps 4000] [--repeats 9] [--out results/bench_step.md]
+    .venv/bin/python scripts/bench_step.py [--steps 4000] [--repeats 9] [--out FILE.md]
 
 Every figure compares the same model with the fluid and without it (``builder.remove_fluid``:
 the plugin and its tags removed, the bodies' masses kept), measured side by side in one run:

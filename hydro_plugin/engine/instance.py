@@ -40,7 +40,8 @@ H_TIME = H_DATA + len(layout.DATA_ARRAYS)
 H_MODEL = 48  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
 H_SECTION = 64  # word offsets of the sections below, in SECTIONS order
 SECTIONS = (
-    "geoms", "bodies", "rho", "radii", "P", "V", "g", "A", "J", "A_q", "M", "G_q", "bias", "f", "xfrc",
+    "geoms", "bodies", "rho", "radii", "P", "V", "g", "A", "J", "A_q", "M", "G_q", "bias", "f",
+    "xfrc",
     "qacc", "tau", "snap_ctrl", "snap_applied", "snap_xfrc", "snap_state", "snap_time",
     "messages",
 )  # fmt: skip

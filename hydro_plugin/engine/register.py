@@ -32,9 +32,21 @@ class _Plugin(ctypes.Structure):
     ] + [
         (name, ctypes.c_void_p)
         for name in (
-            "nstate", "nsensordata", "init", "destroy", "copy", "reset", "compute", "advance",
-            "visualize", "actuator_act_dot", "sdf_distance", "sdf_gradient",
-            "sdf_staticdistance", "sdf_attribute", "sdf_aabb",
+            "nstate",
+            "nsensordata",
+            "init",
+            "destroy",
+            "copy",
+            "reset",
+            "compute",
+            "advance",
+            "visualize",
+            "actuator_act_dot",
+            "sdf_distance",
+            "sdf_gradient",
+            "sdf_staticdistance",
+            "sdf_attribute",
+            "sdf_aabb",
         )  # fmt: skip
     ]
 

@@ -188,7 +188,8 @@ class SphereTask(base.Task):
 
     Termination: when two spheres touch (centre distance <= R1 + R2) the episode ends with
     discount 0 (the fluid model is a far-field series, and in contact MuJoCo's constraint response
-    ignores the fluid's configuration-dependent inertia); otherwise at the time limit with discount 1.
+    ignores the fluid's configuration-dependent inertia); otherwise at the time limit with
+    discount 1.
     """
 
     def __init__(self, random=None, noise: float = 0.1) -> None:
