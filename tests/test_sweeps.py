@@ -1,11 +1,14 @@
 """Parameter sweeps (comparisons.sweeps): CSV and heatmap, resume, agreement with plain rollouts,
-threads against serial, and a Dask LocalCluster against the local run."""
+threads against serial, a Dask LocalCluster against the local run (in-process and through the
+command line's --scheduler), Ctrl-C, and another grid sent to the same output directory."""
 
 from __future__ import annotations
 
 import csv
 import math
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -14,9 +17,6 @@ from comparisons import sweeps, transfer
 from comparisons.inputs import Sinusoid
 from comparisons.mujoco_rollout import rollout
 from mjcf import builder
-
-# the threaded rollouts need the compiled callback (numba, the fast extra) to be quick and safe
-pytestmark = pytest.mark.compiled
 
 GRID = {"omega": [2.6, 3.2, 3.6], "k": [30.0, 45.0]}
 NUMERICS = sweeps.Numerics(T=10.0)
@@ -81,9 +81,6 @@ def test_interrupted_sweep_resumes_with_the_rest(full, tmp_path) -> None:
     assert rest.computed == 3 and rest.skipped == 3
     assert len(sweeps.load_rows(out / "results.csv")) == 6
     assert _values(rest.rows) == _values(first.rows)
-    # other numerics are other points
-    other = sweeps.run_sweep({"omega": [3.2]}, out, numerics=sweeps.Numerics(T=8.0), progress=False)
-    assert other.computed == 1
 
 
 def test_drift_sign_agrees_with_plain_rollout() -> None:
@@ -155,3 +152,83 @@ def test_drift_rate_of_a_known_signal() -> None:
     d = 8.0 - 0.01 * t + 0.3 * np.cos(omega * t + 0.4)
     assert sweeps.drift_rate(d, h, omega) == pytest.approx(-0.01, rel=1e-3)
     assert math.isnan(sweeps.drift_rate(d[:1000], h, omega))
+
+
+def test_another_grid_into_the_same_out_is_refused(full, capsys) -> None:
+    """A different grid or other numerics in an existing --out: a clear error, files untouched;
+    the same grid in another order is the same sweep (resumed, nothing to compute)."""
+    out, _ = full
+    csv_before = (out / "results.csv").read_bytes()
+    heatmap_before = (out / "heatmap.png").read_bytes()
+    for grid, numerics in (
+        ({"omega": [3.2]}, sweeps.Numerics(T=8.0)),
+        ({"omega": [2.0, 3.0], "k": [45.0]}, NUMERICS),
+        (GRID, sweeps.Numerics(T=10.0, timestep=5e-4)),
+    ):
+        with pytest.raises(sweeps.SweepMismatch, match="another --out"):
+            sweeps.run_sweep(grid, out, numerics=numerics, progress=False)
+    code = sweeps.main(["--omega", "3.2", "--T", "8", "--out", str(out), "--no-progress"])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "another --out" in err and str(out) in err
+    assert (out / "results.csv").read_bytes() == csv_before
+    assert (out / "heatmap.png").read_bytes() == heatmap_before
+    same = {"k": GRID["k"][::-1], "omega": GRID["omega"][::-1]}
+    again = sweeps.run_sweep(same, out, numerics=NUMERICS, progress=False)
+    assert again.computed == 0 and again.skipped == 6
+
+
+def test_ctrl_c_stops_cleanly_keeps_rows_and_plots(tmp_path, monkeypatch, capsys) -> None:
+    """A KeyboardInterrupt during the second chunk: exit status 130, one line saying how to
+    resume, the first chunk's rows kept, the heatmap drawn; rerunning computes the rest."""
+    from mujoco import rollout as mj_rollout
+
+    real = mj_rollout.rollout
+    calls = []
+
+    def interrupted_second_call(*args, **kwargs):
+        calls.append(None)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(mj_rollout, "rollout", interrupted_second_call)
+    out = tmp_path / "interrupted"
+    argv = ["--omega", "3.0,3.2,3.4", "--k", "40,45", "--T", "5", "--chunk-size", "3"]
+    argv += ["--out", str(out), "--no-progress"]
+    try:
+        code = sweeps.main(argv)
+    except KeyboardInterrupt:
+        pytest.fail("the KeyboardInterrupt escaped the command line")
+    captured = capsys.readouterr()
+    assert code == 130
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert "interrupted" in lines[0] and "again" in lines[0] and "Traceback" not in captured.err
+    assert len(sweeps.load_rows(out / "results.csv")) == 3
+    assert (out / "heatmap.png").stat().st_size > 10_000
+    monkeypatch.setattr(mj_rollout, "rollout", real)
+    assert sweeps.main(argv) == 0
+    assert "6 points (3 computed" in capsys.readouterr().out
+
+
+def test_scheduler_command_line_on_worker_processes(tmp_path) -> None:
+    """``python -m comparisons.sweeps --scheduler ADDR`` against worker processes: the submitted
+    work pickles (nothing of the command line's __main__ goes with it) and matches a local run."""
+    distributed = pytest.importorskip("distributed")
+    out = tmp_path / "scheduled"
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        proc = subprocess.run(
+            [sys.executable, "-m", "comparisons.sweeps", "--omega", "3.0,3.4", "--T", "5"]
+            + ["--out", str(out), "--no-progress", "--threads", "1"]
+            + ["--scheduler", cluster.scheduler_address],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "2 points (2 computed" in proc.stdout
+    local = sweeps.run_chunk(sweeps.points(grid={"omega": [3.0, 3.4]}), sweeps.Numerics(T=5.0), 1)
+    assert _values(sweeps.load_rows(out / "results.csv")) == _values(local)

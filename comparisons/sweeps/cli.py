@@ -1,0 +1,137 @@
+"""The command line: ``python -m comparisons.sweeps --omega 2:4:41 --k 20:60:21 --out DIR``.
+
+Exit status 0 when the sweep is complete, 130 when interrupted (Ctrl-C: the rows so far are kept
+and plotted, and the same command resumes), 2 when ``--out`` holds another sweep.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from comparisons.sweeps.grid import LINE_HOLD_PARAMETERS, SCENARIOS, Numerics, parse_axis
+from comparisons.sweeps.run import SweepInterrupted, run_sweep
+from comparisons.sweeps.store import SweepMismatch
+from mjcf import builder
+
+_HELP = {
+    "omega": "input frequency omega, rad/s",
+    "k": "spring stiffness k of the compliant mass",
+    "damping": "damping c of the compliant mass",
+    "mu1": "commanded internal mass mu1",
+    "mu2": "compliant internal mass mu2 (the mass ratio)",
+    "d0": "initial separation d0 (x0 = -d0/2, d0/2)",
+    "amplitude": "input amplitude A of xi1 = A cos(omega t)",
+}
+
+
+def _client(scheduler: str):  # noqa: ANN202
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise SystemExit(
+            "--scheduler needs dask.distributed: pip install 'coupled-spheres[cluster]'"
+        ) from exc
+    return Client(scheduler)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m comparisons.sweeps",
+        description="Parameter sweeps of MuJoCo rollouts with the fluid plugin: the drift rate "
+        "of the separation (negative = attraction) over a grid, as CSV and heatmaps.",
+        epilog="Grid values: start:stop:count (linspace), a comma list, or one value. "
+        "Example: --omega 2:4:41 --k 20:60:21 --T 30 --out sweeps/line_hold",
+    )
+    parser.add_argument("--scenario", default="line_hold", choices=sorted(SCENARIOS))
+    for name, default in LINE_HOLD_PARAMETERS.items():
+        parser.add_argument(
+            f"--{name}",
+            type=parse_axis,
+            default=None,
+            metavar="GRID",
+            help=f"{_HELP[name]} (default {default:g})",
+        )
+    parser.add_argument(
+        "--T", type=float, default=30.0, help="simulated seconds per point (default %(default)g)"
+    )
+    parser.add_argument(
+        "--timestep", type=float, default=1e-3, help="MuJoCo timestep (default %(default)g)"
+    )
+    parser.add_argument(
+        "--integrator",
+        default="euler",
+        choices=sorted(builder.INTEGRATORS),
+        help="(default %(default)s; rk4's held control biases the drift ~1%%)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("sweeps/line_hold"),
+        help="output directory: results.csv, heatmap*.png (default %(default)s)",
+    )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="mujoco.rollout threads per chunk (default: all CPUs)",
+    )
+    parser.add_argument(
+        "--chunk-size",
+        type=int,
+        default=40,
+        help="points per rollout call / cluster task (default %(default)s)",
+    )
+    parser.add_argument(
+        "--scheduler", default=None, help="dask.distributed scheduler address, e.g. tcp://host:8786"
+    )
+    parser.add_argument(
+        "--axes",
+        nargs=2,
+        default=None,
+        metavar=("X", "Y"),
+        help="heatmap axes (default: the first two swept parameters)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(argv)
+    grid = {n: getattr(args, n) for n in LINE_HOLD_PARAMETERS if getattr(args, n) is not None}
+    numerics = Numerics(T=args.T, timestep=args.timestep, integrator=args.integrator)
+    client = _client(args.scheduler) if args.scheduler else None
+    try:
+        result = run_sweep(
+            grid,
+            args.out,
+            scenario=args.scenario,
+            numerics=numerics,
+            threads=args.threads,
+            chunk_size=args.chunk_size,
+            executor=client,
+            progress=not args.no_progress,
+            axes=tuple(args.axes) if args.axes else None,
+        )
+    except SweepMismatch as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except SweepInterrupted as exc:
+        r = exc.result
+        figures = ", ".join(str(p) for p in r.figures) or "none"
+        command = shlex.join(["python", "-m", "comparisons.sweeps", *argv])
+        print(
+            f"interrupted: {len(r.rows)} of {r.total} points are in {r.csv} ({r.computed} new), "
+            f"figures: {figures}; run the same command again to compute the rest: {command}",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        if client is not None:
+            client.close()
+    print(
+        f"{len(result.rows)} points ({result.computed} computed in {result.wall_s:.1f} s, "
+        f"{result.skipped} already in {result.csv}); figures: "
+        + (", ".join(str(p) for p in result.figures) or "none")
+    )
+    return 0

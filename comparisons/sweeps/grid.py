@@ -1,0 +1,143 @@
+"""The sweep's grid: scenarios and their parameters, how points are simulated, grid points.
+
+Scenario ``line_hold``: ``mjcf.builder.line_compliant``, xi1 = A cos(omega t) commanded, xi2 on a
+spring (stiffness ``k``, ``damping``), spheres of radius 2 on the x axis starting at
+x0 = (-d0/2, d0/2). Grid parameters (:data:`LINE_HOLD_PARAMETERS`, with their defaults): ``omega``
+(input frequency, rad/s), ``k``, ``damping``, ``mu1``, ``mu2`` (internal masses; ``mu2`` sets the
+mass ratio), ``d0`` (initial separation) and ``amplitude`` (A). A point is its parameters plus
+the :class:`Numerics` ``T``, ``timestep`` and ``integrator``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjcf import builder
+
+#: line_hold's grid parameters and their defaults (Fig. 4/5-like: mu = 5, k = 45, d0 = 8, A = 1).
+LINE_HOLD_PARAMETERS: dict[str, float] = {
+    "omega": 3.2,
+    "k": 45.0,
+    "damping": 0.0,
+    "mu1": 5.0,
+    "mu2": 5.0,
+    "d0": 8.0,
+    "amplitude": 1.0,
+}
+#: Parameters that change the model (the rest change only the control sequence).
+MODEL_PARAMETERS = ("k", "damping", "mu1", "mu2", "d0")
+SCENARIOS = {"line_hold": LINE_HOLD_PARAMETERS}
+
+NUMERICS = ("T", "timestep", "integrator")
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """How each point is simulated: horizon ``T`` (s), ``timestep`` (s), ``integrator``.
+
+    Euler at ``h = 1e-3`` by default (twice the project's step, at half the cost; the README's
+    sweeps section gives its accuracy against smaller steps and the reference). RK4 gains
+    nothing here: ``mujoco.rollout`` holds the control over each step, which biases the drift
+    in a way that does not shrink with ``h``. ``implementation`` is ignored: it chose the fluid
+    callback before the fluid became the model's engine plugin (kept so old calls still work).
+    """
+
+    T: float = 30.0
+    timestep: float = 1e-3
+    integrator: str = "euler"
+    implementation: str = "auto"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "T", float(self.T))
+        object.__setattr__(self, "timestep", float(self.timestep))
+        if not (math.isfinite(self.T) and self.T > 0):
+            raise ValueError(f"T must be positive, got {self.T!r}")
+        if not (math.isfinite(self.timestep) and self.timestep > 0):
+            raise ValueError(f"timestep must be positive, got {self.timestep!r}")
+        if self.integrator not in builder.INTEGRATORS:
+            raise ValueError(f"integrator must be one of {sorted(builder.INTEGRATORS)}")
+
+    @property
+    def nstep(self) -> int:
+        return int(round(self.T / self.timestep))
+
+
+def parse_axis(text: str) -> list[float]:
+    """``"2:4:41"`` -> 41 values from 2 to 4 (linspace); ``"1,2.5,3"`` -> a list; ``"3.2"``."""
+    text = text.strip()
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"a range is start:stop:count, got {text!r}")
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+        if count < 1:
+            raise ValueError(f"a range needs at least one value, got {text!r}")
+        return [float(v) for v in np.linspace(start, stop, count)]
+    return [float(v) for v in text.split(",") if v.strip()]
+
+
+def points(
+    scenario: str = "line_hold", grid: Mapping[str, Sequence[float]] | None = None
+) -> list[dict[str, float]]:
+    """The grid's points: the product of the given values (others at their defaults)."""
+    defaults = parameters(scenario)
+    grid = dict(grid or {})
+    unknown = set(grid) - set(defaults)
+    if unknown:
+        raise ValueError(
+            f"{scenario} has no parameter(s) {sorted(unknown)}; its parameters: {list(defaults)}"
+        )
+    axes = {
+        name: [float(v) for v in grid.get(name, [default])] for name, default in defaults.items()
+    }
+    for name, values in axes.items():
+        if not values:
+            raise ValueError(f"parameter {name} has no values")
+    names = list(axes)
+    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*axes.values())]
+
+
+def parameters(scenario: str) -> dict[str, float]:
+    """The grid parameters of `scenario` with their defaults."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; expected one of {sorted(SCENARIOS)}")
+    return SCENARIOS[scenario]
+
+
+def key(point: Mapping[str, object], numerics: Numerics, scenario: str) -> tuple:
+    """A point's identity: its parameters and numerics (a CSV row's, or ``numerics``')."""
+    names = list(parameters(scenario))
+    return (
+        *(float(point[n]) for n in names),
+        float(point.get("T", numerics.T)),
+        float(point.get("timestep", numerics.timestep)),
+        str(point.get("integrator", numerics.integrator)),
+    )
+
+
+def model_key(point: Mapping[str, float]) -> tuple[float, ...]:
+    """The parameters that change the model (points with equal keys share one MjModel)."""
+    return tuple(float(point[n]) for n in MODEL_PARAMETERS)
+
+
+def line_hold_config(point: Mapping[str, float], numerics: Numerics) -> builder.SystemConfig:
+    """The ``line_compliant`` configuration of a line_hold grid point."""
+    d0 = float(point["d0"])
+    return builder.line_compliant(
+        mu=(float(point["mu1"]), float(point["mu2"])),
+        k=float(point["k"]),
+        damping=float(point["damping"]),
+        x0=(-d0 / 2.0, d0 / 2.0),
+        timestep=numerics.timestep,
+        integrator=numerics.integrator,
+    )
+
+
+def swept(scenario: str, grid: Mapping[str, Sequence[float]] | None) -> list[str]:
+    """The parameters given more than one value, in the scenario's order."""
+    return [n for n in parameters(scenario) if len(set((grid or {}).get(n, []))) > 1]

@@ -1,0 +1,183 @@
+"""Running a sweep: the points not yet in the output directory, chunk by chunk, locally or on an
+executor, rows written as chunks finish; heatmaps of what exists at the end.
+
+``executor``: any ``concurrent.futures.Executor`` or a ``distributed.Client`` (the command line's
+``--scheduler tcp://host:8786`` makes one); each chunk becomes a task that returns its rows,
+written on the submitting machine as they come back, so resuming works the same way. Results are
+identical to a local run (the same chunks, the same deterministic computation).
+
+A KeyboardInterrupt stops the sweep cleanly: pending tasks are cancelled, the rows written so far
+stay, the heatmaps are drawn from them, and :class:`SweepInterrupted` (a KeyboardInterrupt that
+carries the :class:`SweepResult`) is raised; running the same sweep again computes the rest.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from comparisons.sweeps.chunk import clear_models, run_chunk
+from comparisons.sweeps.grid import Numerics, key, model_key, points
+from comparisons.sweeps.plots import heatmaps
+from comparisons.sweeps.store import Writer, claim, columns, identity, load_rows, repair
+
+
+@dataclass
+class SweepResult:
+    """The rows of the requested grid (in grid order), how many were computed now, the files.
+
+    ``total``: the number of points in the grid; ``interrupted``: whether the run was stopped
+    before computing all of them.
+    """
+
+    rows: list[dict[str, object]]
+    computed: int
+    skipped: int
+    wall_s: float
+    csv: Path | None = None
+    figures: list[Path] = field(default_factory=list)
+    total: int = 0
+    interrupted: bool = False
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([row[name] for row in self.rows])
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep stopped by KeyboardInterrupt after writing its rows and heatmaps (``.result``)."""
+
+    def __init__(self, result: SweepResult) -> None:
+        super().__init__(f"sweep interrupted after {len(result.rows)} of {result.total} points")
+        self.result = result
+
+
+def _chunks(todo: list[dict[str, float]], chunk_size: int) -> list[list[dict[str, float]]]:
+    todo = sorted(todo, key=lambda p: (model_key(p), p["amplitude"], p["omega"]))
+    return [todo[i : i + chunk_size] for i in range(0, len(todo), chunk_size)]
+
+
+def _is_dask(executor: object) -> bool:
+    return type(executor).__module__.split(".")[0] == "distributed"
+
+
+def _execute(
+    chunks: list[list[dict[str, float]]],
+    numerics: Numerics,
+    threads: int | None,
+    scenario: str,
+    executor: object | None,
+) -> Iterable[list[dict[str, object]]]:
+    """Rows of each chunk, as chunks finish."""
+    if executor is None:
+        try:
+            for chunk in chunks:
+                yield run_chunk(chunk, numerics, threads, scenario)
+        finally:
+            clear_models()  # keep no models alive in the caller's process
+        return
+    futures = [executor.submit(run_chunk, chunk, numerics, threads, scenario) for chunk in chunks]
+    if _is_dask(executor):
+        from distributed import as_completed
+    else:
+        from concurrent.futures import as_completed
+    try:
+        for future in as_completed(futures):
+            yield future.result()
+    except BaseException:
+        if _is_dask(executor):
+            executor.cancel(futures)
+        else:
+            for future in futures:
+                future.cancel()
+        raise
+
+
+def run_sweep(
+    grid: Mapping[str, Sequence[float]] | None = None,
+    out: Path | str | None = None,
+    *,
+    scenario: str = "line_hold",
+    numerics: Numerics = Numerics(),  # noqa: B008 (frozen)
+    threads: int | None = None,
+    chunk_size: int = 40,
+    executor: object | None = None,
+    progress: bool = True,
+    axes: tuple[str, str] | None = None,
+    limit: int | None = None,
+) -> SweepResult:
+    """Run the grid (values per parameter name; the others at their defaults).
+
+    With `out`, rows go to ``out/results.csv`` as chunks finish, points already there are skipped
+    and heatmaps are drawn (``axes``: the two parameters on x and y, default the first two
+    swept); `out` must be new or hold this same sweep (else :class:`~.store.SweepMismatch`).
+    `threads`: MuJoCo rollout threads per chunk (default: all CPUs). `executor`: a
+    ``concurrent.futures`` executor or ``distributed.Client`` to run the chunks on. `limit`:
+    compute at most this many new points (then stop, as an interrupted run would). Ctrl-C raises
+    :class:`SweepInterrupted` once the rows so far are written and plotted.
+    """
+    if chunk_size < 1:
+        raise ValueError("chunk_size must be >= 1")
+    grid_points = points(scenario, grid)
+    header = columns(scenario)
+    done: dict[tuple, dict[str, object]] = {}
+    csv_path = None
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        csv_path = out / "results.csv"
+        claim(out, identity(scenario, grid, numerics), load_rows(csv_path))
+        repair(csv_path, header)
+        for row in load_rows(csv_path):
+            done[key(row, numerics, scenario)] = row
+    wanted = {}
+    for p in grid_points:
+        wanted.setdefault(key(p, numerics, scenario), p)
+    todo = [p for k, p in wanted.items() if k not in done]
+    skipped = len(wanted) - len(todo)
+    if limit is not None:
+        todo = todo[: max(0, limit)]
+    writer = Writer(csv_path, header) if csv_path is not None else None
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), unit="pt", desc=scenario, file=sys.stderr)
+    start = time.perf_counter()
+    computed = 0
+    interrupted = False
+    try:
+        for rows in _execute(_chunks(todo, chunk_size), numerics, threads, scenario, executor):
+            if writer is not None:
+                writer.write(rows)
+            for row in rows:
+                done[key(row, numerics, scenario)] = row
+            computed += len(rows)
+            if bar is not None:
+                bar.update(len(rows))
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if writer is not None:
+            writer.close()
+        if bar is not None:
+            bar.close()
+    rows = [done[k] for k in wanted if k in done]
+    result = SweepResult(
+        rows=rows,
+        computed=computed,
+        skipped=skipped,
+        wall_s=time.perf_counter() - start,
+        csv=csv_path,
+        total=len(wanted),
+        interrupted=interrupted,
+    )
+    if out is not None and rows:
+        result.figures = heatmaps(rows, out, scenario=scenario, grid=grid, axes=axes)
+    if interrupted:
+        raise SweepInterrupted(result)
+    return result
