@@ -18,8 +18,12 @@ import numpy as np
 import hydro_plugin
 from comparisons.inputs import Input
 from hydro_plugin.declaration import FluidModel
-from hydro_plugin.state import sphere_centres
-from hydro_plugin.state import linear_momentum, set_zero_sphere_momenta, total_energy
+from hydro_plugin.state import (
+    linear_momentum,
+    set_zero_sphere_momenta,
+    sphere_centres,
+    total_energy,
+)
 from mjcf.builder import servo_ctrl
 
 
