@@ -21,6 +21,9 @@ from tqdm import tqdm  # noqa: E402
 from comparisons.report import write_metrics, write_report  # noqa: E402
 from comparisons.scenarios import SCENARIOS  # noqa: E402
 
+#: Progress-bar steps per scenario.
+PROGRESS_STEPS = 1000
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
@@ -53,18 +56,23 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     results = []
-    with tqdm(total=len(names), unit="scenario", dynamic_ncols=True) as bar:
-        for name in names:
-            bar.set_description(name)
-            last = [0.0]
+    # The bar counts in whole steps (PROGRESS_STEPS per scenario) and shows a percentage and the
+    # finished scenarios: scenarios report fractions, which tqdm would print as float counts.
+    bar_format = "{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}"
+    with tqdm(total=PROGRESS_STEPS * len(names), bar_format=bar_format, dynamic_ncols=True) as bar:
+        for index, name in enumerate(names):
+            bar.set_description(f"{name} ({index}/{len(names)} done)")
+            base = PROGRESS_STEPS * index
 
-            def progress(fraction: float, last: list[float] = last) -> None:
-                bar.update(fraction - last[0])
-                last[0] = fraction
+            def progress(fraction: float, base: int = base) -> None:
+                step = base + int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
+                if step > bar.n:
+                    bar.update(step - bar.n)
 
             result = SCENARIOS[name](args.out, progress, horizon=args.horizon)
-            bar.update(1.0 - last[0])
+            bar.update(base + PROGRESS_STEPS - bar.n)
             results.append(result)
+        bar.set_description(f"{len(names)}/{len(names)} scenarios done")
     elapsed = time.perf_counter() - start
     write_metrics(results, args.out / "metrics.json")
     write_report(results, args.out / "report.md", elapsed)

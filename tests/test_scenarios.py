@@ -4,6 +4,7 @@ the report are written, and results/metrics.json keeps its contract."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -93,3 +94,32 @@ def test_help_and_list(capsys) -> None:
     assert "--out" in capsys.readouterr().out
     assert cli.main(["--list"]) == 0
     assert "fig10" in capsys.readouterr().out
+
+
+def test_compared_windows_are_the_ones_run(results: Path) -> None:
+    """Labels name the window actually compared: a quarter horizon runs fig2 to t = 25."""
+    rows = [line for line in (results / "report.md").read_text().splitlines() if "| fig2 |" in line]
+    position = next(line for line in rows if "max position error" in line)
+    assert "t <= 25" in position and "t <= 60" not in position
+
+
+def test_progress_bar_shows_whole_counts(tmp_path: Path, monkeypatch, capsys) -> None:
+    """Scenarios report fractions; the bar shows a percentage and whole scenario counts."""
+    monkeypatch.setenv("TQDM_MININTERVAL", "0")  # draw every update
+
+    def stepping(out, progress=None, horizon=1.0):
+        for fraction in (0.1, 0.35, 0.7583333333333306):
+            progress(fraction)
+        return scenarios.ScenarioResult(
+            name="stepping",
+            title="stepping",
+            metrics={"e": scenarios.Metric(0.0, 1.0, "nothing")},
+            figure=None,
+            data={},
+        )
+
+    monkeypatch.setattr(cli, "SCENARIOS", {"one": stepping, "two": stepping})
+    assert cli.main(["--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert "100%" in err and "2/2" in err
+    assert not re.search(r"\d\.\d+/\d", err), err  # no float counts such as 1.758/2

@@ -1,65 +1,35 @@
-"""The paper's figures as named scenarios: MuJoCo rollout, reference, averaged model, Bode plots.
+"""The trajectory scenarios (Figs. 2, 5, 8, 10): MuJoCo rollout, reference and averaged model.
 
-Each scenario function takes an output directory (and an optional progress callback and time
-scale) and returns a :class:`ScenarioResult`: its metrics, each with the tolerance it must meet,
-the figure it drew, and the JSON-ready samples for ``results/metrics.json``. Trajectory samples
-are taken every 0.5 s from t = 0. Curves: MuJoCo solid, reference dashed, averaged dotted.
-
-``horizon`` scales every scenario's simulated time (1.0 = the paper's horizons; the test suite
-runs short horizons); tolerances do not change with it.
+Trajectory samples are taken every 0.5 s from t = 0. Curves: MuJoCo solid, reference dashed,
+averaged dotted. Every metric's label states the window it compares (the runs' horizons scale
+with ``horizon``; a run stops at contact).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from comparisons import reference, transfer
+from comparisons import reference
 from comparisons.averaged import averaged
 from comparisons.inputs import Input, Sinusoid, continuous_switch
 from comparisons.mujoco_rollout import Rollout, rollout
 from comparisons.paper_inputs import fig2_inputs, fig10_inputs
+from comparisons.scenarios.result import (
+    Metric,
+    Progress,
+    ScenarioResult,
+    config_parameters,
+    save_figure,
+)
 from comparisons.systems import reference_positions, reference_system
 from mjcf import builder
 
 JSON_DT = 0.5  # seconds between the samples written to metrics.json
 COLOURS = ("tab:blue", "tab:orange")
-
-
-@dataclass
-class Metric:
-    """A measured number and the bound it must meet (value <= tolerance)."""
-
-    value: float
-    tolerance: float
-    description: str
-
-    @property
-    def ok(self) -> bool:
-        return bool(np.isfinite(self.value) and self.value <= self.tolerance)
-
-
-@dataclass
-class ScenarioResult:
-    name: str
-    title: str
-    metrics: dict[str, Metric]
-    figure: Path | None
-    data: dict[str, object]
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return all(m.ok for m in self.metrics.values())
-
-
-Progress = Callable[[float], None] | None
-
-
-# ------------------------------------------------------------------------------ trajectories
 
 
 @dataclass
@@ -94,6 +64,14 @@ def _simulate(
     return Trajectories(config, inputs, run, sol, avg)
 
 
+def compared_until(tr: Trajectories, t_max: float) -> float:
+    """The end of the window :func:`max_position_error` compares: the last sample time up to
+    `t_max` that both runs reached (a run stops at contact or at its horizon)."""
+    n = min(len(tr.reference.t), len(tr.mujoco.t))
+    t = tr.mujoco.t[:n]
+    return float(t[t <= t_max + 1e-9][-1])
+
+
 def max_position_error(tr: Trajectories, t_max: float) -> float:
     """max |p_MuJoCo - p_reference| over samples with t <= t_max (both runs still going)."""
     n = min(len(tr.reference.t), len(tr.mujoco.t))
@@ -124,36 +102,13 @@ def _samples(t: np.ndarray, p: np.ndarray, planar: bool) -> dict[str, list[float
     return out
 
 
-def _parameters(config: builder.SystemConfig, inputs: Mapping[str, Input]) -> dict[str, object]:
-    return {
-        "rho": config.rho,
-        "variant": config.variant,
-        "timestep": config.timestep,
-        "integrator": config.integrator,
-        "spheres": [
-            {
-                "R": s.R,
-                "m": s.m,
-                "mu": s.mass.mu,
-                "position": list(s.position),
-                "mass_axis": s.mass.axis,
-                "commanded": s.mass.commanded,
-                "k": s.mass.k,
-                "damping": s.mass.damping,
-            }
-            for s in config.spheres
-        ],
-        "inputs": {name: repr(inp) for name, inp in inputs.items()},
-    }
-
-
 def _trajectory_data(tr: Trajectories) -> dict[str, object]:
     t_end = tr.mujoco.t[-1]
     data: dict[str, object] = {
         "t": np.arange(0.0, t_end + 1e-9, JSON_DT).tolist(),
         "mujoco": _samples(tr.mujoco.t, tr.mujoco.centres, tr.planar),
         "reference": _samples(tr.reference.t, tr.reference.p, tr.planar),
-        "parameters": _parameters(tr.config, tr.inputs),
+        "parameters": config_parameters(tr.config, tr.inputs),
         "initial_state": {
             "joints": list(tr.mujoco.joint_names),
             "qpos": tr.mujoco.qpos[0].tolist(),
@@ -217,21 +172,12 @@ def _plot_models(ax, tr: Trajectories, planar: bool) -> None:
     ax.legend(loc="best", fontsize=7)
 
 
-def _save(fig, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
 def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
     """Fig. 2: both masses commanded, xi1 = cos t, xi2 = cos(t - 11 pi/12): attraction."""
     import matplotlib.pyplot as plt
 
     tr = _simulate(builder.line(), fig2_inputs(), 100.0 * horizon, progress)
-    error = max_position_error(tr, 60.0)
+    error, until = max_position_error(tr, 60.0), compared_until(tr, 60.0)
     avg_error, avg_until = separation_error(tr, d_min=6.0)
     fig, ax = plt.subplots(figsize=(7, 4))
     _plot_models(ax, tr, planar=False)
@@ -241,7 +187,7 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
         title="Fig. 2 - attraction with both masses commanded",
         metrics={
             "mujoco_vs_reference": Metric(
-                error, 2e-4, "MuJoCo vs reference: max position error, t <= 60"
+                error, 2e-4, f"MuJoCo vs reference: max position error, t <= {until:.0f}"
             ),
             "averaged_vs_reference": Metric(
                 avg_error,
@@ -249,7 +195,7 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
                 f"averaged vs reference: max separation error while d >= 6 (t <= {avg_until:.0f})",
             ),
         },
-        figure=_save(fig, out / "fig2.png"),
+        figure=save_figure(fig, out / "fig2.png"),
         data=_trajectory_data(tr),
         notes=_contact_notes(tr)
         + [
@@ -288,7 +234,7 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     reach = (1.0 - builder.MASS_RADIUS_FRACTION) * config.spheres[1].R
     at_limit = np.flatnonzero(np.abs(xi2) >= reach - 1e-3)
     t_limit = float(tr.mujoco.t[at_limit[0]]) if at_limit.size else None
-    t_cmp = tr.mujoco.t[-1] if t_limit is None else t_limit
+    t_cmp = compared_until(tr, tr.mujoco.t[-1] if t_limit is None else t_limit)
     error = max_position_error(tr, t_cmp)
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 6))
     _plot_models(ax, tr, planar=False)
@@ -339,7 +285,7 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
                 "minus its change over the last 10 s (repulsion: < 0)",
             ),
         },
-        figure=_save(fig, out / "fig5.png"),
+        figure=save_figure(fig, out / "fig5.png"),
         data=_trajectory_data(tr),
         notes=notes,
     )
@@ -362,7 +308,7 @@ def _plane_scenario(
     """A planar trajectory scenario: drawn as y against x, judged on the position error."""
     import matplotlib.pyplot as plt
 
-    t_max = min(error_until, float(tr.mujoco.t[-1]))
+    t_max = compared_until(tr, error_until)
     fig, ax = plt.subplots(figsize=figsize)
     _plot_models(ax, tr, planar=True)
     ax.set_title(title.replace(" - ", ": "))
@@ -376,7 +322,7 @@ def _plane_scenario(
                 f"MuJoCo vs reference: max position error, t <= {t_max:.0f}",
             )
         },
-        figure=_save(fig, out / f"{name}.png"),
+        figure=save_figure(fig, out / f"{name}.png"),
         data=_trajectory_data(tr),
         notes=_contact_notes(tr) + notes,
     )
@@ -414,110 +360,3 @@ def fig10(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenari
     return _plane_scenario(
         "fig10", "Fig. 10 - planar actuation, the spiral", tr, 40.0, out, (5.5, 5.5), [note]
     )
-
-
-# ------------------------------------------------------------------------------ Bode plots
-
-#: The stated damping of the damped Bode curves (the paper's phase peaks are finite, so its
-#: compliant mass had some damping it does not give): coefficient c of the force -c xi2'.
-BODE_DAMPING = {"fig3": 0.2, "fig4": 0.5, "fig7": 0.3}
-BODE_W = np.geomspace(0.1, 10.0, 801)
-#: Frequencies within this log-distance of the undamped zero or pole are left out of the
-#: MuJoCo-vs-analytic comparison (the response is singular or vanishes there).
-BODE_EXCLUDE = 0.02
-
-
-def bode_agreement(
-    config: builder.SystemConfig, w: np.ndarray, damping: float | None = None
-) -> tuple[float, float, dict[str, dict[str, list[float]]]]:
-    """(max relative magnitude error, max phase error, curves) of MuJoCo vs the analytic H(s)."""
-    analytic = transfer.bode(transfer.analytic_transfer(config, damping), w)
-    mujoco = transfer.bode(transfer.mujoco_transfer(config, damping), w)
-    w_z, w_p = transfer.zero_pole(config)
-    keep = (np.abs(np.log(w / w_z)) > BODE_EXCLUDE) & (np.abs(np.log(w / w_p)) > BODE_EXCLUDE)
-    mag_err = np.abs(mujoco[0][keep] / analytic[0][keep] - 1.0).max()
-    dphase = np.angle(np.exp(1j * (mujoco[1][keep] - analytic[1][keep])))
-    curves = {
-        "analytic": {"mag": analytic[0].tolist(), "phase": analytic[1].tolist()},
-        "mujoco": {"mag": mujoco[0].tolist(), "phase": mujoco[1].tolist()},
-    }
-    return float(mag_err), float(np.abs(dphase).max()), curves
-
-
-def _bode_scenario(
-    name: str, title: str, config: builder.SystemConfig, out: Path
-) -> ScenarioResult:
-    import matplotlib.pyplot as plt
-
-    damping = BODE_DAMPING[name]
-    mag_err, phase_err, curves = bode_agreement(config, BODE_W)
-    mag_err_d, phase_err_d, curves_d = bode_agreement(config, BODE_W, damping)
-    band = transfer.attraction_band(config, damping=0.0)
-    band_d = transfer.attraction_band(config, damping=damping)
-    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
-    for column, (c, b, label) in enumerate(
-        ((0.0, band, "undamped"), (damping, band_d, f"damping c = {damping:g}"))
-    ):
-        transfer.plot_bode(
-            axes[0, column], axes[1, column], transfer.paper_curves(config, BODE_W, c), b
-        )
-        axes[0, column].set_title(f"{title}: {label}", fontsize=9)
-    path = _save(fig, out / f"{name}.png")
-    w_z, w_p = transfer.zero_pole(config)
-
-    def fmt(b):
-        return "none" if b is None else f"({b[0]:.4f}, {b[1]:.4f}) rad/s"
-
-    notes = [
-        f"attraction band (input frequencies where the phase offset passes a quarter period in "
-        f"the sense that attracts): undamped {fmt(band)}, edges sqrt(k/mu2) = {w_z:.4f} and the "
-        f"pole {w_p:.4f}; with c = {damping:g}: {fmt(band_d)}",
-        f"MuJoCo vs analytic, damped: magnitude {mag_err_d:.2g}, phase {phase_err_d:.2g} rad",
-        "The band is the paper's criterion (the sign of Eq. 4 / Eq. 10 cross-term forces). The "
-        "d-dependence of the effective masses adds a mean force that always attracts and is not "
-        "small here, so rollouts attract slightly below the band edge (comparisons/transfer.py).",
-    ]
-    return ScenarioResult(
-        name=name,
-        title=title,
-        metrics={
-            "magnitude": Metric(mag_err, 0.01, "MuJoCo vs analytic |H|: max relative error"),
-            "phase": Metric(phase_err, 0.02, "MuJoCo vs analytic arg H: max error (rad)"),
-        },
-        figure=path,
-        data={
-            "w": BODE_W.tolist(),
-            **curves,
-            "damped": {"damping": damping, "w": BODE_W.tolist(), **curves_d},
-            "parameters": _parameters(config, {}),
-            "attraction_band": {"undamped": band, "damped": band_d},
-            "excluded": f"|ln(w / w)| <= {BODE_EXCLUDE} around the zero {w_z} and pole {w_p}",
-        },
-        notes=notes,
-    )
-
-
-def fig3(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
-    """Fig. 3: transfer function x1' -> x2', line, mu = 5, k = 5 (resonance 1 rad/s)."""
-    return _bode_scenario("fig3", "Fig. 3 (k = 5)", builder.line_compliant(k=5.0), out)
-
-
-def fig4(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
-    """Fig. 4: transfer function x1' -> x2', line, mu = 5, k = 45 (resonance 3 rad/s)."""
-    return _bode_scenario("fig4", "Fig. 4 (k = 45)", builder.line_compliant(k=45.0), out)
-
-
-def fig7(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
-    """Fig. 7: transfer function y1' -> y2', perpendicular, mu = 20, k = 30."""
-    return _bode_scenario("fig7", "Fig. 7 (perpendicular)", builder.perpendicular(), out)
-
-
-SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
-    "fig2": fig2,
-    "fig3": fig3,
-    "fig4": fig4,
-    "fig5": fig5,
-    "fig7": fig7,
-    "fig8": fig8,
-    "fig10": fig10,
-}

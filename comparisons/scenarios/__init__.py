@@ -1,0 +1,71 @@
+"""The paper's figures as named scenarios: MuJoCo rollout, reference, averaged model, Bode plots.
+
+Each scenario function takes an output directory (and an optional progress callback and time
+scale) and returns a :class:`ScenarioResult`: its metrics, each with the tolerance it must meet,
+the figure it drew, and the JSON-ready samples for ``results/metrics.json``. Trajectory samples
+are taken every 0.5 s from t = 0. Curves: MuJoCo solid, reference dashed, averaged dotted.
+
+``horizon`` scales every scenario's simulated time (1.0 = the paper's horizons; the test suite
+runs short horizons); tolerances do not change with it.
+"""
+
+from collections.abc import Callable
+
+from comparisons.scenarios.bode import (
+    BODE_DAMPING,
+    BODE_EXCLUDE,
+    BODE_W,
+    bode_agreement,
+    fig3,
+    fig4,
+    fig7,
+)
+from comparisons.scenarios.result import Metric, Progress, ScenarioResult
+from comparisons.scenarios.trajectories import (
+    FIG5_SWITCH,
+    Trajectories,
+    compared_until,
+    fig2,
+    fig5,
+    fig5_inputs,
+    fig8,
+    fig8_inputs,
+    fig10,
+    max_position_error,
+    separation_error,
+)
+
+SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
+    "fig2": fig2,
+    "fig3": fig3,
+    "fig4": fig4,
+    "fig5": fig5,
+    "fig7": fig7,
+    "fig8": fig8,
+    "fig10": fig10,
+}
+
+__all__ = [
+    "BODE_DAMPING",
+    "BODE_EXCLUDE",
+    "BODE_W",
+    "FIG5_SWITCH",
+    "SCENARIOS",
+    "Metric",
+    "Progress",
+    "ScenarioResult",
+    "Trajectories",
+    "bode_agreement",
+    "compared_until",
+    "fig10",
+    "fig2",
+    "fig3",
+    "fig4",
+    "fig5",
+    "fig5_inputs",
+    "fig7",
+    "fig8",
+    "fig8_inputs",
+    "max_position_error",
+    "separation_error",
+]
