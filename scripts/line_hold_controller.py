@@ -84,7 +84,7 @@ from pathlib import Path
 import numpy as np
 
 from hydro_plugin import envs
-from hydro_plugin.lamb import N_x, added_mass, effective_mass
+from hydro_plugin.kernel import N_x, added_mass, effective_mass, longitudinal_excess
 from mjcf import builder
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -127,7 +127,7 @@ def mean_force(config: builder.SystemConfig, d: float, w: np.ndarray) -> np.ndar
     X = linear_response(config, d, w)
     V1, V2 = 1j * np.asarray(w) * X[:, 0], 1j * np.asarray(w) * X[:, 1]
     N = N_x(rho, R1, R2, d)
-    dM = [-18.0 * added_mass(rho, R) * R1**3 * R2**3 / d**7 for R in (R1, R2)]
+    dM = [-6.0 / d * longitudinal_excess(rho, R, R1, R2, d) for R in (R1, R2)]  # dM_i/dd
     return 0.5 * (
         0.5 * dM[0] * np.abs(V1) ** 2
         + 3.0 * N / d * np.real(V1 * np.conj(V2))
