@@ -32,6 +32,7 @@ from comparisons.scenarios.trajectories import (
     fig8_inputs,
     fig10,
     max_position_error,
+    position_metric,
     separation_error,
 )
 
@@ -67,5 +68,6 @@ __all__ = [
     "fig8",
     "fig8_inputs",
     "max_position_error",
+    "position_metric",
     "separation_error",
 ]

@@ -80,6 +80,16 @@ def max_position_error(tr: Trajectories, t_max: float) -> float:
     return float(np.abs(tr.mujoco.centres[:n, :, :dim][mask] - tr.reference.p[:n][mask]).max())
 
 
+def position_metric(tr: Trajectories, t_max: float, tolerance: float) -> Metric:
+    """MuJoCo vs reference max position error up to `t_max`, labelled with the window compared."""
+    until = compared_until(tr, t_max)
+    return Metric(
+        max_position_error(tr, until),
+        tolerance,
+        f"MuJoCo vs reference: max position error, t <= {until:.0f}",
+    )
+
+
 def separation_error(tr: Trajectories, d_min: float) -> tuple[float, float]:
     """Averaged vs reference separation error while the reference separation stays >= d_min.
 
@@ -177,7 +187,6 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     import matplotlib.pyplot as plt
 
     tr = _simulate(builder.line(), fig2_inputs(), 100.0 * horizon, progress)
-    error, until = max_position_error(tr, 60.0), compared_until(tr, 60.0)
     avg_error, avg_until = separation_error(tr, d_min=6.0)
     fig, ax = plt.subplots(figsize=(7, 4))
     _plot_models(ax, tr, planar=False)
@@ -186,9 +195,7 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
         name="fig2",
         title="Fig. 2 - attraction with both masses commanded",
         metrics={
-            "mujoco_vs_reference": Metric(
-                error, 2e-4, f"MuJoCo vs reference: max position error, t <= {until:.0f}"
-            ),
+            "mujoco_vs_reference": position_metric(tr, 60.0, 2e-4),
             "averaged_vs_reference": Metric(
                 avg_error,
                 0.25,
@@ -234,8 +241,6 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     reach = (1.0 - builder.MASS_RADIUS_FRACTION) * config.spheres[1].R
     at_limit = np.flatnonzero(np.abs(xi2) >= reach - 1e-3)
     t_limit = float(tr.mujoco.t[at_limit[0]]) if at_limit.size else None
-    t_cmp = compared_until(tr, tr.mujoco.t[-1] if t_limit is None else t_limit)
-    error = max_position_error(tr, t_cmp)
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 6))
     _plot_models(ax, tr, planar=False)
     ax.axvline(FIG5_SWITCH, color="grey", lw=0.6)
@@ -271,8 +276,8 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
         name="fig5",
         title="Fig. 5 - one commanded mass: attraction, then repulsion",
         metrics={
-            "mujoco_vs_reference": Metric(
-                error, 2e-3, f"MuJoCo vs reference: max position error, t <= {t_cmp:.0f}"
+            "mujoco_vs_reference": position_metric(
+                tr, tr.mujoco.t[-1] if t_limit is None else t_limit, 2e-3
             ),
             "attraction_before_switch": Metric(
                 mean_d(FIG5_SWITCH) - mean_d(3.0),
@@ -308,20 +313,13 @@ def _plane_scenario(
     """A planar trajectory scenario: drawn as y against x, judged on the position error."""
     import matplotlib.pyplot as plt
 
-    t_max = compared_until(tr, error_until)
     fig, ax = plt.subplots(figsize=figsize)
     _plot_models(ax, tr, planar=True)
     ax.set_title(title.replace(" - ", ": "))
     return ScenarioResult(
         name=name,
         title=title,
-        metrics={
-            "mujoco_vs_reference": Metric(
-                max_position_error(tr, t_max),
-                1e-3,
-                f"MuJoCo vs reference: max position error, t <= {t_max:.0f}",
-            )
-        },
+        metrics={"mujoco_vs_reference": position_metric(tr, error_until, 1e-3)},
         figure=save_figure(fig, out / f"{name}.png"),
         data=_trajectory_data(tr),
         notes=_contact_notes(tr) + notes,
