@@ -1,0 +1,69 @@
+"""Small helpers shared by the plugin tests: reference trajectories and models without the fluid.
+
+A trajectory here is the (nstep, 1 + nq + nv) array of [time, qpos, qvel] after each step of
+``mj_step`` from a kicked start, with the servo targets changed every step.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mjcf import schema
+
+FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def controls(model: mujoco.MjModel, nstep: int) -> np.ndarray:
+    """Servo targets (nstep, nu) that move every commanded mass and change every step."""
+    k = np.arange(nstep)[:, None]
+    return 0.8 * np.sin(0.02 * k + np.arange(model.nu)[None, :])
+
+
+def kick(model: mujoco.MjModel, data: mujoco.MjData) -> mujoco.MjData:
+    """Give every dof a distinct velocity (spheres approach, masses move)."""
+    data.qvel[:] = np.linspace(0.4, -0.5, model.nv)
+    return data
+
+
+def state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    out = np.zeros(mujoco.mj_stateSize(model, FULLPHYSICS))
+    mujoco.mj_getState(model, data, out, FULLPHYSICS)
+    return out
+
+
+def row(data: mujoco.MjData) -> np.ndarray:
+    return np.concatenate([[data.time], data.qpos, data.qvel])
+
+
+def trajectory(model: mujoco.MjModel, nstep: int, data: mujoco.MjData | None = None) -> np.ndarray:
+    """mj_step `nstep` times from `data` (default: a kicked fresh MjData), ctrl set each step."""
+    data = data if data is not None else kick(model, mujoco.MjData(model))
+    u = controls(model, nstep)
+    out = np.empty((nstep, 1 + model.nq + model.nv))
+    for k in range(nstep):
+        data.ctrl[:] = u[k]
+        mujoco.mj_step(model, data)
+        out[k] = row(data)
+    return out
+
+
+def without_fluid(xml: str) -> str:
+    """The MJCF text with the fluid plugin's instance and body tags removed (same bodies)."""
+    root = ET.fromstring(xml)
+    for extension in root.iter("extension"):
+        for plugin in list(extension):
+            if plugin.get("plugin") == schema.PLUGIN_NAME:
+                extension.remove(plugin)
+    for body in root.iter("body"):
+        for tag in list(body.findall("plugin")):
+            body.remove(tag)
+    return ET.tostring(root, encoding="unicode")
+
+
+def bare_model(path: Path | str) -> mujoco.MjModel:
+    """The model of MJCF file `path` without the fluid."""
+    return mujoco.MjModel.from_xml_string(without_fluid(Path(path).read_text()))

@@ -1,0 +1,339 @@
+"""The fluid as a MuJoCo engine plugin: a model that declares it carries the fluid into every way
+MuJoCo steps it, with nothing installed and no process-wide callback.
+
+Every stepping path is compared with plain ``mj_step`` on the same model, controls changed every
+step, and must give the bit-identical trajectory.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import mujoco
+import mujoco.batch
+import mujoco.rollout
+import numpy as np
+import pytest
+from helpers import bare_model, controls, kick, row, state, trajectory
+
+import mjcf
+from hydro_plugin.engine import layout
+from mjcf import builder
+
+ROOT = Path(__file__).resolve().parent.parent
+NSTEP = 300
+
+
+def models() -> dict[str, mujoco.MjModel]:
+    return {
+        "line": mjcf.load("line"),  # Euler, two servos
+        "planar": mjcf.load("planar"),  # Euler, spheres free in the plane
+        # RK4, with a damped spring: Euler's implicit damping is not involved, RK4's stages are
+        "line_compliant_rk4": builder.build_model(
+            builder.line_compliant(damping=0.7, integrator="rk4")
+        ),
+    }
+
+
+MODELS = models()
+
+
+def reference_states(model: mujoco.MjModel, nstep: int) -> np.ndarray:
+    data = kick(model, mujoco.MjData(model))
+    u = controls(model, nstep)
+    out = []
+    for k in range(nstep):
+        data.ctrl[:] = u[k]
+        mujoco.mj_step(model, data)
+        out.append(state(model, data))
+    return np.array(out)
+
+
+# ------------------------------------------------------------------ the fluid is there
+def test_the_fluid_changes_the_motion_and_is_reported_in_qfrc_fluid() -> None:
+    model, bare = mjcf.load("line"), bare_model(mjcf.path("line"))
+    assert model.nplugin == 1 and bare.nplugin == 0
+    with_fluid, without = trajectory(model, 1000), trajectory(bare, 1000)
+    assert np.abs(with_fluid - without).max() > 1e-2
+    data = kick(model, mujoco.MjData(model))
+    mujoco.mj_forward(model, data)
+    assert np.abs(data.qfrc_fluid).max() > 1e-3
+    # qfrc_passive is MuJoCo's springs and dampers plus the fluid, and nothing else
+    np.testing.assert_allclose(
+        data.qfrc_passive,
+        data.qfrc_spring + data.qfrc_damper + data.qfrc_gravcomp + data.qfrc_fluid,
+        rtol=1e-14,
+        atol=1e-12,
+    )
+    bare_data = kick(bare, mujoco.MjData(bare))
+    mujoco.mj_forward(bare, bare_data)
+    np.testing.assert_array_equal(bare_data.qfrc_fluid, 0.0)
+    assert mujoco.get_mjcb_passive() is None  # nothing process-wide was set
+
+
+def test_several_datas_of_one_model_are_independent() -> None:
+    model = MODELS["planar"]
+    solo = trajectory(model, 200)
+    a, b = kick(model, mujoco.MjData(model)), kick(model, mujoco.MjData(model))
+    u = controls(model, 200)
+    b.ctrl[:] = 0.5
+    mujoco.mj_step(model, b)  # b is one step ahead, with other controls
+    for k in range(200):
+        a.ctrl[:] = u[k]
+        mujoco.mj_step(model, a)
+        b.ctrl[:] = -u[k]
+        mujoco.mj_step(model, b)
+    np.testing.assert_array_equal(row(a), solo[-1])
+
+
+def test_reset_data_starts_the_same_run_again() -> None:
+    model = MODELS["line_compliant_rk4"]
+    data = kick(model, mujoco.MjData(model))
+    first = trajectory(model, 150, data)
+    mujoco.mj_resetData(model, data)
+    np.testing.assert_array_equal(trajectory(model, 150, kick(model, data)), first)
+
+
+# ------------------------------------------------------------------ stepping paths
+@pytest.mark.parametrize("name", list(MODELS))
+def test_mj_step1_set_ctrl_mj_step2_is_mj_step(name: str) -> None:
+    model = MODELS[name]
+    data = kick(model, mujoco.MjData(model))
+    u = controls(model, NSTEP)
+    out = []
+    for k in range(NSTEP):
+        mujoco.mj_step1(model, data)
+        data.ctrl[:] = u[k]  # after the passive stage: the plugin redoes the step
+        mujoco.mj_step2(model, data)
+        out.append(row(data))
+    np.testing.assert_array_equal(np.array(out), trajectory(model, NSTEP))
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_threaded_rollout_is_mj_step(name: str) -> None:
+    model = MODELS[name]
+    reference = reference_states(model, NSTEP)
+    initial = state(model, kick(model, mujoco.MjData(model)))
+    nbatch = 4
+    u = np.tile(controls(model, NSTEP), (nbatch, 1, 1))
+    datas = [mujoco.MjData(model) for _ in range(2)]  # two threads
+    states, _ = mujoco.rollout.rollout(model, datas, np.tile(initial, (nbatch, 1)), u)
+    for k in range(nbatch):
+        np.testing.assert_array_equal(states[k], reference)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_batch_step_and_batch_rollout_are_mj_step(name: str) -> None:
+    model = MODELS[name]
+    reference = trajectory(model, NSTEP)
+    batch = mujoco.batch.Batch(model, 3, nthread=2)
+    batch.qvel[:] = kick(model, mujoco.MjData(model)).qvel
+    u = controls(model, NSTEP)
+    for k in range(NSTEP):
+        batch.ctrl[:] = u[k]
+        batch.step()
+    for sim in range(3):
+        np.testing.assert_array_equal(np.r_[batch.qpos[sim], batch.qvel[sim]], reference[-1, 1:])
+
+    batch = mujoco.batch.Batch(model, 2, nthread=2)
+    batch.qvel[:] = kick(model, mujoco.MjData(model)).qvel
+    records = batch.rollout(
+        NSTEP,
+        control=np.tile(u, (2, 1, 1)),
+        control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+        record=("qpos", "qvel"),
+    )
+    for sim in range(2):
+        np.testing.assert_array_equal(records["qpos"][sim], reference[:, 1 : 1 + model.nq])
+        np.testing.assert_array_equal(records["qvel"][sim], reference[:, 1 + model.nq :])
+
+
+def test_batch_reports_a_fluid_error_for_its_simulation_only() -> None:
+    model = MODELS["line"]
+    reference = trajectory(model, 40)
+    batch = mujoco.batch.Batch(model, 3, nthread=2)
+    batch.qvel[:] = kick(model, mujoco.MjData(model)).qvel
+    u = controls(model, 40)
+    for k in range(40):
+        batch.ctrl[:] = u[k]
+        if k == 10:
+            batch.ctrl[1, 0] = np.nan
+            with pytest.raises(mujoco.batch.SimulationError, match="ctrl of actuator 'servo_xi1'"):
+                batch.step()
+            continue
+        batch.step()
+    for sim in (0, 2):
+        np.testing.assert_array_equal(np.r_[batch.qpos[sim], batch.qvel[sim]], reference[-1, 1:])
+
+
+@pytest.mark.parametrize("name", ["line", "line_compliant_rk4"])
+def test_dm_control_legacy_stepping_is_mj_step(name: str) -> None:
+    from dm_control import mujoco as dm_mujoco
+
+    model = MODELS[name]
+    physics = dm_mujoco.Physics.from_model(dm_mujoco.wrapper.MjModel(model))
+    assert physics.legacy_step  # dm_control's default: mj_step2 ... mj_step1
+    kick(physics.model.ptr, physics.data.ptr)
+    physics.forward()
+    u = controls(model, NSTEP)
+    out = []
+    for k in range(NSTEP):
+        physics.set_control(u[k])  # after the passive stage of the previous mj_step1
+        physics.step()
+        out.append(row(physics.data.ptr))
+    np.testing.assert_array_equal(np.array(out), trajectory(model, NSTEP))
+
+
+def test_dm_control_from_xml_path_needs_no_install() -> None:
+    from dm_control import mujoco as dm_mujoco
+
+    physics = dm_mujoco.Physics.from_xml_path(str(mjcf.path("planar")))
+    assert physics.model.ptr.nplugin == 1
+    kick(physics.model.ptr, physics.data.ptr)
+    physics.forward()
+    u = controls(physics.model.ptr, NSTEP)
+    for k in range(NSTEP):
+        physics.set_control(u[k])
+        physics.step()
+    np.testing.assert_array_equal(row(physics.data.ptr), trajectory(MODELS["planar"], NSTEP)[-1])
+
+
+def test_dm_control_legacy_step_keeps_a_velocity_written_before_it() -> None:
+    """`physics.data.qvel[:] = v; physics.step()` (no forward) is common dm_control usage.
+
+    Without the fluid, legacy stepping then integrates from v exactly as mj_step does; the
+    fluid's redo of the step must not put the state back to the one of the last forward.
+    """
+    from dm_control import mujoco as dm_mujoco
+
+    model = MODELS["line"]
+    physics = dm_mujoco.Physics.from_model(dm_mujoco.wrapper.MjModel(model))
+    kick(physics.model.ptr, physics.data.ptr)  # written after the constructor's forward
+    u = controls(model, NSTEP)
+    for k in range(NSTEP):
+        physics.set_control(u[k])
+        physics.step()
+    reference = trajectory(model, NSTEP)[-1]
+    # the first step uses passive forces of the stale velocity; anything near mj_step is fine,
+    # losing the written velocity (0.4 on x1 over 0.15 s) is not
+    np.testing.assert_allclose(row(physics.data.ptr), reference, atol=1e-3)
+
+
+# ------------------------------------------------------------------ import mujoco alone
+_FRESH = """
+import json, sys
+import mujoco
+registered = "hydro_plugin" in sys.modules
+callback_before = mujoco.get_mjcb_passive()
+model = mujoco.MjModel.from_xml_path(sys.argv[1])
+data = mujoco.MjData(model)
+data.qvel[:] = [0.4 - 0.3 * k for k in range(model.nv)]
+for k in range(200):
+    data.ctrl[:] = 0.3
+    mujoco.mj_step(model, data)
+print(json.dumps({
+    "entry_point_ran": registered, "nplugin": model.nplugin,
+    "callback": repr(callback_before) + repr(mujoco.get_mjcb_passive()),
+    "qpos": [float(x).hex() for x in data.qpos],
+}))
+"""
+
+
+def test_import_mujoco_alone_registers_the_plugin(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-c", _FRESH, str(mjcf.path("line"))],
+        cwd=tmp_path,  # not the repository: the installed package's entry point does it
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["entry_point_ran"] and out["nplugin"] == 1
+    assert out["callback"] == "NoneNone"
+    model = mjcf.load("line")
+    data = mujoco.MjData(model)
+    data.qvel[:] = [0.4 - 0.3 * k for k in range(model.nv)]
+    for _ in range(200):
+        data.ctrl[:] = 0.3
+        mujoco.mj_step(model, data)
+    assert [float.fromhex(x) for x in out["qpos"]] == data.qpos.tolist()
+
+
+# ------------------------------------------------------------------ threads
+def test_two_models_in_two_threads_match_their_solo_runs() -> None:
+    light, heavy = mjcf.load("line"), builder.build_model(builder.line(rho=2.0))
+    nstep = 3000
+    solo = {"light": trajectory(light, nstep), "heavy": trajectory(heavy, nstep)}
+    assert np.abs(solo["light"] - solo["heavy"]).max() > 1e-3  # the densities matter
+    results, errors = {}, []
+    barrier = threading.Barrier(2)
+
+    def run(name: str, model: mujoco.MjModel) -> None:
+        try:
+            barrier.wait()
+            results[name] = trajectory(model, nstep)
+        except Exception as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [
+        threading.Thread(target=run, args=item) for item in (("light", light), ("heavy", heavy))
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    for name in solo:
+        np.testing.assert_array_equal(results[name], solo[name])
+
+
+# ------------------------------------------------------------------ struct layout
+def test_layout_reads_a_live_model_and_data() -> None:
+    model = MODELS["planar"]
+    data = kick(model, mujoco.MjData(model))
+    model.opt.timestep, data.time = 0.000321, 7.25
+    try:
+        layout.check(model, data)
+        # the byte offsets the compiled plugin uses hold the bindings' own array addresses
+        for struct, owner, names in (
+            ("mjData", data, layout.DATA_ARRAYS),
+            ("mjModel", model, layout.MODEL_ARRAYS),
+        ):
+            for name in names:
+                array = getattr(owner, name)
+                if array.size:  # an empty array's numpy address is not MuJoCo's pointer
+                    at = ctypes.c_void_p.from_address(owner._address + layout.offset(struct, name))
+                    assert at.value == array.ctypes.data, f"{struct}.{name}"
+        step = ctypes.c_double.from_address(
+            model._address + layout.offset("mjModel", "opt.timestep")
+        )
+        assert step.value == 0.000321
+        time = ctypes.c_double.from_address(data._address + layout.offset("mjData", "time"))
+        assert time.value == 7.25
+    finally:
+        model.opt.timestep = mjcf.load("planar").opt.timestep
+
+
+def test_a_wrong_layout_is_refused_naming_the_mujoco_version(monkeypatch) -> None:
+    model = MODELS["line"]
+    data = mujoco.MjData(model)
+    real = layout.structure("mjData")
+    namespace = {"_fields_": [("_shifted", ctypes.c_double)] + list(real._fields_)}
+    if getattr(real, "_anonymous_", None):
+        namespace["_anonymous_"] = real._anonymous_
+    shifted = type("mjData", (ctypes.Structure,), namespace)
+    original = layout.structure
+    monkeypatch.setattr(
+        layout, "structure", lambda name: shifted if name == "mjData" else original(name)
+    )
+    with pytest.raises(layout.LayoutError, match=f"MuJoCo {mujoco.__version__}") as err:
+        layout.check(model, data)
+    assert "mjData.qvel" in str(err.value)
+    monkeypatch.undo()
+    layout.check(model, data)
