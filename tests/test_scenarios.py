@@ -71,15 +71,15 @@ def test_metrics_json_bode_contract(results: Path, name: str) -> None:
         assert np.all(np.abs(phase) <= 2 * np.pi)  # radians
 
 
+def _result(name: str, value: float, tolerance: float) -> scenarios.ScenarioResult:
+    """A scenario result with one metric and nothing else, for the command line's tests."""
+    metric = scenarios.Metric(value, tolerance, f"{name}'s metric")
+    return scenarios.ScenarioResult(name, name, {"e": metric}, figure=None, data={})
+
+
 def test_exit_status_is_1_when_a_comparison_fails(tmp_path: Path, monkeypatch) -> None:
     def failing(out, progress=None, horizon=1.0):
-        return scenarios.ScenarioResult(
-            name="broken",
-            title="broken",
-            metrics={"e": scenarios.Metric(1.0, 0.5, "an error above its tolerance")},
-            figure=None,
-            data={},
-        )
+        return _result("broken", 1.0, 0.5)  # an error above its tolerance
 
     monkeypatch.setitem(scenarios.SCENARIOS, "broken", failing)
     monkeypatch.setattr(cli, "SCENARIOS", scenarios.SCENARIOS)
@@ -110,13 +110,7 @@ def test_progress_bar_shows_whole_counts(tmp_path: Path, monkeypatch, capsys) ->
     def stepping(out, progress=None, horizon=1.0):
         for fraction in (0.1, 0.35, 0.7583333333333306):
             progress(fraction)
-        return scenarios.ScenarioResult(
-            name="stepping",
-            title="stepping",
-            metrics={"e": scenarios.Metric(0.0, 1.0, "nothing")},
-            figure=None,
-            data={},
-        )
+        return _result("stepping", 0.0, 1.0)
 
     monkeypatch.setattr(cli, "SCENARIOS", {"one": stepping, "two": stepping})
     assert cli.main(["--out", str(tmp_path)]) == 0
