@@ -49,12 +49,19 @@ FUNCTIONS = (
     "mj_setState",
     "mj_step",
     "mju_free",
+    "mju_warning",  # printf-like, as mju_error
+    # the thread's log-handler override: set by the Python bindings and mujoco.batch to turn
+    # mju_error into an exception; absent in worker threads of a threaded mujoco.rollout
+    "_mjPRIVATE_setTlsLogHandler",
 )
 
 
 def address(name: str) -> int:
-    """Address of libmujoco's function or global `name`."""
-    return ctypes.cast(getattr(LIB, name), ctypes.c_void_p).value
+    """Address of libmujoco's function or global `name` (0 if this MuJoCo has none)."""
+    try:
+        return ctypes.cast(getattr(LIB, name), ctypes.c_void_p).value
+    except AttributeError:
+        return 0
 
 
 def global_address(name: str) -> int:
@@ -139,4 +146,5 @@ call_full_m = c_function(types.void, _P, _P, _P)
 call_apply_ft = c_function(types.void, _P, _P, _P, _P, _P, types.int32, _P)
 call_jac = c_function(types.void, _P, _P, _P, _P, _P, types.int32)
 call_state = c_function(types.void, _P, _P, _P, types.int32)  # mj_getState, mj_setState
-call_one = c_function(types.void, _P)  # mju_error(msg), mju_free(ptr)
+call_one = c_function(types.void, _P)  # mju_error(msg), mju_warning(msg), mju_free(ptr)
+call_swap = c_function(_P, _P)  # _mjPRIVATE_setTlsLogHandler(handler) -> previous

@@ -48,7 +48,8 @@ _DSBL_DAMPER = int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
 _ENBL_SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 _FULLPHYSICS = I.FULLPHYSICS
 (_F_ACT, _F_RNE, _F_FULLM, _F_APPLYFT, _F_JAC, _F_ERROR, _F_GETSTATE, _F_SETSTATE, _F_STEP,
- _F_FREE) = range(I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
+ _F_FREE, _F_WARNING, _F_TLS) = range(I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 (_D_QPOS, _D_QVEL, _D_ACT, _D_CTRL, _D_APPLIED, _D_XFRC, _D_XIPOS, _D_GEOM_XPOS, _D_PASSIVE,
  _D_FLUID,
  _D_ACTUATOR, _D_PLUGIN_DATA) = range(I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
@@ -151,10 +152,37 @@ def _first_nonfinite(x):
 
 
 @njit(**_JIT)
-def _fail(buf, h, row):
-    """mju_error(message row `row`); does not return (MuJoCo's error handler unwinds)."""
+def _intercepted(h):
+    """Whether this thread turns mju_error into an exception (the Python bindings, mujoco.batch)
+    rather than MuJoCo's default, which ends the process."""
+    swap = h[_F_TLS]
+    if swap == 0:
+        return True  # a MuJoCo without the override: keep its own behaviour
+    handler = capi.call_swap(swap, capi.voidptr(0))
+    capi.call_swap(swap, handler)
+    return capi.address_of(handler) != 0
+
+
+@njit(**_JIT)
+def _fail(d, buf, h, row):
+    """Report message row `row` as this simulation's failure.
+
+    Where the thread intercepts MuJoCo errors, ``mju_error`` (a Python exception; a
+    per-simulation error in mujoco.batch): it does not return. Elsewhere (a worker thread of a
+    threaded ``mujoco.rollout``), ``mju_error`` would end the process, so the failure is printed
+    with ``mju_warning``, counted as MuJoCo's bad-acceleration warning (which ends that rollout's
+    trajectory), and ``advance`` sets the state to NaN: the other simulations go on, and this
+    one's rows cannot be mistaken for physics."""
     address = buf + 8 * h[_S_MESSAGES] + I.MSG_WIDTH * row
-    capi.call_one(h[_F_ERROR], capi.voidptr(address))
+    if _intercepted(h):
+        capi.call_one(h[_F_ERROR], capi.voidptr(address))
+        return
+    capi.call_one(h[_F_WARNING], capi.voidptr(address))
+    h[I.H_FAILED] = row + 1
+    warning = capi.address_of(d) + h[I.H_WARNING] + 8 * _BADQACC  # mjWarningStat: lastinfo, number
+    stat = carray(capi.voidptr(warning), 2, np.int32)
+    stat[0] = row
+    stat[1] += 1
 
 
 @njit(**_JIT)
@@ -171,20 +199,20 @@ def _evaluate(m, d, buf, h):
     integrator = _i32(ma + h[_M_INTEGRATOR])
     if integrator != _EULER and integrator != _RK4:
         k = integrator if 0 <= integrator < 4 else 4
-        _fail(buf, h, _generic(h, _G_INTEGRATOR_0 + k))
+        _fail(d, buf, h, _generic(h, _G_INTEGRATOR_0 + k))
         return
     if _i32(ma + h[_M_ENABLE]) & _ENBL_SLEEP:
-        _fail(buf, h, _generic(h, _G_SLEEP))
+        _fail(d, buf, h, _generic(h, _G_SLEEP))
         return
     qpos = _f64s(_i64(da + h[_D_QPOS]), nq)
     qvel = _f64s(_i64(da + h[_D_QVEL]), nv)
     bad = _first_nonfinite(qpos)
     if bad >= 0:
-        _fail(buf, h, bad)
+        _fail(d, buf, h, bad)
         return
     bad = _first_nonfinite(qvel)
     if bad >= 0:
-        _fail(buf, h, nq + bad)
+        _fail(d, buf, h, nq + bad)
         return
 
     geoms = carray(capi.voidptr(buf + 8 * h[_S_GEOMS]), n, np.int64)
@@ -227,7 +255,7 @@ def _evaluate(m, d, buf, h):
     # 2. kernel: A(P), g, and their generalized forms
     status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g)
     if status >= 0:
-        _fail(buf, h, nq + nv + nu + status)
+        _fail(d, buf, h, nq + nv + nu + status)
         return
     generalized(J, A, g, A_q, G_q)
 
@@ -238,7 +266,7 @@ def _evaluate(m, d, buf, h):
     ctrl = _f64s(_i64(da + h[_D_CTRL]), nu)
     bad = _first_nonfinite(ctrl)
     if bad >= 0:
-        _fail(buf, h, nq + nv + bad)
+        _fail(d, buf, h, nq + nv + bad)
         return
     capi.call_generic(h[_F_ACT], m, d)
     capi.call_rne(h[_F_RNE], m, d, np.int32(0), capi.voidptr(bias.ctypes.data))
@@ -274,10 +302,10 @@ def _evaluate(m, d, buf, h):
         for a in range(nv):
             M[a, a] += step * damping[a]
     if not coupled_solve(M, A_q, f, G_q, qacc, tau):
-        _fail(buf, h, _generic(h, _G_NOT_PD))
+        _fail(d, buf, h, _generic(h, _G_NOT_PD))
         return
     if _first_nonfinite(tau) >= 0:
-        _fail(buf, h, _generic(h, _G_NONFINITE))
+        _fail(d, buf, h, _generic(h, _G_NONFINITE))
         return
     fluid = _f64s(_i64(da + h[_D_FLUID]), nv)
     for a in range(nv):
@@ -325,7 +353,7 @@ def compute(m, d, instance, capability):
     h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
     h[I.H_NCALLS] += 1
     if h[I.H_STATUS] >= 0:
-        _fail(buf, h, h[I.H_STATUS])
+        _fail(d, buf, h, h[I.H_STATUS])
         return
     _evaluate(m, d, buf, h)
 
@@ -355,10 +383,17 @@ def advance(m, d, instance):
     """mjpPlugin.advance (end of each step): redo the step if its inputs changed after compute."""
     buf = _buffer(d, instance)
     h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
+    if h[I.H_FAILED] != 0:
+        da = capi.address_of(d)
+        _f64s(_i64(da + h[_D_QPOS]), h[I.H_NQ])[:] = np.nan
+        _f64s(_i64(da + h[_D_QVEL]), h[I.H_NV])[:] = np.nan
+        h[I.H_FAILED] = 0
+        h[I.H_SNAP] = 0
+        return
     if h[I.H_STATUS] >= 0:
         return
     if h[I.H_SNAP] == 0:
-        _fail(buf, h, _generic(h, _G_NO_PASSIVE))
+        _fail(d, buf, h, _generic(h, _G_NO_PASSIVE))
         return
     ma = capi.address_of(m)
     da = capi.address_of(d)
@@ -371,7 +406,7 @@ def advance(m, d, instance):
     if not (changed or rk4_by_euler):
         return
     if h[I.H_REDO] != 0 or not at_start:
-        _fail(buf, h, _generic(h, _G_INPUTS_CHANGED))
+        _fail(d, buf, h, _generic(h, _G_INPUTS_CHANGED))
         return
     # the step was integrated with a force computed for other inputs: redo it exactly
     _state(m, d, buf, h, False)
@@ -399,6 +434,7 @@ def reset(m, plugin_state, plugin_data, instance):
     h = carray(plugin_data, I.H_SIZE, np.int64)
     h[I.H_SNAP] = 0
     h[I.H_REDO] = 0
+    h[I.H_FAILED] = 0
 
 
 @cfunc(types.void(types.voidptr, types.int32), **_JIT)

@@ -32,11 +32,12 @@ MSG_WIDTH = 256  # bytes per message row (32 words)
 
 # header words (int64)
 H_MAGIC, H_STATUS, H_N, H_NV, H_NQ, H_NU, H_NBODY, H_VARIANT = range(8)
-H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP = range(8, 15)
-H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
+H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = range(8, 16)
+H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's (16 words at most)
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
-H_DATA = 32  # offsets of layout.DATA_ARRAYS, then of mjData.time
+H_DATA = 32  # offsets of layout.DATA_ARRAYS, then of mjData.time and mjData.warning
 H_TIME = H_DATA + len(layout.DATA_ARRAYS)
+H_WARNING = H_TIME + 1
 H_MODEL = 48  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
 H_SECTION = 64  # word offsets of the sections below, in SECTIONS order
 SECTIONS = (
@@ -46,6 +47,8 @@ SECTIONS = (
     "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
+assert H_CONTROL < H_DATA and H_WARNING < H_MODEL, "instance header fields overlap"
+assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_SECTION
 S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
 
 #: Messages after the per-entity ones (qpos entries, dofs, actuators, sphere pairs), in order.
@@ -173,6 +176,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_CONTROL] = capi.global_address("mjcb_control")
     ints[H_DATA:H_TIME] = [layout.offset("mjData", f) for f in layout.DATA_ARRAYS]
     ints[H_TIME] = layout.offset("mjData", "time")
+    ints[H_WARNING] = layout.offset("mjData", "warning")
     fields = layout.MODEL_ARRAYS + layout.MODEL_VALUES
     ints[H_MODEL : H_MODEL + len(fields)] = [layout.offset("mjModel", f) for f in fields]
     if fluid is not None:

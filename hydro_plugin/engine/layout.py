@@ -100,6 +100,8 @@ DATA_ARRAYS = (
     "qpos", "qvel", "act", "ctrl", "qfrc_applied", "xfrc_applied", "xipos", "geom_xpos",
     "qfrc_passive", "qfrc_fluid", "qfrc_actuator", "plugin_data",
 )  # fmt: skip
+#: mjData value fields the plugin reads or writes (not pointers).
+DATA_VALUES = ("time", "warning")
 #: mjModel pointer fields the plugin reads.
 MODEL_ARRAYS = ("dof_damping", "geom_size")
 #: mjModel option fields the plugin reads (values, not pointers).
