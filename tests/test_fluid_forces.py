@@ -1,5 +1,11 @@
-"""The fluid forces as physics: Lamb's energy (Eqs. 3, 9, 12), Euler-Lagrange consistency,
-frame covariance, pairwise superposition, far-field and contact limits."""
+"""The fluid force MuJoCo applies, as physics: the exact coupled acceleration of bodies and fluid,
+the Euler-Lagrange force of Eq. 3 on a line, conservation of momentum and energy, contact, and a
+third sphere joining through the MJCF alone.
+
+The compiled plugin is checked against an explicit solve built from MuJoCo's own mass matrix and
+the Python API's fluid terms (:func:`hydro_plugin.state.generalized_terms`), and on the line
+against the Lagrangian of Eq. 3 written out here.
+"""
 
 from __future__ import annotations
 
@@ -8,195 +14,255 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from helpers import kick, without_fluid
 
 import hydro_plugin
-from hydro_plugin.forces import added_inertia, generalized_terms, velocity_terms
+import mjcf
+from hydro_plugin.state import generalized_terms, linear_momentum, total_energy
 from mjcf import builder
 
-RHO, R1, R2 = 1.3, 2.0, 1.5
+RHO = 1.3
 
 
-def fluid(variant: str = "paper", n: int = 2, radii: tuple[float, ...] = (R1, R2, 1.0)):
-    """A planar fluid model of n spheres (the paper's planar model, plus a third sphere)."""
+def three_spheres(integrator: str = "euler") -> mujoco.MjModel:
     config = builder.planar(
-        rho=RHO, R=radii[:2], positions=((-4.0, 0.0), (4.0, 1.0)), variant=variant
+        rho=RHO, R=(2.0, 1.5), positions=((-4.0, 0.0), (4.0, 1.0)), integrator=integrator
     )
     spec = builder.build_spec(config)
-    if n == 3:
-        builder.add_fluid_sphere(spec, "sphere3", R=radii[2], position=(0.0, 7.0), m=5.0)
-    return hydro_plugin.read_fluid_model(spec.compile())
+    builder.add_fluid_sphere(spec, "sphere3", R=1.0, position=(0.0, 7.0), m=5.0)
+    return spec.compile()
 
 
-def lamb_pair_energy(p1, p2, v1, v2, variant="paper", rho=RHO, Ra=R1, Rb=R2):
-    """Eq. 12: T_x + T_y in the frame of the line of centres, minus the isolated added masses."""
-    r = np.asarray(p2) - np.asarray(p1)
-    d = np.linalg.norm(r)
-    e = r / d
-    k = 3.0 * Ra**3 * Rb**3 / d**6
-    kt = k if variant == "paper" else 0.25 * k
-    added = [2 / 3 * math.pi * rho * Ra**3, 2 / 3 * math.pi * rho * Rb**3]
-    Nx = 2 * math.pi * rho * Ra**3 * Rb**3 / d**3
-    Ny = Nx / 2
-    a1, a2 = e @ v1, e @ v2  # along the line of centres (Eq. 11)
-    b1, b2 = np.asarray(v1) - a1 * e, np.asarray(v2) - a2 * e  # across it
-    Tx = 0.5 * added[0] * k * a1**2 - Nx * a1 * a2 + 0.5 * added[1] * k * a2**2  # Eq. 3
-    Ty = 0.5 * added[0] * kt * b1 @ b1 + Ny * b1 @ b2 + 0.5 * added[1] * kt * b2 @ b2  # Eq. 9
-    return Tx + Ty
+MODELS = {
+    "line": lambda i: builder.build_model(builder.line(integrator=i)),
+    "line_compliant_damped": lambda i: builder.build_model(
+        builder.line_compliant(damping=0.7, integrator=i)
+    ),
+    "perpendicular_lamb": lambda i: builder.build_model(
+        builder.perpendicular(damping=0.4, variant="lamb", integrator=i)
+    ),
+    "three_spheres": three_spheres,
+}
 
 
-@pytest.mark.parametrize("variant", ["paper", "lamb"])
-def test_kinetic_energy_is_lambs(variant: str) -> None:
-    f = fluid(variant)
-    rng = np.random.default_rng(1)
-    for _ in range(20):
-        P = np.zeros((2, 3))
-        P[:, :2] = rng.uniform(-6, 6, (2, 2))
-        if np.linalg.norm(P[1] - P[0]) < 4:
-            continue
-        V = np.zeros((2, 3))
-        V[:, :2] = rng.normal(size=(2, 2))
-        T = 0.5 * V.ravel() @ added_inertia(f, P) @ V.ravel()
-        assert T == pytest.approx(lamb_pair_energy(P[0], P[1], V[0], V[1], variant), rel=1e-12)
+def random_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
+    """A separated state (no contact, no limit) with velocities, controls and applied forces."""
+    fluid = hydro_plugin.check(model)
+    mujoco.mj_resetData(model, data)
+    qpos0 = data.qpos.copy()
+    while True:
+        data.qpos[:] = qpos0 + rng.uniform(-0.6, 0.6, model.nq)
+        mujoco.mj_kinematics(model, data)
+        c = data.geom_xpos[fluid.geoms]
+        gaps = [
+            np.linalg.norm(c[j] - c[i]) / (fluid.radii[i] + fluid.radii[j]) for i, j in fluid.pairs
+        ]
+        if min(gaps) > 1.05:
+            break
+    data.qvel[:] = rng.normal(size=model.nv)
+    data.ctrl[:] = rng.normal(scale=0.3, size=model.nu)
+    data.qfrc_applied[:] = rng.normal(size=model.nv)
+    data.xfrc_applied[fluid.bodies[0]] = rng.normal(size=6)
 
 
-def test_lamb_variant_changes_only_the_transverse_self_term() -> None:
-    P = np.array([[0.0, 0, 0], [6.0, 0, 0]])
-    paper, lamb = added_inertia(fluid("paper"), P), added_inertia(fluid("lamb"), P)
-    diff = lamb - paper
-    along = [0, 3]  # x components of the two spheres: along the line of centres
-    np.testing.assert_allclose(diff[np.ix_(along, along)], 0, atol=1e-15)
-    np.testing.assert_allclose(diff[0, 3], 0, atol=1e-15)  # coupling unchanged
-    # transverse self term: (3/4 - 3) (2/3) pi rho R1^3 R1^3 R2^3 / d^6
-    expected = (0.75 - 3.0) * 2 / 3 * math.pi * RHO * R1**3 * R1**3 * R2**3 / 6.0**6
-    assert diff[1, 1] == pytest.approx(expected, rel=1e-12)
+def integrator_acceleration(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """The acceleration MuJoCo's integrator applies after mj_forward (no active constraint):
+    M^-1 qfrc_smooth for RK4, (M + h D)^-1 qfrc_smooth for Euler's implicit damping."""
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    return np.linalg.solve(M + euler_damping(model), data.qfrc_smooth)
 
 
-def numerical_lagrange_force(f, P, V, Vdot, eps=1e-6):
-    """-(d/dt dT/dV) + dT/dP by central differences of T = 1/2 V.A(P)V (nothing else)."""
-
-    def T(Q):
-        return 0.5 * V.ravel() @ added_inertia(f, Q) @ V.ravel()
-
-    dT_dP = np.zeros(P.size)
-    for k in range(P.size):
-        dP = np.zeros(P.size)
-        dP[k] = eps
-        dT_dP[k] = (T(P + dP.reshape(P.shape)) - T(P - dP.reshape(P.shape))) / (2 * eps)
-    A_dot = (added_inertia(f, P + eps * V) - added_inertia(f, P - eps * V)) / (2 * eps)
-    return -(added_inertia(f, P) @ Vdot.ravel() + A_dot @ V.ravel()) + dT_dP
+def euler_damping(model: mujoco.MjModel) -> np.ndarray:
+    if model.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
+        return np.zeros((model.nv, model.nv))
+    return model.opt.timestep * np.diag(model.dof_damping)
 
 
-@pytest.mark.parametrize("variant", ["paper", "lamb"])
-@pytest.mark.parametrize("n", [2, 3])
-def test_force_is_the_euler_lagrange_force_of_the_energy(variant: str, n: int) -> None:
-    f = fluid(variant, n)
-    rng = np.random.default_rng(7)
-    for _ in range(10):
-        P = np.array([[-4.0, 0.3, 0.2], [4.0, 1.0, -0.5], [0.5, 7.0, 1.0]])[:n] + rng.normal(
-            0, 0.5, (n, 3)
-        )
-        V, Vdot = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
-        force = -added_inertia(f, P) @ Vdot.ravel() + velocity_terms(f, P, V).ravel()
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+@pytest.mark.parametrize("name", list(MODELS))
+def test_each_evaluation_is_the_exact_coupled_acceleration(name: str, integrator: str) -> None:
+    """MuJoCo integrates q'' solving (M_eff + A_q) q'' = f + G_q, f every other smooth force,
+    and its qfrc_fluid is the fluid's generalized force G_q - A_q q''."""
+    model = MODELS[name](integrator)
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(len(name))
+    for _ in range(5):
+        random_state(model, data, rng)
+        mujoco.mj_forward(model, data)
+        assert data.nefc == 0
+        A_q, G_q = generalized_terms(model, data)
+        M = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, M)
+        f = data.qfrc_smooth - data.qfrc_fluid
+        expected = np.linalg.solve(M + euler_damping(model) + A_q, f + G_q)
+        applied = integrator_acceleration(model, data)
         np.testing.assert_allclose(
-            force, numerical_lagrange_force(f, P, V, Vdot), rtol=1e-6, atol=1e-9
+            applied, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max()
         )
+        tau = G_q - A_q @ expected
+        np.testing.assert_allclose(data.qfrc_fluid, tau, rtol=1e-10, atol=1e-12 * np.abs(tau).max())
+        assert np.abs(tau).max() > 1e-3  # the fluid is doing something
 
 
-def random_rotation(rng):
-    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    return q * np.sign(np.linalg.det(q))
+def test_a_control_callback_is_part_of_the_coupled_solve() -> None:
+    """Controls set by mjcb_control (as comparisons.mujoco_rollout does) enter f exactly."""
+    model = MODELS["line"]("rk4")
+    data = mujoco.MjData(model)
+    random_state(model, data, np.random.default_rng(4))
+
+    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        d.ctrl[:] = 0.3 * np.sin(d.time + np.arange(m.nu)) - 0.2 * d.qpos[: m.nu]
+
+    mujoco.set_mjcb_control(control)
+    try:
+        mujoco.mj_forward(model, data)
+    finally:
+        mujoco.set_mjcb_control(None)
+    A_q, G_q = generalized_terms(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    expected = np.linalg.solve(M + A_q, data.qfrc_smooth - data.qfrc_fluid + G_q)
+    np.testing.assert_allclose(data.qacc, expected, rtol=1e-10)
 
 
-def test_forces_turn_with_the_configuration() -> None:
-    """Eq. 12 is written in the frame of the line of centres: rotating everything rotates g."""
-    f = fluid("lamb", 3)
-    rng = np.random.default_rng(3)
-    P = np.array([[-4.0, 0.0, 0.0], [4.0, 1.0, 0.0], [0.0, 7.0, 0.0]])
-    V = rng.normal(size=(3, 3))
-    Q = random_rotation(rng)
-    g = velocity_terms(f, P, V)
-    np.testing.assert_allclose(velocity_terms(f, P @ Q.T, V @ Q.T), g @ Q.T, atol=1e-12)
-    A = added_inertia(f, P)
-    big_Q = np.kron(np.eye(3), Q)
-    np.testing.assert_allclose(added_inertia(f, P @ Q.T), big_Q @ A @ big_Q.T, atol=1e-12)
-
-
-def test_translation_invariance_means_no_net_configuration_force() -> None:
-    """sum_i dT/dp_i = 0: what conserves the total momentum (checked in the rollouts too)."""
-    f = fluid("paper", 3)
-    rng = np.random.default_rng(5)
-    P = np.array([[-4.0, 0.0, 0.0], [4.0, 1.0, 0.0], [0.0, 7.0, 0.0]])
-    V = rng.normal(size=(3, 3))
-    shift = np.zeros_like(P)
-    shift[:, 0] = 0.37
-    np.testing.assert_allclose(added_inertia(f, P + shift), added_inertia(f, P), atol=1e-15)
-    # total rate of change of impulse equals the sum of forces: sum_i (g_i + (dA/dt V)_i) = 0
-    eps = 1e-6
-    A_dot = (added_inertia(f, P + eps * V) - added_inertia(f, P - eps * V)) / (2 * eps)
-    net = (velocity_terms(f, P, V).ravel() + A_dot @ V.ravel()).reshape(3, 3).sum(axis=0)
-    np.testing.assert_allclose(net, 0.0, atol=1e-7)
-
-
-def test_three_spheres_superpose_pairwise() -> None:
-    f3 = fluid("paper", 3)
-    P = np.array([[-4.0, 0.0, 0.0], [4.0, 1.0, 0.0], [0.0, 7.0, 0.0]])
-    V = np.random.default_rng(2).normal(size=(3, 3))
-    E = 0.5 * V.ravel() @ added_inertia(f3, P) @ V.ravel()
-    radii = (R1, R2, 1.0)
-    pairs = [(0, 1), (0, 2), (1, 2)]
-    expected = sum(
-        lamb_pair_energy(P[i], P[j], V[i], V[j], Ra=radii[i], Rb=radii[j]) for i, j in pairs
-    )
-    assert E == pytest.approx(expected, rel=1e-12)
-
-
-def test_far_field_decay() -> None:
-    """Coupling falls as d^-3 (N_x), self terms as d^-6; forces vanish far apart."""
-    f = fluid()
-    V = np.array([[1.0, 0.5, 0.0], [-0.3, 0.8, 0.0]])
-    norms = []
-    for d in (50.0, 100.0):
-        P = np.array([[0.0, 0, 0], [d, 0, 0]])
-        A = added_inertia(f, P)
-        assert A[0, 3] == pytest.approx(-2 * math.pi * RHO * R1**3 * R2**3 / d**3, rel=1e-12)
-        assert A[1, 4] == pytest.approx(math.pi * RHO * R1**3 * R2**3 / d**3, rel=1e-12)
-        norms.append(np.linalg.norm(velocity_terms(f, P, V)))
-    assert norms[0] / norms[1] == pytest.approx(16.0, rel=0.01)  # d^-4, as Eq. 4
-
-
-def test_forces_stay_finite_at_and_inside_contact() -> None:
-    f = fluid()
-    V = np.array([[1.0, 0.5, 0.0], [-1.0, 0.2, 0.0]])
-    contact = R1 + R2
-    values = []
-    for d in (contact * 1.0000001, contact, 0.97 * contact, 0.5 * contact):
-        P = np.array([[0.0, 0, 0], [d, 0.0, 0]])
-        A, g = added_inertia(f, P), velocity_terms(f, P, V)
-        assert np.all(np.isfinite(A)) and np.all(np.isfinite(g))
-        values.append(A)
-    np.testing.assert_allclose(values[0], values[1], rtol=1e-6)  # continuous at contact
-    np.testing.assert_allclose(values[2], values[1], rtol=1e-12)  # held at the contact value
+def test_the_force_on_a_line_is_the_euler_lagrange_force_of_eq_3() -> None:
+    """T = 1/2 a1 x1'^2 + 1/2 a2 x2'^2 - N_x x1' x2' (beyond the isolated added masses), with
+    a_i = 2 pi rho R_i^3 R1^3 R2^3 / d^6, N_x = 2 pi rho R1^3 R2^3 / d^3, differentiated by hand."""
+    R1, R2, rho = 1.5, 2.5, 1.7
+    model = builder.build_model(builder.line(rho=rho, R=(R1, R2), x0=(-3.0, 3.5)))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(9)
+    x1, x2 = model.joint("x1").dofadr[0], model.joint("x2").dofadr[0]
+    for _ in range(5):
+        random_state(model, data, rng)
+        mujoco.mj_forward(model, data)
+        d = data.qpos[model.joint("x2").qposadr[0]] - data.qpos[model.joint("x1").qposadr[0]]
+        v1, v2 = data.qvel[x1], data.qvel[x2]
+        a = integrator_acceleration(model, data)
+        a1, a2 = a[x1], a[x2]
+        al1, al2 = (2 * math.pi * rho * R**3 * R1**3 * R2**3 / d**6 for R in (R1, R2))
+        N = 2 * math.pi * rho * R1**3 * R2**3 / d**3
+        dal1, dal2, dN = -6 * al1 / d, -6 * al2 / d, -3 * N / d
+        dd = v2 - v1
+        dT_dd = 0.5 * dal1 * v1**2 + 0.5 * dal2 * v2**2 - dN * v1 * v2
+        F1 = -(al1 * a1 - N * a2 + dd * (dal1 * v1 - dN * v2)) - dT_dd
+        F2 = -(al2 * a2 - N * a1 + dd * (dal2 * v2 - dN * v1)) + dT_dd
+        np.testing.assert_allclose(data.qfrc_fluid[[x1, x2]], [F1, F2], rtol=1e-9)
+        others = np.setdiff1d(np.arange(model.nv), [x1, x2])
+        np.testing.assert_array_equal(data.qfrc_fluid[others], 0.0)  # internal masses
 
 
 def test_generalized_terms_map_through_the_joints() -> None:
-    """For the planar model the joints are the centre coordinates: A_q and G_q are A and g."""
-    model = builder.build_model(builder.planar(rho=RHO, R=(R1, R2)))
-    f = hydro_plugin.read_fluid_model(model)
+    """In the planar model the sphere joints are the centre coordinates: A_q is A there."""
+    model = builder.build_model(builder.planar(rho=RHO, R=(2.0, 1.5)))
+    data = kick(model, mujoco.MjData(model))
+    A_q, _ = generalized_terms(model, data)
+    fluid = hydro_plugin.check(model)
+    P = data.geom_xpos[fluid.geoms]
+    d = np.linalg.norm(P[1] - P[0])
+    e = (P[1] - P[0]) / d
+    Nx = 2 * math.pi * RHO * 2.0**3 * 1.5**3 / d**3
+    coupling = Nx / 2 * np.eye(2) - 1.5 * Nx * np.outer(e[:2], e[:2])  # N_y across, -N_x along
+    spheres = [model.joint(j).dofadr[0] for j in ("x1", "y1", "x2", "y2")]
+    np.testing.assert_allclose(A_q[np.ix_(spheres[:2], spheres[2:])], coupling, rtol=1e-12)
+    masses = [model.joint("xi1").dofadr[0], model.joint("xi2").dofadr[0]]
+    np.testing.assert_array_equal(A_q[:, masses], 0.0)  # internal masses do not move the fluid
+
+
+def test_spheres_collide_through_contact_and_bounce() -> None:
+    """Driven together, the spheres meet in MuJoCo contact, never pass, and come apart again;
+    momentum is conserved through it and the forces stay finite."""
+    model = mjcf.load("line")
     data = mujoco.MjData(model)
-    data.qvel[:] = np.random.default_rng(0).normal(size=model.nv)
-    mujoco.mj_kinematics(model, data)
-    A_q, G_q = generalized_terms(f, data.xpos[f.body_ids], data.qvel)
-    P = data.xpos[f.body_ids]
-    V = np.zeros((2, 3))
-    V[0, :2] = data.qvel[[0, 1]]
-    V[1, :2] = data.qvel[[3, 4]]
-    sphere_dofs = [0, 1, 3, 4]
-    np.testing.assert_allclose(
-        A_q[np.ix_(sphere_dofs, sphere_dofs)],
-        added_inertia(f, P)[np.ix_([0, 1, 3, 4], [0, 1, 3, 4])],
-        atol=1e-15,
+    data.qvel[model.joint("x1").dofadr[0]] = 1.0
+    data.qvel[model.joint("x2").dofadr[0]] = -1.0
+    contact = 4.0  # R1 + R2
+    x1, x2 = model.joint("x1").qposadr[0], model.joint("x2").qposadr[0]
+    p0 = linear_momentum(model, data)
+    separations = []
+    for _ in range(8000):  # 4 s: they meet at t ~ 2
+        mujoco.mj_step(model, data)
+        separations.append(data.qpos[x2] - data.qpos[x1])
+        assert np.all(np.isfinite(data.qfrc_fluid))
+    np.testing.assert_allclose(linear_momentum(model, data), p0, atol=1e-6)
+    separations = np.array(separations)
+    assert separations.min() > 0.97 * contact  # soft contact overlaps a little, never passes
+    assert separations.min() < 1.001 * contact  # they did touch
+    assert separations[-1] > separations.min() + 0.1  # and came apart
+
+
+def test_a_third_sphere_added_with_the_builder_joins_the_fluid() -> None:
+    model = three_spheres()
+    fluid = hydro_plugin.check(model)
+    assert [s.name for s in fluid.spheres] == ["sphere1", "sphere2", "sphere3"]
+    assert fluid.spheres[2].R == 1.0 and fluid.spheres[2].shell_mass == pytest.approx(5.0)
+    y3 = model.joint("y_sphere3").dofadr[0]
+    data = mujoco.MjData(model)
+    data.qvel[y3] = -0.5
+    p0 = linear_momentum(model, data)
+    for _ in range(2000):
+        mujoco.mj_step(model, data)
+    # Euler is first order in momentum too (5e-6 drift measured on |p| = 3)
+    np.testing.assert_allclose(linear_momentum(model, data), p0, atol=2e-5)
+    # only the fluid carries sphere3's motion to the others (nothing else touches them)
+    bare = mujoco.MjModel.from_xml_string(without_fluid(builder_xml_of_three_spheres()))
+    bare_data = mujoco.MjData(bare)
+    bare_data.qvel[y3] = -0.5
+    for _ in range(2000):
+        mujoco.mj_step(bare, bare_data)
+    others = [model.joint(j).qposadr[0] for j in ("x1", "y1", "x2", "y2")]
+    np.testing.assert_array_equal(bare_data.qpos[others], bare.qpos0[others])
+    assert np.abs(data.qpos[others] - model.qpos0[others]).max() > 1e-4
+
+
+def builder_xml_of_three_spheres() -> str:
+    spec = builder.build_spec(
+        builder.planar(rho=RHO, R=(2.0, 1.5), positions=((-4.0, 0.0), (4.0, 1.0)))
     )
-    np.testing.assert_allclose(
-        G_q[sphere_dofs], velocity_terms(f, P, V).ravel()[[0, 1, 3, 4]], atol=1e-14
+    builder.add_fluid_sphere(spec, "sphere3", R=1.0, position=(0.0, 7.0), m=5.0)
+    return spec.to_xml()
+
+
+def test_energy_is_conserved_with_a_released_compliant_mass() -> None:
+    """Undamped line_compliant under RK4 with no actuation: T (bodies and fluid) + spring energy
+    is constant to integration accuracy, while energy moves between the spheres and the fluid."""
+    model = builder.build_model(builder.line_compliant(integrator="rk4", k=45.0))
+    model.actuator_gainprm[:] = 0.0  # the servo off: nothing does work on the system
+    model.actuator_biasprm[:] = 0.0
+    data = mujoco.MjData(model)
+    data.qpos[model.joint("xi2").qposadr[0]] = 0.8
+    E0 = total_energy(model, data)
+    energies, spring = [], []
+    for _ in range(4000):  # 2 s, two periods of the spring
+        mujoco.mj_step(model, data)
+        energies.append(total_energy(model, data))
+        spring.append(0.5 * 45.0 * data.qpos[model.joint("xi2").qposadr[0]] ** 2)
+    assert np.ptp(spring) > 0.5 * E0  # energy does move around
+    assert np.abs(np.array(energies) - E0).max() < 1e-9 * E0
+
+
+def test_actuator_damping_is_integrated_exactly_so_a_model_may_set_it() -> None:
+    """MuJoCo 4.1's Euler applies actuator damping as an explicit force (only dof_damping is
+    implicit), so the coupled solve stays exact with it: such a model should be accepted.
+
+    Measured: with the damping set after the MjData was made (which the plugin does not
+    notice), the integrated acceleration is the exact coupled one to 1e-16."""
+    xml = mjcf.path("line").read_text()
+    xml = xml.replace('<general name="servo_xi1"', '<general name="servo_xi1" damping="50"')
+    model = mujoco.MjModel.from_xml_string(xml)
+    assert model.actuator_damping[0] == 50.0
+    hydro_plugin.check(model)
+    data = mujoco.MjData(model)
+    random_state(model, data, np.random.default_rng(3))
+    mujoco.mj_forward(model, data)
+    A_q, G_q = generalized_terms(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    expected = np.linalg.solve(
+        M + euler_damping(model) + A_q, data.qfrc_smooth - data.qfrc_fluid + G_q
     )
-    np.testing.assert_allclose(A_q[:, [2, 5]], 0.0)  # internal masses do not move the fluid
+    before = data.qvel.copy()
+    mujoco.mj_step(model, data)  # Euler: q' <- q' + h q''
+    integrated = (data.qvel - before) / model.opt.timestep
+    np.testing.assert_allclose(integrated, expected, rtol=1e-8, atol=1e-9 * np.abs(expected).max())

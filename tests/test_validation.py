@@ -1,8 +1,15 @@
-"""Bad input gets a clear error that names the body, joint or field; nothing fails silently."""
+"""Bad input gets a clear error naming the body, joint, actuator or field; nothing fails silently.
+
+A wrong declaration in MJCF is refused when MuJoCo compiles the file (its compiler runs a forward
+evaluation, where the plugin raises). A model edited into a wrong one after compilation is
+refused by ``hydro_plugin.check`` (DeclarationError) and, when stepped with MuJoCo alone, by the
+plugin's first force evaluation (``mujoco.FatalError`` with the same message).
+"""
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import mujoco
 import pytest
@@ -14,137 +21,200 @@ from comparisons.paper_inputs import fig2_inputs
 from hydro_plugin.state import set_zero_sphere_momenta
 from mjcf import builder
 
-
-def spec_of(name: str = "line") -> mujoco.MjSpec:
-    return builder.build_spec(builder.PAPER_MODELS[name]())
-
-
-def compile_(spec: mujoco.MjSpec) -> mujoco.MjModel:
-    with hydro_plugin.suspended():
-        return spec.compile()
+LINE = mjcf.path("line").read_text()
+DENSITY = '<config key="density" value="1.0" />'
 
 
-def test_missing_density() -> None:
-    spec = spec_of()
-    spec.delete(spec.numeric("hydro/density"))
-    with pytest.raises(ValueError, match="hydro/density"):
-        hydro_plugin.install(compile_(spec))
+def edit(old: str, new: str, count: int = 1) -> str:
+    assert old in LINE
+    return LINE.replace(old, new, count)
 
 
-@pytest.mark.parametrize("rho", [0.0, -1.0, math.nan])
-def test_non_positive_density(rho: float) -> None:
+BAD_FILES = {
+    "missing density": (edit(DENSITY, ""), r"instance 'fluid' has no density"),
+    "zero density": (edit(DENSITY, DENSITY.replace("1.0", "0")), r"'density' must be a positive"),
+    "text density": (edit(DENSITY, DENSITY.replace("1.0", "abc")), r"'density'.*'abc'"),
+    "nan density": (edit(DENSITY, DENSITY.replace("1.0", "nan")), r"'density'.*'nan'"),
+    "unknown variant": (edit('value="paper"', 'value="milne"'), r"'variant' is 'milne'"),
+    "unknown bodymass": (edit('value="shell+added"', 'value="shell"'), r"'bodymass' is 'shell'"),
+    "no tagged body": (edit('<plugin instance="fluid" />', "", 2), r"tags no body"),
+    "no sphere geom": (
+        edit('<geom name="shell2" size="2"', '<geom name="shell2" type="box" size="2 2 2"'),
+        r"'sphere2' must hold exactly one sphere geom",
+    ),
+    "rotating joint": (
+        edit('<joint name="x1" type="slide"', '<joint name="x1" type="hinge"'),
+        r"'sphere1' moves on joint 'x1', which rotates it",
+    ),
+    "mass below the added mass": (
+        edit('mass="16.755160819145562"', 'mass="16.7"'),
+        r"'sphere1': body mass 16.7 is below its isolated added mass",
+    ),
+    "off-centre geom": (
+        edit('<geom name="shell1" size="2"', '<geom name="shell1" size="2" pos="0.1 0 0"'),
+        r"'sphere1': its sphere geom must be centred",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_FILES))
+def test_a_bad_file_does_not_compile_and_the_error_names_the_culprit(case: str) -> None:
+    xml, message = BAD_FILES[case]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the plugin also warns at init
+        with pytest.raises((ValueError, mujoco.FatalError), match=message):
+            mujoco.MjModel.from_xml_string(xml)
+
+
+def test_the_good_file_compiles() -> None:
+    """The edits above are the only thing wrong with those files."""
+    hydro_plugin.check(mujoco.MjModel.from_xml_string(LINE))
+
+
+def edited(change) -> mujoco.MjModel:
     model = mjcf.load("line")
-    model.numeric_data[model.numeric("hydro/density").id] = rho
-    with pytest.raises(ValueError, match="hydro/density"):
-        hydro_plugin.install(model)
-    with pytest.raises(ValueError, match="rho"):
-        builder.build_spec(builder.line(rho=rho))
+    change(model)
+    return model
 
 
-def test_unknown_variant() -> None:
-    spec = spec_of()
-    spec.text("hydro/variant").data = "milne-thomson"
-    with pytest.raises(ValueError, match="hydro/variant"):
-        hydro_plugin.install(compile_(spec))
+EDITS = {
+    "body mass": (
+        lambda m: m.body_mass.__setitem__(m.body("sphere2").id, 1.0),
+        r"'sphere2': body mass 1 is below its isolated added mass",
+    ),
+    "radius": (
+        lambda m: m.geom_size.__setitem__((m.geom("shell1").id, 0), -2.0),
+        r"'sphere1': radius \(geom size\) must be positive",
+    ),
+    "geom type": (
+        lambda m: m.geom_type.__setitem__(m.geom("shell2").id, mujoco.mjtGeom.mjGEOM_BOX),
+        r"'sphere2' must hold exactly one sphere geom",
+    ),
+    "joint type": (
+        lambda m: m.jnt_type.__setitem__(m.joint("x1").id, mujoco.mjtJoint.mjJNT_HINGE),
+        r"'sphere1' moves on joint 'x1', which rotates it",
+    ),
+}
 
 
-def test_missing_sphere_list_and_unknown_body() -> None:
-    spec = spec_of()
-    spec.text("hydro/spheres").data = "sphere1 ghost"
-    with pytest.raises(ValueError, match="'ghost'"):
-        hydro_plugin.install(compile_(spec))
-    spec.delete(spec.text("hydro/spheres"))
-    with pytest.raises(ValueError, match="hydro/spheres"):
-        hydro_plugin.install(compile_(spec))
+@pytest.mark.parametrize("case", list(EDITS))
+def test_an_edited_model_is_refused_by_check_and_by_mujoco_alone(case: str) -> None:
+    change, message = EDITS[case]
+    model = edited(change)
+    with pytest.raises(hydro_plugin.DeclarationError, match=message):
+        hydro_plugin.check(model)
+    with pytest.warns(RuntimeWarning, match=message):
+        data = mujoco.MjData(model)  # MuJoCo only learns "init failed": the plugin defers
+    with pytest.raises(mujoco.FatalError, match=message):
+        mujoco.mj_step(model, data)
+    with pytest.raises(mujoco.FatalError, match=message):
+        mujoco.mj_forward(model, data)
 
 
-def test_missing_radius_names_the_body() -> None:
-    spec = spec_of()
-    spec.delete(spec.geom("shell2"))
-    with pytest.raises(ValueError, match="'sphere2'.*sphere geom"):
-        hydro_plugin.install(compile_(spec))
+def test_builder_refuses_bad_parameters() -> None:
+    for kwargs, message in [
+        ({"rho": 0.0}, "rho"),
+        ({"rho": math.nan}, "rho"),
+        ({"R": (0.0, 2.0)}, "sphere1: radius"),
+        ({"x0": (-1.0, 1.0)}, "sphere1 and sphere2 overlap"),
+        ({"variant": "milne"}, "variant"),
+        ({"integrator": "implicitfast"}, "integrator 'implicitfast'"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            builder.build_spec(builder.line(**kwargs))
 
 
-@pytest.mark.parametrize("R", [0.0, -2.0])
-def test_non_positive_radius(R: float) -> None:
-    model = mjcf.load("line")
-    model.geom_size[model.geom("shell1").id, 0] = R
-    with pytest.raises(ValueError, match="'sphere1'.*radius"):
-        hydro_plugin.install(model)
-    with pytest.raises(ValueError, match="sphere1: radius"):
-        builder.build_spec(builder.line(R=(R, 2.0)))
-
-
-def test_body_mass_must_hold_the_isolated_added_mass() -> None:
-    model = mjcf.load("line")
-    model.body_mass[model.body("sphere2").id] = 1.0  # below (2/3) pi rho R^3 = 16.76
-    with pytest.raises(ValueError, match="'sphere2'.*added mass"):
-        hydro_plugin.install(model)
-
-
-def test_sphere_without_translational_joint() -> None:
-    spec = spec_of()
-    spec.delete(spec.joint("x2"))
-    spec.delete(spec.actuator("servo_xi2"))
-    spec.delete(spec.joint("xi2"))
-    with pytest.raises(ValueError, match="'sphere2' has no translational joint"):
-        hydro_plugin.install(compile_(spec))
-
-
-def test_sphere_on_a_rotating_joint() -> None:
-    spec = spec_of()
-    spec.joint("x1").type = mujoco.mjtJoint.mjJNT_HINGE
-    with pytest.raises(ValueError, match="'sphere1' moves on joint 'x1'"):
-        hydro_plugin.install(compile_(spec))
-
-
-def test_spheres_that_start_overlapping() -> None:
-    with pytest.raises(ValueError, match="sphere1 and sphere2 overlap"):
-        builder.build_spec(builder.line(x0=(-1.0, 1.0)))
-    model = mjcf.load("line")
-    model.body_pos[model.body("sphere2").id, 0] = -2.5
-    with pytest.raises(ValueError, match="'sphere1' and 'sphere2' overlap"):
-        hydro_plugin.install(model)
+def test_spheres_moved_onto_each_other_are_refused() -> None:
+    overlapping = mujoco.MjModel.from_xml_string(edit('pos="4 0 0"', 'pos="-0.5 0 0"'))
+    with pytest.raises(hydro_plugin.DeclarationError, match="'sphere1' and 'sphere2' overlap"):
+        hydro_plugin.check(overlapping)
     model = mjcf.load("line")
     data = mujoco.MjData(model)
     data.qpos[model.joint("x2").qposadr[0]] = -1.0
-    with pytest.raises(ValueError, match="overlap"):
+    with pytest.raises(hydro_plugin.DeclarationError, match="'sphere1' and 'sphere2' overlap"):
         set_zero_sphere_momenta(model, data)
+    data.qpos[model.joint("x1").qposadr[0]] = 4.0  # sphere1 on sphere2's centre
+    data.qpos[model.joint("x2").qposadr[0]] = 4.0
+    with pytest.raises(mujoco.FatalError, match="'sphere1' and 'sphere2' have coincident centres"):
+        mujoco.mj_forward(model, data)
+    mujoco.mj_forward(model, mujoco.MjData(model))  # a fresh state is fine again
 
 
-#: what a step-time error raises: the Python callback's own exception, or MuJoCo's FatalError
-#: carrying the compiled callback's message (it reports through mju_error).
-STEP_ERROR = {"python": FloatingPointError, "compiled": mujoco.FatalError}
-IMPLEMENTATIONS = ["python", pytest.param("compiled", marks=pytest.mark.compiled)]
-
-
-@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
-def test_non_finite_state_during_a_run_names_the_joint(implementation: str) -> None:
+# ------------------------------------------------------------------ unsupported settings
+@pytest.mark.parametrize("integrator", ["IMPLICITFAST", "IMPLICIT"])
+def test_an_unsupported_integrator_is_named(integrator: str) -> None:
     model = mjcf.load("line")
     data = mujoco.MjData(model)
-    with hydro_plugin.installed(model, implementation):
+    model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
+    with pytest.raises(hydro_plugin.DeclarationError, match=f"not {integrator}:"):
+        hydro_plugin.check(model)
+    with pytest.raises(mujoco.FatalError, match=f"Euler and RK4 integrators, not {integrator}"):
         mujoco.mj_step(model, data)
-        data.qvel[model.joint("xi2").dofadr[0]] = math.nan
-        # MuJoCo itself checks the state first: it warns and resets, it does not go on silently
-        mujoco.mj_step(model, data)
-        assert data.warning[mujoco.mjtWarning.mjWARN_BADQVEL].number == 1
-        # with MuJoCo's auto-reset off, the plugin is the one that stops and names the joint
-        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
-        data.qvel[model.joint("xi2").dofadr[0]] = math.nan
-        with pytest.raises(STEP_ERROR[implementation], match="qvel of joint 'xi2'"):
-            mujoco.mj_step(model, data)
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    mujoco.mj_step(model, data)  # and it recovers
+    hydro_plugin.check(model)
 
 
-def test_rollout_stops_on_a_mujoco_warning() -> None:
+def test_data_made_under_an_unsupported_integrator_works_once_it_is_fixed() -> None:
+    """The integrator is an option of the model, checked at every force evaluation: data made
+    while it was unsupported is not broken for good."""
+    model = mjcf.load("line")
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        data = mujoco.MjData(model)
+    with pytest.raises(mujoco.FatalError, match="IMPLICITFAST"):
+        mujoco.mj_step(model, data)
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    mujoco.mj_step(model, data)
+
+
+def test_sleeping_islands_are_refused() -> None:
+    model = mjcf.load("line")
+    model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
+    with pytest.raises(hydro_plugin.DeclarationError, match="sleep"):
+        hydro_plugin.check(model)
+    with pytest.raises(mujoco.FatalError, match="sleep"):
+        mujoco.mj_step(model, mujoco.MjData(model))
+
+
+def test_a_step_without_the_passive_stage_is_refused() -> None:
+    """Disabling springs and dampers makes MuJoCo skip the passive stage, plugins included:
+    the fluid would be silently absent, so the step raises instead."""
+    model = mjcf.load("line")
+    model.opt.disableflags |= (
+        mujoco.mjtDisableBit.mjDSBL_SPRING | mujoco.mjtDisableBit.mjDSBL_DAMPER
+    )
+    with pytest.raises(mujoco.FatalError, match="fluid force was not computed"):
+        mujoco.mj_step(model, mujoco.MjData(model))
+
+
+# ------------------------------------------------------------------ bad states and inputs
+def test_non_finite_velocity_names_the_joint() -> None:
     model = mjcf.load("line")
     data = mujoco.MjData(model)
-    data.qvel[model.joint("x1").dofadr[0]] = 1e11  # above mjMAXVAL: MuJoCo flags a bad velocity
-    with pytest.raises(RuntimeError, match="mjWARN_BADQVEL"):
-        rollout(model, {}, 0.01, data=data)
+    mujoco.mj_step(model, data)
+    data.qvel[model.joint("xi2").dofadr[0]] = math.nan
+    # MuJoCo checks the state first: it warns and resets, it does not go on silently
+    mujoco.mj_step(model, data)
+    assert data.warning[mujoco.mjtWarning.mjWARN_BADQVEL].number == 1
+    # with MuJoCo's auto-reset off, the plugin is the one that stops and names the joint
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    data.qvel[model.joint("xi2").dofadr[0]] = math.nan
+    with pytest.raises(mujoco.FatalError, match="non-finite qvel of joint 'xi2'"):
+        mujoco.mj_step(model, data)
 
 
-@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
-def test_non_finite_input_is_caught_in_a_rollout(implementation: str) -> None:
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_non_finite_control_names_the_actuator(value: float) -> None:
+    model = mjcf.load("line")
+    data = mujoco.MjData(model)
+    data.ctrl[1] = value
+    with pytest.raises(mujoco.FatalError, match="non-finite ctrl of actuator 'servo_xi2'"):
+        mujoco.mj_step(model, data)
+
+
+def test_non_finite_input_is_caught_in_a_rollout() -> None:
     class Broken:
         def value(self, t: float) -> float:
             return math.nan if t > 0.01 else 0.0
@@ -155,10 +225,17 @@ def test_non_finite_input_is_caught_in_a_rollout(implementation: str) -> None:
         def accel(self, t: float) -> float:
             return 0.0
 
-    model = mjcf.load("line")
     inputs = {"xi1": Broken(), "xi2": fig2_inputs()["xi2"]}
-    with pytest.raises(STEP_ERROR[implementation], match="ctrl of actuator 'servo_xi1'"):
-        rollout(model, inputs, 0.1, implementation=implementation)
+    with pytest.raises(mujoco.FatalError, match="ctrl of actuator 'servo_xi1'"):
+        rollout(mjcf.load("line"), inputs, 0.1)
+
+
+def test_rollout_stops_on_a_mujoco_warning() -> None:
+    model = mjcf.load("line")
+    data = mujoco.MjData(model)
+    data.qvel[model.joint("x1").dofadr[0]] = 1e11  # above mjMAXVAL: MuJoCo flags a bad velocity
+    with pytest.raises(RuntimeError, match="mjWARN_BADQVEL"):
+        rollout(model, {}, 0.01, data=data)
 
 
 def test_rollout_input_for_an_unknown_or_passive_joint() -> None:
@@ -166,3 +243,9 @@ def test_rollout_input_for_an_unknown_or_passive_joint() -> None:
         rollout(mjcf.load("line"), {"xi9": fig2_inputs()["xi1"]}, 0.01)
     with pytest.raises(KeyError, match="'xi2' has no servo"):
         rollout(mjcf.load("line_compliant"), {"xi2": fig2_inputs()["xi1"]}, 0.01)
+
+
+def test_a_model_without_the_fluid_is_told_how_to_declare_it() -> None:
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    with pytest.raises(hydro_plugin.DeclarationError, match="no instance of the fluid plugin"):
+        hydro_plugin.check(model)
