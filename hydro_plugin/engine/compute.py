@@ -38,7 +38,7 @@ from numba.extending import intrinsic
 
 from hydro_plugin.engine import capi, layout
 from hydro_plugin.engine import instance as I
-from hydro_plugin.kernel import coupled_solve, generalized, pair_terms
+from hydro_plugin.kernel import coupled_solve, deepest_overlap, generalized, pair_terms
 
 _JIT = {"nogil": True, "error_model": "numpy", "cache": True}
 _EULER = int(mujoco.mjtIntegrator.mjINT_EULER)
@@ -253,9 +253,14 @@ def _evaluate(m, d, buf, h):
         V[r] = acc
 
     # 2. kernel: A(P), g, and their generalized forms
+    npair = n * (n - 1) // 2
     status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g)
     if status >= 0:
         _fail(d, buf, h, nq + nv + nu + status)
+        return
+    status = deepest_overlap(radii, P)
+    if status >= 0:
+        _fail(d, buf, h, nq + nv + nu + npair + status)
         return
     generalized(J, A, g, A_q, G_q)
 
@@ -273,10 +278,18 @@ def _evaluate(m, d, buf, h):
     passive = _f64s(_i64(da + h[_D_PASSIVE]), nv)
     actuator = _f64s(_i64(da + h[_D_ACTUATOR]), nv)
     applied = _f64s(_i64(da + h[_D_APPLIED]), nv)
+    bad = _first_nonfinite(applied)
+    if bad >= 0:
+        _fail(d, buf, h, nq + nv + nu + 2 * npair + bad)
+        return
     for a in range(nv):
         f[a] = passive[a] + actuator[a] + applied[a] - bias[a]
     xfrc_address = _i64(da + h[_D_XFRC])
     xfrc_applied = _f64s(xfrc_address, 6 * nbody)
+    bad = _first_nonfinite(xfrc_applied)
+    if bad >= 0:
+        _fail(d, buf, h, nq + nv + nu + 2 * npair + nv + bad // 6)
+        return
     xipos = _i64(da + h[_D_XIPOS])
     for body in range(nbody):
         nonzero = False

@@ -26,6 +26,7 @@ import numpy as np
 
 from hydro_plugin import declaration
 from hydro_plugin.engine import capi, layout
+from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
 
 MAGIC = 0x43535046  # "CSPF"
 MSG_WIDTH = 256  # bytes per message row (32 words)
@@ -91,12 +92,21 @@ def _entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel 
     rows = [f"non-finite qpos of joint '{joint_of('jnt_qposadr', q)}'" for q in range(m.nq)]
     rows += [f"non-finite qvel of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
     rows += [f"non-finite ctrl of actuator '{view.name('actuator', a)}'" for a in range(m.nu)]
-    if fluid is not None:
-        rows += [
-            f"fluid spheres '{fluid.spheres[i].name}' and '{fluid.spheres[j].name}' have "
-            f"coincident centres; the line of centres is undefined"
-            for i, j in fluid.pairs
-        ]
+    pairs = fluid.pairs if fluid is not None else ()
+    names = [s.name for s in fluid.spheres] if fluid is not None else []
+    rows += [
+        f"fluid spheres '{names[i]}' and '{names[j]}' have coincident centres; the line of "
+        f"centres is undefined"
+        for i, j in pairs
+    ]
+    rows += [
+        f"fluid spheres '{names[i]}' and '{names[j]}' overlap by more than "
+        f"{MAX_OVERLAP_FRACTION:g} of the smaller radius: they passed into each other (a step "
+        f"too large for their closing speed?); the state is no longer physical"
+        for i, j in pairs
+    ]
+    rows += [f"non-finite qfrc_applied of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
+    rows += [f"non-finite xfrc_applied of body '{view.name('body', b)}'" for b in range(m.nbody)]
     return rows
 
 
@@ -133,7 +143,11 @@ def _read(view: declaration.ModelView, instance: int):
 
 
 def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
-    """A new instance buffer for the model at `model_address`: (its address, problem or None)."""
+    """A new instance buffer for the model at `model_address`: (its address, problem or None).
+
+    Message rows, in the order the compiled code indexes them: qpos entries, dofs (qvel),
+    actuators, sphere pairs (coincident), sphere pairs (overlapping), dofs (qfrc_applied),
+    bodies (xfrc_applied), then GENERIC."""
     view = declaration.ModelView(model_address)
     m = view.m
     fluid, problem = _read(view, instance)

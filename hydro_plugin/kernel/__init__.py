@@ -19,11 +19,17 @@ from hydro_plugin.kernel.coefficients import (
     pair_blocks,
     transverse_excess,
 )
-from hydro_plugin.kernel.pairs import MIN_SEPARATION_FRACTION, pair_terms
+from hydro_plugin.kernel.pairs import (
+    MAX_OVERLAP_FRACTION,
+    MIN_SEPARATION_FRACTION,
+    deepest_overlap,
+    pair_terms,
+)
 from hydro_plugin.kernel.solve import cholesky_solve, coupled_solve, generalized
 
 __all__ = [
     "LAMB",
+    "MAX_OVERLAP_FRACTION",
     "MIN_SEPARATION_FRACTION",
     "N_x",
     "N_y",
@@ -31,6 +37,7 @@ __all__ = [
     "VARIANT_CODES",
     "added_mass",
     "cholesky_solve",
+    "deepest_overlap",
     "coupled_solve",
     "effective_mass",
     "generalized",

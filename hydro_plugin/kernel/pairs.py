@@ -19,6 +19,29 @@ from hydro_plugin.kernel.jit import kernel
 #: Centre distances below this fraction of R_i + R_j are a broken state (no line of centres).
 MIN_SEPARATION_FRACTION = 1e-6
 
+#: Spheres in soft contact overlap slightly; an overlap (R_i + R_j - d) beyond this fraction of
+#: the smaller radius means they passed into each other (a step too large for the closing
+#: speed): the engine plugin stops such a simulation rather than return a wrong state.
+MAX_OVERLAP_FRACTION = 0.25
+
+
+@kernel
+def deepest_overlap(radii, P):
+    """Index (pairs (i, j), i < j, in order) of the first pair that overlaps by more than
+    MAX_OVERLAP_FRACTION of its smaller radius, or -1."""
+    n = radii.shape[0]
+    p = -1
+    for i in range(n):
+        for j in range(i + 1, n):
+            p += 1
+            r0 = P[3 * j] - P[3 * i]
+            r1 = P[3 * j + 1] - P[3 * i + 1]
+            r2 = P[3 * j + 2] - P[3 * i + 2]
+            d = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+            if radii[i] + radii[j] - d > MAX_OVERLAP_FRACTION * min(radii[i], radii[j]):
+                return p
+    return -1
+
 
 @kernel
 def pair_terms(rho, variant, radii, P, V, A, g):
