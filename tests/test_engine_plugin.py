@@ -127,6 +127,41 @@ def test_threaded_rollout_is_mj_step(name: str) -> None:
         np.testing.assert_array_equal(states[k], reference)
 
 
+_FAILING_ROLLOUT = """
+import json, sys
+sys.path.insert(0, sys.argv[2])
+import mujoco, mujoco.rollout, numpy as np
+from helpers import controls, kick, state
+model = mujoco.MjModel.from_xml_path(sys.argv[1])
+initial = state(model, kick(model, mujoco.MjData(model)))
+u = np.tile(controls(model, 100), (3, 1, 1))
+u[1, 40:, 0] = np.nan  # trajectory 1 gets a broken control from step 40 on
+datas = [mujoco.MjData(model) for _ in range(2)]
+states, _ = mujoco.rollout.rollout(model, datas, np.tile(initial, (3, 1)), u)
+np.save(sys.argv[3], states)
+"""
+
+
+def test_a_fluid_error_in_a_threaded_rollout_ends_only_its_trajectory(tmp_path: Path) -> None:
+    """Worker threads of mujoco.rollout do not turn MuJoCo errors into exceptions: the plugin's
+    failure must not end the process, must not pass for physics, and must not touch the other
+    trajectories. (Run apart, so that a regression cannot take the test session down.)"""
+    out = tmp_path / "states.npy"
+    proc = subprocess.run(
+        [sys.executable, "-c", _FAILING_ROLLOUT, str(mjcf.path("line")), str(ROOT / "tests"), out],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "non-finite ctrl of actuator 'servo_xi1'" in proc.stdout + proc.stderr
+    states, reference = np.load(out), reference_states(MODELS["line"], 100)
+    np.testing.assert_array_equal(states[0], reference)
+    np.testing.assert_array_equal(states[2], reference)
+    np.testing.assert_array_equal(states[1, :40], reference[:40])
+    assert np.isnan(states[1, 40:, 1:]).all()  # everything after the failure is visibly broken
+
+
 @pytest.mark.parametrize("name", list(MODELS))
 def test_batch_step_and_batch_rollout_are_mj_step(name: str) -> None:
     model = MODELS[name]
