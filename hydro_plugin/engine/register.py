@@ -79,7 +79,7 @@ def register() -> int:
         raise RuntimeError(
             "the fluid plugin is compiled with numba; it cannot register with NUMBA_DISABLE_JIT=1"
         )
-    from hydro_plugin.engine import capi, compute, instance, layout
+    from hydro_plugin.engine import capi, compute, instance, layout, lifecycle
 
     if "mjpPlugin" in layout.structs.STRUCTS:
         _check_struct()
@@ -100,11 +100,11 @@ def register() -> int:
     plugin.attributes = names
     plugin.capabilityflags = int(mujoco.mjtPluginCapabilityBit.mjPLUGIN_PASSIVE)
     plugin.needstage = int(mujoco.mjtStage.mjSTAGE_VEL)
-    plugin.nstate = compute.nstate.address
+    plugin.nstate = lifecycle.nstate.address
     plugin.init = ctypes.cast(instance.init, ctypes.c_void_p).value
-    plugin.destroy = compute.destroy.address
-    plugin.copy = compute.copy.address
-    plugin.reset = compute.reset.address
+    plugin.destroy = lifecycle.destroy.address
+    plugin.copy = lifecycle.copy.address
+    plugin.reset = lifecycle.reset.address
     plugin.compute = compute.compute.address
     plugin.advance = compute.advance.address
     capi.LIB.mjp_registerPlugin.argtypes = [ctypes.POINTER(_Plugin)]

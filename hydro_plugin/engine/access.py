@@ -1,0 +1,170 @@
+"""How the plugin's compiled functions reach MuJoCo's structs and their instance buffer.
+
+Typed loads and array views at addresses, the instance buffer of a (mjData, instance) and its
+sections, and :func:`fail`, the one way a compiled function reports a failure (see its
+docstring). The index constants name the words of the buffer header laid out by
+:mod:`hydro_plugin.engine.instance`, as plain ints (numba freezes ints, not dicts).
+"""
+
+from __future__ import annotations
+
+import math
+
+import llvmlite.binding as llvm
+import mujoco
+import numpy as np
+from llvmlite import ir
+from numba import carray, njit, types
+from numba.extending import intrinsic
+
+from hydro_plugin.engine import capi, layout
+from hydro_plugin.engine import instance as I
+
+JIT = {"nogil": True, "error_model": "numpy", "cache": True}
+EULER = int(mujoco.mjtIntegrator.mjINT_EULER)
+RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
+DSBL_EULERDAMP = int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
+DSBL_DAMPER = int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
+ENBL_SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+FULLPHYSICS = I.FULLPHYSICS
+(F_ACT, F_RNE, F_FULLM, F_APPLYFT, F_JAC, F_ERROR, F_GETSTATE, F_SETSTATE, F_STEP,
+ F_FREE, F_WARNING, F_TLS) = range(I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
+BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+(D_QPOS, D_QVEL, D_ACT, D_CTRL, D_APPLIED, D_XFRC, D_XIPOS, D_GEOM_XPOS, D_PASSIVE,
+ D_FLUID,
+ D_ACTUATOR, D_PLUGIN_DATA) = range(I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
+M_DAMPING, M_GEOM_SIZE, M_TIMESTEP, M_INTEGRATOR, M_DISABLE, M_ENABLE = range(
+    I.H_MODEL, I.H_MODEL + 6
+)
+
+# section and message indices as plain ints (numba freezes ints, not dicts)
+S_A = I.S["A"]
+S_A_Q = I.S["A_q"]
+S_G_Q = I.S["G_q"]
+S_J = I.S["J"]
+S_M = I.S["M"]
+S_P = I.S["P"]
+S_V = I.S["V"]
+S_BIAS = I.S["bias"]
+S_BODIES = I.S["bodies"]
+S_F = I.S["f"]
+S_G = I.S["g"]
+S_GEOMS = I.S["geoms"]
+S_MESSAGES = I.S["messages"]
+S_QACC = I.S["qacc"]
+S_RADII = I.S["radii"]
+S_RHO = I.S["rho"]
+S_SNAP_APPLIED = I.S["snap_applied"]
+S_SNAP_CTRL = I.S["snap_ctrl"]
+S_SNAP_STATE = I.S["snap_state"]
+S_SNAP_TIME = I.S["snap_time"]
+S_SNAP_XFRC = I.S["snap_xfrc"]
+S_TAU = I.S["tau"]
+S_XFRC = I.S["xfrc"]
+G_INPUTS_CHANGED = I.G["inputs_changed"]
+G_INTEGRATOR_0 = I.G["integrator_0"]
+G_NO_PASSIVE = I.G["no_passive"]
+G_NONFINITE = I.G["nonfinite"]
+G_NOT_PD = I.G["not_pd"]
+G_SLEEP = I.G["sleep"]
+
+# The one number needed before an instance buffer is found: where mjData keeps plugin_data.
+# It reaches the compiled code as an external symbol resolved at link time (not a compiled-in
+# constant), so the on-disk cache stays valid across MuJoCo versions.
+SYMBOL = "coupled_spheres_plugin_data_offset_v1"
+PLUGIN_DATA_OFFSET = np.array([layout.offset("mjData", "plugin_data")], dtype=np.int64)
+llvm.add_symbol(SYMBOL, PLUGIN_DATA_OFFSET.ctypes.data)
+
+
+@intrinsic
+def offset_address(typingctx):
+    sig = types.int64()
+
+    def codegen(context, builder, signature, args):
+        module = builder.module
+        symbol = module.globals.get(SYMBOL)
+        if symbol is None:
+            symbol = ir.GlobalVariable(module, ir.IntType(64), SYMBOL)
+            symbol.linkage = "external"
+        return builder.ptrtoint(symbol, ir.IntType(64))
+
+    return sig, codegen
+
+
+@njit(**JIT)
+def i64(address):
+    return carray(capi.voidptr(address), 1, np.int64)[0]
+
+
+@njit(**JIT)
+def i32(address):
+    return carray(capi.voidptr(address), 1, np.int32)[0]
+
+
+@njit(**JIT)
+def f64(address):
+    return carray(capi.voidptr(address), 1, np.float64)[0]
+
+
+@njit(**JIT)
+def f64s(address, n):
+    return carray(capi.voidptr(address), n, np.float64)
+
+
+@njit(**JIT)
+def buffer(d, instance):
+    """Address of this instance's buffer in d->plugin_data."""
+    plugin_data = i64(capi.address_of(d) + i64(offset_address()))
+    return i64(plugin_data + 8 * instance)
+
+
+@njit(**JIT)
+def section(buf, h, name_index, n):
+    return f64s(buf + 8 * h[name_index], n)
+
+
+@njit(**JIT)
+def first_nonfinite(x):
+    for k in range(x.shape[0]):
+        if not math.isfinite(x[k]):
+            return k
+    return -1
+
+
+@njit(**JIT)
+def intercepted(h):
+    """Whether this thread turns mju_error into an exception (the Python bindings, mujoco.batch)
+    rather than MuJoCo's default, which ends the process."""
+    swap = h[F_TLS]
+    if swap == 0:
+        return True  # a MuJoCo without the override: keep its own behaviour
+    handler = capi.call_swap(swap, capi.voidptr(0))
+    capi.call_swap(swap, handler)
+    return capi.address_of(handler) != 0
+
+
+@njit(**JIT)
+def fail(d, buf, h, row):
+    """Report message row `row` as this simulation's failure.
+
+    Where the thread intercepts MuJoCo errors, ``mju_error`` (a Python exception; a
+    per-simulation error in mujoco.batch): it does not return. Elsewhere (a worker thread of a
+    threaded ``mujoco.rollout``), ``mju_error`` would end the process, so the failure is printed
+    with ``mju_warning``, counted as MuJoCo's bad-acceleration warning (which ends that rollout's
+    trajectory), and ``advance`` sets the state to NaN: the other simulations go on, and this
+    one's rows cannot be mistaken for physics."""
+    address = buf + 8 * h[S_MESSAGES] + I.MSG_WIDTH * row
+    if intercepted(h):
+        capi.call_one(h[F_ERROR], capi.voidptr(address))
+        return
+    capi.call_one(h[F_WARNING], capi.voidptr(address))
+    h[I.H_FAILED] = row + 1
+    warning = capi.address_of(d) + h[I.H_WARNING] + 8 * BADQACC  # mjWarningStat: lastinfo, number
+    stat = carray(capi.voidptr(warning), 2, np.int32)
+    stat[0] = row
+    stat[1] += 1
+
+
+@njit(**JIT)
+def generic(h, name_index):
+    return h[I.H_NMSG_ENTITY] + name_index

@@ -1,0 +1,54 @@
+"""The plugin's compiled lifecycle functions: copy, reset, destroy and nstate (mjpPlugin).
+
+``init`` is Python (:mod:`hydro_plugin.engine.instance`); everything that runs when MuJoCo
+copies, resets or frees an mjData is compiled, so no Python runs at teardown.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import carray, cfunc, types
+
+from hydro_plugin.engine import access as x
+from hydro_plugin.engine import capi
+from hydro_plugin.engine import instance as I
+
+
+@cfunc(types.void(types.voidptr, types.voidptr, types.voidptr, types.int32), **x.JIT)
+def copy(dest, m, src, instance):
+    """mjpPlugin.copy (mj_copyData): the snapshot travels with the copied state."""
+    dbuf = x.buffer(dest, instance)
+    sbuf = x.buffer(src, instance)
+    dh = carray(capi.voidptr(dbuf), I.H_SIZE, np.int64)
+    sh = carray(capi.voidptr(sbuf), I.H_SIZE, np.int64)
+    dh[I.H_SNAP] = sh[I.H_SNAP]
+    start = sh[x.S_SNAP_CTRL]
+    stop = sh[x.S_SNAP_TIME] + 1
+    x.f64s(dbuf + 8 * start, stop - start)[:] = x.f64s(sbuf + 8 * start, stop - start)
+
+
+@cfunc(types.void(types.voidptr, types.voidptr, types.voidptr, types.int32), **x.JIT)
+def reset(m, plugin_state, plugin_data, instance):
+    """mjpPlugin.reset (mj_resetData): forget the snapshot."""
+    h = carray(plugin_data, I.H_SIZE, np.int64)
+    h[I.H_SNAP] = 0
+    h[I.H_REDO] = 0
+    h[I.H_FAILED] = 0
+
+
+@cfunc(types.void(types.voidptr, types.int32), **x.JIT)
+def destroy(d, instance):
+    """mjpPlugin.destroy: free the instance buffer with mju_free (no Python involved)."""
+    plugin_data = x.i64(capi.address_of(d) + x.i64(x.offset_address()))
+    slot = carray(capi.voidptr(plugin_data + 8 * instance), 1, np.int64)
+    buf = slot[0]
+    if buf != 0:
+        h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
+        slot[0] = 0
+        capi.call_one(h[x.F_FREE], capi.voidptr(buf))
+
+
+@cfunc(types.int32(types.voidptr, types.int32), **x.JIT)
+def nstate(m, instance):
+    """mjpPlugin.nstate: the fluid has no state of its own (it is a function of q and q')."""
+    return 0
