@@ -23,9 +23,9 @@ def controls(model: mujoco.MjModel, nstep: int) -> np.ndarray:
     return 0.8 * np.sin(0.02 * k + np.arange(model.nu)[None, :])
 
 
-def kick(model: mujoco.MjModel, data: mujoco.MjData) -> mujoco.MjData:
+def kick(model: mujoco.MjModel | None, data: mujoco.MjData) -> mujoco.MjData:
     """Give every dof a distinct velocity (spheres approach, masses move)."""
-    data.qvel[:] = np.linspace(0.4, -0.5, model.nv)
+    data.qvel[:] = np.linspace(0.4, -0.5, data.qvel.size)
     return data
 
 
