@@ -23,163 +23,29 @@ A commanded mass is driven by the position servo ``servo_{joint}``.
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
-from mjcf import schema
-from mjcf.schema import VARIANTS
+from mjcf.config import (
+    DEFAULT_TIMESTEP,
+    INTEGRATORS,
+    MASS_RADIUS_FRACTION,
+    SERVO_DAMPING_RATIO,
+    SERVO_OMEGA_TIMES_TIMESTEP,
+    InternalMassConfig,
+    SphereConfig,
+    SystemConfig,
+    check_config,
+    sphere_positions,
+)
+from mjcf.fluid import declare_fluid, fluid_density, remove_fluid, tag_fluid_sphere
+from mjcf.paper import PAPER_MODELS, line, line_compliant, perpendicular, planar
 from mjcf.schema import isolated_added_mass as added_mass
 
-#: Fraction of the sphere radius taken by the (visual) internal mass; the mass's joint range
-#: keeps it inside its sphere: |xi| <= (1 - MASS_RADIUS_FRACTION) * R.
-MASS_RADIUS_FRACTION = 0.15
-
-#: Natural frequency of the commanded-mass position servo, as a multiple of 1 / timestep, and its
-#: damping ratio. With velocity feed-forward (see :func:`servo_ctrl`) the tracking error is about
-#: |xi''| / omega^2, so a smaller timestep stiffens the servo with it (omega h stays 0.25).
-SERVO_OMEGA_TIMES_TIMESTEP = 0.25
-SERVO_DAMPING_RATIO = 1.0
-
-#: Default timestep. At 5e-4 the Fig. 2 position error over 60 s is 6.5e-6 with Euler (first
-#: order) and 8.6e-6 with RK4 (servo-limited), far inside 2e-4 (tests/test_agreement.py).
-DEFAULT_TIMESTEP = 5e-4
-INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
-
-
-@dataclass(frozen=True)
-class InternalMassConfig:
-    """An internal mass mu on a slider along an inertial axis ("x" for xi, "y" for eta)."""
-
-    mu: float
-    axis: str = "x"
-    commanded: bool = True
-    k: float = 0.0  # spring stiffness of a compliant mass (joint stiffness), Eq. 7
-    damping: float = 0.0  # viscous damping of a compliant mass (joint damping)
-
-
-@dataclass(frozen=True)
-class SphereConfig:
-    """One fluid sphere: radius R, shell mass m, initial centre, translation axes, internal mass."""
-
-    R: float
-    m: float
-    position: tuple[float, float]
-    mass: InternalMassConfig
-    axes: tuple[str, ...] = ("x",)
-
-
-@dataclass(frozen=True)
-class SystemConfig:
-    """A whole model: fluid density and coefficient variant, spheres, numerics."""
-
-    name: str
-    rho: float
-    spheres: tuple[SphereConfig, ...]
-    variant: str = "paper"
-    timestep: float = DEFAULT_TIMESTEP
-    integrator: str = "euler"
-    servo_omega: float | None = None  # rad/s; None: SERVO_OMEGA_TIMES_TIMESTEP / timestep
-
-    @property
-    def servo_frequency(self) -> float:
-        """Natural frequency of the commanded-mass servos (rad/s)."""
-        if self.servo_omega is not None:
-            return self.servo_omega
-        return SERVO_OMEGA_TIMES_TIMESTEP / self.timestep
-
-    def with_sphere(self, index: int, **changes: object) -> SystemConfig:
-        """A copy with sphere `index` changed (fields of SphereConfig or, prefixed, of its mass).
-
-        ``with_sphere(1, R=1.5, mass_k=30)`` sets sphere 2's radius and its mass's stiffness.
-        """
-        sphere = self.spheres[index]
-        mass_changes = {k[5:]: v for k, v in changes.items() if k.startswith("mass_")}
-        sphere_changes = {k: v for k, v in changes.items() if not k.startswith("mass_")}
-        sphere = replace(sphere, mass=replace(sphere.mass, **mass_changes), **sphere_changes)
-        spheres = list(self.spheres)
-        spheres[index] = sphere
-        return replace(self, spheres=tuple(spheres))
-
-
-def _check(config: SystemConfig) -> None:
-    if not (math.isfinite(config.rho) and config.rho > 0):
-        raise ValueError(f"{config.name}: fluid density rho must be positive, got {config.rho!r}")
-    if config.variant not in VARIANTS:
-        raise ValueError(f"{config.name}: unknown variant {config.variant!r}; expected {VARIANTS}")
-    if config.integrator not in INTEGRATORS:
-        raise ValueError(
-            f"{config.name}: integrator {config.integrator!r} is not supported by the fluid "
-            f"plugin; expected one of {sorted(INTEGRATORS)}"
-        )
-    if not config.timestep > 0:
-        raise ValueError(f"{config.name}: timestep must be positive, got {config.timestep!r}")
-    if not config.servo_frequency > 0:
-        raise ValueError(f"{config.name}: servo frequency must be positive")
-    for i, s in enumerate(config.spheres, start=1):
-        where = f"{config.name}: sphere{i}"
-        if not (math.isfinite(s.R) and s.R > 0):
-            raise ValueError(f"{where}: radius R must be positive, got {s.R!r}")
-        if not s.m >= 0:
-            raise ValueError(f"{where}: shell mass m must be >= 0, got {s.m!r}")
-        if not s.mass.mu > 0:
-            raise ValueError(f"{where}: internal mass mu must be positive, got {s.mass.mu!r}")
-        if s.mass.axis not in ("x", "y"):
-            raise ValueError(f"{where}: internal-mass axis must be 'x' or 'y', got {s.mass.axis!r}")
-        if s.mass.k < 0 or s.mass.damping < 0:
-            raise ValueError(f"{where}: spring stiffness and damping must be >= 0")
-        if not s.axes or any(a not in ("x", "y") for a in s.axes):
-            raise ValueError(f"{where}: translation axes must be a non-empty subset of ('x', 'y')")
-    for i, a in enumerate(config.spheres):
-        for j in range(i + 1, len(config.spheres)):
-            b = config.spheres[j]
-            dist = math.dist(a.position, b.position)
-            if dist <= a.R + b.R:
-                raise ValueError(
-                    f"{config.name}: sphere{i + 1} and sphere{j + 1} overlap at start "
-                    f"(distance {dist:g} <= R{i + 1} + R{j + 1} = {a.R + b.R:g})"
-                )
-
-
 _AXIS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0)}
-
-
-def declare_fluid(
-    spec: mujoco.MjSpec,
-    rho: float,
-    variant: str = schema.DEFAULT_VARIANT,
-    instance: str = schema.INSTANCE_NAME,
-) -> mujoco.MjsPlugin:
-    """Declare the fluid in `spec`: an instance of the plugin with density, variant, bodymass."""
-    spec.activate_plugin(schema.PLUGIN_NAME)
-    plugin = spec.add_plugin(name=instance, plugin_name=schema.PLUGIN_NAME, active=True)
-    plugin.config = {
-        schema.DENSITY: repr(float(rho)),
-        schema.VARIANT: variant,
-        schema.BODYMASS: schema.DEFAULT_BODYMASS,
-    }
-    return plugin
-
-
-def tag_fluid_sphere(body: mujoco.MjsBody, instance: str = schema.INSTANCE_NAME) -> None:
-    """Make `body` a sphere of fluid `instance` (``<plugin instance="..."/>`` in MJCF)."""
-    body.plugin.name = instance
-    body.plugin.plugin_name = schema.PLUGIN_NAME
-    body.plugin.active = True
-
-
-def fluid_density(spec: mujoco.MjSpec, instance: str = schema.INSTANCE_NAME) -> float:
-    """The density declared by fluid `instance` of `spec`."""
-    for plugin in spec.plugins:
-        if plugin.name == instance and plugin.plugin_name == schema.PLUGIN_NAME:
-            return float(plugin.config[schema.DENSITY])
-    raise ValueError(f"spec declares no fluid instance {instance!r}")
-
 
 _MASS_JOINT = {"x": "xi", "y": "eta"}
 
@@ -191,7 +57,7 @@ def mass_joint_name(config: SystemConfig, index: int) -> str:
 
 def build_spec(config: SystemConfig) -> mujoco.MjSpec:
     """The MjSpec of `config`: spheres, internal masses, servos, contact and fluid declaration."""
-    _check(config)
+    check_config(config)
     spec = mujoco.MjSpec()
     spec.modelname = config.name
     spec.option.timestep = config.timestep
@@ -280,97 +146,6 @@ def _add_internal_mass(
         joint.damping = [s.mass.damping, 0.0, 0.0]
 
 
-# --------------------------------------------------------------------------- the paper's models
-
-
-def _pair(
-    R: tuple[float, float],
-    m: tuple[float, float],
-    positions: tuple[tuple[float, float], tuple[float, float]],
-    masses: tuple[InternalMassConfig, InternalMassConfig],
-    axes: tuple[str, ...],
-) -> tuple[SphereConfig, SphereConfig]:
-    return tuple(
-        SphereConfig(R=R[i], m=m[i], position=positions[i], mass=masses[i], axes=axes)
-        for i in range(2)
-    )  # type: ignore[return-value]
-
-
-def line(
-    rho: float = 1.0,
-    R: tuple[float, float] = (2.0, 2.0),
-    m: tuple[float, float] = (0.0, 0.0),
-    mu: tuple[float, float] = (5.0, 5.0),
-    x0: tuple[float, float] = (-4.0, 4.0),
-    **numerics: object,
-) -> SystemConfig:
-    """Sec. II.B, Fig. 2: two spheres on the x axis, both internal masses xi1, xi2 commanded."""
-    masses = (InternalMassConfig(mu[0]), InternalMassConfig(mu[1]))
-    spheres = _pair(R, m, ((x0[0], 0.0), (x0[1], 0.0)), masses, ("x",))
-    return SystemConfig(name="line", rho=rho, spheres=spheres, **numerics)  # type: ignore[arg-type]
-
-
-def line_compliant(
-    rho: float = 1.0,
-    R: tuple[float, float] = (2.0, 2.0),
-    m: tuple[float, float] = (0.0, 0.0),
-    mu: tuple[float, float] = (5.0, 5.0),
-    k: float = 45.0,
-    damping: float = 0.0,
-    x0: tuple[float, float] = (-4.0, 4.0),
-    **numerics: object,
-) -> SystemConfig:
-    """Sec. II.C, Figs. 3-5: xi1 commanded, xi2 held by a spring of stiffness k (Eq. 7)."""
-    masses = (
-        InternalMassConfig(mu[0]),
-        InternalMassConfig(mu[1], commanded=False, k=k, damping=damping),
-    )
-    spheres = _pair(R, m, ((x0[0], 0.0), (x0[1], 0.0)), masses, ("x",))
-    return SystemConfig(name="line_compliant", rho=rho, spheres=spheres, **numerics)  # type: ignore[arg-type]
-
-
-def perpendicular(
-    rho: float = 1.0,
-    R: tuple[float, float] = (2.0, 2.0),
-    m: tuple[float, float] = (0.0, 0.0),
-    mu: tuple[float, float] = (20.0, 20.0),
-    k: float = 30.0,
-    damping: float = 0.0,
-    positions: tuple[tuple[float, float], tuple[float, float]] = ((-4.0, 0.0), (4.0, 0.0)),
-    **numerics: object,
-) -> SystemConfig:
-    """Sec. III.A, Figs. 7-8: spheres free in the plane, eta1 commanded and eta2 on a spring."""
-    masses = (
-        InternalMassConfig(mu[0], axis="y"),
-        InternalMassConfig(mu[1], axis="y", commanded=False, k=k, damping=damping),
-    )
-    spheres = _pair(R, m, positions, masses, ("x", "y"))
-    return SystemConfig(name="perpendicular", rho=rho, spheres=spheres, **numerics)  # type: ignore[arg-type]
-
-
-def planar(
-    rho: float = 1.0,
-    R: tuple[float, float] = (2.0, 2.0),
-    m: tuple[float, float] = (0.0, 0.0),
-    mu: tuple[float, float] = (5.0, 5.0),
-    positions: tuple[tuple[float, float], tuple[float, float]] = ((-4.0, -4.0), (4.0, 4.0)),
-    **numerics: object,
-) -> SystemConfig:
-    """Sec. III.B, Fig. 10: spheres free in the plane, both masses commanded along inertial x."""
-    masses = (InternalMassConfig(mu[0]), InternalMassConfig(mu[1]))
-    spheres = _pair(R, m, positions, masses, ("x", "y"))
-    return SystemConfig(name="planar", rho=rho, spheres=spheres, **numerics)  # type: ignore[arg-type]
-
-
-#: The paper's four configurations, by model name.
-PAPER_MODELS = {
-    "line": line,
-    "line_compliant": line_compliant,
-    "perpendicular": perpendicular,
-    "planar": planar,
-}
-
-
 def add_fluid_sphere(
     spec: mujoco.MjSpec,
     name: str,
@@ -403,22 +178,6 @@ def add_fluid_sphere(
     body.add_geom(name=f"shell_{name}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R, 0, 0], condim=1)
     tag_fluid_sphere(body)
     return body
-
-
-def remove_fluid(spec: mujoco.MjSpec) -> mujoco.MjSpec:
-    """`spec` without its fluid: the plugin instances and body tags removed, masses kept.
-
-    What remains is the same mechanism in vacuum (its bodies still carry the isolated added
-    masses): the baseline against which the fluid's cost and effect are measured."""
-    for body in spec.bodies:
-        if body.plugin.active and body.plugin.plugin_name in ("", schema.PLUGIN_NAME):
-            body.plugin.active = False
-            body.plugin.name = ""
-            body.plugin.plugin_name = ""
-    for plugin in list(spec.plugins):
-        if plugin.plugin_name == schema.PLUGIN_NAME:
-            spec.delete(plugin)
-    return spec
 
 
 def build_model(config: SystemConfig) -> mujoco.MjModel:
@@ -482,12 +241,12 @@ def servo_ctrl(model: mujoco.MjModel, actuator: int, xi: float, xi_dot: float) -
     return xi + kv / kp * xi_dot
 
 
-def sphere_positions(config: SystemConfig) -> np.ndarray:
-    """Initial sphere centres of `config`, shape (n, 2)."""
-    return np.array([s.position for s in config.spheres], dtype=float)
-
-
 __all__: Sequence[str] = (
+    "DEFAULT_TIMESTEP",
+    "INTEGRATORS",
+    "MASS_RADIUS_FRACTION",
+    "SERVO_DAMPING_RATIO",
+    "SERVO_OMEGA_TIMES_TIMESTEP",
     "InternalMassConfig",
     "SphereConfig",
     "SystemConfig",
