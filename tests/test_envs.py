@@ -1,25 +1,23 @@
 """dm_control environments of the coupled spheres (hydro_plugin.envs).
 
 Conformance with dm_env's EnvironmentTestMixin for every task, determinism, equality with a plain
-MuJoCo rollout, coexisting environments of different parameters, warning-free rollouts,
-offscreen rendering and clear errors for bad input.
+MuJoCo rollout (with dm_control's legacy stepping too), coexisting environments of different
+parameters, warning-free rollouts, offscreen rendering and clear errors for bad input. The fluid
+is the model's engine plugin: nothing is installed per environment.
 """
 
 from __future__ import annotations
 
-import gc
-import importlib.util
 import math
 import unittest
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
-from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_env import test_utils
 
-import hydro_plugin
 import mjcf
 from hydro_plugin import envs
 from hydro_plugin.envs import base
@@ -113,7 +111,7 @@ def test_specs_and_initial_state(task):
             np.abs(obs["sphere_positions"] - reference.qpos0[physics.sphere_joints()]), noise
         )
         inertia = generalized_inertia(model, physics.data.ptr, physics.fluid)
-        momenta = (inertia @ physics.data.qvel)[sphere_dofs(physics.fluid)]
+        momenta = (inertia @ physics.data.qvel)[sphere_dofs(model, physics.fluid)]
         np.testing.assert_allclose(momenta, 0.0, atol=1e-12)
         assert obs["separation"][0] == pytest.approx(physics.separation())
     finally:
@@ -138,43 +136,26 @@ def test_task_kwargs_build_model_variants():
         env.close()
 
 
-# ------------------------------------------------------------------ plugin lifetime, stepping
-def test_plugin_installed_per_environment_and_removed_on_close():
-    a, b = envs.load("line-attract"), envs.load("line-attract")
-    pa, pb = (
-        hydro_plugin.plugin_for(a.physics.model.ptr),
-        hydro_plugin.plugin_for(b.physics.model.ptr),
-    )
-    assert pa is not None and pb is not None and pa is not pb
-    assert pa.active and pb.active
+# ------------------------------------------------------------------ physics, stepping
+def test_environments_share_nothing_and_close_frees_only_their_physics():
+    a, b = envs.load("line-attract", {"random": 0}), envs.load("line-attract", {"random": 0})
     shared = a.physics.copy(share_model=True)
-    assert hydro_plugin.plugin_for(shared.model.ptr) is pa
-    shared.free()
-    assert pa.active  # still used by `a`
+    assert shared.model.ptr.nplugin == 1
     a.close()
-    assert not pa.active and pb.active
+    assert not hasattr(a.physics, "_data")  # freed
+    a.close()  # closing twice is harmless
+    b.reset()
+    b.step(np.zeros(2))  # the other environment is untouched
+    shared.step()
+    assert np.all(np.isfinite(shared.data.qpos))
     b.close()
-    assert not pb.active
 
 
-def test_plugin_removed_when_environment_is_dropped():
-    env = envs.load("line-hold")
-    plugin = hydro_plugin.plugin_for(env.physics.model.ptr)
-    assert plugin.active
-    del env
-    gc.collect()
-    assert not plugin.active  # the model was freed, and its finalizer removed the plugin
-
-
-def test_legacy_step_refused():
-    env = envs.load("line-attract")
-    try:
-        with pytest.raises(ValueError, match="legacy_step"):
-            control.Environment(env.physics, env.task)  # dm_control's default legacy_step=True
-        with pytest.raises(ValueError, match="legacy_step"):
-            envs.load("line-attract", environment_kwargs={"legacy_step": True})
-    finally:
-        env.close()
+def test_physics_from_an_old_file_warns_and_has_the_fluid():
+    legacy = Path(__file__).parent / "data" / "legacy_planar.xml"
+    with pytest.warns(DeprecationWarning, match="hydro_plugin.upgrade"):
+        physics = base.HydroPhysics.from_xml_path(legacy)
+    assert physics.fluid.rho == 1.0 and len(physics.fluid.spheres) == 2
 
 
 def test_deterministic_with_seed():
@@ -199,21 +180,20 @@ def test_deterministic_with_seed():
         other.close()
 
 
-def _plain_rollout(model_name, start, actions, n_sub_steps, implementation="auto"):
+def _plain_rollout(model_name, start, actions, n_sub_steps):
     """The plain MuJoCo rollout: ctrl = action held over n_sub_steps mj_step calls."""
     model = mjcf.load(model_name)
     data = mujoco.MjData(model)
     nq, nv = model.nq, model.nv
     data.qpos[:], data.qvel[:], data.time = start[:nq], start[nq : nq + nv], start[-1]
     out = []
-    with hydro_plugin.installed(model, implementation):
-        mujoco.mj_forward(model, data)
-        for action in actions:
-            lo, hi = model.jnt_range[model.actuator_trnid[:, 0]].T
-            data.ctrl[:] = np.clip(action, lo, hi)
-            for _ in range(n_sub_steps):
-                mujoco.mj_step(model, data)
-            out.append(np.concatenate([data.qpos, data.qvel, [data.time]]))
+    mujoco.mj_forward(model, data)
+    lo, hi = model.jnt_range[model.actuator_trnid[:, 0]].T
+    for action in actions:
+        data.ctrl[:] = np.clip(action, lo, hi)
+        for _ in range(n_sub_steps):
+            mujoco.mj_step(model, data)
+        out.append(np.concatenate([data.qpos, data.qvel, [data.time]]))
     return np.array(out)
 
 
@@ -239,50 +219,21 @@ def test_environment_matches_plain_mujoco_rollout(task):
     assert np.ptp(traj[:, 0]) > 1e-3  # the spheres did move
 
 
-@pytest.mark.parametrize("implementation", ["python", "compiled"])
-def test_plugin_implementations_match_plain_mujoco(implementation):
-    if implementation == "compiled" and importlib.util.find_spec("numba") is None:
-        pytest.skip("numba is not installed (the compiled fluid callback needs it)")
-    gc.collect()  # environments left by earlier tests would pin the other implementation
-    try:
-        env = envs.load("line-hold", {"random": 0, "implementation": implementation})
-    except RuntimeError as exc:
-        pytest.skip(f"another implementation is in use in this process: {exc}")
-    try:
-        assert env.physics.fluid_plugin.implementation == implementation
-        env.reset()
-        start = state(env.physics)
-        actions = sine_actions(env, 60)
-        traj = np.array([(env.step(a), state(env.physics))[1] for a in actions])
-        plain = _plain_rollout("line_compliant", start, actions, 20, implementation)
-    finally:
-        env.close()
-    assert np.max(np.abs(traj - plain)) <= 1e-9
-
-
-def test_legacy_stepping_would_differ():
-    """Why base.HydroPhysics steps with mj_step: dm_control's legacy step is not the Lagrangian."""
-    env = envs.load("line-attract", {"random": 0})
-    try:
-        env.reset()
-        start = state(env.physics)
-        actions = sine_actions(env, 40)
-    finally:
-        env.close()
-    plain = _plain_rollout("line", start, actions, 20)
-    with hydro_plugin.suspended():
-        physics = dm_mujoco.Physics.from_xml_path(str(mjcf.path("line")))
-    with hydro_plugin.installed(physics.model.ptr):
-        nq, nv = physics.model.nq, physics.model.nv
-        physics.data.qpos[:], physics.data.qvel[:] = start[:nq], start[nq : nq + nv]
-        physics.forward()
-        legacy = []
-        for action in actions:
-            physics.set_control(action)
-            physics.step(20)  # legacy_step=True: mj_step2 ... mj_step1
-            legacy.append(np.concatenate([physics.data.qpos, physics.data.qvel]))
-    legacy = np.array(legacy)
-    assert np.max(np.abs(legacy - plain[:, : nq + nv])) > 1e-6
+@pytest.mark.parametrize("task", ["line-attract", "line-hold"])
+def test_legacy_stepping_gives_the_same_rollout(task):
+    """dm_control's default legacy_step runs the passive stage before the action is written;
+    the plugin redoes such a step, so the environment's rollout does not change."""
+    runs = {}
+    for legacy in (False, True):
+        env = envs.load(task, {"random": 0}, {"legacy_step": legacy})
+        try:
+            assert env.physics.legacy_step == legacy
+            env.reset()
+            actions = sine_actions(env, 40)
+            runs[legacy] = np.array([(env.step(a), state(env.physics))[1] for a in actions])
+        finally:
+            env.close()
+    np.testing.assert_array_equal(runs[True], runs[False])
 
 
 def test_environments_of_different_parameters_alternate():
