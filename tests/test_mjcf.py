@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 
 import hydro_plugin
 import mjcf
-from mjcf import builder
+from mjcf import builder, schema
 
 # The paper's parameters (Figs. 2, 7-8, 10), typed here independently of the builder defaults.
 PAPER = {
@@ -125,3 +126,28 @@ def test_servo_tracks_position_and_velocity() -> None:
     ctrl = builder.servo_ctrl(model, act, 0.3, 2.0)
     # force = kp (ctrl - q) - kv q' vanishes exactly on the commanded trajectory
     assert kp * (ctrl - 0.3) - kv * 2.0 == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", mjcf.MODEL_NAMES)
+def test_shipped_files_declare_the_plugin_and_tag_the_spheres(name: str) -> None:
+    """What MuJoCo alone sees: one instance of coupled_spheres.fluid, the two sphere bodies
+    tagged with it and nothing else, its config stating rho, the variant and the mass convention."""
+    model = mujoco.MjModel.from_xml_path(str(mjcf.path(name)))
+    assert model.nplugin == 1
+    tagged = [model.body(b).name for b in np.flatnonzero(model.body_plugin == 0)]
+    assert tagged == ["sphere1", "sphere2"]
+    root = ET.fromstring(mjcf.path(name).read_text())
+    (plugin,) = root.find("extension").findall("plugin")
+    assert plugin.get("plugin") == schema.PLUGIN_NAME
+    config = {c.get("key"): c.get("value") for c in plugin.iter("config")}
+    assert config == {"density": "1.0", "variant": "paper", "bodymass": "shell+added"}
+    assert model.ntext == 0 and model.nnumeric == 0  # no old <custom> declaration left
+
+
+def test_add_fluid_sphere_uses_the_specs_own_density() -> None:
+    spec = builder.build_spec(builder.line(rho=2.5))
+    body = builder.add_fluid_sphere(spec, "extra", R=1.2, position=(0.0, 9.0), m=0.4)
+    assert body.mass == pytest.approx(0.4 + 2.0 / 3.0 * math.pi * 2.5 * 1.2**3, rel=1e-15)
+    fluid = hydro_plugin.read_fluid_model(spec.compile())
+    assert [s.name for s in fluid.spheres] == ["sphere1", "sphere2", "extra"]
+    assert fluid.spheres[2].shell_mass == pytest.approx(0.4, rel=1e-12)
