@@ -3,8 +3,9 @@
 The wheel is built from a copy of the project files (so no ``build/`` or ``*.egg-info`` is left
 in the repository and no stale build output can leak into it). The install test puts the wheel
 and its dependencies into a fresh virtual environment and imports it from a directory outside
-the repository. Measured on the 2-core development machine: wheel build ~1-4 s, fresh venv +
-install with dependencies ~20 s (``--no-compile``), so neither test is marked slow.
+the repository, then checks that ``import mujoco`` alone (the ``mujoco.plugins`` entry point)
+registers the fluid plugin there. Measured on the 2-core development machine: wheel build ~5 s,
+fresh venv + install with dependencies ~45 s (``--no-compile``).
 """
 
 from __future__ import annotations
@@ -100,6 +101,9 @@ def test_wheel_ships_every_mjcf_file(wheel: Path) -> None:
         assert f"{pkg}/__init__.py" in names, f"wheel lacks package {pkg}"
     top = {n.split("/", 1)[0] for n in names if not n.split("/", 1)[0].endswith(".dist-info")}
     assert top == set(PACKAGES), f"unexpected top-level entries in the wheel: {sorted(top)}"
+    (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]
+    text = zipfile.ZipFile(wheel).read(entry_points).decode()
+    assert "[mujoco.plugins]" in text and "hydro_plugin.engine.register:entry_point" in text
 
 
 _CHECK = textwrap.dedent(
@@ -123,6 +127,33 @@ _CHECK = textwrap.dedent(
     }))
     """
 )
+
+
+_MUJOCO_ONLY = textwrap.dedent(
+    """
+    import importlib.util, json, os, sys
+    import mujoco  # the entry point registers the fluid plugin; nothing else is imported
+    registered = "hydro_plugin" in sys.modules
+    folder = importlib.util.find_spec("mjcf").submodule_search_locations[0]
+    model = mujoco.MjModel.from_xml_path(os.path.join(folder, "line.xml"))
+    data = mujoco.MjData(model)
+    data.qvel[:] = 0.3
+    for _ in range(100):
+        mujoco.mj_step(model, data)
+    print(json.dumps({
+        "registered": registered,
+        "nplugin": model.nplugin,
+        "fluid": float(abs(data.qfrc_fluid).max()),
+        "callback": mujoco.get_mjcb_passive() is None,
+    }))
+    """
+)
+
+
+def test_entry_point_is_declared_for_mujoco() -> None:
+    points = importlib.metadata.entry_points(group="mujoco.plugins")
+    ours = [p for p in points if p.value == "hydro_plugin.engine.register:entry_point"]
+    assert ours, f"no mujoco.plugins entry point for the fluid among {list(points)}"
 
 
 def test_installed_wheel_works_outside_the_source_tree(wheel: Path, tmp_path: Path) -> None:
@@ -156,6 +187,11 @@ def test_installed_wheel_works_outside_the_source_tree(wheel: Path, tmp_path: Pa
         location = Path(file).resolve()
         assert prefix in location.parents, f"{module} imported from {location}, not the venv"
         assert ROOT not in location.parents, f"{module} imported from the source tree"
+    proc = _run([str(py), "-c", _MUJOCO_ONLY], cwd=workdir, timeout=300)
+    assert proc.returncode == 0, f"import mujoco alone failed in the installed venv:\n{_tail(proc)}"
+    alone = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert alone["registered"], "import mujoco did not run the package's entry point"
+    assert alone["nplugin"] == 1 and alone["fluid"] > 0 and alone["callback"]
     for name in MODELS:
         info = report["models"][name]
         assert info["is_file"], f"mjcf.path({name!r}) = {info['path']} is not a file"
