@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from hydro_plugin import declaration
-from hydro_plugin.engine import capi, layout
+from hydro_plugin.engine import capi, layout, pickling
 from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
 
 MAGIC = 0x43535046  # "CSPF"
@@ -207,6 +207,7 @@ def _init(model_address: int, data_address: int, instance: int) -> int:
         address, problem = allocate(model_address, instance)
         plugin_data = layout.view("mjData", data_address).plugin_data
         ctypes.c_uint64.from_address(plugin_data + 8 * instance).value = address
+        pickling.remember(data_address, instance, address)
         if problem is not None:
             warnings.warn(_PREFIX + problem, RuntimeWarning, stacklevel=1)
         return 0

@@ -79,7 +79,7 @@ def register() -> int:
         raise RuntimeError(
             "the fluid plugin is compiled with numba; it cannot register with NUMBA_DISABLE_JIT=1"
         )
-    from hydro_plugin.engine import capi, compute, instance, layout, lifecycle
+    from hydro_plugin.engine import capi, compute, instance, layout, lifecycle, pickling
 
     if "mjpPlugin" in layout.structs.STRUCTS:
         _check_struct()
@@ -111,6 +111,7 @@ def register() -> int:
     capi.LIB.mjp_registerPlugin.restype = ctypes.c_int
     slot = capi.LIB.mjp_registerPlugin(ctypes.byref(plugin))
     _REGISTERED.extend([plugin, names])
+    pickling.register()
     return slot
 
 
