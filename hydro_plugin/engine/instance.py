@@ -73,7 +73,8 @@ _PREFIX = "fluid plugin: "
 
 
 def encode(message: str) -> np.ndarray:
-    """A NUL-terminated row of MSG_WIDTH bytes; '%' doubled (mju_error formats like printf)."""
+    """A NUL-terminated row of MSG_WIDTH bytes; '%' doubled (mju_error formats like printf).
+    Longer messages are cut (only names of the user's objects make a message long)."""
     raw = (_PREFIX + message).replace("%", "%%").encode("utf-8", "replace")[: MSG_WIDTH - 1]
     if (len(raw) - len(raw.rstrip(b"%"))) % 2:
         raw = raw[:-1]
@@ -124,8 +125,9 @@ def _generic_messages(problem: str | None) -> list[str]:
             "the fluid couples every sphere, so sleeping islands (enable 'sleep') are not supported"
         ),
         "no_passive": (
-            "the fluid force was not computed in this step (passive forces disabled with "
-            "mjDSBL_PASSIVE?); the fluid would be silently absent"
+            "a step ran without the fluid's force evaluation (mj_stepSkip past the passive "
+            "stage, as mjd_transitionFD does for controls, or springs and dampers disabled): its "
+            "fluid force is stale. Use full mj_step steps"
         ),
     }
     for k in range(4):
