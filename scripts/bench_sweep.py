@@ -3,11 +3,11 @@
     PYTHONPATH=. .venv/bin/python scripts/bench_sweep.py [--threads 2] [--T 30] [--out DIR]
     PYTHONPATH=. .venv/bin/python scripts/bench_sweep.py --accuracy
 
-Runs :func:`comparisons.sweeps.run_sweep` (Euler, h = 1e-3, the compiled fluid callback, threaded
+Runs :func:`comparisons.sweeps.run_sweep` (Euler, h = 1e-3, the fluid engine plugin, threaded
 ``mujoco.rollout``) from an empty output directory (a temporary one unless ``--out`` is given)
 and prints the total wall time and rollouts per second, everything included: building the 25
 models, the controls, the rollouts, the measurements, the CSV and the heatmap. The first chunk
-also pays for importing numba's cached callback; ``--warmup`` runs one small chunk first.
+also pays for loading numba's cached plugin code; ``--warmup`` runs one small chunk first.
 
 ``--accuracy`` instead measures the timestep's effect on the drift rate at six points: Euler at
 5e-4 (the project's default), 1e-3 (the sweeps' default) and 2e-3, and RK4 (whose control

@@ -16,8 +16,8 @@ Three derivations, cross-checked by ``tests/test_transfer.py``:
   Lamb's coefficients from :mod:`hydro_plugin.kernel`; also the attraction band and the mean force.
 * :func:`analytic_transfer` (:mod:`.analytic`) -- central differences of the independent
   reference's equations of motion (:mod:`comparisons.reference`) at the rest state.
-* :func:`mujoco_transfer` (:mod:`.linearisation`) -- the compiled MJCF model with the fluid plugin
-  installed, linearised by MuJoCo.
+* :func:`mujoco_transfer` (:mod:`.linearisation`) -- the compiled MJCF model with the fluid
+  (its engine plugin), linearised by MuJoCo.
 
 The last two reduce their linear dynamics to ``H`` the same way (:mod:`.reduction`).
 :mod:`.roles` says which sphere is driven; :mod:`.bode` evaluates responses and quarter-period

@@ -77,7 +77,7 @@ class MujocoLinearisation:
 def mujoco_linearisation(
     config: SystemConfig, damping: float | None = None, eps: float = 1e-6
 ) -> MujocoLinearisation:
-    """Linearise the compiled MJCF model of `config` with the fluid plugin installed.
+    """Linearise the compiled MJCF model of `config` (the fluid is its engine plugin).
 
     About qpos0 (spheres at their configured positions, masses at 0), qvel = 0, ctrl = 0. Euler
     with implicit joint damping disabled (module docstring); an RK4 config is linearised with
