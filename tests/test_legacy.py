@@ -171,3 +171,11 @@ def test_install_is_a_deprecated_check_that_changes_nothing() -> None:
     with pytest.raises(hydro_plugin.DeclarationError, match="IMPLICITFAST"):
         with hydro_plugin.installed(bad):
             pass
+
+
+def test_installed_is_deprecated_like_install() -> None:
+    """compat's contract: both shims warn, so old scripts learn that nothing needs installing."""
+    model = mjcf.load("line")
+    with pytest.warns(DeprecationWarning, match="no longer needed"):
+        with hydro_plugin.installed(model):
+            pass
