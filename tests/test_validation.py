@@ -12,6 +12,7 @@ import math
 import warnings
 
 import mujoco
+import numpy as np
 import pytest
 
 import hydro_plugin
@@ -185,7 +186,7 @@ def test_a_step_without_the_passive_stage_is_refused() -> None:
     model.opt.disableflags |= (
         mujoco.mjtDisableBit.mjDSBL_SPRING | mujoco.mjtDisableBit.mjDSBL_DAMPER
     )
-    with pytest.raises(mujoco.FatalError, match="fluid force was not computed"):
+    with pytest.raises(mujoco.FatalError, match=r"^fluid plugin: .*(stale|not computed)"):
         mujoco.mj_step(model, mujoco.MjData(model))
 
 
@@ -249,3 +250,16 @@ def test_a_model_without_the_fluid_is_told_how_to_declare_it() -> None:
     model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
     with pytest.raises(hydro_plugin.DeclarationError, match="no instance of the fluid plugin"):
         hydro_plugin.check(model)
+
+
+def test_finite_difference_linearisation_refuses_rather_than_drop_the_fluid() -> None:
+    """mjd_transitionFD perturbs controls with mj_stepSkip past the passive stage: the fluid
+    force would be stale, so the plugin stops it with a message that says so."""
+    model = mjcf.load("line")
+    data = mujoco.MjData(model)
+    data.qvel[:] = 0.3
+    mujoco.mj_forward(model, data)
+    A = np.zeros((2 * model.nv, 2 * model.nv))
+    B = np.zeros((2 * model.nv, model.nu))
+    with pytest.raises(mujoco.FatalError, match="mj_stepSkip"):
+        mujoco.mjd_transitionFD(model, data, 1e-6, True, A, B, None, None)
