@@ -2,7 +2,7 @@
 
 The fluid is now part of the model (its MJCF declares the plugin), so there is nothing to
 install. These keep such code running: they check the model's declaration, return a handle whose
-``uninstall()`` does nothing, and warn once per call site. An old-form model (``<custom>``) raises
+``uninstall()`` does nothing, and warn (DeprecationWarning). An old-form model (``<custom>``) raises
 an error that names the converter.
 """
 
@@ -50,4 +50,10 @@ def install(model: mujoco.MjModel, implementation: str | None = None) -> FluidHa
 @contextmanager
 def installed(model: mujoco.MjModel, implementation: str | None = None) -> Iterator[FluidHandle]:
     """Deprecated context-manager form of :func:`install`."""
+    warnings.warn(
+        "hydro_plugin.installed is no longer needed: the fluid is a MuJoCo engine plugin "
+        "declared in the model; use hydro_plugin.check(model) to validate it",
+        DeprecationWarning,
+        stacklevel=3,
+    )
     yield FluidHandle(check(model))

@@ -247,12 +247,12 @@ def _check_translational(view: ModelView, name: str, body: int) -> None:
 
 
 def unsupported(model: mujoco.MjModel | int) -> str | None:
-    """Why the plugin cannot integrate this model exactly, or None.
+    """Why the plugin cannot integrate this model exactly as it is now, or None.
 
-    The coupled solve must form the matrix MuJoCo's integrator solves with; it does so for Euler
-    (M + h diag(dof_damping)) and RK4 (M). Implicit integrators, polynomial or actuator damping
-    (folded into Euler's implicit step), tendon armature (a bias term) and sleeping islands (the
-    fluid couples every sphere) are refused.
+    :func:`unsupported_structure`, and the options the plugin checks at every evaluation:
+    Euler or RK4 (the coupled solve must form the matrix the integrator solves with; implicit
+    integrators fold velocity derivatives into it) and no sleeping islands (the fluid couples
+    every sphere).
     """
     view = ModelView(model if isinstance(model, int) else model._address)
     m = view.m
@@ -263,20 +263,33 @@ def unsupported(model: mujoco.MjModel | int) -> str | None:
             "the fluid plugin couples every sphere, so sleeping islands (enable 'sleep') are "
             "not supported"
         )
+    return unsupported_structure(view.address)
+
+
+def unsupported_structure(model: mujoco.MjModel | int) -> str | None:
+    """What in the model itself the plugin cannot integrate exactly, or None.
+
+    Euler folds joint damping into its implicit step; the coupled solve reproduces linear
+    damping (``dof_damping`` and the damping a joint inherits from its actuator) but not
+    polynomial damping. Tendon armature adds a bias force the solve does not form.
+    """
+    view = ModelView(model if isinstance(model, int) else model._address)
+    m = view.m
     npoly = mujoco.mjNPOLY
     checks = {
         "dof_dampingpoly (polynomial joint damping)": view.array(
             "dof_dampingpoly", npoly * m.nv, ctypes.c_double
         ),
-        "actuator_damping": view.array("actuator_damping", m.nu, ctypes.c_double),
-        "actuator_dampingpoly": view.array("actuator_dampingpoly", npoly * m.nu, ctypes.c_double),
+        "actuator_dampingpoly (polynomial actuator damping)": view.array(
+            "actuator_dampingpoly", npoly * m.nu, ctypes.c_double
+        ),
         "tendon_armature": view.array("tendon_armature", m.ntendon, ctypes.c_double),
     }
     for field, values in checks.items():
         if np.any(values != 0):
             return (
                 f"model sets {field}; the fluid plugin reproduces MuJoCo's implicit damping only "
-                f"for linear joint damping (dof_damping)"
+                f"for linear damping (dof_damping, actuator damping)"
             )
     return None
 

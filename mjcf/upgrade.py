@@ -100,6 +100,13 @@ def upgrade_xml(text: str, instance: str = schema.INSTANCE_NAME) -> str:
             len(children),
         )  # fmt: skip
         root.insert(first, extension)
+    extension.append(
+        ET.Comment(
+            " the fluid, converted from the old <custom> declaration (hydro/density, "
+            "hydro/variant, hydro/spheres) by hydro_plugin.upgrade_xml; it needs no install "
+            "call: the coupled-spheres package registers the plugin with MuJoCo "
+        )
+    )
     plugin = ET.SubElement(extension, "plugin", {"plugin": schema.PLUGIN_NAME})
     element = ET.SubElement(plugin, "instance", {"name": instance})
     for key, value in (

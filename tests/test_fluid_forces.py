@@ -74,9 +74,16 @@ def integrator_acceleration(model: mujoco.MjModel, data: mujoco.MjData) -> np.nd
 
 
 def euler_damping(model: mujoco.MjModel) -> np.ndarray:
+    """h diag(B): what MuJoCo's Euler adds to M, B the joint damping plus the damping each joint
+    inherits from its actuator (actuator_damping times gear squared)."""
     if model.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
         return np.zeros((model.nv, model.nv))
-    return model.opt.timestep * np.diag(model.dof_damping)
+    B = model.dof_damping.copy()
+    for dof in range(model.nv):
+        actuator = model.jnt_actuatorid[model.dof_jntid[dof]]
+        if actuator >= 0:
+            B[dof] += model.actuator_damping[actuator] * model.actuator_gear[actuator, 0] ** 2
+    return model.opt.timestep * np.diag(B)
 
 
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
@@ -243,11 +250,9 @@ def test_energy_is_conserved_with_a_released_compliant_mass() -> None:
 
 
 def test_actuator_damping_is_integrated_exactly_so_a_model_may_set_it() -> None:
-    """MuJoCo 4.1's Euler applies actuator damping as an explicit force (only dof_damping is
-    implicit), so the coupled solve stays exact with it: such a model should be accepted.
-
-    Measured: with the damping set after the MjData was made (which the plugin does not
-    notice), the integrated acceleration is the exact coupled one to 1e-16."""
+    """An actuator's damping is a damper force on its joint that MuJoCo's Euler integrates
+    implicitly (it adds h times it to M); the coupled solve forms the same matrix, so the
+    integrated acceleration is still the exact coupled one."""
     xml = mjcf.path("line").read_text()
     xml = xml.replace('<general name="servo_xi1"', '<general name="servo_xi1" damping="50"')
     model = mujoco.MjModel.from_xml_string(xml)

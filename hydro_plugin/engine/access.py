@@ -27,15 +27,16 @@ DSBL_EULERDAMP = int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
 DSBL_DAMPER = int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
 ENBL_SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 FULLPHYSICS = I.FULLPHYSICS
-(F_ACT, F_RNE, F_FULLM, F_APPLYFT, F_JAC, F_ERROR, F_GETSTATE, F_SETSTATE, F_STEP,
- F_FREE, F_WARNING, F_TLS) = range(I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
+(F_ACT, F_RNE, F_FULLM, F_APPLYFT, F_JAC, F_ERROR, F_GETSTATE, F_SETSTATE, F_STEP, F_FREE,
+ F_WARNING, F_TLS, F_ACTDAMP, F_INTEGRATE_POS) = range(
+    I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
 BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
-(D_QPOS, D_QVEL, D_ACT, D_CTRL, D_APPLIED, D_XFRC, D_XIPOS, D_GEOM_XPOS, D_PASSIVE,
- D_FLUID,
- D_ACTUATOR, D_PLUGIN_DATA) = range(I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
-M_DAMPING, M_GEOM_SIZE, M_TIMESTEP, M_INTEGRATOR, M_DISABLE, M_ENABLE = range(
-    I.H_MODEL, I.H_MODEL + 6
-)
+OBJ_JOINT = int(mujoco.mjtObj.mjOBJ_JOINT)
+(D_QPOS, D_QVEL, D_ACT, D_CTRL, D_APPLIED, D_XFRC, D_XIPOS, D_GEOM_XPOS, D_PASSIVE, D_FLUID,
+ D_ACTUATOR, D_PLUGIN_DATA, D_SMOOTH, D_CONSTRAINT) = range(
+    I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
+(M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_TIMESTEP, M_INTEGRATOR, M_DISABLE,
+ M_ENABLE) = range(I.H_MODEL, I.H_MODEL + 8)  # fmt: skip
 
 # section and message indices as plain ints (numba freezes ints, not dicts)
 S_A = I.S["A"]
@@ -60,6 +61,9 @@ S_SNAP_STATE = I.S["snap_state"]
 S_SNAP_TIME = I.S["snap_time"]
 S_SNAP_XFRC = I.S["snap_xfrc"]
 S_TAU = I.S["tau"]
+S_POLY = I.S["poly"]
+S_RECON_QPOS = I.S["recon_qpos"]
+S_RECON_QVEL = I.S["recon_qvel"]
 S_XFRC = I.S["xfrc"]
 G_INPUTS_CHANGED = I.G["inputs_changed"]
 G_INTEGRATOR_0 = I.G["integrator_0"]

@@ -53,6 +53,8 @@ FUNCTIONS = (
     # the thread's log-handler override: set by the Python bindings and mujoco.batch to turn
     # mju_error into an exception; absent in worker threads of a threaded mujoco.rollout
     "_mjPRIVATE_setTlsLogHandler",
+    "mj_actuatorDamping",  # damping a joint inherits from its actuator (implicit in Euler)
+    "mj_integratePos",
 )
 
 
@@ -116,6 +118,8 @@ def c_function(restype, *argtypes):
             return ir.VoidType()
         if t == types.voidptr:
             return cgutils.voidptr_t
+        if t == types.float64:
+            return ir.DoubleType()
         return ir.IntType(t.bitwidth)
 
     @intrinsic
@@ -148,3 +152,5 @@ call_jac = c_function(types.void, _P, _P, _P, _P, _P, types.int32)
 call_state = c_function(types.void, _P, _P, _P, types.int32)  # mj_getState, mj_setState
 call_one = c_function(types.void, _P)  # mju_error(msg), mju_warning(msg), mju_free(ptr)
 call_swap = c_function(_P, _P)  # _mjPRIVATE_setTlsLogHandler(handler) -> previous
+call_actuator_damping = c_function(types.float64, _P, types.int32, types.int32, _P)
+call_integrate_pos = c_function(types.void, _P, _P, _P, types.float64)

@@ -35,7 +35,39 @@ from numba import carray, cfunc, njit, types
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
-from hydro_plugin.kernel import coupled_solve, deepest_overlap, generalized, pair_terms
+from hydro_plugin.kernel import (
+    cholesky_solve,
+    coupled_solve,
+    deepest_overlap,
+    generalized,
+    pair_terms,
+)
+
+
+@njit(**x.JIT)
+def _effective_inertia(m, d, buf, h, M, euler):
+    """M_eff into M, as the integrator forms it: ``mj_fullM``, and for Euler h diag(B) with B
+    the joint damping that it integrates implicitly (dof_damping and the damping a joint
+    inherits from its actuator; polynomial damping is refused at init)."""
+    ma = capi.address_of(m)
+    nv = h[I.H_NV]
+    capi.call_full_m(h[x.F_FULLM], m, d, capi.voidptr(M.ctypes.data))
+    if not euler or (x.i32(ma + h[x.M_DISABLE]) & (x.DSBL_EULERDAMP | x.DSBL_DAMPER)) != 0:
+        return
+    step = x.f64(ma + h[x.M_TIMESTEP])
+    damping = x.f64s(x.i64(ma + h[x.M_DAMPING]), nv)
+    dof_jnt = carray(capi.voidptr(x.i64(ma + h[x.M_DOF_JNTID])), nv, np.int32)
+    jnt_actuator = x.i64(ma + h[x.M_JNT_ACTUATORID])
+    poly = x.section(buf, h, x.S_POLY, 2)
+    for a in range(nv):
+        b = damping[a]
+        if x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1 and h[x.F_ACTDAMP] != 0:
+            poly[:] = 0.0
+            b += capi.call_actuator_damping(
+                h[x.F_ACTDAMP], m, np.int32(x.OBJ_JOINT), dof_jnt[a],
+                capi.voidptr(poly.ctypes.data),
+            )  # fmt: skip
+        M[a, a] += step * b
 
 
 @njit(**x.JIT)
@@ -155,13 +187,7 @@ def _evaluate(m, d, buf, h):
                 f[a] += xfrc[a]
 
     # 4. M_eff, the coupled solve, the fluid force
-    capi.call_full_m(h[x.F_FULLM], m, d, capi.voidptr(M.ctypes.data))
-    disabled = x.i32(ma + h[x.M_DISABLE])
-    if integrator == x.EULER and (disabled & (x.DSBL_EULERDAMP | x.DSBL_DAMPER)) == 0:
-        step = x.f64(ma + h[x.M_TIMESTEP])
-        damping = x.f64s(x.i64(ma + h[x.M_DAMPING]), nv)
-        for a in range(nv):
-            M[a, a] += step * damping[a]
+    _effective_inertia(m, d, buf, h, M, integrator == x.EULER)
     if not coupled_solve(M, A_q, f, G_q, qacc, tau):
         x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
         return
@@ -205,6 +231,47 @@ def _state(m, d, buf, h, save):
                 live[k] = state[start + k]
     if not save:
         x.f64s(da + h[I.H_TIME], 1)[0] = x.section(buf, h, x.S_SNAP_TIME, 1)[0]
+
+
+@njit(**x.JIT)
+def _step_start(m, d, buf, h):
+    """Recover the state an Euler step started from, out of the integrated one, and tell
+    whether it differs from the snapshot (the state was written between the evaluation and the
+    step, as in ``d.qvel[:] = v; mj_step2``). Euler made q'+ = q' + h q'' with q'' solving
+    M_eff q'' = qfrc_smooth + qfrc_constraint, then q+ = q (+) h q'+."""
+    da = capi.address_of(d)
+    nq, nv = h[I.H_NQ], h[I.H_NV]
+    M = x.section(buf, h, x.S_M, nv * nv).reshape((nv, nv))
+    qacc = x.section(buf, h, x.S_QACC, nv)
+    _effective_inertia(m, d, buf, h, M, True)
+    smooth = x.f64s(x.i64(da + h[x.D_SMOOTH]), nv)
+    constraint = x.f64s(x.i64(da + h[x.D_CONSTRAINT]), nv)
+    for a in range(nv):
+        qacc[a] = smooth[a] + constraint[a]
+    if not cholesky_solve(M, qacc):
+        return False
+    step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
+    qpos = x.f64s(x.i64(da + h[x.D_QPOS]), nq)
+    qvel = x.f64s(x.i64(da + h[x.D_QVEL]), nv)
+    start_qpos = x.section(buf, h, x.S_RECON_QPOS, nq)
+    start_qvel = x.section(buf, h, x.S_RECON_QVEL, nv)
+    start_qpos[:] = qpos
+    capi.call_integrate_pos(
+        h[x.F_INTEGRATE_POS], m, capi.voidptr(start_qpos.ctypes.data),
+        capi.voidptr(qvel.ctypes.data), -step,
+    )  # fmt: skip
+    for a in range(nv):
+        start_qvel[a] = qvel[a] - step * qacc[a]
+    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
+    offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
+    for k in range(nq):
+        if abs(start_qpos[k] - state[offset + k]) > 1e-9 * (1.0 + abs(state[offset + k])):
+            return True
+    for a in range(nv):
+        v = state[offset + nq + a]
+        if abs(start_qvel[a] - v) > 1e-9 * (1.0 + abs(v)):
+            return True
+    return False
 
 
 @cfunc(types.void(types.voidptr, types.voidptr, types.int32, types.int32), **x.JIT)
@@ -269,8 +336,14 @@ def advance(m, d, instance):
     if h[I.H_REDO] != 0 or not at_start:
         x.fail(d, buf, h, x.generic(h, x.G_INPUTS_CHANGED))
         return
-    # the step was integrated with a force computed for other inputs: redo it exactly
+    # the step was integrated with a force computed for other inputs: redo it exactly, from the
+    # state it started from (the snapshot, unless the state was written after the evaluation)
+    written = _step_start(m, d, buf, h)
     _state(m, d, buf, h, False)
+    if written:
+        nq, nv = h[I.H_NQ], h[I.H_NV]
+        x.f64s(x.i64(da + h[x.D_QPOS]), nq)[:] = x.section(buf, h, x.S_RECON_QPOS, nq)
+        x.f64s(x.i64(da + h[x.D_QVEL]), nv)[:] = x.section(buf, h, x.S_RECON_QVEL, nv)
     h[I.H_REDO] = 1
     capi.call_generic(h[x.F_STEP], m, d)
     h[I.H_REDO] = 0

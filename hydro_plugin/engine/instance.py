@@ -36,16 +36,15 @@ H_MAGIC, H_STATUS, H_N, H_NV, H_NQ, H_NU, H_NBODY, H_VARIANT = range(8)
 H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = range(8, 16)
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's (16 words at most)
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
-H_DATA = 32  # offsets of layout.DATA_ARRAYS, then of mjData.time and mjData.warning
+H_DATA = 40  # offsets of layout.DATA_ARRAYS, then of mjData.time and mjData.warning
 H_TIME = H_DATA + len(layout.DATA_ARRAYS)
 H_WARNING = H_TIME + 1
-H_MODEL = 48  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
-H_SECTION = 64  # word offsets of the sections below, in SECTIONS order
+H_MODEL = 64  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
+H_SECTION = 80  # word offsets of the sections below, in SECTIONS order
 SECTIONS = (
     "geoms", "bodies", "rho", "radii", "P", "V", "g", "A", "J", "A_q", "M", "G_q", "bias", "f",
-    "xfrc",
-    "qacc", "tau", "snap_ctrl", "snap_applied", "snap_xfrc", "snap_state", "snap_time",
-    "messages",
+    "xfrc", "qacc", "tau", "poly", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied",
+    "snap_xfrc", "snap_state", "snap_time", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_DATA and H_WARNING < H_MODEL, "instance header fields overlap"
@@ -141,7 +140,8 @@ def _read(view: declaration.ModelView, instance: int):
         fluid = declaration._read_instance(view, instance)
     except declaration.DeclarationError as exc:
         return None, str(exc)
-    return fluid, declaration.unsupported(view.address)
+    # integrator and sleep are checked at every evaluation (they may change after init)
+    return fluid, declaration.unsupported_structure(view.address)
 
 
 def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
@@ -165,7 +165,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     sizes = {
         "geoms": n, "bodies": n, "rho": 1, "radii": n, "P": 3 * n, "V": 3 * n, "g": 3 * n,
         "A": 9 * n * n, "J": 3 * n * nv, "A_q": nv * nv, "M": nv * nv, "G_q": nv, "bias": nv,
-        "f": nv, "xfrc": nv, "qacc": nv, "tau": nv, "snap_ctrl": nu, "snap_applied": nv,
+        "f": nv, "xfrc": nv, "qacc": nv, "tau": nv, "poly": mujoco.mjNPOLY, "recon_qpos": nq,
+        "recon_qvel": nv, "snap_ctrl": nu, "snap_applied": nv,
         "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip

@@ -98,12 +98,13 @@ def view(struct: str, address: int) -> ctypes.Structure:
 #: mjData pointer fields the plugin reads or writes.
 DATA_ARRAYS = (
     "qpos", "qvel", "act", "ctrl", "qfrc_applied", "xfrc_applied", "xipos", "geom_xpos",
-    "qfrc_passive", "qfrc_fluid", "qfrc_actuator", "plugin_data",
+    "qfrc_passive", "qfrc_fluid", "qfrc_actuator", "plugin_data", "qfrc_smooth",
+    "qfrc_constraint",
 )  # fmt: skip
 #: mjData value fields the plugin reads or writes (not pointers).
 DATA_VALUES = ("time", "warning")
 #: mjModel pointer fields the plugin reads.
-MODEL_ARRAYS = ("dof_damping", "geom_size")
+MODEL_ARRAYS = ("dof_damping", "geom_size", "dof_jntid", "jnt_actuatorid")
 #: mjModel option fields the plugin reads (values, not pointers).
 MODEL_VALUES = ("opt.timestep", "opt.integrator", "opt.disableflags", "opt.enableflags")
 
