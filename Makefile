@@ -18,6 +18,7 @@ export MUJOCO_GL
 results: $(STAMP)
 	$(PY) -m comparisons --out results
 	$(PY) scripts/line_hold_controller.py --out results/line_hold_controller.md
+	$(PY) scripts/bench_step.py --out results/bench_step.md
 
 test: $(STAMP)
 	$(PY) -m pytest -q
