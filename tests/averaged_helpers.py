@@ -1,5 +1,13 @@
-"""Shared helpers of the averaged-model tests (tests/test_averaged_*.py): reference runs, the
-separation and angle of the line of centres, period means, and shared configurations and inputs.
+"""Shared helpers of the averaged-model tests (tests/test_averaged_*.py).
+
+The paper (Dear, Kelly, Choset) approximates the coupled spheres by a fast kinematic oscillation
+(Eq. 6, or the Sec. II.C transfer function for a passive sphere) plus a slow drift driven by the
+period-averaged force (Eq. 4 on the line, Eq. 10 across it, Eqs. 13-14 in the plane). Each test
+states one claim and checks it against the independent full-Lagrangian reference
+(comparisons/reference.py). Measured numbers are quoted next to each bound.
+
+Here: reference runs, the separation and angle of the line of centres, period means, and shared
+configurations and inputs.
 """
 
 from __future__ import annotations

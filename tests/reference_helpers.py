@@ -1,6 +1,11 @@
-"""Shared systems and helpers of the reference tests (tests/test_reference_*.py): the paper's
-Fig. 2, Fig. 10 and Sec. II.C systems, separation and period means, and the mirror images of a
-system.
+"""Shared systems and helpers of the reference tests (tests/test_reference_*.py).
+
+Each test states one property of the paper's model (Dear, Kelly, Choset, "Control and
+Locomotion of Hydrodynamically Coupled Rigid Spheres"): the Lagrangian of Eq. 3 (line) or
+Eq. 12 (plane) plus the internal masses of Eq. 5 / Eq. 15 and the spring of Eq. 7.
+
+Here: the paper's Fig. 2, Fig. 10 and Sec. II.C systems, separation and period means, and the
+mirror images of a system.
 """
 
 from __future__ import annotations

@@ -1,14 +1,9 @@
 """Physics specification of the averaged model (comparisons/averaged/): both masses
 commanded along the line of centres.
 
-The paper (Dear, Kelly, Choset) approximates the coupled spheres by a fast kinematic oscillation
-(Eq. 6, or the Sec. II.C transfer function for a passive sphere) plus a slow drift driven by the
-period-averaged force (Eq. 4 on the line, Eq. 10 across it, Eqs. 13-14 in the plane). Each test
-states one claim and checks it against the independent full-Lagrangian reference
-(comparisons/reference.py). Measured numbers are quoted next to each bound.
-
-The other parts: test_averaged_planar.py (across the line, the plane), test_averaged_compliant.py
-(one mass compliant); shared helpers in averaged_helpers.py.
+Each test checks one claim of the paper against the reference (see averaged_helpers.py). The
+other parts: test_averaged_planar.py (across the line, the plane), test_averaged_compliant.py
+(one mass compliant).
 """
 
 from __future__ import annotations

@@ -1,11 +1,9 @@
 """Physics specification of the independent reference (comparisons/reference.py): motion in the
 plane.
 
-Each test states one property of the paper's model (Dear, Kelly, Choset, "Control and
-Locomotion of Hydrodynamically Coupled Rigid Spheres"): the Lagrangian of Eq. 3 (line) or
-Eq. 12 (plane) plus the internal masses of Eq. 5 / Eq. 15 and the spring of Eq. 7. The other
+Each test states one property of the paper's model (see reference_helpers.py). The other
 parts: test_reference_line.py (the line), test_reference_validation.py (switches,
-contact, invalid use); shared systems and helpers in reference_helpers.py.
+contact, invalid use).
 """
 
 from __future__ import annotations

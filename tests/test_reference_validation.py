@@ -1,11 +1,8 @@
 """Physics specification of the independent reference (comparisons/reference.py): input
 switches, contact and invalid use.
 
-Each test states one property of the paper's model (Dear, Kelly, Choset, "Control and
-Locomotion of Hydrodynamically Coupled Rigid Spheres"): the Lagrangian of Eq. 3 (line) or
-Eq. 12 (plane) plus the internal masses of Eq. 5 / Eq. 15 and the spring of Eq. 7. The other
-parts: test_reference_line.py (the line), test_reference_planar.py (the plane); shared systems
-and helpers in reference_helpers.py.
+Each test states one property of the paper's model (see reference_helpers.py). The other
+parts: test_reference_line.py (the line), test_reference_planar.py (the plane).
 """
 
 from __future__ import annotations
