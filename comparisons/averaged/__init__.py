@@ -16,7 +16,7 @@ Modules, in the direction data flows: :mod:`.rates` (period means of the command
 :mod:`.system` (the two spheres, Eq. 3/9 coefficients, the velocity Hessian), :mod:`.model`
 (the interface of one averaged model), :mod:`.commanded` (both masses commanded: Eqs. 4, 6, 10,
 13, 14), :mod:`.compliant` (one compliant mass: Sec. II.C, III.A) and :mod:`.integration`
-(choosing the model, the slow start, DOP853 to contact). ``tests/test_averaged.py`` measures each
+(choosing the model, the slow start, DOP853 to contact). ``tests/test_averaged_*.py`` measure each
 variant against the reference.
 """
 

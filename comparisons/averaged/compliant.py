@@ -14,8 +14,9 @@ Slow response: Eq. 4 (along) or Eq. 10 (across) with the fast velocities, on the
 ``M_i + mu_i``; the slow motion is along the fixed line of centres. With a compliant mass the
 paper's mean force is itself only ``O(d^-7)`` (the passive response ``H`` is ``O(N) = O(d^-3)``),
 the order of the terms it drops, so there the paper's model can be off by a factor of two
-(``tests/test_averaged.py``); ``near_field=True`` solves the full linearised three-body system
-(both spheres and the compliant mass) and keeps the ``d^-6`` self terms and the ``A(c)`` inertia.
+(``tests/test_averaged_compliant.py``); ``near_field=True`` solves the full linearised three-body
+system (both spheres and the compliant mass) and keeps the ``d^-6`` self terms and the ``A(c)``
+inertia.
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@ implied by the reference's zero-momentum start (:func:`comparisons.reference.ini
 ``c_i(0) = p_i(0)`` for a sphere whose compliant mass starts at rest at ``s = 0``; with a compliant
 mass the commanded sphere's centre is ``p_c(0) + a_c (xi_c(0) - mean xi_c) u``. Then
 ``p_hat(0) = p(0)`` for commanded-only systems. ``initial="positions"``: ``c_i(0) = p_i(0)`` (the
-paper's "8 units apart"). Slow velocities start at zero. ``tests/test_averaged.py`` measures both
-against the reference; "centres" is the better.
+paper's "8 units apart"). Slow velocities start at zero. ``tests/test_averaged_line.py`` measures
+both against the reference; "centres" is the better.
 
 Contact: the run stops when the approximated positions ``p_hat = c + kin`` touch
 (``|p_hat_2 - p_hat_1| = R_1 + R_2``), the reference's criterion.

@@ -55,7 +55,7 @@ Initial conditions
 :func:`initial_state` starts every sphere with zero generalized momentum ``dL/dp_i' = 0``.
 Far apart this is the mechanical connection of Eq. 6, so sphere ``i`` then oscillates about
 ``p_i(0) + a_i s_i(0) u_i`` (``a_i = mu_i / (mu_i + M_i)``), not about ``p_i(0)``
-(tests/test_reference.py measures what that does to Fig. 2).
+(tests/test_reference_line.py measures what that does to Fig. 2).
 
 Units are whatever consistent set the caller uses (the paper's are unitless; its Fig. 2 uses
 ``rho = 1``, ``R = 2``, ``mu = 5``). Times in seconds, angles in radians.
