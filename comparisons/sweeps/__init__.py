@@ -23,13 +23,14 @@ from comparisons.sweeps.grid import (
 from comparisons.sweeps.measure import drift_rate
 from comparisons.sweeps.plots import heatmaps
 from comparisons.sweeps.run import SweepInterrupted, SweepResult, run_sweep
-from comparisons.sweeps.store import SweepMismatch, load_rows
+from comparisons.sweeps.store import SweepLocked, SweepMismatch, load_rows
 
 __all__ = [
     "LINE_HOLD_PARAMETERS",
     "SCENARIOS",
     "Numerics",
     "SweepInterrupted",
+    "SweepLocked",
     "SweepMismatch",
     "SweepResult",
     "clear_models",

@@ -14,15 +14,30 @@ midpoint.
 arguments only (it pickles by reference). Models are built in the process that runs it and kept
 in a small per-process cache; one chunk runs at a time per process (a lock), so each worker
 process gives its ``threads`` cores to MuJoCo.
+
+Every row has a ``status``: ``ok``; ``invalid`` (refused before running,
+:func:`~.grid.invalid_reason`); or ``failed`` (MuJoCo or the fluid plugin stopped the physics).
+A flagged row keeps its parameters and its ``reason`` and no measurements. How a failure is
+found in a ``mujoco.rollout`` result (:func:`trajectory_fault`): every state value must be finite
+(a fluid plugin failure in a rollout thread sets the state to NaN) and the time column must
+advance by exactly ``h`` at every step (when MuJoCo warns about a bad qpos/qvel/qacc/ctrl it
+resets the data, so time returns to 0 and qpos to qpos0, and ``mujoco.rollout`` stops stepping
+that trajectory after any warning and repeats its state: time stands still). A flagged point is
+run once more alone, in the calling thread, for its reason: the fluid plugin's error (which names
+the spheres, joint or actuator) or MuJoCo's warning. A chunk whose rollout raises (one MjData:
+MuJoCo runs in the calling thread, and a plugin error raises ``mujoco.FatalError``) is rerun
+point by point, so only the failing points are lost.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -30,8 +45,14 @@ import numpy as np
 import hydro_plugin
 from comparisons.inputs import Sinusoid
 from comparisons.mujoco_rollout import initial_state, servo_for_joint
-from comparisons.sweeps.grid import Numerics, line_hold_config, model_key, parameters
-from comparisons.sweeps.measure import band, measure
+from comparisons.sweeps.grid import (
+    Numerics,
+    invalid_reason,
+    line_hold_config,
+    model_key,
+    parameters,
+)
+from comparisons.sweeps.measure import MEASURED, band, measure
 from mjcf import builder
 
 #: Models kept per process between chunks.
@@ -60,56 +81,170 @@ def clear_models() -> None:
         _MODELS.clear()
 
 
+#: A row's status: computed, refused before running, or stopped by MuJoCo or the fluid plugin.
+OK, INVALID, FAILED = "ok", "invalid", "failed"
+STATUSES = (OK, INVALID, FAILED)
+
+
+@dataclass
+class _Run:
+    """A point ready to simulate: its model, initial state and control sequence."""
+
+    point: Mapping[str, float]
+    model: mujoco.MjModel
+    state0: np.ndarray
+    ctrl: np.ndarray
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def flagged_row(
+    point: Mapping[str, float], numerics: Numerics, scenario: str, status: str, reason: str
+) -> dict[str, object]:
+    """The row of a point that has no measurements: its parameters, status and reason."""
+    row: dict[str, object] = {n: float(point[n]) for n in parameters(scenario)}
+    row.update(T=numerics.T, timestep=numerics.timestep, integrator=numerics.integrator)
+    row.update({name: math.nan for name in MEASURED})
+    row.update(wall_s=math.nan, status=status, reason=_one_line(reason))
+    return row
+
+
+def trajectory_fault(traj: np.ndarray, t0: float, h: float) -> str | None:
+    """Why a ``mujoco.rollout`` trajectory (rows ``(time, qpos, qvel, ...)`` after each step, from
+    time `t0` at step `h`) is not physics, or None.
+
+    Non-finite values anywhere: the fluid plugin failed in a rollout thread (it sets the state to
+    NaN). The time column not advancing by exactly `h` at some step: MuJoCo warned and reset the
+    data (time back to 0) or ``mujoco.rollout`` stopped stepping after a warning (time frozen).
+    """
+    finite = np.isfinite(traj).all(axis=1)
+    if not finite.all():
+        j = int(np.flatnonzero(~finite)[0])
+        return f"the state became non-finite at step {j + 1} (t = {t0 + (j + 1) * h:.6g})"
+    time = traj[:, 0]
+    dt = np.diff(np.concatenate(([t0], time)))
+    off = np.abs(dt - h) > 1e-6 * h + 4.0 * np.spacing(np.abs(time))
+    if not off.any():
+        return None
+    j = int(np.flatnonzero(off)[0])
+    t = t0 + j * h
+    if dt[j] < 0 or time[j] == 0.0:
+        return f"MuJoCo reset the data at step {j + 1} (t = {t:.6g}) after a warning"
+    if dt[j] == 0:
+        return f"MuJoCo stopped stepping at step {j + 1} (t = {t:.6g}) after a warning"
+    return f"time advanced by {dt[j]!r} instead of h = {h!r} at step {j + 1} (t = {t:.6g})"
+
+
+def _warnings(data: mujoco.MjData) -> str:
+    """MuJoCo's warnings counted in `data`, in words ("" if none)."""
+    found = [
+        f"{mujoco.mjtWarning(i).name} (index {w.lastinfo})"
+        for i, w in enumerate(data.warning)
+        if w.number and i < int(mujoco.mjtWarning.mjNWARNING)
+    ]
+    return ", ".join(found)
+
+
+def _prepare(point: Mapping[str, float], numerics: Numerics) -> _Run:
+    nstep = numerics.nstep
+    h = numerics.timestep
+    # control held over each step: sampled at its start (Euler, as the project's rollout does)
+    # or at its midpoint (RK4, the hold's second-order choice)
+    t = h * (np.arange(nstep) + (0.5 if numerics.integrator == "rk4" else 0.0))
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    model = _model(point, numerics)
+    data = mujoco.MjData(model)
+    inp = Sinusoid(float(point["amplitude"]), float(point["omega"]))
+    initial_state(model, data, {"xi1": inp})
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    actuator = servo_for_joint(model, "xi1")
+    kp = model.actuator_gainprm[actuator, 0]
+    kv = -model.actuator_biasprm[actuator, 2]
+    phase = inp.omega * t
+    xi = inp.amplitude * np.cos(phase)
+    xi_dot = -inp.amplitude * inp.omega * np.sin(phase)
+    ctrl = np.zeros((nstep, model.nu))
+    ctrl[:, actuator] = xi + kv / kp * xi_dot  # mjcf.builder.servo_ctrl, vectorised
+    if not np.isfinite(ctrl).all():
+        raise ValueError("the servo control is not finite")
+    return _Run(point, model, state, ctrl)
+
+
+def _simulate(
+    runs: list[_Run], threads: int, h: float
+) -> list[tuple[np.ndarray | None, str | None]]:
+    """(trajectory, fault) per run: one ``mujoco.rollout`` call, isolated per point if it raises,
+    a faulty trajectory's reason from a rerun alone."""
+    from mujoco import rollout as mj_rollout
+
+    datas = [mujoco.MjData(runs[0].model) for _ in range(min(threads, len(runs)))]
+    try:
+        states, _ = mj_rollout.rollout(
+            [r.model for r in runs],
+            datas,
+            np.array([r.state0 for r in runs]),
+            np.array([r.ctrl for r in runs]),
+        )
+    except mujoco.FatalError as exc:
+        if len(runs) == 1:
+            return [(None, f"MuJoCo error: {_one_line(exc)}")]
+        return [result for run in runs for result in _simulate([run], 1, h)]
+    results: list[tuple[np.ndarray | None, str | None]] = []
+    for run, traj in zip(runs, states, strict=True):
+        fault = trajectory_fault(traj, float(run.state0[0]), h)
+        if fault is not None:
+            if len(runs) == 1:
+                warned = _warnings(datas[0])
+                fault += f"; MuJoCo warned: {warned}" if warned else ""
+            else:  # alone, in this thread: the plugin's error or MuJoCo's warning, by name
+                _, alone = _simulate([run], 1, h)[0]
+                fault = alone or fault
+        results.append((traj, fault))
+    return results
+
+
 def run_chunk(
     chunk: Sequence[Mapping[str, float]],
     numerics: Numerics = Numerics(),  # noqa: B008 (frozen)
     threads: int | None = None,
     scenario: str = "line_hold",
 ) -> list[dict[str, object]]:
-    """Simulate the points of `chunk` together (one ``mujoco.rollout`` call); their rows.
+    """Simulate the points of `chunk` together (one ``mujoco.rollout`` call); their rows, in
+    order, each with its ``status`` (``ok``, ``invalid``, ``failed``) and ``reason``.
 
     This is the unit of work of a sweep and the task sent to an executor: it needs nothing but
     its arguments (models are built in the process that runs it).
     """
-    from mujoco import rollout as mj_rollout
-
     parameters(scenario)
     if not chunk:
         return []
     threads = max(1, int(threads or os.cpu_count() or 1))
+    h = numerics.timestep
     with _LOCK:
         start = time.perf_counter()
-        nstep = numerics.nstep
-        h = numerics.timestep
-        # control held over each step: sampled at its start (Euler, as the project's rollout
-        # does) or at its midpoint (RK4, the hold's second-order choice)
-        t = h * (np.arange(nstep) + (0.5 if numerics.integrator == "rk4" else 0.0))
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        models, initial, control = [], [], []
-        for point in chunk:
-            model = _model(point, numerics)
-            data = mujoco.MjData(model)
-            inp = Sinusoid(float(point["amplitude"]), float(point["omega"]))
-            initial_state(model, data, {"xi1": inp})
-            state = np.empty(mujoco.mj_stateSize(model, spec))
-            mujoco.mj_getState(model, data, state, spec)
-            actuator = servo_for_joint(model, "xi1")
-            kp = model.actuator_gainprm[actuator, 0]
-            kv = -model.actuator_biasprm[actuator, 2]
-            phase = inp.omega * t
-            xi = inp.amplitude * np.cos(phase)
-            xi_dot = -inp.amplitude * inp.omega * np.sin(phase)
-            ctrl = np.zeros((nstep, model.nu))
-            ctrl[:, actuator] = xi + kv / kp * xi_dot  # mjcf.builder.servo_ctrl, vectorised
-            models.append(model)
-            initial.append(state)
-            control.append(ctrl)
-        datas = [mujoco.MjData(models[0]) for _ in range(min(threads, len(chunk)))]
-        states, _ = mj_rollout.rollout(models, datas, np.array(initial), np.array(control))
-        rows = []
-        for point, model, state0, traj in zip(chunk, models, initial, states, strict=True):
-            # state = (time, qpos, qvel); states[j] is the state after step j + 1
-            qpos = np.vstack([state0[1 : 1 + model.nq], traj[:, 1 : 1 + model.nq]])
+        rows: list[dict[str, object] | None] = [None] * len(chunk)
+        runs: list[tuple[int, _Run]] = []
+        for index, point in enumerate(chunk):
+            reason = invalid_reason(point, numerics, scenario)
+            if reason is None:
+                try:
+                    runs.append((index, _prepare(point, numerics)))
+                except (ValueError, mujoco.FatalError) as exc:
+                    reason = str(exc)
+            if reason is not None:
+                rows[index] = flagged_row(point, numerics, scenario, INVALID, reason)
+        results = _simulate([r for _, r in runs], threads, h) if runs else []
+        for (index, run), (traj, fault) in zip(runs, results, strict=True):
+            point = run.point
+            if fault is not None:
+                rows[index] = flagged_row(point, numerics, scenario, FAILED, fault)
+                continue
+            model = run.model
+            # state = (time, qpos, qvel); traj[j] is the state after step j + 1
+            qpos = np.vstack([run.state0[1 : 1 + model.nq], traj[:, 1 : 1 + model.nq]])
             x1 = qpos[:, model.joint("x1").qposadr[0]]
             x2 = qpos[:, model.joint("x2").qposadr[0]]
             xi2 = qpos[:, model.joint("xi2").qposadr[0]]
@@ -119,9 +254,10 @@ def run_chunk(
             row: dict[str, object] = {n: float(point[n]) for n in parameters(scenario)}
             row.update(T=numerics.T, timestep=h, integrator=numerics.integrator)
             row.update(measure(x2 - x1, xi2, h, float(point["omega"]), radii))
-            row.update(band_lo=lo, band_hi=hi)
-            rows.append(row)
-        wall = (time.perf_counter() - start) / len(chunk)
+            row.update(band_lo=lo, band_hi=hi, status=OK, reason="")
+            rows[index] = row
+        wall = (time.perf_counter() - start) / max(1, len(runs))
     for row in rows:
-        row["wall_s"] = wall
+        if row["status"] != INVALID:
+            row["wall_s"] = wall
     return rows

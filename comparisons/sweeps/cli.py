@@ -1,20 +1,27 @@
 """The command line: ``python -m comparisons.sweeps --omega 2:4:41 --k 20:60:21 --out DIR``.
 
-Exit status 0 when the sweep is complete, 130 when interrupted (Ctrl-C: the rows so far are kept
-and plotted, and the same command resumes), 2 when ``--out`` holds another sweep.
+Exit status 0 when the sweep is complete and every point is ``ok``; 1 when it is complete but
+some points are flagged (``invalid``: refused before running, or ``failed``: MuJoCo or the fluid
+plugin stopped them; the CSV's ``status`` and ``reason`` columns say which and why, and one line on
+stderr counts them); 2 when ``--out`` cannot take this sweep (it holds another sweep, or another
+sweep is running into it: one line, nothing written); 130 when interrupted (Ctrl-C: the rows so
+far are kept and plotted, and the same command resumes). Grid values may be negative
+(``--amplitude -1``, ``--omega -4:-2:3``).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import shlex
 import sys
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
 from comparisons.sweeps.grid import LINE_HOLD_PARAMETERS, SCENARIOS, Numerics, parse_axis
 from comparisons.sweeps.run import SweepInterrupted, run_sweep
-from comparisons.sweeps.store import SweepMismatch
+from comparisons.sweeps.store import SweepLocked, SweepMismatch
 from mjcf import builder
 
 _HELP = {
@@ -36,6 +43,36 @@ def _client(scheduler: str):  # noqa: ANN202
             "--scheduler needs dask.distributed: pip install 'coupled-spheres[cluster]'"
         ) from exc
     return Client(scheduler)
+
+
+#: A value that starts with "-" but is a number or grid (argparse would take "-1e-3" or
+#: "-4:-2:3" for an option and say "expected one argument").
+_NEGATIVE = re.compile(r"^-(\.?\d|inf|nan)", re.IGNORECASE)
+
+
+def _join_negative(argv: list[str], options: set[str]) -> list[str]:
+    """``["--omega", "-3.2"]`` -> ``["--omega=-3.2"]`` for the options that take a number."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in options and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
+def _flagged_line(rows: Sequence[dict[str, object]], csv: object) -> str:
+    counts = Counter(str(r["status"]) for r in rows)
+    first = rows[0]
+    where = ", ".join(f"{n} {float(first[n]):g}" for n in LINE_HOLD_PARAMETERS)
+    return (
+        f"warning: {len(rows)} point(s) flagged in {csv} ("
+        + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+        + f"; status and reason columns), e.g. {where}: {first['reason']}"
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -97,9 +134,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
+    numeric = {f"--{n}" for n in LINE_HOLD_PARAMETERS} | {"--T", "--timestep"}
+    args = parser.parse_args(_join_negative(argv, numeric))
     grid = {n: getattr(args, n) for n in LINE_HOLD_PARAMETERS if getattr(args, n) is not None}
-    numerics = Numerics(T=args.T, timestep=args.timestep, integrator=args.integrator)
+    try:
+        numerics = Numerics(T=args.T, timestep=args.timestep, integrator=args.integrator)
+    except ValueError as exc:
+        parser.error(str(exc))
     client = _client(args.scheduler) if args.scheduler else None
     try:
         result = run_sweep(
@@ -113,7 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress=not args.no_progress,
             axes=tuple(args.axes) if args.axes else None,
         )
-    except SweepMismatch as exc:
+    except (SweepMismatch, SweepLocked) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except SweepInterrupted as exc:
@@ -134,4 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{result.skipped} already in {result.csv}); figures: "
         + (", ".join(str(p) for p in result.figures) or "none")
     )
+    if result.flagged:
+        print(_flagged_line(result.flagged, result.csv), file=sys.stderr)
+        return 1
     return 0

@@ -6,6 +6,10 @@ x0 = (-d0/2, d0/2). Grid parameters (:data:`LINE_HOLD_PARAMETERS`, with their de
 (input frequency, rad/s), ``k``, ``damping``, ``mu1``, ``mu2`` (internal masses; ``mu2`` sets the
 mass ratio), ``d0`` (initial separation) and ``amplitude`` (A). A point is its parameters plus
 the :class:`Numerics` ``T``, ``timestep`` and ``integrator``.
+
+:func:`invalid_reason` says why a point cannot be simulated (checked before any rollout, per
+point: such a point gets a row with status ``invalid`` and the reason, and the others run).
+A negative ``omega`` is the same input as ``|omega|`` (``A cos(omega t)`` is even in omega).
 """
 
 from __future__ import annotations
@@ -113,11 +117,73 @@ def key(point: Mapping[str, object], numerics: Numerics, scenario: str) -> tuple
     """A point's identity: its parameters and numerics (a CSV row's, or ``numerics``')."""
     names = list(parameters(scenario))
     return (
-        *(float(point[n]) for n in names),
+        *(_norm(point[n]) for n in names),
         float(point.get("T", numerics.T)),
         float(point.get("timestep", numerics.timestep)),
         str(point.get("integrator", numerics.integrator)),
     )
+
+
+def _norm(value: object) -> object:
+    """A float for keys and comparisons: NaN as the string "nan" (NaN != NaN would never match)."""
+    value = float(value)
+    return "nan" if math.isnan(value) else value
+
+
+def invalid_reason(
+    point: Mapping[str, float], numerics: Numerics, scenario: str = "line_hold"
+) -> str | None:
+    """Why `point` cannot be simulated (one line), or None when it can.
+
+    Every parameter must be finite; ``k``, ``damping`` >= 0; ``mu1``, ``mu2`` > 0; ``d0`` above
+    contact (``d0 > R1 + R2``); ``omega`` nonzero with at least two steps per input period and at
+    least two input periods in ``T`` (the drift rate averages over whole periods); the amplitude
+    within the commanded mass's joint range (``|A| <= (1 - MASS_RADIUS_FRACTION) R1``: beyond it
+    the joint limit would clip the input silently). Then the model's own checks
+    (:func:`mjcf.builder.check_config`).
+    """
+    names = list(parameters(scenario))
+    for name in names:
+        if not math.isfinite(float(point[name])):
+            return f"{name} = {float(point[name])!r}: every parameter must be finite"
+    p = {n: float(point[n]) for n in names}
+    default = builder.line_compliant()
+    r1, r2 = (s.R for s in default.spheres)
+    reach = (1.0 - builder.MASS_RADIUS_FRACTION) * r1
+    h, T = numerics.timestep, numerics.T
+    checks = (
+        (p["k"] < 0, f"k = {p['k']:g} < 0: the spring stiffness must be >= 0"),
+        (p["damping"] < 0, f"damping = {p['damping']:g} < 0: the damping must be >= 0"),
+        (p["mu1"] <= 0, f"mu1 = {p['mu1']:g}: the internal masses must be > 0"),
+        (p["mu2"] <= 0, f"mu2 = {p['mu2']:g}: the internal masses must be > 0"),
+        (
+            p["d0"] <= r1 + r2,
+            f"d0 = {p['d0']:g} <= R1 + R2 = {r1 + r2:g}: the spheres would start in contact",
+        ),
+        (p["omega"] == 0, "omega = 0: no input period (the drift rate averages over periods)"),
+        (
+            abs(p["omega"]) * h > math.pi,
+            f"omega = {p['omega']:g}: fewer than two timesteps (h = {h:g}) per input period",
+        ),
+        (
+            p["omega"] != 0 and T < 2 * 2 * math.pi / abs(p["omega"]),
+            f"T = {T:g} s is shorter than two input periods at omega = {p['omega']:g} "
+            "(no drift rate)",
+        ),
+        (
+            abs(p["amplitude"]) > reach,
+            f"amplitude = {p['amplitude']:g} is beyond xi1's joint range +-{reach:g}: the joint "
+            "limit would clip the input",
+        ),
+    )
+    for bad, reason in checks:
+        if bad:
+            return reason
+    try:
+        builder.check_config(line_hold_config(p, numerics))
+    except ValueError as exc:
+        return str(exc)
+    return None
 
 
 def model_key(point: Mapping[str, float]) -> tuple[float, ...]:

@@ -27,9 +27,9 @@ MEASURED = ("drift_rate", "d_start", "d_end", "contact_time", "xi2_max", "band_l
 def drift_rate(d: np.ndarray, h: float, omega: float) -> float:
     """Least-squares slope of the one-period running mean of `d` (sampled every `h` from t = 0).
 
-    NaN when the run is shorter than two input periods.
+    NaN when the run is shorter than two input periods. A negative `omega` is the same period.
     """
-    window = max(1, int(round(2.0 * math.pi / (omega * h))))
+    window = max(1, int(round(2.0 * math.pi / (abs(omega) * h))))
     if d.size < 2 * window:
         return math.nan
     csum = np.concatenate(([0.0], np.cumsum(d)))
@@ -49,7 +49,7 @@ def measure(
     if touching.size:
         contact_time = float(touching[0] * h)
         d, xi2 = d[: touching[0]], xi2[: touching[0]]
-    window = max(1, int(round(2.0 * math.pi / (omega * h))))
+    window = max(1, int(round(2.0 * math.pi / (abs(omega) * h))))
     finite = bool(np.all(np.isfinite(d)))
     return {
         "drift_rate": drift_rate(d, h, omega) if finite else math.nan,

@@ -4,7 +4,8 @@ One figure per combination of the other swept parameters (``heatmap.png`` when t
 else ``heatmap_<name>=<value>_....png``), at most :data:`MAX_HEATMAPS`; with a single swept
 parameter, a line plot (``heatmap.png``). The analytic attraction band's edges are drawn as curves
 against the other axis when omega is an axis, as an outline otherwise. Grid points without a row
-yet (an interrupted sweep) are left blank.
+yet (an interrupted sweep) and points flagged ``invalid`` or ``failed`` (no drift rate) are left
+blank; points with a non-finite parameter cannot be placed and are left out.
 """
 
 from __future__ import annotations
@@ -49,6 +50,9 @@ def heatmaps(
     from matplotlib.colors import TwoSlopeNorm
 
     out = Path(out)
+    rows = [r for r in rows if all(math.isfinite(float(r[n])) for n in parameters(scenario))]
+    if not rows:
+        return []
     names = swept(scenario, grid)
     if axes is None:
         if len(names) < 2:
@@ -125,8 +129,11 @@ def _edges(v: np.ndarray) -> np.ndarray:
 def _band_at(base: Mapping[str, object], changes: Mapping[str, float]) -> tuple[float, float]:
     point = {n: float(base[n]) for n in LINE_HOLD_PARAMETERS}
     point.update(changes)
-    config = line_hold_config(point, Numerics())
-    return band(config, point["damping"])
+    try:
+        config = line_hold_config(point, Numerics())
+        return band(config, point["damping"])
+    except (ValueError, ArithmeticError):  # no model there (negative k, mu = 0, overlap...)
+        return math.nan, math.nan
 
 
 def _draw_band(ax, base, fixed, xname, yname, xs, ys, scenario) -> None:  # noqa: ANN001
@@ -168,7 +175,8 @@ def _line_plot(rows, out: Path, names: list[str], scenario: str) -> list[Path]: 
     ax.plot([r[name] for r in rows], [r["drift_rate"] for r in rows], "o-", ms=3)
     ax.axhline(0.0, color="grey", lw=0.6)
     if name == "omega":
-        lo, hi = rows[0]["band_lo"], rows[0]["band_hi"]
+        ok = [r for r in rows if not math.isnan(r["band_lo"])]
+        lo, hi = (ok[0]["band_lo"], ok[0]["band_hi"]) if ok else (math.nan, math.nan)
         if not math.isnan(lo):
             ax.axvspan(lo, hi, color="tab:blue", alpha=0.15, label="analytic attraction band")
             ax.legend(fontsize=7)

@@ -9,10 +9,16 @@ identical to a local run (the same chunks, the same deterministic computation).
 A KeyboardInterrupt stops the sweep cleanly: pending tasks are cancelled, the rows written so far
 stay, the heatmaps are drawn from them, and :class:`SweepInterrupted` (a KeyboardInterrupt that
 carries the :class:`SweepResult`) is raised; running the same sweep again computes the rest.
+
+Points that cannot be simulated (:func:`~.grid.invalid_reason`) are written first, as rows with
+status ``invalid`` and their reason; the others run. Points MuJoCo or the fluid plugin stopped
+get status ``failed`` (:mod:`.chunk`). Both count as done: a rerun does not repeat them. The
+output directory's ``sweep.lock`` is held for the whole run (:func:`~.store.locked`).
 """
 
 from __future__ import annotations
 
+import itertools
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -21,10 +27,18 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.sweeps.chunk import clear_models, run_chunk
-from comparisons.sweeps.grid import Numerics, key, model_key, points
+from comparisons.sweeps.chunk import INVALID, OK, clear_models, flagged_row, run_chunk
+from comparisons.sweeps.grid import Numerics, invalid_reason, key, model_key, points
 from comparisons.sweeps.plots import heatmaps
-from comparisons.sweeps.store import Writer, claim, columns, identity, load_rows, repair
+from comparisons.sweeps.store import (
+    Writer,
+    claim,
+    columns,
+    identity,
+    load_rows,
+    locked,
+    repair,
+)
 
 
 @dataclass
@@ -46,6 +60,11 @@ class SweepResult:
 
     def column(self, name: str) -> np.ndarray:
         return np.array([row[name] for row in self.rows])
+
+    @property
+    def flagged(self) -> list[dict[str, object]]:
+        """The rows whose status is not ``ok`` (``invalid`` or ``failed``, with a reason)."""
+        return [row for row in self.rows if row.get("status") != OK]
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -97,6 +116,20 @@ def _execute(
         raise
 
 
+def _split(
+    todo: list[dict[str, float]], numerics: Numerics, scenario: str
+) -> tuple[list[dict[str, object]], list[dict[str, float]]]:
+    """(rows of the points refused before running, the points to run)."""
+    refused, valid = [], []
+    for p in todo:
+        reason = invalid_reason(p, numerics, scenario)
+        if reason is None:
+            valid.append(p)
+        else:
+            refused.append(flagged_row(p, numerics, scenario, INVALID, reason))
+    return refused, valid
+
+
 def run_sweep(
     grid: Mapping[str, Sequence[float]] | None = None,
     out: Path | str | None = None,
@@ -114,21 +147,47 @@ def run_sweep(
 
     With `out`, rows go to ``out/results.csv`` as chunks finish, points already there are skipped
     and heatmaps are drawn (``axes``: the two parameters on x and y, default the first two
-    swept); `out` must be new or hold this same sweep (else :class:`~.store.SweepMismatch`).
+    swept); `out` must be new or hold this same sweep (else :class:`~.store.SweepMismatch`), and
+    no other sweep may be running into it (else :class:`~.store.SweepLocked`, raised at once).
     `threads`: MuJoCo rollout threads per chunk (default: all CPUs). `executor`: a
     ``concurrent.futures`` executor or ``distributed.Client`` to run the chunks on. `limit`:
     compute at most this many new points (then stop, as an interrupted run would). Ctrl-C raises
-    :class:`SweepInterrupted` once the rows so far are written and plotted.
+    :class:`SweepInterrupted` once the rows so far are written and plotted. Every row has a
+    ``status`` (``ok``, ``invalid``, ``failed``) and a ``reason``; ``result.flagged`` lists the
+    rows that are not ``ok``.
     """
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
+    points(scenario, grid)  # unknown parameters raise before anything is written
+    if out is None:
+        return _run(
+            grid, None, scenario, numerics, threads, chunk_size, executor, progress, axes, limit
+        )
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with locked(out):
+        return _run(
+            grid, out, scenario, numerics, threads, chunk_size, executor, progress, axes, limit
+        )
+
+
+def _run(  # noqa: PLR0913
+    grid: Mapping[str, Sequence[float]] | None,
+    out: Path | None,
+    scenario: str,
+    numerics: Numerics,
+    threads: int | None,
+    chunk_size: int,
+    executor: object | None,
+    progress: bool,
+    axes: tuple[str, str] | None,
+    limit: int | None,
+) -> SweepResult:
     grid_points = points(scenario, grid)
     header = columns(scenario)
     done: dict[tuple, dict[str, object]] = {}
     csv_path = None
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
         csv_path = out / "results.csv"
         claim(out, identity(scenario, grid, numerics), load_rows(csv_path))
         repair(csv_path, header)
@@ -141,17 +200,22 @@ def run_sweep(
     skipped = len(wanted) - len(todo)
     if limit is not None:
         todo = todo[: max(0, limit)]
+    refused, todo = _split(todo, numerics, scenario)
     writer = Writer(csv_path, header) if csv_path is not None else None
     bar = None
-    if progress and todo:
+    if progress and (todo or refused):
         from tqdm import tqdm
 
-        bar = tqdm(total=len(todo), unit="pt", desc=scenario, file=sys.stderr)
+        bar = tqdm(total=len(todo) + len(refused), unit="pt", desc=scenario, file=sys.stderr)
     start = time.perf_counter()
     computed = 0
     interrupted = False
     try:
-        for rows in _execute(_chunks(todo, chunk_size), numerics, threads, scenario, executor):
+        batches = itertools.chain(
+            [refused] if refused else [],
+            _execute(_chunks(todo, chunk_size), numerics, threads, scenario, executor),
+        )
+        for rows in batches:
             if writer is not None:
                 writer.write(rows)
             for row in rows:
