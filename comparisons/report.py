@@ -1,4 +1,5 @@
-"""Write results/report.md and results/metrics.json from scenario results."""
+"""Write results/report.md and results/metrics.json from scenario results (each atomically:
+a temporary file in the same folder, then ``os.replace``)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,18 @@ from pathlib import Path
 import mujoco
 
 from comparisons.scenarios import ScenarioResult
+from comparisons.scenarios.result import replace_atomically
+
+
+def _write_text(path: Path, text: str) -> None:
+    replace_atomically(path, lambda tmp: tmp.write_text(text))
+
+
+def metric_value(m) -> str:  # noqa: ANN001 (a Metric)
+    """A metric's value as reported: the number, or "nothing compared (n samples)"."""
+    if m.nothing_compared:
+        return f"nothing compared ({m.compared} sample(s) after t = 0)"
+    return f"{m.value:.3g}"
 
 
 def write_metrics(results: Sequence[ScenarioResult], path: Path) -> None:
@@ -19,12 +32,13 @@ def write_metrics(results: Sequence[ScenarioResult], path: Path) -> None:
             **r.data,
             "metrics": {
                 k: {"value": m.value, "tolerance": m.tolerance, "ok": m.ok}
+                | ({} if m.compared is None else {"compared": m.compared})
                 for k, m in r.metrics.items()
             },
         }
         for r in results
     }
-    path.write_text(json.dumps(payload, indent=1))
+    _write_text(path, json.dumps(payload, indent=1))
 
 
 def write_report(results: Sequence[ScenarioResult], path: Path, elapsed: float) -> None:
@@ -41,7 +55,7 @@ def write_report(results: Sequence[ScenarioResult], path: Path, elapsed: float) 
     for r in results:
         for m in r.metrics.values():
             lines.append(
-                f"| {r.name} | {m.description} | {m.value:.3g} | {m.tolerance:.3g} | "
+                f"| {r.name} | {m.description} | {metric_value(m)} | {m.tolerance:.3g} | "
                 f"{'yes' if m.ok else '**NO**'} |"
             )
     for r in results:
@@ -49,4 +63,4 @@ def write_report(results: Sequence[ScenarioResult], path: Path, elapsed: float) 
         if r.figure is not None:
             lines.append(f"![{r.name}]({r.figure.name})")
         lines += [f"- {note}" for note in r.notes]
-    path.write_text("\n".join(lines) + "\n")
+    _write_text(path, "\n".join(lines) + "\n")

@@ -117,3 +117,97 @@ def test_progress_bar_shows_whole_counts(tmp_path: Path, monkeypatch, capsys) ->
     err = capsys.readouterr().err
     assert "100%" in err and "2/2" in err
     assert not re.search(r"\d\.\d+/\d", err), err  # no float counts such as 1.758/2
+
+
+def _never(out, progress=None, horizon=1.0):
+    raise AssertionError("a scenario ran although --out cannot be written")
+
+
+@pytest.mark.parametrize("case", ["file", "under_file", "denied", "chmod"])
+def test_unwritable_out_fails_in_one_line_before_any_work(
+    tmp_path: Path, monkeypatch, capsys, case: str
+) -> None:
+    """Today a raw OSError traceback, sometimes after the first scenario."""
+    import os
+    import tempfile
+
+    monkeypatch.setattr(cli, "SCENARIOS", {"never": _never})
+    regular = tmp_path / "regular"
+    regular.write_text("not a directory")
+    out = {"file": regular, "under_file": regular / "sub"}.get(case, tmp_path / "ro")
+    if case == "denied":  # what a read-only or foreign directory answers
+        out.mkdir()
+
+        def denied(*args, **kwargs):
+            raise PermissionError(13, "Permission denied")
+
+        monkeypatch.setattr(tempfile, "mkstemp", denied)
+    if case == "chmod":
+        if os.geteuid() == 0:
+            pytest.skip("root writes into read-only directories")
+        out.mkdir()
+        out.chmod(0o500)
+    try:
+        assert cli.main(["--out", str(out)]) == 2
+    finally:
+        if out.is_dir():
+            out.chmod(0o700)
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: ") and str(out) in err, err
+
+
+def test_results_are_kept_per_scenario_on_crash_and_full_disk(tmp_path: Path, monkeypatch, capsys):
+    """After each scenario metrics.json and report.md hold what is finished, written atomically:
+    a later scenario that crashes, or a disk that fills up, leaves them whole."""
+    import errno
+
+    monkeypatch.setattr(cli, "SCENARIOS", {"one": lambda *a, **k: _result("one", 0.0, 1.0)})
+
+    def crashing(out, progress=None, horizon=1.0):
+        raise RuntimeError("boom")
+
+    monkeypatch.setitem(cli.SCENARIOS, "two", crashing)
+    with pytest.raises(RuntimeError, match="boom"):
+        cli.main(["--out", str(tmp_path / "crash")])
+    assert set(json.loads((tmp_path / "crash" / "metrics.json").read_text())) == {"one"}
+    assert "| one |" in (tmp_path / "crash" / "report.md").read_text()
+
+    full = {"now": False}
+    real_write = Path.write_text
+
+    def write_text(self, text, *args, **kwargs):
+        if full["now"]:
+            real_write(self, text[: len(text) // 2], *args, **kwargs)
+            raise OSError(errno.ENOSPC, "No space left on device", str(self))
+        return real_write(self, text, *args, **kwargs)
+
+    def filling(out, progress=None, horizon=1.0):
+        full["now"] = True
+        return _result("two", 0.0, 1.0)
+
+    monkeypatch.setitem(cli.SCENARIOS, "two", filling)
+    monkeypatch.setattr(Path, "write_text", write_text)
+    out = tmp_path / "full"
+    assert cli.main(["--out", str(out)]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(err) == 1 and err[0].startswith("error: ") and "No space left" in err[0], err
+    monkeypatch.setattr(Path, "write_text", real_write)
+    assert set(json.loads((out / "metrics.json").read_text())) == {"one"}
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "report.md"]  # no temp files
+
+
+def test_a_metric_that_compared_nothing_fails(tmp_path: Path, capsys) -> None:
+    """A window with fewer than two samples after t = 0 cannot fail, so it does not pass: today
+    a tiny horizon printed [ok] with a value such as 6.75e-07."""
+    assert not scenarios.Metric(1e-9, 1e-3, "x", compared=1).ok
+    assert not scenarios.Metric(1e-9, 1e-3, "x", compared=0).ok
+    assert scenarios.Metric(1e-9, 1e-3, "x", compared=2).ok
+    assert scenarios.Metric(1e-9, 1e-3, "x").ok  # not a sampled comparison
+    assert cli.main(["--out", str(tmp_path), "--scenario", "fig10", "--horizon", "0.0005"]) == 1
+    out = capsys.readouterr().out
+    assert "[FAIL] fig10" in out and "nothing compared (1 sample(s) after t = 0)" in out
+    assert "t <= 0.05" in out
+    entry = json.loads((tmp_path / "metrics.json").read_text())["fig10"]["metrics"]
+    assert entry["mujoco_vs_reference"]["ok"] is False
+    assert entry["mujoco_vs_reference"]["compared"] == 1
+    assert "nothing compared" in (tmp_path / "report.md").read_text()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,18 +13,34 @@ import numpy as np
 from comparisons.inputs import Input
 from mjcf import builder
 
+#: A comparison over fewer samples than this (after the common initial state) compared nothing.
+MIN_COMPARED = 2
+
 
 @dataclass
 class Metric:
-    """A measured number and the bound it must meet (value <= tolerance)."""
+    """A measured number and the bound it must meet (value <= tolerance).
+
+    ``compared``: for a comparison of two runs, how many samples it compared after t = 0 (where
+    both start from the same state by construction, so a sample there cannot differ); fewer than
+    :data:`MIN_COMPARED` fails as "nothing compared", whatever the value. None: not a sampled
+    comparison.
+    """
 
     value: float
     tolerance: float
     description: str
+    compared: int | None = None
+
+    @property
+    def nothing_compared(self) -> bool:
+        return self.compared is not None and self.compared < MIN_COMPARED
 
     @property
     def ok(self) -> bool:
-        return bool(np.isfinite(self.value) and self.value <= self.tolerance)
+        return bool(
+            not self.nothing_compared and np.isfinite(self.value) and self.value <= self.tolerance
+        )
 
 
 @dataclass
@@ -68,11 +86,41 @@ def config_parameters(
     }
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: Files get the mode a plain open() would give them (mkstemp makes them 0600).
+_FILE_MODE = 0o666 & ~_umask()
+
+
+def replace_atomically(path: Path, write: Callable[[Path], None]) -> Path:
+    """Run ``write(tmp)`` on a temporary file in `path`'s folder, then ``os.replace`` it onto
+    `path`: `path` is either its old content or the whole new one, never a partial file (a crash
+    or a full disk leaves the old file and no temporary one)."""
+    path = Path(path)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        write(tmp)
+        os.chmod(tmp, _FILE_MODE)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
 def save_figure(fig, path: Path) -> Path:
-    """Write `fig` to `path` (and close it)."""
+    """Write `fig` to `path` as PNG, atomically (and close it)."""
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        replace_atomically(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    finally:
+        plt.close(fig)
     return path

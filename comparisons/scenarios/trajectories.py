@@ -7,6 +7,7 @@ with ``horizon``; a run stops at contact).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,13 +81,26 @@ def max_position_error(tr: Trajectories, t_max: float) -> float:
     return float(np.abs(tr.mujoco.centres[:n, :, :dim][mask] - tr.reference.p[:n][mask]).max())
 
 
+def compared_samples(tr: Trajectories, until: float) -> int:
+    """How many samples both runs have with 0 < t <= `until` (t = 0 is their common start)."""
+    n = min(len(tr.reference.t), len(tr.mujoco.t))
+    t = tr.mujoco.t[:n]
+    return int(np.count_nonzero((t > t[0]) & (t <= until + 1e-9)))
+
+
+def _window(until: float) -> str:
+    return f"{until:.0f}" if until >= 10 else f"{until:.3g}"
+
+
 def position_metric(tr: Trajectories, t_max: float, tolerance: float) -> Metric:
-    """MuJoCo vs reference max position error up to `t_max`, labelled with the window compared."""
+    """MuJoCo vs reference max position error up to `t_max`, labelled with the window compared
+    (fails as "nothing compared" with fewer than two samples after t = 0)."""
     until = compared_until(tr, t_max)
     return Metric(
         max_position_error(tr, until),
         tolerance,
-        f"MuJoCo vs reference: max position error, t <= {until:.0f}",
+        f"MuJoCo vs reference: max position error, t <= {_window(until)}",
+        compared=compared_samples(tr, until),
     )
 
 
@@ -100,6 +114,8 @@ def separation_error(tr: Trajectories, d_min: float) -> tuple[float, float]:
     n = min(len(d_ref), len(d_avg))
     below = np.flatnonzero(d_ref[:n] < d_min)
     end = below[0] if below.size else n
+    if end == 0:
+        return math.nan, float(tr.reference.t[0])
     return float(np.abs(d_avg[:end] - d_ref[:end]).max()), float(tr.reference.t[end - 1])
 
 
@@ -199,7 +215,9 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
             "averaged_vs_reference": Metric(
                 avg_error,
                 0.25,
-                f"averaged vs reference: max separation error while d >= 6 (t <= {avg_until:.0f})",
+                "averaged vs reference: max separation error while d >= 6 "
+                f"(t <= {_window(avg_until)})",
+                compared=compared_samples(tr, avg_until),
             ),
         },
         figure=save_figure(fig, out / "fig2.png"),
