@@ -112,6 +112,25 @@ def test_each_evaluation_is_the_exact_coupled_acceleration(name: str, integrator
         assert np.abs(tau).max() > 1e-3  # the fluid is doing something
 
 
+@pytest.mark.parametrize("gravity", [(0.0, 0.0, -9.81), (-3.0, 1.5, 0.0)])
+def test_gravity_along_and_across_the_sliders_is_part_of_the_coupled_solve(gravity) -> None:
+    """With slide joints only, MuJoCo's bias force is gravity's alone; the exact solve must
+    see it whenever gravity is on (the shipped models have none)."""
+    model = MODELS["three_spheres"]("euler")
+    model.opt.gravity[:] = gravity
+    data = mujoco.MjData(model)
+    random_state(model, data, np.random.default_rng(5))
+    mujoco.mj_forward(model, data)
+    assert np.abs(data.qfrc_bias).max() > 0 or gravity[0] == gravity[1] == 0.0
+    A_q, G_q = generalized_terms(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    f = data.qfrc_smooth - data.qfrc_fluid
+    expected = np.linalg.solve(M + euler_damping(model) + A_q, f + G_q)
+    applied = integrator_acceleration(model, data)
+    np.testing.assert_allclose(applied, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+
+
 def test_a_control_callback_is_part_of_the_coupled_solve() -> None:
     """Controls set by mjcb_control (as comparisons.mujoco_rollout does) enter f exactly."""
     model = MODELS["line"]("rk4")

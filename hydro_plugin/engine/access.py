@@ -32,6 +32,7 @@ FULLPHYSICS = I.FULLPHYSICS
     I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
 BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 OBJ_JOINT = int(mujoco.mjtObj.mjOBJ_JOINT)
+DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 (D_QPOS, D_QVEL, D_ACT, D_CTRL, D_APPLIED, D_XFRC, D_XIPOS, D_GEOM_XPOS, D_PASSIVE, D_FLUID,
  D_ACTUATOR, D_PLUGIN_DATA, D_SMOOTH, D_CONSTRAINT) = range(
     I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip

@@ -71,6 +71,18 @@ def _effective_inertia(m, d, buf, h, M, euler):
 
 
 @njit(**x.JIT)
+def _bias_is_zero(ma, h):
+    """Whether MuJoCo's bias force (mj_rne without acceleration) is exactly zero: with slide
+    joints only there are no velocity-product terms, and gravity is off or zero."""
+    if h[I.H_SLIDEONLY] == 0:
+        return False
+    if x.i32(ma + h[x.M_DISABLE]) & x.DSBL_GRAVITY:
+        return True
+    gravity = x.f64s(ma + h[I.H_GRAVITY], 3)
+    return gravity[0] == 0.0 and gravity[1] == 0.0 and gravity[2] == 0.0
+
+
+@njit(**x.JIT)
 def _evaluate(m, d, buf, h):
     """The fluid force of one evaluation (steps 1-4 of the module docstring)."""
     ma = capi.address_of(m)
@@ -121,11 +133,13 @@ def _evaluate(m, d, buf, h):
         for k in range(3):
             P[3 * s + k] = x.f64(centre + 8 * k)
         radii[s] = x.f64(geom_size + 24 * geoms[s])
-        row = J[3 * s : 3 * s + 3]
-        capi.call_jac(
-            h[x.F_JAC], m, d, capi.voidptr(row.ctypes.data), capi.voidptr(0),
-            capi.voidptr(centre), np.int32(bodies[s]),
-        )  # fmt: skip
+        if h[I.H_JREADY] == 0 or h[I.H_CONSTJ] == 0:
+            row = J[3 * s : 3 * s + 3]
+            capi.call_jac(
+                h[x.F_JAC], m, d, capi.voidptr(row.ctypes.data), capi.voidptr(0),
+                capi.voidptr(centre), np.int32(bodies[s]),
+            )  # fmt: skip
+    h[I.H_JREADY] = 1
     for r in range(3 * n):
         acc = 0.0
         for a in range(nv):
@@ -154,7 +168,10 @@ def _evaluate(m, d, buf, h):
         x.fail(d, buf, h, nq + nv + bad)
         return
     capi.call_generic(h[x.F_ACT], m, d)
-    capi.call_rne(h[x.F_RNE], m, d, np.int32(0), capi.voidptr(bias.ctypes.data))
+    if _bias_is_zero(ma, h):
+        bias[:] = 0.0
+    else:
+        capi.call_rne(h[x.F_RNE], m, d, np.int32(0), capi.voidptr(bias.ctypes.data))
     passive = x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)
     actuator = x.f64s(x.i64(da + h[x.D_ACTUATOR]), nv)
     applied = x.f64s(x.i64(da + h[x.D_APPLIED]), nv)

@@ -34,6 +34,11 @@ MSG_WIDTH = 256  # bytes per message row (32 words)
 # header words (int64)
 H_MAGIC, H_STATUS, H_N, H_NV, H_NQ, H_NU, H_NBODY, H_VARIANT = range(8)
 H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = range(8, 16)
+# H_SLIDEONLY: every joint is a slide joint, so the bias force is gravity's alone (zero without
+# gravity) and mj_rne can be skipped; H_GRAVITY: byte offset of mjModel.opt.gravity;
+# H_CONSTJ: the centre Jacobian is constant (translation-only chains, which the declaration
+# requires); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
+H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY = 34, 35, 36, 37
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's (16 words at most)
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
 H_DATA = 40  # offsets of layout.DATA_ARRAYS, then of mjData.time and mjData.warning
@@ -47,7 +52,7 @@ SECTIONS = (
     "snap_xfrc", "snap_state", "snap_time", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
-assert H_CONTROL < H_DATA and H_WARNING < H_MODEL, "instance header fields overlap"
+assert H_CONTROL < H_SLIDEONLY and H_JREADY < H_DATA and H_WARNING < H_MODEL, "header overlap"
 assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_SECTION
 S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
 
@@ -188,6 +193,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_NSTATE] = nstate
     ints[H_NA] = na
     ints[H_FULLSNAP] = int(full)
+    jnt_type = view.array("jnt_type", m.njnt)
+    slide = int(mujoco.mjtJoint.mjJNT_SLIDE)
+    ints[H_SLIDEONLY] = int(bool(np.all(jnt_type == slide)) and m.nflex == 0 and m.ntendon == 0)
+    ints[H_GRAVITY] = layout.offset("mjModel", "opt.gravity")
+    ints[H_CONSTJ] = 1  # declaration.py admits translation-only chains only
     ints[H_NMSG_ENTITY] = len(entity)
     ints[H_FUNC:H_CONTROL] = [capi.address(f) for f in capi.FUNCTIONS]
     ints[H_CONTROL] = capi.global_address("mjcb_control")
