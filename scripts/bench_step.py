@@ -103,27 +103,28 @@ def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
     models = {"fluid": spec.compile(), "bare": builder.remove_fluid(spec.copy()).compile()}
     rows = [
         "",
-        f"threaded mujoco.rollout, damped line_compliant, {nbatch} rollouts x {nstep} steps "
-        f"(median of {repeats} s; {os.cpu_count()} CPUs)",
+        f"threaded mujoco.rollout (persistent pool), damped line_compliant, {nbatch} rollouts x "
+        f"{nstep} steps ({repeats} repeats; median and fastest; {os.cpu_count()} CPUs)",
         "",
-        "| variant | 1 thread s | 2 threads s | speed-up |",
-        "|---|---|---|---|",
+        "| variant | 1 thread s | 2 threads s | speed-up | (fastest) |",
+        "|---|---|---|---|---|",
     ]
     for key, model in models.items():
         initial = initial_states(model, nbatch)
         control = np.full((nbatch, nstep, model.nu), 0.2)
-        seconds = {}
+        seconds, fastest = {}, {}
         for nthread in (1, 2):
             datas = [mujoco.MjData(model) for _ in range(nthread)]
-            rollout.rollout(model, datas, initial[:1], control[:1, :10])
+            rollout.rollout(model, datas, initial[:2], control[:2, :10], persistent_pool=True)
             runs = []
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                rollout.rollout(model, datas, initial, control)
+                rollout.rollout(model, datas, initial, control, persistent_pool=True)
                 runs.append(time.perf_counter() - t0)
-            seconds[nthread] = statistics.median(runs)
+            seconds[nthread], fastest[nthread] = statistics.median(runs), min(runs)
         rows.append(
-            f"| {key} | {seconds[1]:.3f} | {seconds[2]:.3f} | {seconds[1] / seconds[2]:.2f} |"
+            f"| {key} | {seconds[1]:.3f} | {seconds[2]:.3f} | {seconds[1] / seconds[2]:.2f} | "
+            f"{fastest[1] / fastest[2]:.2f} |"
         )
     return rows
 
@@ -166,7 +167,7 @@ def main() -> None:
     )
     rows = ["# Cost of the fluid plugin (scripts/bench_step.py)", "", machine, ""]
     rows += bench_steps(args.steps, args.repeats)
-    rows += bench_rollout(nbatch=16, nstep=2000, repeats=max(3, args.repeats // 3))
+    rows += bench_rollout(nbatch=32, nstep=4000, repeats=max(5, args.repeats // 2))
     rows += bench_batch(nsim=64, nstep=500, repeats=max(3, args.repeats // 3))
     text = "\n".join(rows) + "\n"
     print(text)
