@@ -281,12 +281,14 @@ def _step_start(m, d, buf, h):
         start_qvel[a] = qvel[a] - step * qacc[a]
     state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
     offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
+    # written unless within round-off of the snapshot (a non-finite state counts as written,
+    # so MuJoCo's own guard sees it in the redone step)
     for k in range(nq):
-        if abs(start_qpos[k] - state[offset + k]) > 1e-9 * (1.0 + abs(state[offset + k])):
+        if not abs(start_qpos[k] - state[offset + k]) <= 1e-9 * (1.0 + abs(state[offset + k])):
             return True
     for a in range(nv):
         v = state[offset + nq + a]
-        if abs(start_qvel[a] - v) > 1e-9 * (1.0 + abs(v)):
+        if not abs(start_qvel[a] - v) <= 1e-9 * (1.0 + abs(v)):
             return True
     return False
 
