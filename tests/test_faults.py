@@ -183,3 +183,35 @@ def test_switching_to_an_unsupported_integrator_is_refused_everywhere(
             m, [mujoco.MjData(m) for _ in range(2)], initial, np.zeros((3, 5, m.nu))
         )
         assert not np.isfinite(state[:, -1, 1:]).any()  # every trajectory ended in NaN
+
+
+def test_exceptions_from_a_python_control_callback_leak_no_mjdata_stack() -> None:
+    """The plugin calls the control callback inside its solve; an exception there unwinds the
+    step. 3000 of them (the old callback ran out of mjData stack after 15,630) leave the stack
+    empty and the data usable."""
+    m = model()
+    d = started(m)
+
+    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        raise RuntimeError("controller failed")
+
+    mujoco.set_mjcb_control(control)
+    try:
+        for _ in range(3000):
+            with pytest.raises(RuntimeError, match="controller failed"):
+                mujoco.mj_step(m, d)
+    finally:
+        mujoco.set_mjcb_control(None)
+    assert d.pstack == 0
+    mujoco.mj_step(m, d, 10)
+    assert np.isfinite(d.qpos).all()
+
+
+def test_clearing_mujocos_passive_callback_leaves_the_fluid_in_place() -> None:
+    m = model()
+    first, second = started(m), started(m)
+    mujoco.mj_step(m, first, NSTEP)
+    mujoco.set_mjcb_passive(None)
+    mujoco.mj_step(m, second, NSTEP)
+    np.testing.assert_array_equal(first.qpos, second.qpos)
+    assert np.abs(second.qfrc_fluid).max() > 0
