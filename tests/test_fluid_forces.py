@@ -86,6 +86,20 @@ def euler_damping(model: mujoco.MjModel) -> np.ndarray:
     return model.opt.timestep * np.diag(B)
 
 
+def assert_exact_coupled_acceleration(model: mujoco.MjModel, data: mujoco.MjData) -> tuple:
+    """The acceleration MuJoCo integrates after mj_forward solves (M_eff + A_q) q'' = f + G_q,
+    f every other smooth force (computed here from MuJoCo's own terms and the Python API).
+    Returns (A_q, G_q, q'')."""
+    A_q, G_q = generalized_terms(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    f = data.qfrc_smooth - data.qfrc_fluid
+    expected = np.linalg.solve(M + euler_damping(model) + A_q, f + G_q)
+    applied = integrator_acceleration(model, data)
+    np.testing.assert_allclose(applied, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+    return A_q, G_q, expected
+
+
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
 @pytest.mark.parametrize("name", list(MODELS))
 def test_each_evaluation_is_the_exact_coupled_acceleration(name: str, integrator: str) -> None:
@@ -98,15 +112,7 @@ def test_each_evaluation_is_the_exact_coupled_acceleration(name: str, integrator
         random_state(model, data, rng)
         mujoco.mj_forward(model, data)
         assert data.nefc == 0
-        A_q, G_q = generalized_terms(model, data)
-        M = np.zeros((model.nv, model.nv))
-        mujoco.mj_fullM(model, data, M)
-        f = data.qfrc_smooth - data.qfrc_fluid
-        expected = np.linalg.solve(M + euler_damping(model) + A_q, f + G_q)
-        applied = integrator_acceleration(model, data)
-        np.testing.assert_allclose(
-            applied, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max()
-        )
+        A_q, G_q, expected = assert_exact_coupled_acceleration(model, data)
         tau = G_q - A_q @ expected
         np.testing.assert_allclose(data.qfrc_fluid, tau, rtol=1e-10, atol=1e-12 * np.abs(tau).max())
         assert np.abs(tau).max() > 1e-3  # the fluid is doing something
@@ -122,13 +128,7 @@ def test_gravity_along_and_across_the_sliders_is_part_of_the_coupled_solve(gravi
     random_state(model, data, np.random.default_rng(5))
     mujoco.mj_forward(model, data)
     assert np.abs(data.qfrc_bias).max() > 0 or gravity[0] == gravity[1] == 0.0
-    A_q, G_q = generalized_terms(model, data)
-    M = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, M)
-    f = data.qfrc_smooth - data.qfrc_fluid
-    expected = np.linalg.solve(M + euler_damping(model) + A_q, f + G_q)
-    applied = integrator_acceleration(model, data)
-    np.testing.assert_allclose(applied, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+    assert_exact_coupled_acceleration(model, data)
 
 
 def test_a_control_callback_is_part_of_the_coupled_solve() -> None:

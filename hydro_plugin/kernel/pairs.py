@@ -26,6 +26,15 @@ MAX_OVERLAP_FRACTION = 0.25
 
 
 @kernel
+def separation(P, i, j):
+    """r = p_j - p_i (three numbers) and d = |r|, for spheres i and j of the centres P (3n)."""
+    r0 = P[3 * j] - P[3 * i]
+    r1 = P[3 * j + 1] - P[3 * i + 1]
+    r2 = P[3 * j + 2] - P[3 * i + 2]
+    return r0, r1, r2, np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+
+
+@kernel
 def deepest_overlap(radii, P):
     """Index (pairs (i, j), i < j, in order) of the first pair that overlaps by more than
     MAX_OVERLAP_FRACTION of its smaller radius, or -1."""
@@ -34,10 +43,7 @@ def deepest_overlap(radii, P):
     for i in range(n):
         for j in range(i + 1, n):
             p += 1
-            r0 = P[3 * j] - P[3 * i]
-            r1 = P[3 * j + 1] - P[3 * i + 1]
-            r2 = P[3 * j + 2] - P[3 * i + 2]
-            d = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+            d = separation(P, i, j)[3]
             if radii[i] + radii[j] - d > MAX_OVERLAP_FRACTION * min(radii[i], radii[j]):
                 return p
     return -1
@@ -60,10 +66,7 @@ def pair_terms(rho, variant, radii, P, V, A, g):
     for i in range(n):
         for j in range(i + 1, n):
             p += 1
-            r0 = P[3 * j] - P[3 * i]
-            r1 = P[3 * j + 1] - P[3 * i + 1]
-            r2 = P[3 * j + 2] - P[3 * i + 2]
-            d = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+            r0, r1, r2, d = separation(P, i, j)
             if not d > MIN_SEPARATION_FRACTION * (radii[i] + radii[j]):
                 return p
             e = (r0 / d, r1 / d, r2 / d)
