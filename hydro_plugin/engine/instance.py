@@ -12,7 +12,9 @@ exists and nothing is left when the mjData goes.
 
 An invalid declaration does not stop the mjData from being made (MuJoCo would only say "init
 failed"): the buffer then holds the message, which is warned about here and raised by the first
-force evaluation, and the Python API raises it before any step.
+force evaluation. For an XML file that is at compile time (MuJoCo's compiler runs a forward
+pass, so compiling fails with the message); a model edited after compiling warns when its data
+is made and raises at its first step; ``hydro_plugin.check`` raises before any step.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = 
 # H_CONSTJ: the centre Jacobian is constant (translation-only chains, which the declaration
 # requires); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
 H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY = 34, 35, 36, 37
-H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's (16 words at most)
+H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
 H_DATA = 40  # offsets of layout.DATA_ARRAYS, then of mjData.time and mjData.warning
 H_TIME = H_DATA + len(layout.DATA_ARRAYS)
