@@ -173,3 +173,27 @@ def fail(d, buf, h, row):
 @njit(**JIT)
 def generic(h, name_index):
     return h[I.H_NMSG_ENTITY] + name_index
+
+
+def _layout_key() -> int:
+    """A number that changes whenever the buffer layout or the constants compiled into the
+    plugin's functions change (header words, sections, messages, fields, C functions)."""
+    import zlib
+
+    parts = [
+        sorted((k, v) for k, v in vars(I).items() if k.startswith("H_") and isinstance(v, int)),
+        I.SECTIONS, I.GENERIC, layout.DATA_ARRAYS, layout.MODEL_ARRAYS, layout.MODEL_VALUES,
+        capi.FUNCTIONS, I.MSG_WIDTH,
+    ]  # fmt: skip
+    return zlib.crc32(repr(parts).encode())
+
+
+#: The layout key of this source; numba freezes it into every compiled function that reads it.
+LAYOUT_KEY = _layout_key()
+
+
+@njit(**JIT)
+def compiled_layout_key():
+    """LAYOUT_KEY as it was when this module's compiled code was made (it may come from numba's
+    on-disk cache, made from an older source)."""
+    return LAYOUT_KEY

@@ -366,3 +366,9 @@ def advance(m, d, instance):
     h[I.H_REDO] = 1
     capi.call_generic(h[x.F_STEP], m, d)
     h[I.H_REDO] = 0
+
+
+@njit(**x.JIT)
+def compiled_layout_key():
+    """access.LAYOUT_KEY as it was when this module's compiled code was made."""
+    return x.LAYOUT_KEY

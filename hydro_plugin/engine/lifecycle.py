@@ -7,7 +7,7 @@ copies, resets or frees an mjData is compiled, so no Python runs at teardown.
 from __future__ import annotations
 
 import numpy as np
-from numba import carray, cfunc, types
+from numba import carray, cfunc, njit, types
 
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
@@ -53,3 +53,9 @@ def destroy(d, instance):
 def nstate(m, instance):
     """mjpPlugin.nstate: the fluid has no state of its own (it is a function of q and q')."""
     return 0
+
+
+@njit(**x.JIT)
+def compiled_layout_key():
+    """access.LAYOUT_KEY as it was when this module's compiled code was made."""
+    return x.LAYOUT_KEY

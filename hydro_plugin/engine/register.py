@@ -63,6 +63,28 @@ def _check_struct() -> None:
         )
 
 
+def _check_cache(*modules) -> None:
+    """Refuse compiled code that numba loaded from an on-disk cache made from an older layout.
+
+    numba keys its cache on each function's own source file, so constants frozen from another
+    module (the buffer layout in instance.py) can be stale after that module changed. The
+    stale cache is cleared, and the error asks for a restart, which then recompiles."""
+    from hydro_plugin.engine import access
+
+    stale = [m.__name__ for m in modules if m.compiled_layout_key() != access.LAYOUT_KEY]
+    if not stale:
+        return
+    for module in modules:
+        for value in vars(module).values():
+            cache = getattr(value, "_cache", None)
+            if cache is not None and hasattr(cache, "flush"):
+                cache.flush()
+    raise RuntimeError(
+        f"the fluid plugin's compiled code in numba's cache is older than its layout "
+        f"({', '.join(stale)}); the cache has been cleared: restart Python to recompile"
+    )
+
+
 def jit_disabled() -> bool:
     """Whether numba runs as plain Python (NUMBA_DISABLE_JIT): no compiled plugin then."""
     return os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
@@ -79,8 +101,9 @@ def register() -> int:
         raise RuntimeError(
             "the fluid plugin is compiled with numba; it cannot register with NUMBA_DISABLE_JIT=1"
         )
-    from hydro_plugin.engine import capi, compute, instance, layout, lifecycle, pickling
+    from hydro_plugin.engine import access, capi, compute, instance, layout, lifecycle, pickling
 
+    _check_cache(access, compute, lifecycle)
     if "mjpPlugin" in layout.structs.STRUCTS:
         _check_struct()
     model = mujoco.MjModel.from_xml_string(
