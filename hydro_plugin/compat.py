@@ -36,24 +36,23 @@ class FluidHandle:
         return None
 
 
+def _deprecated(name: str, stacklevel: int) -> None:
+    warnings.warn(
+        f"hydro_plugin.{name} is no longer needed: the fluid is a MuJoCo engine plugin declared "
+        f"in the model; use hydro_plugin.check(model) to validate it",
+        DeprecationWarning,
+        stacklevel=stacklevel + 1,
+    )
+
+
 def install(model: mujoco.MjModel, implementation: str | None = None) -> FluidHandle:
     """Deprecated: check `model`'s fluid declaration and return a handle (nothing to install)."""
-    warnings.warn(
-        "hydro_plugin.install is no longer needed: the fluid is a MuJoCo engine plugin declared "
-        "in the model; use hydro_plugin.check(model) to validate it",
-        DeprecationWarning,
-        stacklevel=2,
-    )
+    _deprecated("install", stacklevel=2)
     return FluidHandle(check(model))
 
 
 @contextmanager
 def installed(model: mujoco.MjModel, implementation: str | None = None) -> Iterator[FluidHandle]:
     """Deprecated context-manager form of :func:`install`."""
-    warnings.warn(
-        "hydro_plugin.installed is no longer needed: the fluid is a MuJoCo engine plugin "
-        "declared in the model; use hydro_plugin.check(model) to validate it",
-        DeprecationWarning,
-        stacklevel=3,
-    )
+    _deprecated("installed", stacklevel=3)
     yield FluidHandle(check(model))

@@ -306,23 +306,26 @@ def compute(m, d, instance, capability):
 
 
 @njit(**x.JIT)
-def _inputs_changed(d, buf, h):
-    da = capi.address_of(d)
-    nu, nv, nbody = h[I.H_NU], h[I.H_NV], h[I.H_NBODY]
-    pairs = (
-        (x.f64s(x.i64(da + h[x.D_CTRL]), nu), x.section(buf, h, x.S_SNAP_CTRL, nu)),
-        (x.f64s(x.i64(da + h[x.D_APPLIED]), nv), x.section(buf, h, x.S_SNAP_APPLIED, nv)),
-    )
-    for now, then in pairs:
-        for k in range(now.shape[0]):
-            if now[k] != then[k]:
-                return True
-    now = x.f64s(x.i64(da + h[x.D_XFRC]), 6 * nbody)
-    then = x.section(buf, h, x.S_SNAP_XFRC, 6 * nbody)
+def _differs(now, then):
     for k in range(now.shape[0]):
         if now[k] != then[k]:
             return True
     return False
+
+
+@njit(**x.JIT)
+def _inputs_changed(d, buf, h):
+    """Whether ctrl, qfrc_applied or xfrc_applied differ from the last evaluation's snapshot."""
+    da = capi.address_of(d)
+    nu, nv, nbody = h[I.H_NU], h[I.H_NV], h[I.H_NBODY]
+    return (
+        _differs(x.f64s(x.i64(da + h[x.D_CTRL]), nu), x.section(buf, h, x.S_SNAP_CTRL, nu))
+        or _differs(x.f64s(x.i64(da + h[x.D_APPLIED]), nv), x.section(buf, h, x.S_SNAP_APPLIED, nv))
+        or _differs(
+            x.f64s(x.i64(da + h[x.D_XFRC]), 6 * nbody),
+            x.section(buf, h, x.S_SNAP_XFRC, 6 * nbody),
+        )
+    )
 
 
 @cfunc(types.void(types.voidptr, types.voidptr, types.int32), **x.JIT)

@@ -144,7 +144,7 @@ def _generic_messages(problem: str | None) -> list[str]:
 
 def _read(view: declaration.ModelView, instance: int):
     try:
-        fluid = declaration._read_instance(view, instance)
+        fluid = declaration.read(view.address, instance)
     except declaration.DeclarationError as exc:
         return None, str(exc)
     # integrator and sleep are checked at every evaluation (they may change after init)
