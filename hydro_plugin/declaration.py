@@ -11,16 +11,16 @@ from __future__ import annotations
 
 import ctypes
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 
 from hydro_plugin.engine import capi, layout
-from hydro_plugin.kernel import VARIANT_CODES, added_mass
+from hydro_plugin.kernel import VARIANT_CODES
 from mjcf import schema
 
-_SLIDE, _FREE = int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_FREE)
+_SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
 _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 SUPPORTED_INTEGRATORS = {
     int(mujoco.mjtIntegrator.mjINT_EULER): "Euler",
@@ -38,13 +38,16 @@ class LegacyDeclarationError(DeclarationError):
 
 @dataclass(frozen=True)
 class FluidSphere:
-    """One fluid sphere: its body, its sphere geom (whose size is R), R and shell mass m_i."""
+    """One fluid sphere: its body, its sphere geom (whose size is R), R, shell mass m_i, and the
+    mass of its ballast (the part of the isolated added mass that MuJoCo carries, see
+    :mod:`mjcf.schema`; the plugin adds the fluid inertia minus it)."""
 
     name: str
     body: int
     geom: int
     R: float
     shell_mass: float
+    ballast: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,10 @@ class FluidModel:
     @property
     def geoms(self) -> np.ndarray:
         return np.array([s.geom for s in self.spheres], dtype=np.int64)
+
+    @property
+    def ballasts(self) -> np.ndarray:
+        return np.array([s.ballast for s in self.spheres])
 
     @property
     def bodies(self) -> np.ndarray:
@@ -162,6 +169,12 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
             f"{label}: config 'variant' is {variant!r}; expected one of {schema.VARIANTS}"
         )
     bodymass = _config(view, instance, schema.BODYMASS, schema.DEFAULT_BODYMASS)
+    if bodymass == schema.LEGACY_BODYMASS:
+        raise LegacyDeclarationError(
+            f'{label}: bodymass="{schema.LEGACY_BODYMASS}" is an older convention; convert the '
+            f"file with `python -m hydro_plugin.upgrade FILE` (shell masses; the plugin now "
+            f"carries all of the fluid's inertia)"
+        )
     if bodymass not in schema.BODYMASS_CONVENTIONS:
         raise DeclarationError(
             f"{label}: config 'bodymass' is {bodymass!r}; expected one of "
@@ -173,11 +186,16 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
         raise DeclarationError(
             f'{label} tags no body: add <plugin instance="..."/> to each fluid sphere body'
         )
-    spheres = tuple(_read_sphere(view, int(b), rho) for b in tagged)
+    geomnum = view.array("body_geomnum", m.nbody)
+    spheres = [_read_sphere(view, int(b)) for b in tagged if geomnum[b] > 0]
+    for b in tagged:
+        if geomnum[b] == 0:
+            _add_ballast(view, int(b), spheres)
+    spheres = tuple(spheres)
     return FluidModel(instance=instance, rho=rho, variant=variant, spheres=spheres)
 
 
-def _read_sphere(view: ModelView, body: int, rho: float) -> FluidSphere:
+def _read_sphere(view: ModelView, body: int) -> FluidSphere:
     m = view.m
     name = view.name("body", body)
     geomadr = int(view.array("body_geomadr", m.nbody)[body])
@@ -196,54 +214,68 @@ def _read_sphere(view: ModelView, body: int, rho: float) -> FluidSphere:
         raise DeclarationError(
             f"fluid sphere '{name}': radius (geom size) must be positive, got {R}"
         )
-    pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)[geom]
-    if np.any(np.abs(pos) > 1e-12 * R):
+    mass = float(view.array("body_mass", m.nbody, ctypes.c_double)[body])
+    mocap = view.array("body_mocapid", m.nbody)
+    parent = view.array("body_parentid", m.nbody)
+    b = body
+    while b > 0:
+        if mocap[b] >= 0:
+            raise DeclarationError(
+                f"fluid sphere '{name}' moves with mocap body '{view.name('body', b)}'; the fluid "
+                f"needs its motion in the joint state (joints, or fixed to the world)"
+            )
+        b = int(parent[b])
+    return FluidSphere(name=name, body=body, geom=geom, R=R, shell_mass=mass)
+
+
+def _add_ballast(view: ModelView, body: int, spheres: list[FluidSphere]) -> None:
+    """Check tagged body `body` (no geoms) as the ballast of its parent sphere and record it."""
+    m = view.m
+    name = view.name("body", body)
+    parent = int(view.array("body_parentid", m.nbody)[body])
+    owner = [k for k, s in enumerate(spheres) if s.body == parent]
+    where = f"fluid ballast '{name}' (a tagged body without a sphere geom)"
+    if not owner:
+        raise DeclarationError(f"{where} must be a child of a fluid sphere body")
+    if view.array("body_jntnum", m.nbody)[body] != 0:
+        raise DeclarationError(f"{where} must be welded to its sphere (no joints)")
+    sphere = spheres[owner[0]]
+    inertia = view.array("body_inertia", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)[body]
+    if np.any(inertia != 0):
         raise DeclarationError(
-            f"fluid sphere '{name}': its sphere geom must be centred on the body origin, "
-            f"got pos {pos}"
+            f"{where} must be a point mass (diaginertia 0): the fluid adds no rotational inertia"
+        )
+    quat = view.array("body_quat", 4 * m.nbody, ctypes.c_double).reshape(-1, 4)[body]
+    pos = view.array("body_pos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)[body]
+    ipos = view.array("body_ipos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)[body]
+    centre = np.zeros(3)
+    mujoco.mju_rotVecQuat(centre, ipos, quat)
+    centre += pos
+    geom = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)[sphere.geom]
+    if np.any(np.abs(centre - geom) > 1e-9 * sphere.R):
+        raise DeclarationError(
+            f"{where} must sit at the centre of sphere '{sphere.name}' ({geom} in its body "
+            f"frame), got {centre}"
         )
     mass = float(view.array("body_mass", m.nbody, ctypes.c_double)[body])
-    isolated = added_mass(rho, R)
-    if mass - isolated < -1e-9 * isolated:
-        raise DeclarationError(
-            f"fluid sphere '{name}': body mass {mass:.9g} is below its isolated added mass "
-            f'(2/3) pi rho R^3 = {isolated:.9g}; with bodymass="shell+added" the body mass '
-            f"is the shell mass m_i plus that added mass"
-        )
-    _check_translational(view, name, body)
-    return FluidSphere(name=name, body=body, geom=geom, R=R, shell_mass=max(mass - isolated, 0.0))
+    spheres[owner[0]] = replace(sphere, ballast=sphere.ballast + mass)
 
 
-def _check_translational(view: ModelView, name: str, body: int) -> None:
+def translation_only(model: mujoco.MjModel | int, body: int) -> bool:
+    """Whether every joint between the world and `body` is a slide joint (then the centre
+    Jacobian of a sphere on `body` is constant)."""
+    view = ModelView(model if isinstance(model, int) else model._address)
     m = view.m
-    mocap = view.array("body_mocapid", m.nbody)
     parent = view.array("body_parentid", m.nbody)
     jntadr = view.array("body_jntadr", m.nbody)
     jntnum = view.array("body_jntnum", m.nbody)
     jtype = view.array("jnt_type", m.njnt)
-    if mocap[body] >= 0:
-        raise DeclarationError(f"fluid sphere '{name}' is a mocap body; it must move on joints")
-    moves, b = False, body
+    b = body
     while b > 0:
-        for j in range(int(jntadr[b]), int(jntadr[b] + jntnum[b])):
-            joint = view.name("jnt", j)
-            if int(jtype[j]) not in (_SLIDE, _FREE):
-                raise DeclarationError(
-                    f"fluid sphere '{name}' moves on joint '{joint}', which rotates it; the fluid "
-                    f"plugin needs translation-only joints (slide or free) between the world and "
-                    f"each sphere"
-                )
-            if int(jtype[j]) == _FREE and b != body:
-                raise DeclarationError(
-                    f"fluid sphere '{name}': free joint '{joint}' on an ancestor body would "
-                    f"rotate it"
-                )
-            moves = True
+        if any(int(jtype[j]) != _SLIDE for j in range(int(jntadr[b]), int(jntadr[b] + jntnum[b]))):
+            return False
         b = int(parent[b])
-    if not moves:
-        raise DeclarationError(
-            f"fluid sphere '{name}' has no translational joint (slide or free): it cannot move"
-        )
+    return True
 
 
 def unsupported(model: mujoco.MjModel | int) -> str | None:

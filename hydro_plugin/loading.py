@@ -1,8 +1,9 @@
 """Compiling MJCF with the fluid, old files included.
 
-:func:`load_model` compiles a file or an XML string. A file in the old ``<custom>`` form is
-converted with :func:`mjcf.upgrade.upgrade_xml` (with a warning that names the converter, so the
-file can be converted once for good); MuJoCo alone cannot see that form.
+:func:`load_model` compiles a file or an XML string. A file in an older form (the ``<custom>``
+declaration, which MuJoCo alone cannot see, or ``bodymass="shell+added"``, which the plugin
+refuses) is converted with :func:`mjcf.upgrade.upgrade_xml`, with a warning that names the
+converter, so the file can be converted once for good.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ def load_model(source: str | os.PathLike) -> mujoco.MjModel:
     if upgrade.is_legacy(text):
         where = f"'{path}'" if path is not None else "the XML text"
         warnings.warn(
-            f"{where} declares the fluid in the old <custom> form; converted on the fly. Convert "
+            f"{where} declares the fluid in an older form; converted on the fly. Convert "
             f"it once with `python -m hydro_plugin.upgrade {path or 'FILE'}` "
             f"(or hydro_plugin.upgrade_xml)",
             DeprecationWarning,

@@ -13,7 +13,7 @@ import numpy as np
 
 from hydro_plugin import declaration
 from hydro_plugin.declaration import DeclarationError, FluidModel
-from hydro_plugin.kernel import generalized, pair_terms
+from hydro_plugin.kernel import generalized, pair_terms, remove_ballast, velocity_product
 
 
 def fluid_of(model: mujoco.MjModel, fluid: FluidModel | None = None) -> FluidModel:
@@ -37,6 +37,7 @@ def _positions(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)
     mujoco.mj_crb(model, data)
+    mujoco.mj_comVel(model, data)
 
 
 def sphere_centres(fluid: FluidModel, data: mujoco.MjData) -> np.ndarray:
@@ -50,6 +51,18 @@ def centre_jacobian(model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidMode
     for i, s in enumerate(fluid.spheres):
         mujoco.mj_jac(model, data, J[3 * i : 3 * i + 3], None, data.geom_xpos[s.geom], s.body)
     return J
+
+
+def centre_bias_acceleration(
+    model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel
+) -> np.ndarray:
+    """c = J' q' (3n): the centres' acceleration at q'' = 0 (needs the velocities of `data`)."""
+    c = np.zeros(3 * len(fluid.spheres))
+    jacdot = np.zeros((3, model.nv))
+    for i, s in enumerate(fluid.spheres):
+        mujoco.mj_jacDot(model, data, jacdot, None, data.geom_xpos[s.geom], s.body)
+        c[3 * i : 3 * i + 3] = jacdot @ data.qvel
+    return c
 
 
 def check_separation(fluid: FluidModel, centres: np.ndarray) -> None:
@@ -68,7 +81,8 @@ def fluid_terms(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(J, V, A, g) at the state of `data`: centre Jacobian, sphere velocities (3n), the fluid
-    inertia A(P) beyond the isolated added masses (3n, 3n) and g = -(dA/dt) V + dT/dP (3n)."""
+    inertia that the plugin adds to MuJoCo's, A_0 + A(P) less the ballast (3n, 3n), and the
+    fluid's velocity force on the centres, g = -(dA/dt) V + dT/dP - A J' q' (3n)."""
     fluid = fluid_of(model, fluid)
     _positions(model, data)
     J = centre_jacobian(model, data, fluid)
@@ -83,6 +97,8 @@ def fluid_terms(
             f"fluid spheres '{fluid.spheres[i].name}' and '{fluid.spheres[j].name}' have "
             f"coincident centres; the line of centres is undefined"
         )
+    velocity_product(A, centre_bias_acceleration(model, data, fluid), g)
+    remove_ballast(fluid.ballasts, A)
     return J, V, A, g
 
 
@@ -146,8 +162,8 @@ def linear_momentum(
 ) -> np.ndarray:
     """Total linear momentum of shells, internal masses and fluid impulse, (3,).
 
-    Bodies (with the isolated added mass in each sphere's body mass) contribute sum m_b v_b;
-    the fluid adds its configuration-dependent impulse A(P) V, summed over the spheres.
+    Bodies (ballast included) contribute sum m_b v_b; the fluid adds the rest of its impulse,
+    (A_0 + A(P) - ballast) V, summed over the spheres.
     """
     _, V, A, _ = fluid_terms(model, data, fluid)
     mujoco.mj_comVel(model, data)

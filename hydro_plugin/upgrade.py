@@ -1,4 +1,4 @@
-"""Command line: convert MJCF files from the old ``<custom>`` fluid declaration to the plugin.
+"""Command line: convert MJCF files from older fluid declarations to the current plugin form.
 
     python -m hydro_plugin.upgrade OLD.xml            # prints the converted file
     python -m hydro_plugin.upgrade OLD.xml -o NEW.xml
@@ -19,10 +19,11 @@ from mjcf.upgrade import UpgradeError, upgrade_xml
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m hydro_plugin.upgrade",
-        description="Rewrite MJCF files that declare the fluid in <custom> (hydro/density, "
-        "hydro/spheres) into the coupled_spheres.fluid engine-plugin form, with the same physics.",
+        description="Rewrite MJCF files that declare the fluid in an older form (<custom> "
+        'hydro/density and hydro/spheres, or bodymass="shell+added") into the current '
+        'coupled_spheres.fluid form (bodymass="shell"), with the same physics.',
     )
-    parser.add_argument("files", nargs="+", type=Path, help="MJCF files in the old form")
+    parser.add_argument("files", nargs="+", type=Path, help="MJCF files in an older form")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("-o", "--output", type=Path, help="write the one converted file here")
     group.add_argument("--in-place", action="store_true", help="overwrite each file")

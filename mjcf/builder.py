@@ -1,8 +1,8 @@
 """Programmatic construction of the coupled-sphere MJCF models with `mujoco.MjSpec`.
 
 The four XML files beside this module are written by :func:`write_all` from the paper's
-parameters (``scripts/generate_mjcf.py``), so every derived number in them (the isolated added
-mass in each sphere's body mass, the servo gains) is computed here from rho and R, never typed.
+parameters (``scripts/generate_mjcf.py``), so every derived number in them (inertias, servo
+gains) is computed here, never typed.
 A test checks that the committed files equal what this module builds.
 
 MJCF convention for the fluid (names in :mod:`mjcf.schema`, read by :mod:`hydro_plugin`)
@@ -10,10 +10,12 @@ MJCF convention for the fluid (names in :mod:`mjcf.schema`, read by :mod:`hydro_
 The fluid is an instance of the engine plugin ``coupled_spheres.fluid`` (config: density,
 variant, bodymass); every fluid sphere body is tagged ``<plugin instance="fluid"/>``. Each tagged
 body holds exactly one sphere geom centred on the body origin; its ``size`` is the sphere radius R
-used both for contact and for the fluid. The body's mass is the shell mass m_i plus the isolated
-added mass (2/3) pi rho R^3 (``bodymass="shell+added"``). A sphere translates on slide joints (or
-a free joint); its internal mass is a child body on a slide joint. A third sphere joins the fluid
-by being such a body with the tag (:func:`add_fluid_sphere`).
+used both for contact and for the fluid. The body's mass is the shell mass m_i
+(``bodymass="shell"``; a massless shell is written as :data:`MIN_SHELL_MASS`). Each sphere body
+has a tagged child ``{sphere}_added_mass``, the ballast of :mod:`mjcf.schema`: a point mass
+(2/3) pi rho R^3 at the centre, so that MuJoCo's own solves see the isolated added mass. The paper's spheres translate on slide
+joints; their internal masses are child bodies on slide joints. A third sphere joins the fluid
+by being such a body with the tag (:func:`add_fluid_sphere`); spheres may sit on any joint.
 
 Joint naming: sphere i translates on ``x{i}`` (and ``y{i}``), its internal mass on ``xi{i}``
 (along inertial x) or ``eta{i}`` (along inertial y). Slide joints carry ``ref`` equal to the
@@ -43,9 +45,11 @@ from mjcf.config import (
 )
 from mjcf.fluid import declare_fluid, fluid_density, remove_fluid, tag_fluid_sphere
 from mjcf.paper import PAPER_MODELS, line, line_compliant, perpendicular, planar
+from mjcf.schema import BALLAST_SUFFIX, MIN_SHELL_MASS
 from mjcf.schema import isolated_added_mass as added_mass
 
 _AXIS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0)}
+
 
 _MASS_JOINT = {"x": "xi", "y": "eta"}
 
@@ -76,16 +80,17 @@ def build_spec(config: SystemConfig) -> mujoco.MjSpec:
     spec.worldbody.add_camera(name="top", pos=[0, 0, 2.2 * extent], quat=[1, 0, 0, 0])
 
     for i, s in enumerate(config.spheres, start=1):
-        total = s.m + added_mass(config.rho, s.R)
+        shell = max(s.m, MIN_SHELL_MASS)
         body = spec.worldbody.add_body(
             name=f"sphere{i}",
             pos=[s.position[0], s.position[1], 0.0],
-            mass=total,
+            mass=shell,
             ipos=[0.0, 0.0, 0.0],  # an unset ipos makes MjSpec.to_xml drop the <inertial>
-            inertia=[0.4 * total * s.R**2] * 3,
+            inertia=[0.4 * shell * s.R**2] * 3,
             explicitinertial=True,
         )
         tag_fluid_sphere(body)
+        add_ballast(body, config.rho, s.R)
         for axis in s.axes:
             coord = s.position[0] if axis == "x" else s.position[1]
             body.add_joint(
@@ -98,7 +103,7 @@ def build_spec(config: SystemConfig) -> mujoco.MjSpec:
             condim=1,
             rgba=[0.3, 0.5, 0.9, 0.35] if i % 2 else [0.9, 0.5, 0.3, 0.35],
         )
-        _add_internal_mass(spec, body, config, i - 1, total)
+        _add_internal_mass(spec, body, config, i - 1, s.m + added_mass(config.rho, s.R))
     return spec
 
 
@@ -132,7 +137,8 @@ def _add_internal_mass(
         rgba=[0.1, 0.1, 0.1, 1],
     )
     if s.mass.commanded:
-        # Reduced inertia of the mass against its own sphere, mu M / (mu + M).
+        # Reduced inertia of the mass against its own isolated sphere (shell and added mass
+        # M = m + (2/3) pi rho R^3): mu M / (mu + M).
         m_eff = mu * total / (mu + total)
         omega = config.servo_frequency
         kp = m_eff * omega**2
@@ -146,28 +152,44 @@ def _add_internal_mass(
         joint.damping = [s.mass.damping, 0.0, 0.0]
 
 
+def add_ballast(body: mujoco.MjsBody, rho: float, R: float) -> mujoco.MjsBody:
+    """Add to sphere `body` its ballast: a tagged point mass (2/3) pi rho R^3 at the centre (the
+    body origin, where the builder puts the sphere geom), with no rotational inertia."""
+    ballast = body.add_body(
+        name=f"{body.name}{BALLAST_SUFFIX}",
+        mass=added_mass(rho, R),
+        ipos=[0.0, 0.0, 0.0],
+        inertia=[0.0, 0.0, 0.0],
+        explicitinertial=True,
+    )
+    tag_fluid_sphere(ballast)
+    return ballast
+
+
 def add_fluid_sphere(
     spec: mujoco.MjSpec,
     name: str,
     R: float,
     position: tuple[float, float],
-    m: float = 0.0,
+    m: float,
     axes: tuple[str, ...] = ("x", "y"),
 ) -> mujoco.MjsBody:
-    """Add a sphere without internal mass to a built `spec` and declare it to the fluid.
+    """Add a sphere of shell mass m > 0, without internal mass, to a built `spec` and declare
+    it to the fluid.
 
-    Its body mass is m + (2/3) pi rho R^3 with the spec's own fluid density; it translates on
-    slide joints ``{axis}_{name}`` and is tagged with the fluid instance. (What this does is the
-    whole MJCF convention: a body, a sphere geom of size R, the mass, the tag.)
+    It translates on slide joints ``{axis}_{name}`` and is tagged with the fluid instance. (What
+    this does is the whole MJCF convention: a body of the shell's mass, a sphere geom of size R,
+    the tag, and the ballast.)
     """
     rho = fluid_density(spec)
-    total = m + added_mass(rho, R)
+    if not m > 0:
+        raise ValueError(f"sphere '{name}': shell mass m must be positive, got {m!r}")
     body = spec.worldbody.add_body(
         name=name,
         pos=[position[0], position[1], 0.0],
-        mass=total,
+        mass=m,
         ipos=[0.0, 0.0, 0.0],
-        inertia=[0.4 * total * R**2] * 3,
+        inertia=[0.4 * m * R**2] * 3,
         explicitinertial=True,
     )
     for axis in axes:
@@ -177,6 +199,7 @@ def add_fluid_sphere(
         )
     body.add_geom(name=f"shell_{name}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R, 0, 0], condim=1)
     tag_fluid_sphere(body)
+    add_ballast(body, rho, R)
     return body
 
 
@@ -191,16 +214,19 @@ _HEADER = """
   The fluid is the MuJoCo engine plugin coupled_spheres.fluid (registered when the
   coupled-spheres package is installed): its instance declares density (rho), variant ("paper"
   or "lamb") and bodymass; each fluid-sphere body is tagged with the instance and its sphere
-  geom's size is its radius R. Each sphere's body mass is its shell mass plus the isolated added
-  mass (2/3) pi rho R^3 (bodymass="shell+added").
+  geom's size is its radius R. Each sphere's body mass is its shell mass (bodymass="shell"; the
+  paper's massless shells are written as 1e-09, since MuJoCo refuses moving bodies without mass).
+  The tagged child body *_added_mass is ballast: a point mass (2/3) pi rho R^3 at the centre
+  that lets MuJoCo see the isolated added mass; the plugin subtracts it from the fluid inertia it
+  adds, so the physics depends on rho and R alone.
 """
 
 
 def to_xml(config: SystemConfig) -> str:
     """MJCF text of `config`, with inertias and servo gains at full double precision.
 
-    ``MjSpec.to_xml`` rounds numbers to six significant digits, which would put the body mass a
-    few parts per million off (2/3) pi rho R^3; the attributes derived here are rewritten exactly.
+    ``MjSpec.to_xml`` rounds numbers to six significant digits, which would put the last digits
+    of the inertias and servo gains off; the attributes derived here are written exactly.
     """
     spec = build_spec(config)
     root = ET.fromstring(spec.to_xml())
@@ -245,6 +271,7 @@ __all__: Sequence[str] = (
     "DEFAULT_TIMESTEP",
     "INTEGRATORS",
     "MASS_RADIUS_FRACTION",
+    "MIN_SHELL_MASS",
     "SERVO_DAMPING_RATIO",
     "SERVO_OMEGA_TIMES_TIMESTEP",
     "InternalMassConfig",
@@ -253,6 +280,7 @@ __all__: Sequence[str] = (
     "PAPER_MODELS",
     "build_spec",
     "build_model",
+    "add_ballast",
     "add_fluid_sphere",
     "declare_fluid",
     "remove_fluid",

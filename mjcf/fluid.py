@@ -42,8 +42,9 @@ def fluid_density(spec: mujoco.MjSpec, instance: str = schema.INSTANCE_NAME) -> 
 def remove_fluid(spec: mujoco.MjSpec) -> mujoco.MjSpec:
     """`spec` without its fluid: the plugin instances and body tags removed, masses kept.
 
-    What remains is the same mechanism in vacuum (its bodies still carry the isolated added
-    masses): the baseline against which the fluid's cost and effect are measured."""
+    What remains is the same mechanism in vacuum, its spheres still carrying their ballast (the
+    isolated added masses, see :mod:`mjcf.schema`): the baseline against which the fluid's cost
+    and effect are measured."""
     for body in spec.bodies:
         if body.plugin.active and body.plugin.plugin_name in ("", schema.PLUGIN_NAME):
             body.plugin.active = False

@@ -4,8 +4,11 @@
   The fluid is the MuJoCo engine plugin coupled_spheres.fluid (registered when the
   coupled-spheres package is installed): its instance declares density (rho), variant ("paper"
   or "lamb") and bodymass; each fluid-sphere body is tagged with the instance and its sphere
-  geom's size is its radius R. Each sphere's body mass is its shell mass plus the isolated added
-  mass (2/3) pi rho R^3 (bodymass="shell+added").
+  geom's size is its radius R. Each sphere's body mass is its shell mass (bodymass="shell"; the
+  paper's massless shells are written as 1e-09, since MuJoCo refuses moving bodies without mass).
+  The tagged child body *_added_mass is ballast: a point mass (2/3) pi rho R^3 at the centre
+  that lets MuJoCo see the isolated added mass; the plugin subtracts it from the fluid inertia it
+  adds, so the physics depends on rho and R alone.
 -->
   <compiler angle="radian" />
   <option timestep="0.0005" gravity="0 0 0" />
@@ -17,7 +20,7 @@
       <instance name="fluid">
         <config key="density" value="1.0" />
         <config key="variant" value="paper" />
-        <config key="bodymass" value="shell+added" />
+        <config key="bodymass" value="shell" />
       </instance>
     </plugin>
   </extension>
@@ -25,10 +28,14 @@
     <camera name="top" pos="0 0 22" />
     <light pos="0 0 30" />
     <body name="sphere1" pos="-4 0 0">
-      <inertial pos="0 0 0" mass="16.755160819145562" diaginertia="26.8082573106329 26.8082573106329 26.8082573106329" />
+      <inertial pos="0 0 0" mass="1e-09" diaginertia="1.6000000000000003e-09 1.6000000000000003e-09 1.6000000000000003e-09" />
       <joint name="x1" type="slide" ref="-4" axis="1 0 0" />
       <geom name="shell1" size="2" condim="1" rgba="0.3 0.5 0.9 0.35" />
       <plugin instance="fluid" />
+      <body name="sphere1_added_mass">
+        <inertial pos="0 0 0" mass="16.755160819145562" diaginertia="0.0 0.0 0.0" />
+        <plugin instance="fluid" />
+      </body>
       <body name="mass1">
         <inertial pos="0 0 0" mass="5.0" diaginertia="0.18 0.18 0.18" />
         <joint name="xi1" type="slide" range="-1.7 1.7" axis="1 0 0" />
@@ -36,10 +43,14 @@
       </body>
     </body>
     <body name="sphere2" pos="4 0 0">
-      <inertial pos="0 0 0" mass="16.755160819145562" diaginertia="26.8082573106329 26.8082573106329 26.8082573106329" />
+      <inertial pos="0 0 0" mass="1e-09" diaginertia="1.6000000000000003e-09 1.6000000000000003e-09 1.6000000000000003e-09" />
       <joint name="x2" type="slide" ref="4" axis="1 0 0" />
       <geom name="shell2" size="2" condim="1" rgba="0.9 0.5 0.3 0.35" />
       <plugin instance="fluid" />
+      <body name="sphere2_added_mass">
+        <inertial pos="0 0 0" mass="16.755160819145562" diaginertia="0.0 0.0 0.0" />
+        <plugin instance="fluid" />
+      </body>
       <body name="mass2">
         <inertial pos="0 0 0" mass="5.0" diaginertia="0.18 0.18 0.18" />
         <joint name="xi2" type="slide" stiffness="45" range="-1.7 1.7" axis="1 0 0" />

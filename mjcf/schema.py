@@ -8,16 +8,32 @@ sphere body with that instance::
         <instance name="fluid">
           <config key="density" value="1"/>          <!-- rho > 0 -->
           <config key="variant" value="paper"/>      <!-- coefficient variant -->
-          <config key="bodymass" value="shell+added"/>
+          <config key="bodymass" value="shell"/>
         </instance>
       </plugin>
     </extension>
     <body name="sphere1"> <plugin instance="fluid"/> ... </body>
 
-``bodymass`` states what a tagged body's MJCF mass is. ``shell+added`` (the only value so far):
-the shell mass m_i plus the isolated added mass (2/3) pi rho R^3, so that MuJoCo carries that
-constant inertia and the plugin adds the configuration-dependent rest. Files name it explicitly,
-so a later convention can never reinterpret an existing file.
+``bodymass`` states what a tagged body's MJCF mass is. ``shell`` (the only value read): the
+shell's physical mass m_i. The plugin determines all of the fluid's inertia from rho and R: the
+isolated added mass (2/3) pi rho R^3 (it acts at the sphere centre and translates only) and the
+configuration-dependent rest. Editing rho or R therefore never changes a shell mass.
+
+A tagged body *without* a sphere geom is the **ballast** of its parent sphere: a point mass at
+the sphere centre (no joint, no geom, zero rotational inertia) whose mass is the isolated added
+mass, written so that MuJoCo's own solve and its constraint solver see that inertia too (a light
+shell would otherwise leave MuJoCo's mass matrix nearly singular). The plugin subtracts the
+ballast's mass from the fluid inertia it adds, so the physics depends on rho and R alone, whatever
+the ballast holds::
+
+    <body name="sphere1"> <plugin instance="fluid"/> <geom size="2"/> ...
+      <body name="sphere1_added_mass"> <plugin instance="fluid"/>
+        <inertial pos="0 0 0" mass="16.755..." diaginertia="0 0 0"/> </body>
+
+Files written before this convention say ``shell+added`` (body mass m_i + (2/3) pi rho R^3); the
+plugin refuses them with a message naming the converter (:mod:`mjcf.upgrade`). MuJoCo refuses
+moving bodies without mass, so a massless shell (the paper's m_i = 0) is written as
+:data:`MIN_SHELL_MASS`.
 
 This module holds names only (no physics, no MuJoCo): :mod:`mjcf.builder` writes them,
 :mod:`hydro_plugin` reads them.
@@ -44,8 +60,18 @@ VARIANTS: tuple[str, ...] = ("paper", "lamb")
 DEFAULT_VARIANT = "paper"
 
 #: Body-mass conventions a file may declare (see the module docstring).
-BODYMASS_CONVENTIONS: tuple[str, ...] = ("shell+added",)
-DEFAULT_BODYMASS = "shell+added"
+BODYMASS_CONVENTIONS: tuple[str, ...] = ("shell",)
+DEFAULT_BODYMASS = "shell"
+#: The convention of files written before ``shell`` (body mass = shell + isolated added mass).
+LEGACY_BODYMASS = "shell+added"
+
+#: Body mass written for a massless shell (m_i = 0): MuJoCo refuses moving bodies without mass.
+#: 1e-9 is 5e-11 of a paper sphere's inertia with its fluid; the ballast keeps MuJoCo's mass
+#: matrix well conditioned.
+MIN_SHELL_MASS = 1e-9
+
+#: Name suffix of the ballast body the builder adds to a sphere body.
+BALLAST_SUFFIX = "_added_mass"
 
 #: The pre-plugin declaration in <custom> (read only by the converter, hydro_plugin.upgrade).
 LEGACY_DENSITY = "hydro/density"
@@ -55,7 +81,8 @@ LEGACY_SPHERES = "hydro/spheres"
 
 def isolated_added_mass(rho: float, R: float) -> float:
     """(2/3) pi rho R^3, the added mass of an isolated sphere (the d -> infinity limit of
-    M_i - m_i in Eq. 3): what ``bodymass="shell+added"`` puts in a sphere's body mass.
+    M_i - m_i in Eq. 3), which the plugin adds at each sphere centre (and which the legacy
+    ``bodymass="shell+added"`` files put in a sphere's body mass).
 
     Plain arithmetic, so the physics kernel compiles this very function
     (:func:`hydro_plugin.kernel.added_mass`)."""

@@ -1,11 +1,15 @@
-"""Convert MJCF files from the pre-plugin fluid declaration (``<custom>``) to the plugin form.
+"""Convert MJCF files from older fluid declarations to the current plugin form.
 
-The old form declared the fluid in ``<custom>`` (``hydro/density``, ``hydro/variant``,
-``hydro/spheres``), which only this package's Python callback could read. :func:`upgrade_xml`
-rewrites such a file into the engine-plugin form of :mod:`mjcf.schema` with the same physics: the
-same density, variant and spheres, and ``bodymass="shell+added"`` stated explicitly, because that
-is what the old files' body masses are. A later convention can therefore never reinterpret a
-converted file. Everything else in the file (numbers, comments, order) is kept as written.
+Two older forms exist, and in both a fluid sphere's body mass is its shell mass plus the isolated
+added mass (2/3) pi rho R^3:
+- the pre-plugin ``<custom>`` form (``hydro/density``, ``hydro/variant``, ``hydro/spheres``),
+  which only this package's Python callback could read;
+- the plugin form with ``bodymass="shell+added"``.
+:func:`upgrade_xml` rewrites either into the form of :mod:`mjcf.schema` with the same physics:
+the same density, variant and spheres, each sphere's ``<inertial>`` mass (and inertia, in
+proportion) reduced to the shell mass, the isolated added mass moved into a ballast body at the
+sphere centre (see :mod:`mjcf.schema`), and ``bodymass="shell"``. A massless shell becomes
+:data:`mjcf.schema.MIN_SHELL_MASS`. Everything else in the file is kept as written.
 """
 
 from __future__ import annotations
@@ -20,9 +24,79 @@ class UpgradeError(ValueError):
 
 
 def is_legacy(text: str) -> bool:
-    """Whether MJCF `text` declares the fluid in the old ``<custom>`` form."""
+    """Whether MJCF `text` declares the fluid in an older form (``<custom>``, or
+    ``bodymass="shell+added"``)."""
     root = _parse(text)
-    return _legacy_fields(root) is not None
+    return _legacy_fields(root) is not None or _legacy_instance(root) is not None
+
+
+def _legacy_instance(root: ET.Element) -> ET.Element | None:
+    """The fluid plugin's <instance> whose bodymass config is the legacy convention."""
+    for plugin in root.iter("plugin"):
+        if plugin.get("plugin") != schema.PLUGIN_NAME:
+            continue
+        for instance in plugin.iter("instance"):
+            for config in instance.iter("config"):
+                if (config.get("key"), config.get("value")) == (
+                    schema.BODYMASS, schema.LEGACY_BODYMASS
+                ):
+                    return instance
+    return None
+
+
+def _shell_masses(root: ET.Element, names: list[str], rho: float, instance: str) -> None:
+    """Reduce each named body's <inertial> mass by (2/3) pi rho R^3 (R: its sphere geom) and put
+    that mass into a ballast body at the sphere centre (so MuJoCo's inertia is unchanged)."""
+    bodies = {b.get("name"): b for b in root.iter("body")}
+    for name in names:
+        body = bodies[name]
+        inertial = body.find("inertial")
+        spheres = [g for g in body.findall("geom") if g.get("type", "sphere") == "sphere"]
+        if inertial is None or inertial.get("mass") is None or len(spheres) != 1:
+            raise UpgradeError(
+                f"fluid sphere body '{name}' has no <inertial mass=...> or not one sphere geom: "
+                f"set its mass to the shell mass by hand (body mass minus (2/3) pi rho R^3)"
+            )
+        total = float(inertial.get("mass"))
+        R = float(spheres[0].get("size", "0").split()[0])
+        added = schema.isolated_added_mass(rho, R)
+        shell = total - added
+        if shell < -1e-9 * total:
+            raise UpgradeError(
+                f"fluid sphere body '{name}': mass {total:g} is below its isolated added mass "
+                f"{schema.isolated_added_mass(rho, R):g}; the file was not valid"
+            )
+        shell = max(shell, schema.MIN_SHELL_MASS)
+        inertial.set("mass", repr(shell))
+        ballast = ET.Element("body", {"name": f"{name}{schema.BALLAST_SUFFIX}"})
+        ET.SubElement(
+            ballast, "inertial",
+            {"pos": spheres[0].get("pos", "0 0 0"), "mass": repr(added),
+             "diaginertia": "0 0 0"},
+        )  # fmt: skip
+        ET.SubElement(ballast, "plugin", {"instance": instance})
+        body.insert(list(body).index(inertial) + 1, ballast)
+        for key in ("diaginertia", "fullinertia"):
+            if inertial.get(key) is not None:
+                values = [float(v) * shell / total for v in inertial.get(key).split()]
+                inertial.set(key, " ".join(repr(v) for v in values))
+
+
+def _upgrade_instance(root: ET.Element, instance: ET.Element) -> str:
+    configs = {c.get("key"): c for c in instance.iter("config")}
+    if schema.DENSITY not in configs:
+        raise UpgradeError("the fluid instance has no density config")
+    rho = float(configs[schema.DENSITY].get("value"))
+    name = instance.get("name")
+    tagged = [
+        b.get("name")
+        for b in root.iter("body")
+        if any(p.get("instance") == name for p in b.findall("plugin"))
+    ]
+    _shell_masses(root, tagged, rho, name)
+    configs[schema.BODYMASS].set("value", schema.DEFAULT_BODYMASS)
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="unicode") + "\n"
 
 
 def _parse(text: str) -> ET.Element:
@@ -44,15 +118,21 @@ def _legacy_fields(root: ET.Element) -> dict[str, ET.Element] | None:
 
 
 def upgrade_xml(text: str, instance: str = schema.INSTANCE_NAME) -> str:
-    """MJCF `text` with its ``<custom>`` fluid declaration rewritten as the fluid plugin.
+    """MJCF `text` with its older fluid declaration rewritten in the current form.
 
-    Raises UpgradeError when `text` has no old declaration, already declares the plugin, or lists
-    a sphere body that is not in the file (one from an ``<include>``: convert that file too).
+    Raises UpgradeError when `text` has no older declaration, or lists a sphere body that is not
+    in the file (one from an ``<include>``: convert that file too) or whose mass is not an
+    ``<inertial>`` mass.
     """
     root = _parse(text)
     fields = _legacy_fields(root)
     if fields is None:
-        raise UpgradeError("no <custom> fluid declaration (hydro/density, hydro/spheres) found")
+        legacy = _legacy_instance(root)
+        if legacy is not None:
+            return _upgrade_instance(root, legacy)
+        raise UpgradeError(
+            'no older fluid declaration (<custom> hydro/density, or bodymass="shell+added") found'
+        )
     if any(p.get("plugin") == schema.PLUGIN_NAME for p in root.iter("plugin")):
         raise UpgradeError(f"the file already declares the {schema.PLUGIN_NAME} plugin")
     for required in (schema.LEGACY_DENSITY, schema.LEGACY_SPHERES):
@@ -74,6 +154,7 @@ def upgrade_xml(text: str, instance: str = schema.INSTANCE_NAME) -> str:
             f"file; if they come from an <include>, convert that file too or tag them by hand "
             f'with <plugin instance="{instance}"/>'
         )
+    _shell_masses(root, names, float(density[0]), instance)
     for name in names:
         tag = ET.Element("plugin", {"instance": instance})
         body = bodies[name]
@@ -112,7 +193,7 @@ def upgrade_xml(text: str, instance: str = schema.INSTANCE_NAME) -> str:
     for key, value in (
         (schema.DENSITY, density[0]),
         (schema.VARIANT, variant),
-        (schema.BODYMASS, "shell+added"),  # what every old file's body masses are
+        (schema.BODYMASS, schema.DEFAULT_BODYMASS),
     ):
         ET.SubElement(element, "config", {"key": key, "value": value})
     ET.indent(root, space="  ")

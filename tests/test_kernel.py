@@ -30,9 +30,20 @@ def terms(P, V, variant="paper", radii=RADII, rho=RHO):
 
 
 def energy(P, V, variant="paper", radii=RADII):
+    """The fluid's kinetic energy beyond the isolated added masses' (which test_isolated_* check)."""
     A, _ = terms(P, V, variant, radii)
+    n = np.asarray(P).shape[0]
+    A -= np.diag(np.repeat([kernel.added_mass(RHO, R) for R in radii[:n]], 3))
     V = np.asarray(V, float).ravel()
     return 0.5 * V @ A @ V
+
+
+def test_isolated_added_masses_are_the_far_field_inertia() -> None:
+    """Far apart, A is diag((2/3) pi rho R_i^3) on each sphere's three translations."""
+    P = np.array([[0.0, 0, 0], [1e5, 0, 0], [0, 1e5, 0]])
+    A, _ = terms(P, np.zeros((3, 3)))
+    iso = [2 / 3 * math.pi * RHO * R**3 for R in RADII]
+    np.testing.assert_allclose(A, np.diag(np.repeat(iso, 3)), rtol=0, atol=1e-12)
 
 
 def lamb_pair_energy(p1, p2, v1, v2, variant="paper", rho=RHO, Ra=R1, Rb=R2):
@@ -133,8 +144,7 @@ def test_energy_is_positive_definite_in_the_bodies_it_adds_to() -> None:
     for _ in range(20):
         P = np.array([[0.0, 0, 0], [R1 + R2 + rng.uniform(0, 3), 0, 0], [0, 6.0, 0]])
         A, _ = terms(P, np.zeros((3, 3)))
-        iso = np.repeat([kernel.added_mass(RHO, R) for R in RADII], 3)
-        assert np.linalg.eigvalsh(A + np.diag(iso)).min() > 0
+        assert np.linalg.eigvalsh(A).min() > 0
 
 
 def test_three_spheres_superpose_pairwise() -> None:

@@ -45,20 +45,42 @@ def test_a_converted_file_is_the_shipped_model(name: str) -> None:
     np.testing.assert_array_equal(trajectory(model, NSTEP), trajectory(shipped, NSTEP))
 
 
-def test_the_conversion_keeps_the_variant_and_the_numbers_as_written() -> None:
+def test_the_conversion_keeps_the_variant_and_moves_the_added_mass_out_of_the_shell() -> None:
     old = LEGACY["planar"].read_text().replace('data="paper"', 'data="lamb"')
-    old = old.replace('name="hydro/density" size="1" data="1"', 'name="hydro/density" data="2.5"')
+    old = old.replace('name="hydro/density" size="1" data="1"', 'name="hydro/density" data="0.5"')
     new = hydro_plugin.upgrade_xml(old)
     assert '<config key="variant" value="lamb" />' in new
-    assert '<config key="density" value="2.5" />' in new
-    assert '<config key="bodymass" value="shell+added" />' in new  # what old masses are
-    assert new.count('mass="16.755160819145562"') == old.count('mass="16.755160819145562"')
+    assert '<config key="density" value="0.5" />' in new
+    assert '<config key="bodymass" value="shell" />' in new
+    model = mujoco.MjModel.from_xml_string(new)
+    fluid = hydro_plugin.check(model)
+    added = 2 / 3 * np.pi * 0.5 * 2.0**3  # at rho = 0.5 the old body mass 16.755 was half shell
+    for sphere in fluid.spheres:
+        assert sphere.shell_mass == pytest.approx(16.755160819145562 - added, rel=1e-12)
+        assert sphere.ballast == pytest.approx(added, rel=1e-15)
+
+
+def test_an_old_file_whose_density_left_a_negative_shell_mass_is_refused() -> None:
+    """In the old convention a larger density silently ate the shell mass; now it is an error."""
+    old = LEGACY["planar"].read_text()
+    old = old.replace('name="hydro/density" size="1" data="1"', 'name="hydro/density" data="2.5"')
+    with pytest.raises(hydro_plugin.upgrade.UpgradeError, match="'sphere1'.*below its isolated"):
+        hydro_plugin.upgrade_xml(old)
+
+
+def test_a_plugin_file_in_the_shell_plus_added_convention_converts_to_the_shipped_model() -> None:
+    old = (DATA / "legacy_plugin_line.xml").read_text()
+    assert 'value="shell+added"' in old
+    with pytest.raises(ValueError, match="older convention.*python -m hydro_plugin.upgrade"):
+        mujoco.MjModel.from_xml_string(old)  # MuJoCo compiles with a forward pass
+    model = mujoco.MjModel.from_xml_string(hydro_plugin.upgrade_xml(old))
+    np.testing.assert_array_equal(trajectory(model, NSTEP), trajectory(mjcf.load("line"), NSTEP))
 
 
 @pytest.mark.parametrize(
     "text, message",
     [
-        (mjcf.path("line").read_text(), "no <custom> fluid declaration"),
+        (mjcf.path("line").read_text(), "no older fluid declaration"),
         (
             mjcf.path("line")
             .read_text()
@@ -120,7 +142,7 @@ def test_command_line_refuses_a_file_that_is_not_legacy(tmp_path: Path) -> None:
     out = tmp_path / "out.xml"
     proc = run_cli(str(mjcf.path("line")), "-o", str(out))
     assert proc.returncode == 1
-    assert "line.xml" in proc.stderr and "no <custom> fluid declaration" in proc.stderr
+    assert "line.xml" in proc.stderr and "no older fluid declaration" in proc.stderr
     assert not out.exists()
 
 

@@ -49,9 +49,11 @@ def test_paper_parameters_and_isolated_added_mass(name: str) -> None:
     mujoco.mj_kinematics(model, data)
     for i, sphere in enumerate(fluid.spheres):
         assert sphere.R == p["R"]
-        # body mass = shell mass + (2/3) pi rho R^3, the d -> infinity limit of M_i (Eq. 3)
-        assert model.body_mass[sphere.body] == pytest.approx(
-            p["m"] + 2.0 / 3.0 * math.pi * p["rho"] * p["R"] ** 3, rel=1e-15
+        # body mass = the shell mass (the paper's m = 0 written as MuJoCo's least mass), and
+        # the ballast = (2/3) pi rho R^3, the d -> infinity limit of M_i - m_i (Eq. 3)
+        assert model.body_mass[sphere.body] == max(p["m"], schema.MIN_SHELL_MASS)
+        assert sphere.ballast == pytest.approx(
+            2.0 / 3.0 * math.pi * p["rho"] * p["R"] ** 3, rel=1e-15
         )
         assert model.body_mass[model.body(f"mass{i + 1}").id] == p["mu"][i]
         np.testing.assert_allclose(data.xpos[sphere.body][:2], p["centres"][i])
@@ -113,7 +115,7 @@ def test_builder_makes_variants_without_templating() -> None:
     assert fluid.rho == 2.0
     np.testing.assert_allclose(fluid.radii, [1.5, 2.5])
     assert fluid.spheres[0].shell_mass == pytest.approx(1.0)
-    assert fluid.spheres[1].shell_mass == pytest.approx(0.0, abs=1e-12)
+    assert fluid.spheres[1].shell_mass == schema.MIN_SHELL_MASS  # m = 0: MuJoCo's least mass
     assert model.body_mass[model.body("mass2").id] == 6.0
     lamb = builder.build_model(builder.planar(variant="lamb"))
     assert hydro_plugin.read_fluid_model(lamb).variant == "lamb"
@@ -131,23 +133,25 @@ def test_servo_tracks_position_and_velocity() -> None:
 @pytest.mark.parametrize("name", mjcf.MODEL_NAMES)
 def test_shipped_files_declare_the_plugin_and_tag_the_spheres(name: str) -> None:
     """What MuJoCo alone sees: one instance of coupled_spheres.fluid, the two sphere bodies
-    tagged with it and nothing else, its config stating rho, the variant and the mass convention."""
+    and their ballast bodies tagged with it and nothing else, its config stating rho, the variant
+    and the mass convention."""
     model = mujoco.MjModel.from_xml_path(str(mjcf.path(name)))
     assert model.nplugin == 1
     tagged = [model.body(b).name for b in np.flatnonzero(model.body_plugin == 0)]
-    assert tagged == ["sphere1", "sphere2"]
+    assert tagged == ["sphere1", "sphere1_added_mass", "sphere2", "sphere2_added_mass"]
     root = ET.fromstring(mjcf.path(name).read_text())
     (plugin,) = root.find("extension").findall("plugin")
     assert plugin.get("plugin") == schema.PLUGIN_NAME
     config = {c.get("key"): c.get("value") for c in plugin.iter("config")}
-    assert config == {"density": "1.0", "variant": "paper", "bodymass": "shell+added"}
+    assert config == {"density": "1.0", "variant": "paper", "bodymass": "shell"}
     assert model.ntext == 0 and model.nnumeric == 0  # no old <custom> declaration left
 
 
 def test_add_fluid_sphere_uses_the_specs_own_density() -> None:
     spec = builder.build_spec(builder.line(rho=2.5))
     body = builder.add_fluid_sphere(spec, "extra", R=1.2, position=(0.0, 9.0), m=0.4)
-    assert body.mass == pytest.approx(0.4 + 2.0 / 3.0 * math.pi * 2.5 * 1.2**3, rel=1e-15)
+    assert body.mass == 0.4  # the shell's
     fluid = hydro_plugin.read_fluid_model(spec.compile())
     assert [s.name for s in fluid.spheres] == ["sphere1", "sphere2", "extra"]
-    assert fluid.spheres[2].shell_mass == pytest.approx(0.4, rel=1e-12)
+    assert fluid.spheres[2].shell_mass == 0.4
+    assert fluid.spheres[2].ballast == pytest.approx(2.0 / 3.0 * math.pi * 2.5 * 1.2**3, rel=1e-15)

@@ -37,24 +37,17 @@ BAD_FILES = {
     "text density": (edit(DENSITY, DENSITY.replace("1.0", "abc")), r"'density'.*'abc'"),
     "nan density": (edit(DENSITY, DENSITY.replace("1.0", "nan")), r"'density'.*'nan'"),
     "unknown variant": (edit('value="paper"', 'value="milne"'), r"'variant' is 'milne'"),
-    "unknown bodymass": (edit('value="shell+added"', 'value="shell"'), r"'bodymass' is 'shell'"),
-    "no tagged body": (edit('<plugin instance="fluid" />', "", 2), r"tags no body"),
+    "unknown bodymass": (edit('value="shell"', 'value="hull"'), r"'bodymass' is 'hull'"),
+    "legacy bodymass": (
+        edit('value="shell"', 'value="shell+added"'),
+        r'bodymass="shell\+added".*hydro_plugin.upgrade',
+    ),
+    "no tagged body": (edit('<plugin instance="fluid" />', "", 4), r"tags no body"),
     "no sphere geom": (
         edit('<geom name="shell2" size="2"', '<geom name="shell2" type="box" size="2 2 2"'),
         r"'sphere2' must hold exactly one sphere geom",
     ),
-    "rotating joint": (
-        edit('<joint name="x1" type="slide"', '<joint name="x1" type="hinge"'),
-        r"'sphere1' moves on joint 'x1', which rotates it",
-    ),
-    "mass below the added mass": (
-        edit('mass="16.755160819145562"', 'mass="16.7"'),
-        r"'sphere1': body mass 16.7 is below its isolated added mass",
-    ),
-    "off-centre geom": (
-        edit('<geom name="shell1" size="2"', '<geom name="shell1" size="2" pos="0.1 0 0"'),
-        r"'sphere1': its sphere geom must be centred",
-    ),
+    "mocap sphere": (edit('<body name="sphere1" pos="-4 0 0">', '<body name="sphere1" pos="-4 0 0" mocap="true">'), r"mocap"),
 }
 
 
@@ -79,9 +72,13 @@ def edited(change) -> mujoco.MjModel:
 
 
 EDITS = {
-    "body mass": (
-        lambda m: m.body_mass.__setitem__(m.body("sphere2").id, 1.0),
-        r"'sphere2': body mass 1 is below its isolated added mass",
+    "ballast inertia": (
+        lambda m: m.body_inertia.__setitem__(m.body("sphere2_added_mass").id, 1.0),
+        r"ballast 'sphere2_added_mass'.*must be a point mass",
+    ),
+    "ballast off centre": (
+        lambda m: m.body_pos.__setitem__(m.body("sphere1_added_mass").id, [0.5, 0, 0]),
+        r"ballast 'sphere1_added_mass'.*must sit at the centre of sphere 'sphere1'",
     ),
     "radius": (
         lambda m: m.geom_size.__setitem__((m.geom("shell1").id, 0), -2.0),
@@ -90,10 +87,6 @@ EDITS = {
     "geom type": (
         lambda m: m.geom_type.__setitem__(m.geom("shell2").id, mujoco.mjtGeom.mjGEOM_BOX),
         r"'sphere2' must hold exactly one sphere geom",
-    ),
-    "joint type": (
-        lambda m: m.jnt_type.__setitem__(m.joint("x1").id, mujoco.mjtJoint.mjJNT_HINGE),
-        r"'sphere1' moves on joint 'x1', which rotates it",
     ),
 }
 

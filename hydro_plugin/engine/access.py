@@ -28,7 +28,7 @@ DSBL_DAMPER = int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
 ENBL_SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 FULLPHYSICS = I.FULLPHYSICS
 (F_ACT, F_RNE, F_FULLM, F_APPLYFT, F_JAC, F_ERROR, F_GETSTATE, F_SETSTATE, F_STEP, F_FREE,
- F_WARNING, F_TLS, F_ACTDAMP, F_INTEGRATE_POS) = range(
+ F_WARNING, F_TLS, F_ACTDAMP, F_INTEGRATE_POS, F_JACDOT) = range(
     I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
 BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 OBJ_JOINT = int(mujoco.mjtObj.mjOBJ_JOINT)
@@ -44,10 +44,13 @@ S_A = I.S["A"]
 S_A_Q = I.S["A_q"]
 S_G_Q = I.S["G_q"]
 S_J = I.S["J"]
+S_JDOT = I.S["Jdot"]
+S_C = I.S["c"]
 S_M = I.S["M"]
 S_P = I.S["P"]
 S_V = I.S["V"]
 S_BIAS = I.S["bias"]
+S_BALLAST = I.S["ballast"]
 S_BODIES = I.S["bodies"]
 S_F = I.S["f"]
 S_G = I.S["g"]

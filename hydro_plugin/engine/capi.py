@@ -55,6 +55,7 @@ FUNCTIONS = (
     "_mjPRIVATE_setTlsLogHandler",
     "mj_actuatorDamping",  # damping a joint inherits from its actuator (implicit in Euler)
     "mj_integratePos",
+    "mj_jacDot",  # the centres' velocity-product acceleration J' q' (rotating chains)
 )
 
 

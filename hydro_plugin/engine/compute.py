@@ -3,8 +3,10 @@
 ``compute`` runs in MuJoCo's passive stage (``mj_passive``, inside ``mj_fwdVelocity``), before the
 controls are turned into actuator forces. It does the exact coupled solve of docs/design.md:
 
-1. sphere centres P (their geoms' ``geom_xpos``), the centre Jacobian J (``mj_jac``), V = J q';
-2. the kernel's A(P) and g, then A_q = J^T A J and G_q = J^T g;
+1. sphere centres P (their geoms' ``geom_xpos``), the centre Jacobian J (``mj_jac``), V = J q'
+   and, on rotating chains, the centres' velocity-product acceleration c = J' q' (``mj_jacDot``);
+2. the kernel's fluid inertia A = A_0 + A(P) and velocity force g - A c, less the ballast that
+   MuJoCo already carries (mjcf.schema), then A_q = J^T A J and G_q = J^T (g - A c);
 3. every other smooth force f as MuJoCo is about to sum it: the control callback,
    ``mj_fwdActuation``, ``mj_rne`` (bias), the passive forces summed so far, ``qfrc_applied``
    and ``xfrc_applied``;
@@ -41,6 +43,8 @@ from hydro_plugin.kernel import (
     deepest_overlap,
     generalized,
     pair_terms,
+    remove_ballast,
+    velocity_product,
 )
 
 
@@ -145,6 +149,19 @@ def _evaluate(m, d, buf, h):
         for a in range(nv):
             acc += J[r, a] * qvel[a]
         V[r] = acc
+    c = x.section(buf, h, x.S_C, 3 * n)
+    if h[I.H_CONSTJ] == 0:  # a rotating chain: the centres' velocity-product acceleration
+        Jdot = x.section(buf, h, x.S_JDOT, 3 * nv).reshape((3, nv))
+        for s in range(n):
+            capi.call_jac(
+                h[x.F_JACDOT], m, d, capi.voidptr(Jdot.ctypes.data), capi.voidptr(0),
+                capi.voidptr(geom_xpos_address + 24 * geoms[s]), np.int32(bodies[s]),
+            )  # fmt: skip
+            for k in range(3):
+                acc = 0.0
+                for a in range(nv):
+                    acc += Jdot[k, a] * qvel[a]
+                c[3 * s + k] = acc
 
     # 2. kernel: A(P), g, and their generalized forms
     npair = n * (n - 1) // 2
@@ -156,6 +173,9 @@ def _evaluate(m, d, buf, h):
     if status >= 0:
         x.fail(d, buf, h, nq + nv + nu + npair + status)
         return
+    if h[I.H_CONSTJ] == 0:
+        velocity_product(A, c, g)
+    remove_ballast(x.section(buf, h, x.S_BALLAST, n), A)
     generalized(J, A, g, A_q, G_q)
 
     # 3. every other smooth force

@@ -38,8 +38,8 @@ H_MAGIC, H_STATUS, H_N, H_NV, H_NQ, H_NU, H_NBODY, H_VARIANT = range(8)
 H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = range(8, 16)
 # H_SLIDEONLY: every joint is a slide joint, so the bias force is gravity's alone (zero without
 # gravity) and mj_rne can be skipped; H_GRAVITY: byte offset of mjModel.opt.gravity;
-# H_CONSTJ: the centre Jacobian is constant (translation-only chains, which the declaration
-# requires); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
+# H_CONSTJ: the centre Jacobian is constant (every sphere on a translation-only chain, so
+# J' q' = 0 too); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
 H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY = 34, 35, 36, 37
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
@@ -49,7 +49,7 @@ H_WARNING = H_TIME + 1
 H_MODEL = 64  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
 H_SECTION = 80  # word offsets of the sections below, in SECTIONS order
 SECTIONS = (
-    "geoms", "bodies", "rho", "radii", "P", "V", "g", "A", "J", "A_q", "M", "G_q", "bias", "f",
+    "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q", "M", "G_q", "bias", "f",
     "xfrc", "qacc", "tau", "poly", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied",
     "snap_xfrc", "snap_state", "snap_time", "messages",
 )  # fmt: skip
@@ -170,8 +170,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     entity = _entity_messages(view, fluid)
     messages = [encode(row) for row in entity + _generic_messages(problem)]
     sizes = {
-        "geoms": n, "bodies": n, "rho": 1, "radii": n, "P": 3 * n, "V": 3 * n, "g": 3 * n,
-        "A": 9 * n * n, "J": 3 * n * nv, "A_q": nv * nv, "M": nv * nv, "G_q": nv, "bias": nv,
+        "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n, "g": 3 * n,
+        "A": 9 * n * n, "J": 3 * n * nv, "Jdot": 3 * nv, "c": 3 * n, "A_q": nv * nv, "M": nv * nv, "G_q": nv, "bias": nv,
         "f": nv, "xfrc": nv, "qacc": nv, "tau": nv, "poly": mujoco.mjNPOLY, "recon_qpos": nq,
         "recon_qvel": nv, "snap_ctrl": nu, "snap_applied": nv,
         "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1,
@@ -199,7 +199,10 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     slide = int(mujoco.mjtJoint.mjJNT_SLIDE)
     ints[H_SLIDEONLY] = int(bool(np.all(jnt_type == slide)) and m.nflex == 0 and m.ntendon == 0)
     ints[H_GRAVITY] = layout.offset("mjModel", "opt.gravity")
-    ints[H_CONSTJ] = 1  # declaration.py admits translation-only chains only
+    ints[H_CONSTJ] = int(
+        fluid is not None
+        and all(declaration.translation_only(model_address, s.body) for s in fluid.spheres)
+    )
     ints[H_NMSG_ENTITY] = len(entity)
     ints[H_FUNC:H_CONTROL] = [capi.address(f) for f in capi.FUNCTIONS]
     ints[H_CONTROL] = capi.global_address("mjcb_control")
@@ -212,6 +215,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         ints[ints[S["geoms"]] : ints[S["geoms"]] + n] = fluid.geoms
         ints[ints[S["bodies"]] : ints[S["bodies"]] + n] = fluid.bodies
         floats[ints[S["rho"]]] = fluid.rho
+        floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
     rows = ints[ints[S["messages"]] :].view(np.uint8).reshape(len(messages), MSG_WIDTH)
     rows[:] = np.stack(messages)
     return address, problem

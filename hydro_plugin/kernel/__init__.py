@@ -24,8 +24,14 @@ from hydro_plugin.kernel.pairs import (
     MIN_SEPARATION_FRACTION,
     deepest_overlap,
     pair_terms,
+    remove_ballast,
 )
-from hydro_plugin.kernel.solve import cholesky_solve, coupled_solve, generalized
+from hydro_plugin.kernel.solve import (
+    cholesky_solve,
+    coupled_solve,
+    generalized,
+    velocity_product,
+)
 
 __all__ = [
     "LAMB",
@@ -46,5 +52,7 @@ __all__ = [
     "mean_force_y",
     "pair_blocks",
     "pair_terms",
+    "remove_ballast",
     "transverse_excess",
+    "velocity_product",
 ]

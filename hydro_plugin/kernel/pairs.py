@@ -1,7 +1,8 @@
 """The fluid inertia A(P) of n spheres and its velocity terms, pair by pair (Eqs. 3, 9, 11, 12).
 
 With sphere centres P and velocities V (each 3n, sphere s at [3s, 3s+3)), the fluid kinetic energy
-beyond the isolated added masses is T = 1/2 V.A(P) V, A a sum of pair blocks
+is T = 1/2 V.A(P) V: A is the isolated added masses A_0 = diag((2/3) pi rho R_s^3) (each acts at
+its sphere's centre) plus a sum of pair blocks
 (:func:`hydro_plugin.kernel.coefficients.pair_blocks`). Three or more spheres superpose pairwise.
 The Euler-Lagrange equations of T give the force the fluid exerts on the spheres,
 F = -A V' + g with g = -(dA/dt) V + dT/dP: :func:`pair_terms` returns A and g.
@@ -13,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydro_plugin.kernel.coefficients import pair_blocks
+from hydro_plugin.kernel.coefficients import added_mass, pair_blocks
 from hydro_plugin.kernel.jit import kernel
 
 #: Centre distances below this fraction of R_i + R_j are a broken state (no line of centres).
@@ -50,8 +51,18 @@ def deepest_overlap(radii, P):
 
 
 @kernel
+def remove_ballast(ballast, A):
+    """A <- A - diag(ballast) at each sphere centre: the part of the isolated added mass that
+    MuJoCo carries as a point mass welded at the centre (mjcf.schema); the velocity force is
+    unchanged, since A_0 is constant."""
+    for s in range(ballast.shape[0]):
+        for k in range(3):
+            A[3 * s + k, 3 * s + k] -= ballast[s]
+
+
+@kernel
 def pair_terms(rho, variant, radii, P, V, A, g):
-    """Fill A (3n, 3n) with A(P) and g (3n,) with -(dA/dt) V + dT/dP.
+    """Fill A (3n, 3n) with the fluid inertia A_0 + A(P) and g (3n,) with -(dA/dt) V + dT/dP.
 
     Returns -1, or the index (pairs (i, j), i < j, in order) of the first pair whose centres
     coincide. For each block B = phi I + psi e e^T and r' = v_j - v_i:
@@ -62,6 +73,10 @@ def pair_terms(rho, variant, radii, P, V, A, g):
     n = radii.shape[0]
     A[:, :] = 0.0
     g[:] = 0.0
+    for s in range(n):
+        isolated = added_mass(rho, radii[s])
+        for k in range(3):
+            A[3 * s + k, 3 * s + k] = isolated
     p = -1
     for i in range(n):
         for j in range(i + 1, n):

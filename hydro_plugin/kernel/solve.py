@@ -41,6 +41,20 @@ def generalized(J, A, g, A_q, G_q):
 
 
 @kernel
+def velocity_product(A, c, g):
+    """g <- g - A c: the fluid force of the centres' velocity-product acceleration c = J' q'.
+
+    The centres accelerate as J q'' + J' q'; the fluid's force on them is -A (J q'' + c) + g, so
+    with c folded into g the generalized force stays -A_q q'' + J^T g (zero c for slide chains)."""
+    m3 = c.shape[0]
+    for r in range(m3):
+        acc = 0.0
+        for s in range(m3):
+            acc += A[r, s] * c[s]
+        g[r] -= acc
+
+
+@kernel
 def cholesky_solve(H, x):
     """Solve H y = x in place (x <- y) for symmetric positive definite H, overwritten by its
     Cholesky factor (the diagonal holds the reciprocals). Returns False (x undefined) when H is
