@@ -81,8 +81,9 @@ def fluid_terms(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(J, V, A, g) at the state of `data`: centre Jacobian, sphere velocities (3n), the fluid
-    inertia that the plugin adds to MuJoCo's, A_0 + A(P) less the ballast (3n, 3n), and the
-    fluid's velocity force on the centres, g = -(dA/dt) V + dT/dP - A J' q' (3n)."""
+    inertia that the plugin adds to MuJoCo's, A = A_0 + A(P) less the ballast (3n, 3n), and the
+    fluid's velocity force on the centres, g = -(dA/dt) V + dT/dP - A J' q' (3n), with the
+    same A (MuJoCo's bias force already holds the ballast's -m_b J' q')."""
     fluid = fluid_of(model, fluid)
     _positions(model, data)
     J = centre_jacobian(model, data, fluid)
@@ -97,8 +98,10 @@ def fluid_terms(
             f"fluid spheres '{fluid.spheres[i].name}' and '{fluid.spheres[j].name}' have "
             f"coincident centres; the line of centres is undefined"
         )
-    velocity_product(A, centre_bias_acceleration(model, data, fluid), g)
+    # MuJoCo's own bias force carries the ballast's share of J' q' (the ballast is a body), so
+    # the velocity-product force is that of the inertia the plugin adds, the ballast removed
     remove_ballast(fluid.ballasts, A)
+    velocity_product(A, centre_bias_acceleration(model, data, fluid), g)
     return J, V, A, g
 
 
@@ -124,36 +127,112 @@ def generalized_inertia(
     return M + A_q
 
 
-def sphere_dofs(model: mujoco.MjModel, fluid: FluidModel | None = None) -> np.ndarray:
-    """Indices of the dofs that move a fluid sphere centre."""
+def sphere_dofs(
+    model: mujoco.MjModel, fluid: FluidModel | None = None, data: mujoco.MjData | None = None
+) -> np.ndarray:
+    """Indices of the dofs that move a fluid sphere centre: the nonzero columns of the centre
+    Jacobian J at the configuration of `data` (default: qpos0).
+
+    Any joint type: a slide or hinge whose motion carries a centre, the translations of a free
+    joint, and its rotations (or a ball joint's) only when a centre lies off their anchor; a
+    sphere turning about its own centre moves no fluid, so such dofs are not sphere dofs."""
     fluid = fluid_of(model, fluid)
-    data = mujoco.MjData(model)
-    _positions(model, data)
-    return np.flatnonzero(np.any(centre_jacobian(model, data, fluid) != 0, axis=0))
+    scratch = mujoco.MjData(model)
+    if data is not None:
+        scratch.qpos[:] = data.qpos
+    _positions(model, scratch)
+    J = centre_jacobian(model, scratch, fluid)
+    norms = np.linalg.norm(J, axis=0)
+    # round-off of a centre on its anchor (x_c - x_anchor ~ 1e-16 |x|) is not motion
+    floor = 1e-12 * max(1.0, float(np.abs(scratch.geom_xpos[fluid.geoms]).max(initial=0.0)))
+    return np.flatnonzero(norms > floor)
 
 
 def kinetic_energy(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> float:
-    """Kinetic energy of shells, internal masses and fluid: 1/2 q'.(M + A_q) q'."""
+    """Kinetic energy of shells, internal masses and fluid: 1/2 q'.(M + A_q) q' (Eqs. 3, 5, 9).
+
+    General for every joint type (q' is MuJoCo's qvel: angular velocities for ball and free
+    joints, nv entries)."""
     return 0.5 * float(data.qvel @ generalized_inertia(model, data, fluid) @ data.qvel)
 
 
+_SLIDE, _HINGE = int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE)
+_BALL, _FREE = int(mujoco.mjtJoint.mjJNT_BALL), int(mujoco.mjtJoint.mjJNT_FREE)
+
+
+def _polynomial_energy(a: float, b: float, c: float, x: float) -> float:
+    """U(x) = a x^2/2 + b x^3/3 + c x^4/4: the integral of MuJoCo's spring force magnitude
+    f(x) = a x + b x^2 + c x^3 (``jnt_stiffness``, ``jnt_stiffnesspoly``)."""
+    return a * x**2 / 2.0 + b * x**3 / 3.0 + c * x**4 / 4.0
+
+
+def _spring_reference(model: mujoco.MjModel, data: mujoco.MjData, j: int) -> np.ndarray:
+    """The spring's rest configuration of joint `j`: ``qpos_spring``, or the plastic reference
+    ``data.plastic`` of a joint with a spring yield (``jnt_plasticadr >= 0``)."""
+    width = {_SLIDE: 1, _HINGE: 1, _BALL: 4, _FREE: 7}[int(model.jnt_type[j])]
+    adr = int(model.jnt_qposadr[j])
+    reference = np.array(model.qpos_spring[adr : adr + width])
+    plastic = int(model.jnt_plasticadr[j]) if hasattr(model, "jnt_plasticadr") else -1
+    if plastic >= 0:
+        n = 4 if width == 4 else 1
+        reference[-n:] = data.plastic[plastic : plastic + n]
+    return reference
+
+
+def _rotation_vector(quat: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """The rotation r (3,) from `reference` to `quat` (axis times angle, |r| <= pi), MuJoCo's
+    ``mju_subQuat`` of the normalized joint quaternion: the ball spring's displacement."""
+    q = np.array(quat, dtype=float)
+    q /= np.linalg.norm(q)
+    r = np.zeros(3)
+    mujoco.mju_subQuat(r, q, np.asarray(reference, dtype=float))
+    return r
+
+
 def spring_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
-    """Potential energy of the linear joint springs, sum 1/2 k (q - q_spring)^2 (Eq. 7)."""
+    """Potential energy of the joint springs (Eq. 7 for the paper's slide springs), every joint
+    type, by MuJoCo's definition of its passive spring force.
+
+    Slide and hinge: ``U(x)``, ``x = q - q_spring``. Ball: ``U(|r|)``, ``r`` the rotation vector
+    from the spring's reference quaternion to the joint's (MuJoCo's spring torque is
+    ``-f(|r|) r/|r|``, whose potential this is). Free: ``U(|x - x_spring|)`` for the
+    translation plus ``U(|r|)`` for the rotation, with the joint's one stiffness. ``U`` is the
+    integral of the stiffness polynomial (:func:`_polynomial_energy`); a spring with a yield
+    threshold is measured from its current plastic reference. Zero when springs are disabled.
+    Tendon springs raise ValueError naming the tendon (not modelled here). Gravity's potential
+    is not included.
+    """
+    if model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_SPRING):
+        return 0.0
+    for t in np.flatnonzero(model.tendon_stiffness):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TENDON, int(t)) or f"#{t}"
+        raise ValueError(f"spring_energy does not model tendon springs (tendon '{name}')")
+    poly = model.jnt_stiffnesspoly.reshape(model.njnt, -1)
     energy = 0.0
-    for j in np.flatnonzero(model.jnt_stiffness):
-        if int(model.jnt_type[j]) not in (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE):
-            raise ValueError("spring_energy handles slide and hinge joint springs only")
-        adr = model.jnt_qposadr[j]
-        energy += 0.5 * model.jnt_stiffness[j] * (data.qpos[adr] - model.qpos_spring[adr]) ** 2
+    for j in range(model.njnt):
+        a, b, c = float(model.jnt_stiffness[j]), float(poly[j, 0]), float(poly[j, 1])
+        if a == b == c == 0.0:
+            continue
+        kind, adr = int(model.jnt_type[j]), int(model.jnt_qposadr[j])
+        reference = _spring_reference(model, data, j)
+        if kind in (_SLIDE, _HINGE):
+            energy += _polynomial_energy(a, b, c, float(data.qpos[adr] - reference[0]))
+            continue
+        if kind == _FREE:
+            dx = np.asarray(data.qpos[adr : adr + 3]) - reference[:3]
+            energy += _polynomial_energy(a, b, c, float(np.linalg.norm(dx)))
+            adr, reference = adr + 3, reference[3:]
+        r = _rotation_vector(data.qpos[adr : adr + 4], reference)
+        energy += _polynomial_energy(a, b, c, float(np.linalg.norm(r)))
     return float(energy)
 
 
 def total_energy(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> float:
-    """Kinetic (bodies and fluid) plus spring energy."""
+    """Kinetic (bodies and fluid) plus spring energy (not gravity's potential)."""
     return kinetic_energy(model, data, fluid) + spring_energy(model, data)
 
 
@@ -162,29 +241,66 @@ def linear_momentum(
 ) -> np.ndarray:
     """Total linear momentum of shells, internal masses and fluid impulse, (3,).
 
-    Bodies (ballast included) contribute sum m_b v_b; the fluid adds the rest of its impulse,
-    (A_0 + A(P) - ballast) V, summed over the spheres.
+    Valid for any kinematic tree: the bodies (ballast included, bodies fixed to the world at
+    zero velocity) contribute their total mass times the velocity of their common centre of
+    mass (MuJoCo's ``mj_subtreeVel`` of the world body); the fluid adds the rest of its impulse,
+    (A_0 + A(P) - ballast) V, summed over the spheres. It is conserved when no external force
+    acts; a sphere fixed to the world is such a force (its support holds it against the flow).
     """
     _, V, A, _ = fluid_terms(model, data, fluid)
-    mujoco.mj_comVel(model, data)
     mujoco.mj_subtreeVel(model, data)
     bodies = model.body_subtreemass[0] * data.subtree_linvel[0]
     return bodies + (A @ V).reshape(-1, 3).sum(axis=0)
 
 
+def angular_momentum(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    fluid: FluidModel | None = None,
+    about: np.ndarray | None = None,
+) -> np.ndarray:
+    """Total angular momentum about the point `about` (default: the world origin), (3,).
+
+    Bodies: MuJoCo's ``subtree_angmom`` of the world body (about the system's centre of mass)
+    moved to `about`; fluid: the moment of each sphere's impulse at its centre,
+    sum_i (P_i - about) x ((A_0 + A(P) - ballast) V)_i (a sphere turning about its own centre
+    carries no fluid impulse). The Noether quantity of rotations about `about`: conserved when
+    no external torque acts about it (MuJoCo's rotational inertia of each body included).
+    """
+    _, V, A, _ = fluid_terms(model, data, fluid)
+    mujoco.mj_subtreeVel(model, data)
+    o = np.zeros(3) if about is None else np.asarray(about, dtype=float)
+    com = data.subtree_com[0]
+    bodies = data.subtree_angmom[0] + np.cross(
+        com - o, model.body_subtreemass[0] * data.subtree_linvel[0]
+    )
+    fluid = fluid_of(model, fluid)
+    impulse = (A @ V).reshape(-1, 3)
+    return bodies + np.cross(sphere_centres(fluid, data) - o, impulse).sum(axis=0)
+
+
 def set_zero_sphere_momenta(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> None:
-    """Set the sphere-dof velocities so every sphere's generalized momentum dL/dq' is zero.
+    """Set the velocities of the sphere dofs S so that the generalized momentum dL/dq'_S of
+    bodies and fluid is zero along each of them; the other dofs' velocities are kept.
 
-    The other velocities (internal masses) are kept. Solves
-    (M + A_q)[S, S] q'_S = -(M + A_q)[S, R] q'_R over the sphere dofs S and the rest R.
+    S (:func:`sphere_dofs`, at the current configuration) are the dofs that move a sphere
+    centre, for any joints. Solves (M + A_q)[S, S] q'_S = -(M + A_q)[S, R] q'_R, R the rest.
+    For the paper's slide joints this is each sphere's zero momentum along its axis; for a
+    free joint carrying a sphere, zero linear momentum of everything it carries (and zero
+    angular momentum about its anchor where a centre lies off the anchor); for a hinge that
+    moves a sphere, zero angular momentum about the hinge axis of the bodies it carries and of
+    the fluid impulse they set up (dL/dtheta' = axis . sum (x - anchor) x p). Raises
+    DeclarationError (naming the spheres) if two spheres overlap.
     """
     fluid = fluid_of(model, fluid)
     _positions(model, data)
     check_separation(fluid, sphere_centres(fluid, data))
+    spheres = sphere_dofs(model, fluid, data)
+    if spheres.size == 0:
+        return
     inertia = generalized_inertia(model, data, fluid)
-    spheres = sphere_dofs(model, fluid)
     others = np.setdiff1d(np.arange(model.nv), spheres)
     data.qvel[spheres] = -np.linalg.solve(
         inertia[np.ix_(spheres, spheres)], inertia[np.ix_(spheres, others)] @ data.qvel[others]
