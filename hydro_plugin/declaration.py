@@ -25,6 +25,8 @@ _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 SUPPORTED_INTEGRATORS = {
     int(mujoco.mjtIntegrator.mjINT_EULER): "Euler",
     int(mujoco.mjtIntegrator.mjINT_RK4): "RK4",
+    int(mujoco.mjtIntegrator.mjINT_IMPLICIT): "implicit",
+    int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST): "implicitfast",
 }
 
 
@@ -281,15 +283,27 @@ def translation_only(model: mujoco.MjModel | int, body: int) -> bool:
 def unsupported(model: mujoco.MjModel | int) -> str | None:
     """Why the plugin cannot integrate this model exactly as it is now, or None.
 
-    :func:`unsupported_structure`, and the options the plugin checks at every evaluation:
-    Euler or RK4 (the coupled solve must form the matrix the integrator solves with; implicit
-    integrators fold velocity derivatives into it) and no sleeping islands (the fluid couples
-    every sphere).
+    :func:`unsupported_structure`, and the options the plugin checks at every evaluation: a
+    known integrator, no sleeping islands (the fluid couples every sphere), no noslip
+    post-processing and no elliptic friction cones (the constrained solve under the fluid's
+    inertia needs MuJoCo's piecewise-quadratic constraint costs).
     """
     view = ModelView(model if isinstance(model, int) else model._address)
     m = view.m
     if int(m.opt.integrator) not in SUPPORTED_INTEGRATORS:
         return integrator_message(int(m.opt.integrator))
+    if m.opt.noslip_iterations > 0:
+        return (
+            "the noslip solver post-processes constraint forces with MuJoCo's inertia alone; "
+            "the fluid plugin needs noslip_iterations = 0"
+        )
+    condim = view.array("geom_condim", m.ngeom)
+    if int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_ELLIPTIC) and np.any(condim > 1):
+        return (
+            "contacts with friction and elliptic cones: the fluid plugin solves constraints "
+            'under the fluid\'s inertia for pyramidal cones (<option cone="pyramidal"/>) and '
+            "frictionless contacts"
+        )
     if m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
         return (
             "the fluid plugin couples every sphere, so sleeping islands (enable 'sleep') are "
@@ -332,6 +346,6 @@ def integrator_message(integrator: int) -> str:
     except ValueError:
         name = f"#{integrator}"
     return (
-        f"the fluid plugin supports the Euler and RK4 integrators, not {name}: its coupled "
-        f"solve must form the matrix the integrator solves with (see docs/design.md)"
+        f"the fluid plugin supports the Euler, RK4, implicit and implicitfast integrators, not "
+        f"{name}: its coupled solve must form the matrix the integrator solves with"
     )

@@ -162,29 +162,6 @@ def test_batch_fails_only_the_faulty_simulation_with_the_message(fault: str) -> 
     assert np.isfinite(b.qpos[[0, 2]]).all()
 
 
-@pytest.mark.parametrize("integrator", ["mjINT_IMPLICITFAST", "mjINT_IMPLICIT"])
-@pytest.mark.parametrize("entry", ["mj_step", "batch", "rollout"])
-def test_switching_to_an_unsupported_integrator_is_refused_everywhere(
-    integrator: str, entry: str
-) -> None:
-    m = model()
-    m.opt.integrator = getattr(mujoco.mjtIntegrator, integrator)
-    name = integrator.removeprefix("mjINT_")
-    if entry == "mj_step":
-        with pytest.raises(mujoco.FatalError, match=name):
-            mujoco.mj_step(m, started(m))
-    elif entry == "batch":
-        b = batch.Batch(m, 2, nthread=2)
-        with pytest.raises(batch.SimulationError, match=name):
-            b.step()
-    else:
-        initial = _states(m, -1, None)
-        state, _ = rollout.rollout(
-            m, [mujoco.MjData(m) for _ in range(2)], initial, np.zeros((3, 5, m.nu))
-        )
-        assert not np.isfinite(state[:, -1, 1:]).any()  # every trajectory ended in NaN
-
-
 def test_exceptions_from_a_python_control_callback_leak_no_mjdata_stack() -> None:
     """The plugin calls the control callback inside its solve; an exception there unwinds the
     step. 3000 of them (the old callback ran out of mjData stack after 15,630) leave the stack

@@ -30,7 +30,7 @@ def terms(P, V, variant="paper", radii=RADII, rho=RHO):
 
 
 def energy(P, V, variant="paper", radii=RADII):
-    """The fluid's kinetic energy beyond the isolated added masses' (which test_isolated_* check)."""
+    """The fluid's kinetic energy beyond the isolated added masses (see test_isolated_*)."""
     A, _ = terms(P, V, variant, radii)
     n = np.asarray(P).shape[0]
     A -= np.diag(np.repeat([kernel.added_mass(RHO, R) for R in radii[:n]], 3))
@@ -296,8 +296,15 @@ def test_coupled_solve_gives_the_acceleration_mujoco_reproduces() -> None:
     B = rng.normal(size=(nv, 3))
     A_q = B @ B.T  # fluid inertia: positive semi-definite, rank 3
     f, G_q = rng.normal(size=nv), rng.normal(size=nv)
-    qacc, tau = np.zeros(nv), np.zeros(nv)
-    assert kernel.coupled_solve(M.copy(), A_q, f, G_q, qacc, tau)
+    qacc, tau, piv = np.zeros(nv), np.zeros(nv), np.zeros(nv)
+    assert kernel.coupled_solve(M.copy(), A_q, f, G_q, qacc, tau, True, piv)
     np.testing.assert_allclose(qacc, np.linalg.solve(M + A_q, f + G_q), rtol=1e-12)
     np.testing.assert_allclose(np.linalg.solve(M, f + tau), qacc, rtol=1e-10)
-    assert not kernel.coupled_solve(-M, A_q, f, G_q, qacc, tau)
+    assert not kernel.coupled_solve(-M, A_q, f, G_q, qacc, tau, True, piv)
+    # an implicit integrator's W = M - h D need not be symmetric: LU
+    W = M + 0.3 * rng.normal(size=(nv, nv))
+    assert kernel.coupled_solve(W.copy(), A_q, f, G_q, qacc, tau, False, piv)
+    np.testing.assert_allclose(qacc, np.linalg.solve(W + A_q, f + G_q), rtol=1e-10)
+    np.testing.assert_allclose(np.linalg.solve(W, f + tau), qacc, rtol=1e-9)
+    assert not kernel.coupled_solve(np.zeros((nv, nv)), np.zeros((nv, nv)), f, G_q, qacc, tau,
+                                    False, piv)  # fmt: skip

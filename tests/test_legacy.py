@@ -189,8 +189,8 @@ def test_install_is_a_deprecated_check_that_changes_nothing() -> None:
         np.testing.assert_array_equal(trajectory(model, NSTEP), expected)
     assert mujoco.get_mjcb_passive() is None
     bad = mjcf.load("line")
-    bad.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    with pytest.raises(hydro_plugin.DeclarationError, match="IMPLICITFAST"):
+    bad.opt.noslip_iterations = 2
+    with pytest.raises(hydro_plugin.DeclarationError, match="noslip"):
         with hydro_plugin.installed(bad):
             pass
 

@@ -47,7 +47,10 @@ BAD_FILES = {
         edit('<geom name="shell2" size="2"', '<geom name="shell2" type="box" size="2 2 2"'),
         r"'sphere2' must hold exactly one sphere geom",
     ),
-    "mocap sphere": (edit('<body name="sphere1" pos="-4 0 0">', '<body name="sphere1" pos="-4 0 0" mocap="true">'), r"mocap"),
+    "mocap sphere": (
+        edit('name="sphere1" pos="-4 0 0">', 'name="sphere1" pos="-4 0 0" mocap="true">'),
+        r"mocap",
+    ),
 }
 
 
@@ -135,31 +138,26 @@ def test_spheres_moved_onto_each_other_are_refused() -> None:
 
 
 # ------------------------------------------------------------------ unsupported settings
-@pytest.mark.parametrize("integrator", ["IMPLICITFAST", "IMPLICIT"])
-def test_an_unsupported_integrator_is_named(integrator: str) -> None:
+def test_an_unsupported_option_is_named() -> None:
     model = mjcf.load("line")
-    data = mujoco.MjData(model)
-    model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
-    with pytest.raises(hydro_plugin.DeclarationError, match=f"not {integrator}:"):
+    model.opt.noslip_iterations = 2
+    with pytest.raises(hydro_plugin.DeclarationError, match="noslip"):
         hydro_plugin.check(model)
-    with pytest.raises(mujoco.FatalError, match=f"Euler and RK4 integrators, not {integrator}"):
-        mujoco.mj_step(model, data)
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    mujoco.mj_step(model, data)  # and it recovers
+    model.opt.noslip_iterations = 0
     hydro_plugin.check(model)
 
 
-def test_data_made_under_an_unsupported_integrator_works_once_it_is_fixed() -> None:
-    """The integrator is an option of the model, checked at every force evaluation: data made
-    while it was unsupported is not broken for good."""
+def test_data_made_under_an_unsupported_option_works_once_it_is_fixed() -> None:
+    """Options are checked at every force evaluation: data made while one was unsupported is not
+    broken for good."""
     model = mjcf.load("line")
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         data = mujoco.MjData(model)
-    with pytest.raises(mujoco.FatalError, match="IMPLICITFAST"):
+    with pytest.raises(mujoco.FatalError, match="sleep"):
         mujoco.mj_step(model, data)
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    model.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     mujoco.mj_step(model, data)
 
 

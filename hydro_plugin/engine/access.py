@@ -28,16 +28,24 @@ DSBL_DAMPER = int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
 ENBL_SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 FULLPHYSICS = I.FULLPHYSICS
 (F_ACT, F_RNE, F_FULLM, F_APPLYFT, F_JAC, F_ERROR, F_GETSTATE, F_SETSTATE, F_STEP, F_FREE,
- F_WARNING, F_TLS, F_ACTDAMP, F_INTEGRATE_POS, F_JACDOT) = range(
+ F_WARNING, F_TLS, F_ACTDAMP, F_INTEGRATE_POS, F_JACDOT, F_REFCON, F_SOLVEM, F_ISSPARSE, F_MARK,
+ F_FREESTACK, F_ALLOC, F_SMOOTHVEL, F_FREEMHAT) = range(
     I.H_FUNC, I.H_FUNC + len(capi.FUNCTIONS))  # fmt: skip
 BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 OBJ_JOINT = int(mujoco.mjtObj.mjOBJ_JOINT)
 DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 (D_QPOS, D_QVEL, D_ACT, D_CTRL, D_APPLIED, D_XFRC, D_XIPOS, D_GEOM_XPOS, D_PASSIVE, D_FLUID,
- D_ACTUATOR, D_PLUGIN_DATA, D_SMOOTH, D_CONSTRAINT) = range(
+ D_ACTUATOR, D_PLUGIN_DATA, D_SMOOTH, D_CONSTRAINT, D_EFC_J, D_EFC_ROWNNZ, D_EFC_ROWADR,
+ D_EFC_COLIND, D_EFC_D, D_EFC_R, D_EFC_FLOSS, D_EFC_AREF, D_EFC_TYPE, D_QDERIV) = range(
     I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
-(M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_TIMESTEP, M_INTEGRATOR, M_DISABLE,
- M_ENABLE) = range(I.H_MODEL, I.H_MODEL + 8)  # fmt: skip
+(M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_M_ROWNNZ, M_M_ROWADR, M_M_COLIND,
+ M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_TIMESTEP, M_INTEGRATOR, M_DISABLE, M_ENABLE,
+ M_NOSLIP) = range(I.H_MODEL, I.H_MODEL + 16)  # fmt: skip
+IMPLICIT = int(mujoco.mjtIntegrator.mjINT_IMPLICIT)
+IMPLICITFAST = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+JNT_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
+JNT_BALL = int(mujoco.mjtJoint.mjJNT_BALL)
+CONTACT_ELLIPTIC = int(mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC)
 
 # section and message indices as plain ints (numba freezes ints, not dicts)
 S_A = I.S["A"]
@@ -69,6 +77,18 @@ S_POLY = I.S["poly"]
 S_RECON_QPOS = I.S["recon_qpos"]
 S_RECON_QVEL = I.S["recon_qvel"]
 S_XFRC = I.S["xfrc"]
+S_W = I.S["W"]
+S_MP = I.S["Mp"]
+S_H = I.S["H"]
+S_ACC = I.S["a"]
+S_GRAD = I.S["grad"]
+S_DELTA = I.S["delta"]
+S_RHS = I.S["rhs"]
+S_WORK = I.S["work"]
+S_PIV = I.S["piv"]
+G_ELLIPTIC = I.G["elliptic"]
+G_NOSLIP = I.G["noslip"]
+G_NOT_CONVERGED = I.G["constraint_not_converged"]
 G_INPUTS_CHANGED = I.G["inputs_changed"]
 G_INTEGRATOR_0 = I.G["integrator_0"]
 G_NO_PASSIVE = I.G["no_passive"]
@@ -180,10 +200,18 @@ def generic(h, name_index):
 
 def _layout_key() -> int:
     """A number that changes whenever the buffer layout or the constants compiled into the
-    plugin's functions change (header words, sections, messages, fields, C functions)."""
+    plugin's functions change (header words, sections, messages, fields, C functions), or the
+    source of a module whose compiled functions the engine's cfuncs link in (numba's cache of a
+    cfunc does not notice a change in its callees' files)."""
+    import pathlib
     import zlib
 
+    here = pathlib.Path(__file__).resolve().parent
+    linked = sorted((here.parent / "kernel").glob("*.py")) + [
+        here / name for name in ("integrator.py", "constrained.py", "capi.py")
+    ]
     parts = [
+        [p.read_bytes() for p in linked],
         sorted((k, v) for k, v in vars(I).items() if k.startswith("H_") and isinstance(v, int)),
         I.SECTIONS, I.GENERIC, layout.DATA_ARRAYS, layout.MODEL_ARRAYS, layout.MODEL_VALUES,
         capi.FUNCTIONS, I.MSG_WIDTH,

@@ -56,6 +56,16 @@ FUNCTIONS = (
     "mj_actuatorDamping",  # damping a joint inherits from its actuator (implicit in Euler)
     "mj_integratePos",
     "mj_jacDot",  # the centres' velocity-product acceleration J' q' (rotating chains)
+    "mj_referenceConstraint",  # efc_aref, which MuJoCo computes after the passive stage
+    "mj_solveM",
+    "mj_isSparse",
+    "mj_markStack",
+    "mj_freeStack",
+    "mj_stackAllocNum",
+    # qDeriv and the standalone free-body blocks of the implicit integrators (exported by
+    # libmujoco, not declared in its public header)
+    "mjd_smooth_vel",
+    "mjd_freeMhat",
 )
 
 
@@ -155,3 +165,8 @@ call_one = c_function(types.void, _P)  # mju_error(msg), mju_warning(msg), mju_f
 call_swap = c_function(_P, _P)  # _mjPRIVATE_setTlsLogHandler(handler) -> previous
 call_actuator_damping = c_function(types.float64, _P, types.int32, types.int32, _P)
 call_integrate_pos = c_function(types.void, _P, _P, _P, types.float64)
+call_solve_m = c_function(types.void, _P, _P, _P, _P, types.int32)
+call_int_of = c_function(types.int32, _P)  # mj_isSparse(m)
+call_alloc = c_function(_P, _P, types.uintp)  # mj_stackAllocNum(d, n)
+call_smooth_vel = c_function(types.void, _P, _P, types.int32)
+call_free_mhat = c_function(types.int32, _P, _P, types.int32, types.float64, _P)

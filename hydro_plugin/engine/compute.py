@@ -10,9 +10,12 @@ controls are turned into actuator forces. It does the exact coupled solve of doc
 3. every other smooth force f as MuJoCo is about to sum it: the control callback,
    ``mj_fwdActuation``, ``mj_rne`` (bias), the passive forces summed so far, ``qfrc_applied``
    and ``xfrc_applied``;
-4. M_eff as the integrator forms it (``mj_fullM``; Euler adds h diag(dof_damping)), the solve
-   (M_eff + A_q) q''* = f + G_q, and tau = G_q - A_q q''*, added to ``qfrc_passive`` and to
-   ``qfrc_fluid`` (where users can read the fluid's force).
+4. W, the matrix the integrator solves with (:mod:`hydro_plugin.engine.integrator`: M for RK4,
+   M + h diag(B) for Euler, M - h D for the implicit ones), the solve (W + A_q) q''* = f + G_q
+   and tau = G_q - A_q q''*, added to ``qfrc_passive`` and to ``qfrc_fluid`` (where users can
+   read the fluid's force). While constraint rows exist (contacts, limits, equalities) the
+   solve is the constrained one of :mod:`hydro_plugin.engine.constrained`, which makes MuJoCo's
+   constraint solver act with the fluid's inertia too.
 
 It also keeps a snapshot of the inputs it used (ctrl, qfrc_applied, xfrc_applied) and of the
 state. ``advance`` (end of the step) compares the inputs the step was integrated with against
@@ -37,41 +40,18 @@ from numba import carray, cfunc, njit, types
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
+from hydro_plugin.engine.constrained import constrained_solve
+from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.kernel import (
     cholesky_solve,
     coupled_solve,
     deepest_overlap,
     generalized,
+    lu_solve,
     pair_terms,
     remove_ballast,
     velocity_product,
 )
-
-
-@njit(**x.JIT)
-def _effective_inertia(m, d, buf, h, M, euler):
-    """M_eff into M, as the integrator forms it: ``mj_fullM``, and for Euler h diag(B) with B
-    the joint damping that it integrates implicitly (dof_damping and the damping a joint
-    inherits from its actuator; polynomial damping is refused at init)."""
-    ma = capi.address_of(m)
-    nv = h[I.H_NV]
-    capi.call_full_m(h[x.F_FULLM], m, d, capi.voidptr(M.ctypes.data))
-    if not euler or (x.i32(ma + h[x.M_DISABLE]) & (x.DSBL_EULERDAMP | x.DSBL_DAMPER)) != 0:
-        return
-    step = x.f64(ma + h[x.M_TIMESTEP])
-    damping = x.f64s(x.i64(ma + h[x.M_DAMPING]), nv)
-    dof_jnt = carray(capi.voidptr(x.i64(ma + h[x.M_DOF_JNTID])), nv, np.int32)
-    jnt_actuator = x.i64(ma + h[x.M_JNT_ACTUATORID])
-    poly = x.section(buf, h, x.S_POLY, 2)
-    for a in range(nv):
-        b = damping[a]
-        if x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1 and h[x.F_ACTDAMP] != 0:
-            poly[:] = 0.0
-            b += capi.call_actuator_damping(
-                h[x.F_ACTDAMP], m, np.int32(x.OBJ_JOINT), dof_jnt[a],
-                capi.voidptr(poly.ctypes.data),
-            )  # fmt: skip
-        M[a, a] += step * b
 
 
 @njit(**x.JIT)
@@ -93,9 +73,8 @@ def _evaluate(m, d, buf, h):
     da = capi.address_of(d)
     n, nv, nq, nu, nbody = h[I.H_N], h[I.H_NV], h[I.H_NQ], h[I.H_NU], h[I.H_NBODY]
     integrator = x.i32(ma + h[x.M_INTEGRATOR])
-    if integrator != x.EULER and integrator != x.RK4:
-        k = integrator if 0 <= integrator < 4 else 4
-        x.fail(d, buf, h, x.generic(h, x.G_INTEGRATOR_0 + k))
+    if not 0 <= integrator < 4:
+        x.fail(d, buf, h, x.generic(h, x.G_INTEGRATOR_0 + 4))
         return
     if x.i32(ma + h[x.M_ENABLE]) & x.ENBL_SLEEP:
         x.fail(d, buf, h, x.generic(h, x.G_SLEEP))
@@ -223,11 +202,20 @@ def _evaluate(m, d, buf, h):
             for a in range(nv):
                 f[a] += xfrc[a]
 
-    # 4. M_eff, the coupled solve, the fluid force
-    _effective_inertia(m, d, buf, h, M, integrator == x.EULER)
-    if not coupled_solve(M, A_q, f, G_q, qacc, tau):
-        x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
-        return
+    # 4. the integrator's matrix W, the coupled (and constrained) solve, the fluid force
+    if x.i32(da + h[I.H_NEFC]) == 0:
+        symmetric = integrator_matrix(m, d, buf, h, M, integrator)
+        piv = x.section(buf, h, x.S_PIV, nv)
+        if not coupled_solve(M, A_q, f, G_q, qacc, tau, symmetric, piv):
+            x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
+            return
+    else:
+        W = x.section(buf, h, x.S_W, nv * nv).reshape((nv, nv))
+        symmetric = integrator_matrix(m, d, buf, h, W, integrator)
+        status = constrained_solve(m, d, buf, h, W, symmetric, A_q, f, G_q, tau)
+        if status >= 0:
+            x.fail(d, buf, h, x.generic(h, status))
+            return
     if x.first_nonfinite(tau) >= 0:
         x.fail(d, buf, h, x.generic(h, x.G_NONFINITE))
         return
@@ -272,20 +260,23 @@ def _state(m, d, buf, h, save):
 
 @njit(**x.JIT)
 def _step_start(m, d, buf, h):
-    """Recover the state an Euler step started from, out of the integrated one, and tell
+    """Recover the state an ``mj_step2`` step started from, out of the integrated one, and tell
     whether it differs from the snapshot (the state was written between the evaluation and the
-    step, as in ``d.qvel[:] = v; mj_step2``). Euler made q'+ = q' + h q'' with q'' solving
-    M_eff q'' = qfrc_smooth + qfrc_constraint, then q+ = q (+) h q'+."""
+    step, as in ``d.qvel[:] = v; mj_step2``). The step made q'+ = q' + h q'' with q'' solving
+    W q'' = qfrc_smooth + qfrc_constraint (Euler's W for an RK4 model, which mj_step2 steps
+    with Euler), then q+ = q (+) h q'+."""
     da = capi.address_of(d)
     nq, nv = h[I.H_NQ], h[I.H_NV]
     M = x.section(buf, h, x.S_M, nv * nv).reshape((nv, nv))
     qacc = x.section(buf, h, x.S_QACC, nv)
-    _effective_inertia(m, d, buf, h, M, True)
+    integrator = x.i32(capi.address_of(m) + h[x.M_INTEGRATOR])
+    symmetric = integrator_matrix(m, d, buf, h, M, x.EULER if integrator == x.RK4 else integrator)
     smooth = x.f64s(x.i64(da + h[x.D_SMOOTH]), nv)
     constraint = x.f64s(x.i64(da + h[x.D_CONSTRAINT]), nv)
     for a in range(nv):
         qacc[a] = smooth[a] + constraint[a]
-    if not cholesky_solve(M, qacc):
+    piv = x.section(buf, h, x.S_PIV, nv)
+    if not (cholesky_solve(M, qacc) if symmetric else lu_solve(M, qacc, piv)):
         return False
     step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
     qpos = x.f64s(x.i64(da + h[x.D_QPOS]), nq)

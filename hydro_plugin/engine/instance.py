@@ -40,21 +40,22 @@ H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = 
 # gravity) and mj_rne can be skipped; H_GRAVITY: byte offset of mjModel.opt.gravity;
 # H_CONSTJ: the centre Jacobian is constant (every sphere on a translation-only chain, so
 # J' q' = 0 too); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
-H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY = 34, 35, 36, 37
+H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT = 42, 43, 44, 45, 46
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
-H_DATA = 40  # offsets of layout.DATA_ARRAYS, then of mjData.time and mjData.warning
+H_DATA = 48  # offsets of layout.DATA_ARRAYS, then of layout.DATA_VALUES
 H_TIME = H_DATA + len(layout.DATA_ARRAYS)
-H_WARNING = H_TIME + 1
-H_MODEL = 64  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
-H_SECTION = 80  # word offsets of the sections below, in SECTIONS order
+H_WARNING, H_NE, H_NF, H_NEFC = H_TIME + 1, H_TIME + 2, H_TIME + 3, H_TIME + 4
+H_MODEL = 80  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
+H_SECTION = 100  # word offsets of the sections below, in SECTIONS order
 SECTIONS = (
-    "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q", "M", "G_q", "bias", "f",
-    "xfrc", "qacc", "tau", "poly", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied",
-    "snap_xfrc", "snap_state", "snap_time", "messages",
+    "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
+    "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
+    "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
+    "snap_state", "snap_time", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
-assert H_CONTROL < H_SLIDEONLY and H_JREADY < H_DATA and H_WARNING < H_MODEL, "header overlap"
+assert H_CONTROL < H_SLIDEONLY and H_JREADY < H_DATA and H_NEFC < H_MODEL, "header overlap"
 assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_SECTION
 S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
 
@@ -71,6 +72,9 @@ GENERIC = (
     "integrator_2",
     "integrator_3",
     "integrator_other",
+    "elliptic",
+    "noslip",
+    "constraint_not_converged",
 )
 G = {name: k for k, name in enumerate(GENERIC)}
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -136,6 +140,18 @@ def _generic_messages(problem: str | None) -> list[str]:
             "fluid force is stale. Use full mj_step steps"
         ),
     }
+    rows["elliptic"] = (
+        "a contact with an elliptic friction cone is active: the fluid plugin solves the "
+        "constraints under the fluid's inertia for pyramidal cones and frictionless contacts "
+        "only (set <option cone=\"pyramidal\"/> or condim 1)"
+    )
+    rows["noslip"] = (
+        "the noslip solver post-processes constraint forces with MuJoCo's inertia alone; the "
+        "fluid plugin needs noslip_iterations = 0"
+    )
+    rows["constraint_not_converged"] = (
+        "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
+    )
     for k in range(4):
         rows[f"integrator_{k}"] = declaration.integrator_message(k)
     rows["integrator_other"] = declaration.integrator_message(-1)
@@ -170,9 +186,12 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     entity = _entity_messages(view, fluid)
     messages = [encode(row) for row in entity + _generic_messages(problem)]
     sizes = {
-        "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n, "g": 3 * n,
-        "A": 9 * n * n, "J": 3 * n * nv, "Jdot": 3 * nv, "c": 3 * n, "A_q": nv * nv, "M": nv * nv, "G_q": nv, "bias": nv,
-        "f": nv, "xfrc": nv, "qacc": nv, "tau": nv, "poly": mujoco.mjNPOLY, "recon_qpos": nq,
+        "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n,
+        "g": 3 * n, "A": 9 * n * n, "J": 3 * n * nv, "Jdot": 3 * nv, "c": 3 * n, "A_q": nv * nv,
+        "M": nv * nv, "G_q": nv, "bias": nv,
+        "f": nv, "xfrc": nv, "qacc": nv, "tau": nv, "poly": mujoco.mjNPOLY,
+        "W": nv * nv, "Mp": nv * nv, "H": nv * nv, "a": nv, "grad": nv, "delta": nv, "rhs": nv,
+        "work": max(nv, 36), "piv": nv, "recon_qpos": nq,
         "recon_qvel": nv, "snap_ctrl": nu, "snap_applied": nv,
         "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1,
         "messages": len(messages) * MSG_WIDTH // 8,
@@ -199,6 +218,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     slide = int(mujoco.mjtJoint.mjJNT_SLIDE)
     ints[H_SLIDEONLY] = int(bool(np.all(jnt_type == slide)) and m.nflex == 0 and m.ntendon == 0)
     ints[H_GRAVITY] = layout.offset("mjModel", "opt.gravity")
+    ints[H_NJNT] = int(m.njnt)
     ints[H_CONSTJ] = int(
         fluid is not None
         and all(declaration.translation_only(model_address, s.body) for s in fluid.spheres)
@@ -209,6 +229,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_DATA:H_TIME] = [layout.offset("mjData", f) for f in layout.DATA_ARRAYS]
     ints[H_TIME] = layout.offset("mjData", "time")
     ints[H_WARNING] = layout.offset("mjData", "warning")
+    for word, field in ((H_NE, "ne"), (H_NF, "nf"), (H_NEFC, "nefc")):
+        ints[word] = layout.offset("mjData", field)
     fields = layout.MODEL_ARRAYS + layout.MODEL_VALUES
     ints[H_MODEL : H_MODEL + len(fields)] = [layout.offset("mjModel", f) for f in fields]
     if fluid is not None:

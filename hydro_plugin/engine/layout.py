@@ -99,14 +99,21 @@ def view(struct: str, address: int) -> ctypes.Structure:
 DATA_ARRAYS = (
     "qpos", "qvel", "act", "ctrl", "qfrc_applied", "xfrc_applied", "xipos", "geom_xpos",
     "qfrc_passive", "qfrc_fluid", "qfrc_actuator", "plugin_data", "qfrc_smooth",
-    "qfrc_constraint",
+    "qfrc_constraint", "efc_J", "efc_J_rownnz", "efc_J_rowadr", "efc_J_colind", "efc_D", "efc_R",
+    "efc_frictionloss", "efc_aref", "efc_type", "qDeriv",
 )  # fmt: skip
 #: mjData value fields the plugin reads or writes (not pointers).
-DATA_VALUES = ("time", "warning")
+DATA_VALUES = ("time", "warning", "ne", "nf", "nefc")
 #: mjModel pointer fields the plugin reads.
-MODEL_ARRAYS = ("dof_damping", "geom_size", "dof_jntid", "jnt_actuatorid")
+MODEL_ARRAYS = (
+    "dof_damping", "geom_size", "dof_jntid", "jnt_actuatorid", "M_rownnz", "M_rowadr", "M_colind",
+    "D_rownnz", "D_rowadr", "D_colind", "jnt_type",
+)  # fmt: skip
 #: mjModel option fields the plugin reads (values, not pointers).
-MODEL_VALUES = ("opt.timestep", "opt.integrator", "opt.disableflags", "opt.enableflags")
+MODEL_VALUES = (
+    "opt.timestep", "opt.integrator", "opt.disableflags", "opt.enableflags",
+    "opt.noslip_iterations",
+)  # fmt: skip
 
 
 def check(model: mujoco.MjModel, data: mujoco.MjData) -> None:

@@ -30,6 +30,7 @@ from hydro_plugin.kernel.solve import (
     cholesky_solve,
     coupled_solve,
     generalized,
+    lu_solve,
     velocity_product,
 )
 
@@ -48,6 +49,7 @@ __all__ = [
     "effective_mass",
     "generalized",
     "longitudinal_excess",
+    "lu_solve",
     "mean_force_x",
     "mean_force_y",
     "pair_blocks",

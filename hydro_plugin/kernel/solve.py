@@ -87,16 +87,55 @@ def cholesky_solve(H, x):
 
 
 @kernel
-def coupled_solve(M_eff, A_q, f, G_q, qacc, tau):
+def lu_solve(H, x, piv):
+    """Solve H y = x in place (x <- y) for a general square H, overwritten by its LU factors
+    (partial pivoting; piv, float64 (n,), receives the row order). Returns False (x undefined)
+    when H is singular."""
+    n = x.shape[0]
+    for i in range(n):
+        piv[i] = i
+    for j in range(n):
+        p, big = j, abs(H[j, j])
+        for i in range(j + 1, n):
+            if abs(H[i, j]) > big:
+                p, big = i, abs(H[i, j])
+        if not big > 0.0:
+            return False
+        if p != j:
+            for k in range(n):
+                H[j, k], H[p, k] = H[p, k], H[j, k]
+            piv[j], piv[p] = piv[p], piv[j]
+            x[j], x[p] = x[p], x[j]
+        inv = 1.0 / H[j, j]
+        for i in range(j + 1, n):
+            w = H[i, j] * inv
+            H[i, j] = w
+            if w != 0.0:
+                for k in range(j + 1, n):
+                    H[i, k] -= w * H[j, k]
+            x[i] -= w * x[j]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= H[i, k] * x[k]
+        x[i] = s / H[i, i]
+    return True
+
+
+@kernel
+def coupled_solve(M_eff, A_q, f, G_q, qacc, tau, symmetric, piv):
     """qacc <- (M_eff + A_q)^-1 (f + G_q) and tau <- G_q - A_q qacc. M_eff is overwritten.
 
-    Returns False when M_eff + A_q is not positive definite (a broken model or state)."""
+    M_eff is symmetric positive definite for Euler and RK4 (Cholesky); the implicit integrators'
+    M - h D need not be (LU, `piv` its scratch). Returns False when the matrix is singular or,
+    for Cholesky, not positive definite (a broken model or state)."""
     nv = f.shape[0]
     for a in range(nv):
         qacc[a] = f[a] + G_q[a]
         for b in range(nv):
             M_eff[a, b] += A_q[a, b]
-    if not cholesky_solve(M_eff, qacc):
+    solved = cholesky_solve(M_eff, qacc) if symmetric else lu_solve(M_eff, qacc, piv)
+    if not solved:
         return False
     for a in range(nv):
         acc = 0.0

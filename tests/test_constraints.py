@@ -1,0 +1,133 @@
+"""Constraints, limits and contacts act with the fluid's inertia; every integrator is exact.
+
+The specification (issue 10): while equality constraints, joint limits or contacts act, one
+``mj_step`` integrates accelerations with (M + A_q) q'' = f + G_q + J_c^T lambda, lambda being
+MuJoCo's own constraint force; and the integrated acceleration is the one the integrator's matrix
+W (M for RK4, M + h B for Euler, M - h D for the implicit ones) gives for the coupled system.
+The fluid's A_q and G_q come from :mod:`hydro_plugin.state` (the kernel), f is every other smooth
+force; MuJoCo's qacc, qfrc_constraint and efc_* are read after ``mj_forward``.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+import hydro_plugin
+from hydro_plugin.state import generalized_terms, linear_momentum
+from mjcf import builder
+
+RK4, EULER = mujoco.mjtIntegrator.mjINT_RK4, mujoco.mjtIntegrator.mjINT_EULER
+IMPLICITFAST = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+def rod_spec(rod: bool = True, integrator: int = RK4, h: float = 5e-4) -> mujoco.MjSpec:
+    """Spheres R = 2 and 1 (shells 1), both internal masses driven, optionally a rigid rod
+    (a fixed tendon x2 - x1 held by a tendon equality)."""
+    spec = builder.build_spec(builder.line(R=(2.0, 1.0), m=(1.0, 1.0), x0=(-4.0, 2.0)))
+    spec.option.integrator = integrator
+    spec.option.timestep = h
+    if rod:
+        tendon = spec.add_tendon(name="rod")
+        tendon.wrap_joint("x1", -1.0)
+        tendon.wrap_joint("x2", 1.0)
+        spec.add_equality(
+            name="rod", type=mujoco.mjtEq.mjEQ_TENDON, name1="rod", data=[0.0] * 12,
+            solref=[0.005, 1.0], solimp=[0.9999, 0.9999, 0.001, 0.5, 2.0],
+        )  # fmt: skip  (a stiff rod: MuJoCo's impedance 0.9999 leaves 1e-4 of the motion free)
+    return spec
+
+
+def drive(model: mujoco.MjModel, data: mujoco.MjData, t: float) -> None:
+    data.ctrl[:] = [0.6 * np.cos(2.0 * t), 0.4 * np.cos(2.0 * t - 2.9)][: model.nu]
+
+
+def momentum_drift(model: mujoco.MjModel, seconds: float) -> float:
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    p0 = linear_momentum(model, data)[0]
+    worst = 0.0
+    for _ in range(int(round(seconds / model.opt.timestep))):
+        drive(model, data, data.time)
+        mujoco.mj_step(model, data)
+        worst = max(worst, abs(linear_momentum(model, data)[0] - p0))
+    return worst
+
+
+def smooth_force(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """f: every smooth force but the fluid's (what MuJoCo sums, less qfrc_fluid)."""
+    return data.qfrc_smooth - data.qfrc_fluid
+
+
+@pytest.mark.parametrize("integrator", [RK4, EULER])
+def test_an_active_equality_constraint_sees_the_fluid_inertia(integrator: int) -> None:
+    model = rod_spec(integrator=integrator).compile()
+    data = mujoco.MjData(model)
+    data.qvel[:] = [0.3, 0.5, 0.2, -0.4]
+    drive(model, data, 0.0)
+    mujoco.mj_forward(model, data)
+    assert data.nefc >= 1
+    A_q, G_q = generalized_terms(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    lhs = (M + A_q) @ data.qacc
+    rhs = smooth_force(model, data) + G_q + data.qfrc_constraint
+    np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-9 * np.abs(rhs).max())
+    # and the rod holds: x1'' = x2'' to the softness of the constraint
+    assert abs(data.qacc[2] - data.qacc[0]) < 1e-3 * np.abs(data.qacc).max()
+
+
+def test_a_rigid_rod_between_unequal_spheres_conserves_momentum() -> None:
+    """Issue 10 (a): no larger drift than the same pair without the rod (RK4, 4 s)."""
+    free = momentum_drift(rod_spec(rod=False).compile(), 4.0)
+    rod = momentum_drift(rod_spec(rod=True).compile(), 4.0)
+    assert rod <= max(free, 1e-9), (rod, free)
+
+
+def test_a_compliant_mass_on_its_joint_limit_conserves_momentum() -> None:
+    """Issue 10 (e): the compliant mass hits its range; drift no larger than without range."""
+    drifts = {}
+    for limited in (True, False):
+        spec = builder.build_spec(builder.line_compliant())
+        spec.option.integrator = RK4
+        spec.joint("xi2").range = [-0.3, 0.3] if limited else [-1.7, 1.7]
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        data.qvel[3] = 2.0  # throws the compliant mass against its stop
+        mujoco.mj_forward(model, data)
+        p0 = linear_momentum(model, data)[0]
+        hits, worst = 0, 0.0
+        for _ in range(4000):
+            drive(model, data, data.time)
+            mujoco.mj_step(model, data)
+            hits += data.nefc > 0
+            worst = max(worst, abs(linear_momentum(model, data)[0] - p0))
+        drifts[limited] = (worst, hits)
+    assert drifts[True][1] > 0 and drifts[False][1] == 0  # the stop acted, and only there
+    assert drifts[True][0] <= max(drifts[False][0], 1e-9), drifts
+
+
+@pytest.mark.parametrize("integrator", [IMPLICITFAST, mujoco.mjtIntegrator.mjINT_IMPLICIT])
+def test_implicit_integrators_conserve_momentum_like_euler(integrator: int) -> None:
+    """The implicit integrators fold the servo's velocity derivative into W; the coupled solve
+    uses the same W, so momentum drifts no more than under Euler (which has no such term)."""
+    drifts = {}
+    for which in (EULER, integrator):
+        drifts[which] = momentum_drift(rod_spec(rod=False, integrator=which).compile(), 2.0)
+    assert drifts[integrator] <= 1.01 * drifts[EULER] + 1e-12, drifts
+
+
+def test_unsupported_constraint_settings_are_refused_naming_the_option() -> None:
+    spec = rod_spec()
+    spec.option.noslip_iterations = 3
+    with pytest.raises(ValueError, match="noslip"):
+        spec.compile()  # MuJoCo's compiler steps the model once: the rod is active
+    model = rod_spec().compile()
+    model.opt.noslip_iterations = 3
+    with pytest.raises(hydro_plugin.DeclarationError, match="noslip"):
+        hydro_plugin.check(model)
+    model.opt.noslip_iterations = 3
+    data = mujoco.MjData(model)
+    with pytest.raises(mujoco.FatalError, match="noslip"):
+        mujoco.mj_step(model, data)
