@@ -21,6 +21,7 @@ from comparisons.scenarios.bode import (
     fig7,
 )
 from comparisons.scenarios.result import Metric, Progress, ScenarioResult
+from comparisons.scenarios.swimmer import swimmer3_scenario
 from comparisons.scenarios.trajectories import (
     FIG5_SWITCH,
     Trajectories,
@@ -44,6 +45,7 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "fig7": fig7,
     "fig8": fig8,
     "fig10": fig10,
+    "swimmer3": swimmer3_scenario,
 }
 
 __all__ = [
