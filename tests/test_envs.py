@@ -71,7 +71,13 @@ del _name, _cls
 
 # ------------------------------------------------------------------ registry and specs
 def test_task_names_and_unknown_task():
-    assert envs.TASK_NAMES == ("line-attract", "line-repel", "line-hold", "planar-rendezvous")
+    assert envs.TASK_NAMES == (
+        "line-attract",
+        "line-repel",
+        "line-hold",
+        "planar-rendezvous",
+        "swimmer3-swim",
+    )
     assert envs.ALL_TASKS == tuple(tuple(n.split("-", 1)) for n in envs.TASK_NAMES)
     with pytest.raises(ValueError, match="unknown task 'line-swim'") as err:
         envs.load("line-swim")
@@ -79,7 +85,7 @@ def test_task_names_and_unknown_task():
         assert name in str(err.value)
 
 
-@pytest.mark.parametrize("task", envs.TASK_NAMES)
+@pytest.mark.parametrize("task", TASK_MODELS)  # swimmer3-swim: tests/test_swimmer3.py
 def test_specs_and_initial_state(task):
     env = envs.load(task, {"random": 3})
     try:
@@ -197,7 +203,7 @@ def _plain_rollout(model_name, start, actions, n_sub_steps):
     return np.array(out)
 
 
-@pytest.mark.parametrize("task", envs.TASK_NAMES)
+@pytest.mark.parametrize("task", TASK_MODELS)  # swimmer3-swim: tests/test_swimmer3.py
 def test_environment_matches_plain_mujoco_rollout(task):
     env = envs.load(task, {"random": 0})
     try:

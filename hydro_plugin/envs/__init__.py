@@ -15,6 +15,8 @@ Tasks (``TASK_NAMES``; ``ALL_TASKS`` holds the same as (domain, task) pairs):
   its spring; hold the separation at 8.
 - ``planar-rendezvous`` (:mod:`hydro_plugin.envs.planar`): ``planar`` model from (-4, -4), (4, 4);
   bring the spheres to within 5 of each other.
+- ``swimmer3-swim`` (:mod:`hydro_plugin.envs.swimmer3`): ``mjcf/swimmer3.xml``, three spheres
+  on a line, two stroke joints commanded; rewarded for the centre's velocity along +x.
 
 Each task's docstring gives its observation and action specs, reward and termination; the shared
 conventions (action = servo target, initial state, contact termination, stepping with a full
@@ -30,10 +32,10 @@ from __future__ import annotations
 
 from dm_control.rl import control
 
-from hydro_plugin.envs import line, planar
+from hydro_plugin.envs import line, planar, swimmer3
 from hydro_plugin.envs.base import HydroEnvironment, HydroPhysics, SphereTask
 
-_DOMAINS = {line.DOMAIN: line, planar.DOMAIN: planar}
+_DOMAINS = {line.DOMAIN: line, planar.DOMAIN: planar, swimmer3.DOMAIN: swimmer3}
 
 #: (domain, task) pairs, as ``dm_control.suite.ALL_TASKS``.
 ALL_TASKS: tuple[tuple[str, str], ...] = tuple(
