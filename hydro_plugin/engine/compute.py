@@ -152,9 +152,10 @@ def _evaluate(m, d, buf, h):
     if status >= 0:
         x.fail(d, buf, h, nq + nv + nu + npair + status)
         return
+    # the ballast is MuJoCo's inertia: its velocity-product force is in MuJoCo's bias already
+    remove_ballast(x.section(buf, h, x.S_BALLAST, n), A)
     if h[I.H_CONSTJ] == 0:
         velocity_product(A, c, g)
-    remove_ballast(x.section(buf, h, x.S_BALLAST, n), A)
     generalized(J, A, g, A_q, G_q)
 
     # 3. every other smooth force
