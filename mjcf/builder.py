@@ -35,8 +35,8 @@ from mjcf.config import (
     DEFAULT_TIMESTEP,
     INTEGRATORS,
     MASS_RADIUS_FRACTION,
+    DEFAULT_SERVO_OMEGA,
     SERVO_DAMPING_RATIO,
-    SERVO_OMEGA_TIMES_TIMESTEP,
     InternalMassConfig,
     SphereConfig,
     SystemConfig,
@@ -138,9 +138,10 @@ def _add_internal_mass(
     )
     if s.mass.commanded:
         # Reduced inertia of the mass against its own isolated sphere (shell and added mass
-        # M = m + (2/3) pi rho R^3): mu M / (mu + M).
+        # M = m + (2/3) pi rho R^3): mu M / (mu + M). omega is the configuration's physical
+        # servo_omega, the same at every timestep (its stability: config.servo_stability_limit).
         m_eff = mu * total / (mu + total)
-        omega = config.servo_frequency
+        omega = config.servo_omega
         kp = m_eff * omega**2
         kv = 2.0 * SERVO_DAMPING_RATIO * m_eff * omega
         act = spec.add_actuator(
@@ -164,6 +165,19 @@ def add_ballast(body: mujoco.MjsBody, rho: float, R: float) -> mujoco.MjsBody:
     )
     tag_fluid_sphere(ballast)
     return ballast
+
+
+def add_rod(spec: mujoco.MjSpec, joint1: str, joint2: str, name: str = "rod") -> mujoco.MjsEquality:
+    """Hold the distance between two spheres on parallel slide joints fixed: a rigid rod, as a
+    fixed tendon q2 - q1 and a tendon equality at its initial length. MuJoCo's impedance 0.9999
+    (solimp) leaves 1e-4 of the relative motion free; the time constant is 5 ms."""
+    tendon = spec.add_tendon(name=name)
+    tendon.wrap_joint(joint1, -1.0)
+    tendon.wrap_joint(joint2, 1.0)
+    return spec.add_equality(
+        name=name, type=mujoco.mjtEq.mjEQ_TENDON, name1=name, data=[0.0] * 12,
+        solref=[0.005, 1.0], solimp=[0.9999, 0.9999, 0.001, 0.5, 2.0],
+    )  # fmt: skip
 
 
 def add_fluid_sphere(
@@ -272,8 +286,8 @@ __all__: Sequence[str] = (
     "INTEGRATORS",
     "MASS_RADIUS_FRACTION",
     "MIN_SHELL_MASS",
+    "DEFAULT_SERVO_OMEGA",
     "SERVO_DAMPING_RATIO",
-    "SERVO_OMEGA_TIMES_TIMESTEP",
     "InternalMassConfig",
     "SphereConfig",
     "SystemConfig",
@@ -282,6 +296,7 @@ __all__: Sequence[str] = (
     "build_model",
     "add_ballast",
     "add_fluid_sphere",
+    "add_rod",
     "declare_fluid",
     "remove_fluid",
     "tag_fluid_sphere",

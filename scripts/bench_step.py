@@ -8,10 +8,13 @@ the plugin and its tags removed, the bodies' masses kept), measured side by side
 1. microseconds per ``mj_step`` (interleaved repeats from a fresh state; median and fastest
    repeat) on the four paper models, line_compliant with RK4, and three spheres;
 2. threaded ``mujoco.rollout`` on 1 and 2 threads: the speed-up (the plugin takes no GIL);
-3. ``mujoco.batch.Batch`` steps per second with 2 threads on line_compliant.
+3. ``mujoco.batch.Batch`` steps per second with 2 threads on line_compliant;
+4. a step with active constraints (a rigid rod between the spheres, issue 10) against the same
+   fluid model without the rod.
 
 Targets (issue 8): fluid/bare <= 1.3 on the paper models and <= 1.6 on three spheres; rollout
-speed-up on 2 threads >= 1.8; Batch throughput with the fluid >= 0.7 x bare. The table is
+speed-up on 2 threads >= 1.8; Batch throughput with the fluid >= 0.7 x bare. Issue 10: a
+constrained fluid step <= 3 x an unconstrained fluid step. The table is
 printed and written to --out (markdown) with the machine it ran on.
 """
 
@@ -154,6 +157,36 @@ def bench_batch(nsim: int, nstep: int, repeats: int) -> list[str]:
     ]
 
 
+def bench_constraints(steps: int, repeats: int) -> list[str]:
+    rows = [
+        "",
+        f"constrained fluid steps: us per mj_step, spheres R = 2 and 1 with driven masses, a rigid "
+        f"rod (tendon equality) against no rod ({repeats} interleaved repeats of {steps} steps)",
+        "",
+        "| integrator | no rod | rod | rod/no rod |",
+        "|---|---|---|---|",
+    ]
+    for integrator in ("euler", "rk4", "implicitfast"):
+        config = builder.line(R=(2.0, 1.0), m=(1.0, 1.0), x0=(-4.0, 2.0))
+        spec = builder.build_spec(config)
+        spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+        free = spec.compile()
+        builder.add_rod(spec, "x1", "x2")
+        models = {"free": free, "rod": spec.compile()}
+        datas = {k: mujoco.MjData(m) for k, m in models.items()}
+        times: dict[str, list[float]] = {"free": [], "rod": []}
+        for _ in range(repeats):
+            for key in times:
+                times[key].append(us_per_step(models[key], datas[key], steps))
+        assert datas["rod"].nefc > 0  # the rod acted in every step
+        med = {k: statistics.median(v) for k, v in times.items()}
+        rows.append(
+            f"| {integrator} | {med['free']:.2f} | {med['rod']:.2f} | "
+            f"{med['rod'] / med['free']:.2f} |"
+        )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=4000)
@@ -169,6 +202,7 @@ def main() -> None:
     rows += bench_steps(args.steps, args.repeats)
     rows += bench_rollout(nbatch=32, nstep=4000, repeats=max(5, args.repeats // 2))
     rows += bench_batch(nsim=64, nstep=500, repeats=max(3, args.repeats // 3))
+    rows += bench_constraints(args.steps, max(3, args.repeats // 2))
     text = "\n".join(rows) + "\n"
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)

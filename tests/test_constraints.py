@@ -29,13 +29,7 @@ def rod_spec(rod: bool = True, integrator: int = RK4, h: float = 5e-4) -> mujoco
     spec.option.integrator = integrator
     spec.option.timestep = h
     if rod:
-        tendon = spec.add_tendon(name="rod")
-        tendon.wrap_joint("x1", -1.0)
-        tendon.wrap_joint("x2", 1.0)
-        spec.add_equality(
-            name="rod", type=mujoco.mjtEq.mjEQ_TENDON, name1="rod", data=[0.0] * 12,
-            solref=[0.005, 1.0], solimp=[0.9999, 0.9999, 0.001, 0.5, 2.0],
-        )  # fmt: skip  (a stiff rod: MuJoCo's impedance 0.9999 leaves 1e-4 of the motion free)
+        builder.add_rod(spec, "x1", "x2")
     return spec
 
 
