@@ -125,3 +125,31 @@ def test_unsupported_constraint_settings_are_refused_naming_the_option() -> None
     data = mujoco.MjData(model)
     with pytest.raises(mujoco.FatalError, match="noslip"):
         mujoco.mj_step(model, data)
+
+
+def test_the_fixed_point_alternative_contracts_only_with_the_ballast() -> None:
+    """The design considered first (issue 10): iterate MuJoCo's constrained solve with M and the
+    fluid force from its qacc. Its iteration matrix is A_q P M^-1 (P the constraint projection).
+    With the ballast, A_q holds only A(P) and the iteration contracts; without it A_q holds A_0
+    too and it diverges. (The plugin's Newton solve needs neither.)"""
+    radius = {}
+    for ballast in (True, False):
+        spec = rod_spec()
+        if not ballast:
+            for body in list(spec.bodies):
+                if body.name.endswith("_added_mass"):
+                    spec.delete(body)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        data.qvel[:] = [0.3, 0.5, 0.2, -0.4]
+        drive(model, data, 0.0)
+        mujoco.mj_forward(model, data)
+        A_q, _ = generalized_terms(model, data)
+        M = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, M)
+        Jc = data.efc_J.reshape(data.nefc, model.nv)
+        Minv = np.linalg.inv(M)
+        P = np.eye(model.nv) - Minv @ Jc.T @ np.linalg.solve(Jc @ Minv @ Jc.T, Jc)
+        radius[ballast] = max(abs(np.linalg.eigvals(A_q @ P @ Minv)))
+    print(f"fixed-point contraction: {radius[True]:.3g} with ballast, {radius[False]:.3g} without")
+    assert radius[True] < 0.1 and radius[False] > 1.0
