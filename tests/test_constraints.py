@@ -11,6 +11,8 @@ force; MuJoCo's qacc, qfrc_constraint and efc_* are read after ``mj_forward``.
 from __future__ import annotations
 
 import mujoco
+import mujoco.batch
+import mujoco.rollout
 import numpy as np
 import pytest
 
@@ -153,3 +155,44 @@ def test_the_fixed_point_alternative_contracts_only_with_the_ballast() -> None:
         radius[ballast] = max(abs(np.linalg.eigvals(A_q @ P @ Minv)))
     print(f"fixed-point contraction: {radius[True]:.3g} with ballast, {radius[False]:.3g} without")
     assert radius[True] < 0.1 and radius[False] > 1.0
+
+
+@pytest.mark.parametrize("integrator", [RK4, EULER, IMPLICITFAST])
+def test_constrained_steps_are_the_same_in_every_stepping_path(integrator: int) -> None:
+    """mj_step, mj_step1/ctrl/mj_step2 (dm_control's legacy stepping), threaded rollout and
+    mujoco.batch give the same trajectory, bit for bit, while the rod acts. One exception: an
+    RK4 model stepped by mj_step2 is redone with mj_step inside the step, after which MuJoCo
+    copies qacc (the first stage's) into the constraint solver's warm start, where mj_step leaves
+    the last stage's; the next step's solve then starts elsewhere and agrees to its tolerance."""
+    from helpers import controls, kick, trajectory
+
+    model = rod_spec(integrator=integrator).compile()
+    nstep = 60
+    reference = trajectory(model, nstep)
+    u = controls(model, nstep)
+    data = kick(model, mujoco.MjData(model))
+    for k in range(nstep):
+        mujoco.mj_step1(model, data)
+        data.ctrl[:] = u[k]
+        mujoco.mj_step2(model, data)
+    if integrator == RK4:
+        np.testing.assert_allclose(np.r_[data.qpos, data.qvel], reference[-1, 1:], rtol=1e-10)
+    else:
+        np.testing.assert_array_equal(np.r_[data.qpos, data.qvel], reference[-1, 1:])
+    b = mujoco.batch.Batch(model, 2, nthread=2)
+    b.qvel[:] = kick(model, mujoco.MjData(model)).qvel
+    for k in range(nstep):
+        b.ctrl[:] = u[k]
+        b.step()
+    for sim in range(2):
+        np.testing.assert_array_equal(np.r_[b.qpos[sim], b.qvel[sim]], reference[-1, 1:])
+    start = kick(model, mujoco.MjData(model))
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    initial = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, start, initial, spec)
+    states, _ = mujoco.rollout.rollout(
+        model, [mujoco.MjData(model) for _ in range(2)], np.tile(initial, (3, 1)),
+        np.tile(u, (3, 1, 1)),
+    )  # fmt: skip
+    for sim in range(3):
+        np.testing.assert_array_equal(states[sim, -1, 1 : 1 + model.nq], reference[-1, 1:5])
