@@ -44,9 +44,9 @@ REST_DISTANCE = 3.0
 SAFE_RANGE = (2.2, 3.8)
 #: Stroke servos: natural frequency (rad/s) and damping ratio (critical). The shipped model is
 #: made for the dm_control task, whose servo targets step at every control step: a stiffer servo
-#: answers a step with a faster transient, which RK4 must resolve (at omega = 100 rad/s and
-#: h = 5e-4 random actions move the swimmer within 0.2 % of its h -> 0 limit over 10 s; at
-#: omega = 500 rad/s and h = 1e-3 a scripted stroke swims 30 % too far). Smooth tracking with
+#: answers a step with a faster transient, which RK4 must resolve: the scripted stroke of
+#: scripts/swimmer3_baseline.py swims 30 % too far at omega = 500 rad/s and h = 1e-3, and
+#: changes by 4e-5 (relative) from h = 1e-3 to 2.5e-4 at omega = 100 rad/s. Smooth tracking with
 #: velocity feed-forward lags by about |d''| / omega^2, which changes the displacement per
 #: stroke cycle by about 2.2 / omega^2 (relative): comparisons/scenarios/swimmer.py runs at
 #: 500 rad/s and shows the convergence.

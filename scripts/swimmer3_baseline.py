@@ -1,6 +1,7 @@
 """Scripted-stroke baseline of the ``swimmer3-swim`` task (issue 10, item 9).
 
     python scripts/swimmer3_baseline.py [--time-limit 60] [--out results/swimmer3_baseline.md]
+                                        [--omega W --timestep H]   (a model variant)
 
 Runs one episode each of three policies through the dm_control environment and prints (and
 with ``--out`` writes as Markdown) the mean reward and the distance the swimmer's centre
@@ -33,9 +34,10 @@ from hydro_plugin.envs.swimmer3 import centre_x, scripted_stroke
 POLICIES = ("stroke", "reversed", "zero")
 
 
-def run_episode(policy: str, time_limit: float) -> dict[str, float]:
-    """One episode of `policy`: mean reward, distance travelled, displacement per cycle."""
-    env = envs.load("swimmer3-swim", {"random": 0}, {"time_limit": time_limit})
+def run_episode(policy: str, time_limit: float, **model: float) -> dict[str, float]:
+    """One episode of `policy`: mean reward, distance travelled, displacement per cycle.
+    `model`: keywords of :func:`mjcf.swimmer3.build_spec` (the shipped model without)."""
+    env = envs.load("swimmer3-swim", {"random": 0, **model}, {"time_limit": time_limit})
     try:
         ts = env.reset()
         dt = env.control_timestep()
@@ -66,10 +68,13 @@ def run_episode(policy: str, time_limit: float) -> dict[str, float]:
     }
 
 
-def report(results: dict[str, dict[str, float]], delta: float, time_limit: float) -> str:
+def report(
+    results: dict[str, dict[str, float]], delta: float, time_limit: float, model: dict
+) -> str:
     """The results as a Markdown table, with the reference's displacement per cycle."""
+    variant = ", ".join(f"{k} = {v:g}" for k, v in model.items()) or "the shipped model"
     lines = [
-        f"# swimmer3-swim: scripted baseline ({time_limit:g} s episodes)",
+        f"# swimmer3-swim: scripted baseline ({time_limit:g} s episodes, {variant})",
         "",
         f"Reference zero-impulse displacement per cycle of the stroke: {delta:.7f} "
         f"(mean velocity {delta / (2 * math.pi):.6f}).",
@@ -90,12 +95,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--time-limit", type=float, default=60.0, help="episode length (s)")
     parser.add_argument("--out", type=Path, help="write the table as Markdown here")
+    parser.add_argument("--omega", type=float, help="servo natural frequency (rad/s)")
+    parser.add_argument("--timestep", type=float, help="physics timestep (s)")
     args = parser.parse_args(argv)
     if not args.time_limit > 0:
         parser.error(f"--time-limit must be positive, got {args.time_limit}")
+    model = {k: v for k, v in (("omega", args.omega), ("timestep", args.timestep)) if v}
     delta = reference_displacement(stroke())
-    results = {policy: run_episode(policy, args.time_limit) for policy in POLICIES}
-    text = report(results, delta, args.time_limit)
+    results = {policy: run_episode(policy, args.time_limit, **model) for policy in POLICIES}
+    text = report(results, delta, args.time_limit, model)
     print(text, end="")
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
