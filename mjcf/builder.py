@@ -32,10 +32,10 @@ from pathlib import Path
 import mujoco
 
 from mjcf.config import (
+    DEFAULT_SERVO_OMEGA,
     DEFAULT_TIMESTEP,
     INTEGRATORS,
     MASS_RADIUS_FRACTION,
-    DEFAULT_SERVO_OMEGA,
     SERVO_DAMPING_RATIO,
     InternalMassConfig,
     SphereConfig,
