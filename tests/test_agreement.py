@@ -1,9 +1,11 @@
 """MuJoCo with the fluid plugin against the independent full-Lagrangian reference.
 
 Numbers (issue 2): Fig. 2 max sphere-position error over [0, 60] <= 2e-4 at the default timestep
-for Euler and RK4; error falling at least in proportion to the timestep; commanded masses within
-1e-4 of their inputs; total momentum drift <= 1e-4; energy without secular drift over 100
-periods of the compliant mass; Fig. 10 (planar) error <= 1e-3 over [0, 40].
+for Euler and RK4; commanded masses within 1e-4 of their inputs; total momentum drift <= 1e-4;
+energy without secular drift over 100 periods of the compliant mass; Fig. 10 (planar) error
+<= 1e-3 over [0, 40]. The servo gains are physical (``servo_omega``, issue 10): refining the
+timestep changes the integration error only, which falls at the integrator's order (Euler 1,
+RK4 4), and what is left against the reference is the servo's own tracking lag.
 """
 
 from __future__ import annotations
@@ -24,9 +26,11 @@ from mjcf import builder
 SAMPLE_DT = 0.005
 
 
-def run_and_reference(config: builder.SystemConfig, inputs, t_end: float, **kw):
+def run_and_reference(
+    config: builder.SystemConfig, inputs, t_end: float, sample_dt: float = SAMPLE_DT, **kw
+):
     model = builder.build_model(config)
-    every = max(1, int(round(SAMPLE_DT / config.timestep)))
+    every = max(1, int(round(sample_dt / config.timestep)))
     run = rollout(model, inputs, t_end, sample_every=every, **kw)
     sol = reference.integrate(
         reference_system(config, inputs), run.t, p0=reference_positions(config)
@@ -76,25 +80,55 @@ def test_total_momentum_is_conserved(fig2) -> None:
 
 
 @pytest.mark.parametrize(
-    "integrator, steps",
+    "integrator, omega, steps, order",
     [
-        # Euler is first order: its own error halves with the timestep.
-        ("euler", (5e-4, 2.5e-4, 1.25e-4)),
-        # RK4 from a coarse step: here the servo's tracking error, ~ |xi''| / omega^2 with
-        # omega h fixed, sets the floor and falls as h^2 (RK4's own error falls as h^4).
-        ("rk4", (4e-3, 2e-3, 1e-3)),
+        # Euler with the default servo (500 rad/s, omega h = 0.5 .. 0.0625)
+        ("euler", builder.DEFAULT_SERVO_OMEGA, (1e-3, 5e-4, 2.5e-4, 1.25e-4), 1),
+        # RK4 from coarse steps, with a softer servo (100 rad/s, omega h = 0.4 .. 0.05): at
+        # 500 rad/s, h = 4e-3 is past the servo's stability (omega h = 2 > 1.82,
+        # mjcf.config.max_servo_omega_h) and RK4's order shows from omega h ~ 0.5 down
+        ("rk4", 100.0, (4e-3, 2e-3, 1e-3, 5e-4), 4),
     ],
 )
-def test_error_falls_with_the_timestep(integrator: str, steps) -> None:
-    """Halving the timestep twice (the servo stiffens with it) cuts the error at least as much."""
-    errors = []
+def test_error_falls_at_the_integrators_order(
+    integrator: str, omega: float, steps, order: int
+) -> None:
+    """Fig. 2 over [0, 10]. The error against the reference, E(h) = x_h - x_ref, is the servo's
+    tracking lag (the reference prescribes xi exactly; the lag does not depend on h, see
+    test_the_error_left_is_the_servo_lag) plus the integration error ~ C h^p. Successive
+    differences E(h) - E(h/2) cancel the lag and fall by 2^p per halving of h."""
+    centres, errors, sol = [], [], None
     for h in steps:
-        config = builder.line(integrator=integrator, timestep=h)
-        run, sol = run_and_reference(config, fig2_inputs(), 10.0)
+        config = builder.line(integrator=integrator, timestep=h, servo_omega=omega)
+        model = builder.build_model(config)
+        run = rollout(model, fig2_inputs(), 10.0, sample_every=int(round(0.04 / h)))
+        if sol is None:
+            system = reference_system(config, fig2_inputs())
+            sol = reference.integrate(system, run.t, p0=reference_positions(config))
+        np.testing.assert_allclose(run.t, sol.t, rtol=0, atol=1e-9)
+        centres.append(run.centres[:, :, :1])
         errors.append(position_error(run, sol))
-    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
-    print(f"{integrator}: errors {errors}, ratios {ratios}")
-    assert min(ratios) >= 2.0 * 0.97  # in proportion to h, within 3 % of the asymptote
+    diffs = [float(np.abs(a - b).max()) for a, b in zip(centres, centres[1:], strict=False)]
+    ratios = [a / b for a, b in zip(diffs, diffs[1:], strict=False)]
+    print(
+        f"{integrator}, servo {omega:g} rad/s, h {steps}: errors {[f'{e:.3e}' for e in errors]}, "
+        f"differences {[f'{d:.3e}' for d in diffs]}, ratios {[f'{r:.2f}' for r in ratios]}"
+    )
+    assert max(errors) <= 2e-4
+    assert all(abs(math.log2(r) - order) <= 0.25 for r in ratios)
+
+
+def test_the_error_left_is_the_servo_lag() -> None:
+    """RK4 at h = 2e-3 (its integration error is below 1e-8 here, by the test above): what is
+    left against the reference is the servo's tracking lag, ~ |xi''| / omega^2 with velocity
+    feed-forward (mjcf.builder.servo_ctrl), so it falls by 4 when omega doubles."""
+    errors = []
+    for omega in (100.0, 200.0):
+        config = builder.line(integrator="rk4", timestep=2e-3, servo_omega=omega)
+        run, sol = run_and_reference(config, fig2_inputs(), 10.0, sample_dt=0.04)
+        errors.append(position_error(run, sol))
+    print(f"servo lag, omega 100 and 200 rad/s: errors {errors}, ratio {errors[0] / errors[1]:.4f}")
+    assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.02)
 
 
 def test_energy_has_no_secular_drift() -> None:
