@@ -53,8 +53,8 @@ Closed loop (every control step, 0.01 s)
   r xi1`` is the mode's coupling to xi1 near the pole (from the same linearisation); this damps
   the mode at about ``|r| G / (2 w_p)`` per second and, being in quadrature with the mode, adds
   no mean force. ``mode_gain=0`` is the pure frequency-switching controller.
-* The command is the servo target (no velocity feed-forward: the servo's 4 ms lag is negligible
-  at 3-4.5 rad/s).
+* The command is the servo target (no velocity feed-forward: the servo's lag, 2 / servo_omega =
+  4 ms at the default 500 rad/s, is negligible at 3-4.5 rad/s).
 
 :func:`episode` runs one closed-loop episode of the task and measures it;
 ``scripts/line_hold_controller.py`` runs the starts and writes the report.

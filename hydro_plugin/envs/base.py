@@ -171,9 +171,10 @@ class SphereTask(base.Task):
     ``servo_xi2``), the commanded position of the mass relative to its sphere centre. The spec is
     bounded by the joint range (``jnt_range``, +-1.7 for R = 2); actions outside it are clipped
     to it, non-finite ones or ones of the wrong shape raise ValueError. No velocity feed-forward is
-    applied: the servo (natural frequency 0.25/h, critically damped) then lags a moving target by
-    about ``2/omega`` = 4 ms at h = 5e-4 (``mjcf.builder.servo_ctrl`` gives the feed-forward
-    control if a scripted controller wants it). The action is held over the control step.
+    applied: the servo (critically damped, natural frequency ``servo_omega``, 500 rad/s unless a
+    model keyword sets it, the same at every ``timestep``) then lags a moving target by about
+    ``2/omega`` = 4 ms (``mjcf.builder.servo_ctrl`` gives the feed-forward control if a scripted
+    controller wants it). The action is held over the control step.
 
     Initial state (the project's convention, ``comparisons.mujoco_rollout.initial_state``): spheres
     at the model's positions, each coordinate displaced by ``uniform(-noise, noise)`` drawn from
