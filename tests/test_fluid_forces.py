@@ -20,6 +20,7 @@ import hydro_plugin
 import mjcf
 from hydro_plugin.state import generalized_terms, linear_momentum, total_energy
 from mjcf import builder
+from mjcf.swarm import swarm_spec
 
 RHO = 1.3
 
@@ -42,7 +43,14 @@ MODELS = {
         builder.perpendicular(damping=0.4, variant="lamb", integrator=i)
     ),
     "three_spheres": three_spheres,
+    "swarm8": lambda i: swarm(8, i),  # solved in sphere space (RK4, Euler) and dense (implicit)
 }
+
+
+def swarm(n: int, integrator: str) -> mujoco.MjModel:
+    spec = swarm_spec(n)
+    spec.option.integrator = builder.INTEGRATORS[integrator]
+    return spec.compile()
 
 
 def random_state(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:

@@ -71,6 +71,12 @@ S_SNAP_APPLIED = I.S["snap_applied"]
 S_SNAP_CTRL = I.S["snap_ctrl"]
 S_SNAP_STATE = I.S["snap_state"]
 S_SNAP_TIME = I.S["snap_time"]
+S_X = I.S["X"]
+S_B = I.S["B"]
+S_SMAT = I.S["Smat"]
+S_U = I.S["u"]
+S_Y = I.S["y"]
+S_PIVS = I.S["pivs"]
 S_SNAP_XFRC = I.S["snap_xfrc"]
 S_TAU = I.S["tau"]
 S_POLY = I.S["poly"]
@@ -208,7 +214,7 @@ def _layout_key() -> int:
 
     here = pathlib.Path(__file__).resolve().parent
     linked = sorted((here.parent / "kernel").glob("*.py")) + [
-        here / name for name in ("integrator.py", "constrained.py", "capi.py")
+        here / name for name in ("integrator.py", "constrained.py", "sphere_space.py", "capi.py")
     ]
     parts = [
         [p.read_bytes() for p in linked],

@@ -41,12 +41,14 @@ from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.constrained import constrained_solve
-from hydro_plugin.engine.integrator import integrator_matrix
+from hydro_plugin.engine.integrator import integrator_matrix, solves_with_m
+from hydro_plugin.engine.sphere_space import sphere_space_solve
 from hydro_plugin.kernel import (
     cholesky_solve,
     coupled_solve,
     deepest_overlap,
     generalized,
+    generalized_force,
     lu_solve,
     pair_terms,
     remove_ballast,
@@ -156,7 +158,12 @@ def _evaluate(m, d, buf, h):
     remove_ballast(x.section(buf, h, x.S_BALLAST, n), A)
     if h[I.H_CONSTJ] == 0:
         velocity_product(A, c, g)
-    generalized(J, A, g, A_q, G_q)
+    nefc = x.i32(da + h[I.H_NEFC])
+    sphere_space = h[I.H_SPHERESPACE] != 0 and nefc == 0 and solves_with_m(m, buf, h, integrator)
+    if sphere_space:
+        generalized_force(J, g, G_q)
+    else:
+        generalized(J, A, g, A_q, G_q)
 
     # 3. every other smooth force
     control = x.i64(h[I.H_CONTROL])
@@ -204,7 +211,11 @@ def _evaluate(m, d, buf, h):
                 f[a] += xfrc[a]
 
     # 4. the integrator's matrix W, the coupled (and constrained) solve, the fluid force
-    if x.i32(da + h[I.H_NEFC]) == 0:
+    if sphere_space:
+        if not sphere_space_solve(m, d, buf, h, J, A, G_q, f, tau):
+            x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
+            return
+    elif nefc == 0:
         symmetric = integrator_matrix(m, d, buf, h, M, integrator)
         piv = x.section(buf, h, x.S_PIV, nv)
         if not coupled_solve(M, A_q, f, G_q, qacc, tau, symmetric, piv):

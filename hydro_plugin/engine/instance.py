@@ -31,6 +31,9 @@ from hydro_plugin.engine import capi, layout, pickling
 from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
 
 MAGIC = 0x43535046  # "CSPF"
+#: Models with at least this many dofs, and more dofs than sphere coordinates (3n < nv), solve in
+#: sphere space when the integrator's matrix is M (engine/sphere_space.py); smaller ones dense.
+SPHERE_SPACE_MIN_NV = 24
 MSG_WIDTH = 256  # bytes per message row (32 words)
 
 # header words (int64)
@@ -40,7 +43,7 @@ H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = 
 # gravity) and mj_rne can be skipped; H_GRAVITY: byte offset of mjModel.opt.gravity;
 # H_CONSTJ: the centre Jacobian is constant (every sphere on a translation-only chain, so
 # J' q' = 0 too); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
-H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT = 42, 43, 44, 45, 46
+H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT, H_SPHERESPACE = 42, 43, 44, 45, 46, 47
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
 H_DATA = 48  # offsets of layout.DATA_ARRAYS, then of layout.DATA_VALUES
@@ -52,7 +55,7 @@ SECTIONS = (
     "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
     "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
     "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
-    "snap_state", "snap_time", "messages",
+    "snap_state", "snap_time", "X", "B", "Smat", "u", "y", "pivs", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_JREADY < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -184,6 +187,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     full = bool(m.nhistory or m.npluginstate)
     nstate = capi.LIB.mj_stateSize(model_address, FULLPHYSICS) if full else nq + nv + na
     entity = _entity_messages(view, fluid)
+    sphere_space = SPHERE_SPACE_MIN_NV <= nv and 3 * n < nv
     messages = [encode(row) for row in entity + _generic_messages(problem)]
     sizes = {
         "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n,
@@ -194,6 +198,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "work": max(nv, 36), "piv": nv, "recon_qpos": nq,
         "recon_qvel": nv, "snap_ctrl": nu, "snap_applied": nv,
         "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1,
+        "X": 3 * n * nv if sphere_space else 0, "B": 9 * n * n if sphere_space else 0,
+        "Smat": 9 * n * n if sphere_space else 0, "u": 3 * n, "y": 3 * n, "pivs": 3 * n,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -219,6 +225,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_SLIDEONLY] = int(bool(np.all(jnt_type == slide)) and m.nflex == 0 and m.ntendon == 0)
     ints[H_GRAVITY] = layout.offset("mjModel", "opt.gravity")
     ints[H_NJNT] = int(m.njnt)
+    ints[H_SPHERESPACE] = int(sphere_space)
     ints[H_CONSTJ] = int(
         fluid is not None
         and all(declaration.translation_only(model_address, s.body) for s in fluid.spheres)

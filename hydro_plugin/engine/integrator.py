@@ -29,11 +29,12 @@ from hydro_plugin.engine import instance as I
 
 @njit(**x.JIT)
 def _euler_damping(m, buf, h, W):
-    """W += h diag(B) (Euler's implicit joint damping)."""
+    """W += h diag(B) (Euler's implicit joint damping); returns whether any B is nonzero."""
     ma = capi.address_of(m)
     nv = h[I.H_NV]
+    damped = False
     if (x.i32(ma + h[x.M_DISABLE]) & (x.DSBL_EULERDAMP | x.DSBL_DAMPER)) != 0:
-        return
+        return damped
     step = x.f64(ma + h[x.M_TIMESTEP])
     damping = x.f64s(x.i64(ma + h[x.M_DAMPING]), nv)
     dof_jnt = carray(capi.voidptr(x.i64(ma + h[x.M_DOF_JNTID])), nv, np.int32)
@@ -47,7 +48,22 @@ def _euler_damping(m, buf, h, W):
                 h[x.F_ACTDAMP], m, np.int32(x.OBJ_JOINT), dof_jnt[a],
                 capi.voidptr(poly.ctypes.data),
             )  # fmt: skip
-        W[a, a] += step * b
+        if W.shape[0]:
+            W[a, a] += step * b
+        damped = damped or b != 0.0
+    return damped
+
+
+@njit(**x.JIT)
+def solves_with_m(m, buf, h, integrator):
+    """Whether the integrator's W is M itself (RK4; Euler without implicit damping), so that
+    MuJoCo's sparse factor of M (``mj_solveM``) applies W^-1."""
+    if integrator == x.RK4:
+        return True
+    if integrator != x.EULER:
+        return False
+    none = x.section(buf, h, x.S_WORK, 0).reshape((0, 0))
+    return not _euler_damping(m, buf, h, none)
 
 
 @njit(**x.JIT)

@@ -30,6 +30,7 @@ from hydro_plugin.kernel.solve import (
     cholesky_solve,
     coupled_solve,
     generalized,
+    generalized_force,
     lu_solve,
     velocity_product,
 )
@@ -48,6 +49,7 @@ __all__ = [
     "coupled_solve",
     "effective_mass",
     "generalized",
+    "generalized_force",
     "longitudinal_excess",
     "lu_solve",
     "mean_force_x",
