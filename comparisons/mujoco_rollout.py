@@ -1,5 +1,13 @@
 """MuJoCo rollouts of the coupled-sphere models (the fluid is the model's engine plugin).
 
+Any mechanism the plugin integrates: spheres on slide, hinge, ball or free joints, in nested
+chains, welded to other bodies or fixed to the world, under any integrator the plugin supports
+(:func:`hydro_plugin.check` names the integrator otherwise). qpos holds quaternions for ball and
+free joints (nq != nv); :meth:`Rollout.joint` and :meth:`Rollout.joint_velocity` slice it per
+joint. A bad mechanism is refused before any step with an error that names the body: a tagged
+body without a sphere geom (:func:`hydro_plugin.check`), two spheres overlapping at the start
+(:func:`hydro_plugin.state.check_separation`, on the state the run starts from).
+
 Commanded internal masses follow an :class:`~comparisons.inputs.Input` through their position
 servo (with velocity feed-forward, :func:`mjcf.builder.servo_ctrl`). The servo target is set by a
 MuJoCo control callback from the time MuJoCo is evaluating, so every RK4 stage sees the command at
@@ -19,6 +27,7 @@ import hydro_plugin
 from comparisons.inputs import Input
 from hydro_plugin.declaration import FluidModel
 from hydro_plugin.state import (
+    check_separation,
     linear_momentum,
     set_zero_sphere_momenta,
     sphere_centres,
@@ -26,10 +35,23 @@ from hydro_plugin.state import (
 )
 from mjcf.builder import servo_ctrl
 
+#: qpos and qvel widths per joint type (free: position + quaternion; ball: quaternion).
+_WIDTHS = {
+    int(mujoco.mjtJoint.mjJNT_FREE): (7, 6),
+    int(mujoco.mjtJoint.mjJNT_BALL): (4, 3),
+    int(mujoco.mjtJoint.mjJNT_SLIDE): (1, 1),
+    int(mujoco.mjtJoint.mjJNT_HINGE): (1, 1),
+}
+_SCALAR = (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE))
+
 
 @dataclass
 class Rollout:
-    """Samples of a MuJoCo run. Sphere centres are in world coordinates (n, nspheres, 3)."""
+    """Samples of a MuJoCo run. Sphere centres are in world coordinates (n, nspheres, 3).
+
+    ``qpos`` (n, nq) and ``qvel`` (n, nv) are MuJoCo's (quaternions for ball and free joints);
+    ``joint_slices`` holds, per joint in ``joint_names``, its (qposadr, nqpos, dofadr, ndof).
+    """
 
     t: np.ndarray
     qpos: np.ndarray
@@ -42,14 +64,25 @@ class Rollout:
     energy: np.ndarray | None = None
     momentum: np.ndarray | None = None
     extras: dict[str, np.ndarray] = field(default_factory=dict)
+    joint_slices: tuple[tuple[int, int, int, int], ...] = ()
+
+    def _slice(self, name: str) -> tuple[int, int, int, int]:
+        if name not in self.joint_names:
+            raise KeyError(f"no joint '{name}'; joints are {self.joint_names}")
+        k = self.joint_names.index(name)
+        return self.joint_slices[k] if self.joint_slices else (k, 1, k, 1)
 
     def joint(self, name: str) -> np.ndarray:
-        """qpos samples of the single-dof joint `name`."""
-        return self.qpos[:, self.joint_names.index(name)]
+        """qpos samples of joint `name`: (n,) for a slide or hinge, (n, 4) for a ball joint's
+        quaternion, (n, 7) for a free joint's position and quaternion."""
+        adr, width, _, _ = self._slice(name)
+        return self.qpos[:, adr] if width == 1 else self.qpos[:, adr : adr + width]
 
     def joint_velocity(self, name: str) -> np.ndarray:
-        """qvel samples of the single-dof joint `name`."""
-        return self.qvel[:, self.joint_names.index(name)]
+        """qvel samples of joint `name`: (n,), or (n, 3) angular velocity for a ball joint,
+        (n, 6) linear (world frame) then angular (body frame) velocity for a free joint."""
+        _, _, adr, width = self._slice(name)
+        return self.qvel[:, adr] if width == 1 else self.qvel[:, adr : adr + width]
 
     @property
     def separation(self) -> np.ndarray:
@@ -71,13 +104,26 @@ def servo_for_joint(model: mujoco.MjModel, joint: str) -> int:
     raise KeyError(f"joint '{joint}' has no servo: it is not a commanded internal mass")
 
 
-def _single_dof_joints(model: mujoco.MjModel) -> tuple[str, ...]:
-    names = []
+def _joints(model: mujoco.MjModel) -> tuple[tuple[str, ...], tuple[tuple[int, int, int, int], ...]]:
+    """Every joint's name (``#j`` when unnamed) and its (qposadr, nqpos, dofadr, ndof)."""
+    names, slices = [], []
     for j in range(model.njnt):
-        if int(model.jnt_type[j]) not in (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE):
-            raise ValueError("rollouts record models with slide and hinge joints only")
-        names.append(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j))
-    return tuple(names)
+        nq, nv = _WIDTHS[int(model.jnt_type[j])]
+        names.append(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}")
+        slices.append((int(model.jnt_qposadr[j]), nq, int(model.jnt_dofadr[j]), nv))
+    return tuple(names), tuple(slices)
+
+
+def _scalar_joint(model: mujoco.MjModel, joint: str, role: str) -> tuple[int, int]:
+    """(qposadr, dofadr) of the slide or hinge joint `joint` (raises naming it otherwise;
+    `role` says why it must be one)."""
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+    if jid < 0:
+        raise KeyError(f"model has no joint '{joint}'")
+    if int(model.jnt_type[jid]) not in _SCALAR:
+        kind = mujoco.mjtJoint(int(model.jnt_type[jid])).name.removeprefix("mjJNT_").lower()
+        raise ValueError(f"joint '{joint}' is a {kind} joint; {role} must be a slide or hinge")
+    return int(model.jnt_qposadr[jid]), int(model.jnt_dofadr[jid])
 
 
 def initial_state(
@@ -92,8 +138,11 @@ def initial_state(
 
     Spheres at the model's initial positions (qpos0); commanded masses at their input's value at
     t0, moving with the input's rate; compliant masses at rest at 0 (or at the position given in
-    `displaced`, by joint name); sphere velocities such that each sphere's generalized momentum
-    dL/dq' is zero.
+    `displaced`, by joint name); the velocities of the dofs that move sphere centres such that
+    the generalized momentum dL/dq' along each is zero
+    (:func:`hydro_plugin.state.set_zero_sphere_momenta`, any joint type). Commanded and
+    displaced joints are slides or hinges (one coordinate each). Raises DeclarationError naming
+    the spheres if two of them overlap.
     """
     fluid = fluid or hydro_plugin.read_fluid_model(model)
     mujoco.mj_resetData(model, data)
@@ -101,11 +150,10 @@ def initial_state(
     for joint, position in (displaced or {}).items():
         if joint in inputs:
             raise ValueError(f"joint '{joint}' is commanded; its position comes from its input")
-        data.qpos[model.joint(joint).qposadr[0]] = position
+        data.qpos[_scalar_joint(model, joint, "a displaced joint")[0]] = position
     for joint, inp in inputs.items():
         servo_for_joint(model, joint)
-        adr = model.joint(joint).qposadr[0]
-        dof = model.joint(joint).dofadr[0]
+        adr, dof = _scalar_joint(model, joint, "a commanded joint")
         data.qpos[adr] = inp.value(t0)
         data.qvel[dof] = inp.rate(t0)
     set_zero_sphere_momenta(model, data, fluid)
@@ -128,7 +176,10 @@ def rollout(
     every `sample_every` steps (and at the start). With `stop_at_contact`, the run ends at the
     first step where two spheres touch (centre distance <= R_i + R_j). `record_invariants` adds
     total energy and linear momentum at each sample. `progress` is called with the fraction done.
-    Raises if MuJoCo reports a warning or the state becomes non-finite.
+    `data`: start from its state instead of the scenario initial state (any joint velocities).
+    Any joint type and any integrator the plugin supports. Raises DeclarationError naming the
+    body for a bad mechanism (a tagged body without a sphere geom, spheres overlapping at the
+    start), and RuntimeError if MuJoCo reports a warning or the state becomes non-finite.
     """
     if not t_end > 0:
         raise ValueError(f"t_end must be positive, got {t_end!r}")
@@ -137,11 +188,13 @@ def rollout(
         if data is None:
             data = mujoco.MjData(model)
             initial_state(model, data, inputs, fluid=fluid)
+        mujoco.mj_kinematics(model, data)  # the start state's spheres, before the plugin runs
+        check_separation(fluid, sphere_centres(fluid, data))
         mujoco.mj_forward(model, data)
         h = model.opt.timestep
         nsteps = int(round((t_end - data.time) / h))
         nsamples = nsteps // sample_every + 1
-        names = _single_dof_joints(model)
+        names, slices = _joints(model)
         out = {
             "t": np.empty(nsamples),
             "qpos": np.empty((nsamples, model.nq)),
@@ -193,6 +246,7 @@ def rollout(
         contact_time=contact_time,
         energy=None if energy is None else energy[:k],
         momentum=None if momentum is None else momentum[:k],
+        joint_slices=slices,
     )
 
 

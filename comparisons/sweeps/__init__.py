@@ -5,9 +5,10 @@
 Modules, in the direction data flows: :mod:`.grid` (scenarios, parameters, numerics, points),
 :mod:`.measure` (the drift rate of the separation and the analytic band), :mod:`.chunk` (one
 ``mujoco.rollout`` call per chunk of points: the unit of work), :mod:`.store` (``results.csv``
-and the ``sweep.json`` that says which sweep a directory holds), :mod:`.plots` (heatmaps),
-:mod:`.run` (resume, executors, Ctrl-C) and :mod:`.cli` (the command line). The README's sweeps
-section gives the defaults' accuracy and speed.
+and the ``sweep.json`` that says which sweep a directory holds), :mod:`.source` (scenario
+``mjcf``: any model file, any joint types, driven through one commanded joint), :mod:`.plots`
+(heatmaps), :mod:`.run` (resume, executors, Ctrl-C) and :mod:`.cli` (the command line). The
+README's sweeps section gives the defaults' accuracy and speed.
 """
 
 from comparisons.sweeps.chunk import clear_models, run_chunk
@@ -23,10 +24,13 @@ from comparisons.sweeps.grid import (
 from comparisons.sweeps.measure import drift_rate
 from comparisons.sweeps.plots import heatmaps
 from comparisons.sweeps.run import SweepInterrupted, SweepResult, run_sweep
+from comparisons.sweeps.source import MJCF_PARAMETERS, ModelFile
 from comparisons.sweeps.store import SweepLocked, SweepMismatch, load_rows
 
 __all__ = [
     "LINE_HOLD_PARAMETERS",
+    "MJCF_PARAMETERS",
+    "ModelFile",
     "SCENARIOS",
     "Numerics",
     "SweepInterrupted",

@@ -1,7 +1,8 @@
 """Running one chunk of grid points: one ``mujoco.rollout`` call, one row per point.
 
 Grid points are sorted by model (one compiled MjModel per distinct ``k, damping, mu1, mu2, d0``;
-``omega`` and ``amplitude`` only change the control sequence) and cut into chunks. A chunk is one
+``omega`` and ``amplitude`` only change the control sequence; the ``mjcf`` scenario has one model,
+its file's, :mod:`.source`) and cut into chunks. A chunk is one
 call of ``mujoco.rollout.rollout`` (MuJoCo's C loop, ``threads`` threads, one model per
 trajectory); the fluid is each model's engine plugin, which runs without the GIL. The servo
 control is the feed-forward ``servo_ctrl(xi, xi')`` of :func:`mjcf.builder.servo_ctrl` sampled at
@@ -53,6 +54,7 @@ from comparisons.sweeps.grid import (
     parameters,
 )
 from comparisons.sweeps.measure import MEASURED, band, measure
+from comparisons.sweeps.source import ModelFile, separation
 from mjcf import builder
 
 #: Models kept per process between chunks.
@@ -61,14 +63,23 @@ _LOCK = threading.Lock()
 _MODELS: OrderedDict[tuple, mujoco.MjModel] = OrderedDict()
 
 
-def _model(point: Mapping[str, float], numerics: Numerics) -> mujoco.MjModel:
-    """The model of `point` (built once per process, kept in a small cache)."""
-    key = (*model_key(point), numerics.timestep, numerics.integrator)
+def _model(
+    point: Mapping[str, float], numerics: Numerics, source: ModelFile | None = None
+) -> mujoco.MjModel:
+    """The model of `point` (built once per process, kept in a small cache): line_hold's
+    builder model, or the mjcf scenario's file `source`. Checked as the plugin checks it
+    (the declaration, spheres overlapping at the start: errors name the bodies)."""
+    where = () if source is None else tuple(sorted(source.identity().items()))
+    key = (*model_key(point), *where, numerics.timestep, numerics.integrator)
     if key in _MODELS:
         _MODELS.move_to_end(key)
         return _MODELS[key]
-    model = builder.build_model(line_hold_config(point, numerics))
-    hydro_plugin.check(model)  # the fluid is the model's engine plugin
+    if source is None:
+        model = builder.build_model(line_hold_config(point, numerics))
+        hydro_plugin.check(model)  # the fluid is the model's engine plugin
+    else:
+        model = source.load(numerics.timestep, numerics.integrator)
+        source.check(model)
     _MODELS[key] = model
     while len(_MODELS) > _MODEL_CACHE_SIZE:
         _MODELS.popitem(last=False)
@@ -147,20 +158,23 @@ def _warnings(data: mujoco.MjData) -> str:
     return ", ".join(found)
 
 
-def _prepare(point: Mapping[str, float], numerics: Numerics) -> _Run:
+def _prepare(
+    point: Mapping[str, float], numerics: Numerics, source: ModelFile | None = None
+) -> _Run:
     nstep = numerics.nstep
     h = numerics.timestep
     # control held over each step: sampled at its start (Euler, as the project's rollout does)
     # or at its midpoint (RK4, the hold's second-order choice)
     t = h * (np.arange(nstep) + (0.5 if numerics.integrator == "rk4" else 0.0))
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    model = _model(point, numerics)
+    model = _model(point, numerics, source)
+    drive = "xi1" if source is None else source.drive
     data = mujoco.MjData(model)
     inp = Sinusoid(float(point["amplitude"]), float(point["omega"]))
-    initial_state(model, data, {"xi1": inp})
+    initial_state(model, data, {drive: inp})  # checks that no two spheres overlap
     state = np.empty(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, state, spec)
-    actuator = servo_for_joint(model, "xi1")
+    actuator = servo_for_joint(model, drive)
     kp = model.actuator_gainprm[actuator, 0]
     kv = -model.actuator_biasprm[actuator, 2]
     phase = inp.omega * t
@@ -211,12 +225,15 @@ def run_chunk(
     numerics: Numerics = Numerics(),  # noqa: B008 (frozen)
     threads: int | None = None,
     scenario: str = "line_hold",
+    source: ModelFile | None = None,
 ) -> list[dict[str, object]]:
     """Simulate the points of `chunk` together (one ``mujoco.rollout`` call); their rows, in
     order, each with its ``status`` (``ok``, ``invalid``, ``failed``) and ``reason``.
 
     This is the unit of work of a sweep and the task sent to an executor: it needs nothing but
-    its arguments (models are built in the process that runs it).
+    its arguments (models are built in the process that runs it). `source`: the mjcf
+    scenario's model file. A model that cannot be simulated (a bad fluid declaration, spheres
+    overlapping at the start) makes every point ``invalid`` with the error, which names the body.
     """
     parameters(scenario)
     if not chunk:
@@ -228,12 +245,13 @@ def run_chunk(
         rows: list[dict[str, object] | None] = [None] * len(chunk)
         runs: list[tuple[int, _Run]] = []
         for index, point in enumerate(chunk):
-            reason = invalid_reason(point, numerics, scenario)
+            reason = invalid_reason(point, numerics, scenario, source)
             if reason is None:
                 try:
-                    runs.append((index, _prepare(point, numerics)))
-                except (ValueError, mujoco.FatalError) as exc:
-                    reason = str(exc)
+                    args = (point, numerics) if source is None else (point, numerics, source)
+                    runs.append((index, _prepare(*args)))
+                except (KeyError, ValueError, mujoco.FatalError) as exc:
+                    reason = str(exc.args[0]) if isinstance(exc, KeyError) else str(exc)
             if reason is not None:
                 rows[index] = flagged_row(point, numerics, scenario, INVALID, reason)
         results = _simulate([r for _, r in runs], threads, h) if runs else []
@@ -245,15 +263,20 @@ def run_chunk(
             model = run.model
             # state = (time, qpos, qvel); traj[j] is the state after step j + 1
             qpos = np.vstack([run.state0[1 : 1 + model.nq], traj[:, 1 : 1 + model.nq]])
-            x1 = qpos[:, model.joint("x1").qposadr[0]]
-            x2 = qpos[:, model.joint("x2").qposadr[0]]
-            xi2 = qpos[:, model.joint("xi2").qposadr[0]]
-            radii = sum(float(model.geom(f"shell{i}").size[0]) for i in (1, 2))
-            config = line_hold_config(point, numerics)
-            lo, hi = band(config, float(point["damping"]))
+            if source is None:  # line_hold: the spheres' slide coordinates along x
+                d = qpos[:, model.joint("x2").qposadr[0]] - qpos[:, model.joint("x1").qposadr[0]]
+                xi2 = qpos[:, model.joint("xi2").qposadr[0]]
+                radii = sum(float(model.geom(f"shell{i}").size[0]) for i in (1, 2))
+                lo, hi = band(line_hold_config(point, numerics), float(point["damping"]))
+            else:  # any joints: the pair's centre distance by MuJoCo's kinematics
+                fluid, pair = source.check(model)
+                d = separation(model, fluid, pair, qpos)
+                xi2 = np.zeros(0)  # no compliant xi2 here: xi2_max is NaN
+                radii = sum(fluid.spheres[i].R for i in pair)
+                lo = hi = math.nan
             row: dict[str, object] = {n: float(point[n]) for n in parameters(scenario)}
             row.update(T=numerics.T, timestep=h, integrator=numerics.integrator)
-            row.update(measure(x2 - x1, xi2, h, float(point["omega"]), radii))
+            row.update(measure(d, xi2, h, float(point["omega"]), radii))
             row.update(band_lo=lo, band_hi=hi, status=OK, reason="")
             rows[index] = row
         wall = (time.perf_counter() - start) / max(1, len(runs))

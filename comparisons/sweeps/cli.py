@@ -4,9 +4,12 @@ Exit status 0 when the sweep is complete and every point is ``ok``; 1 when it is
 some points are flagged (``invalid``: refused before running, or ``failed``: MuJoCo or the fluid
 plugin stopped them; the CSV's ``status`` and ``reason`` columns say which and why, and one line on
 stderr counts them); 2 when ``--out`` cannot take this sweep (it holds another sweep, or another
-sweep is running into it: one line, nothing written); 130 when interrupted (Ctrl-C: the rows so
-far are kept and plotted, and the same command resumes). Grid values may be negative
-(``--amplitude -1``, ``--omega -4:-2:3``).
+sweep is running into it, or the model cannot be simulated: one line naming the body or
+joint, nothing written); 130 when interrupted (Ctrl-C: the rows so far are kept and plotted, and
+the same command resumes). Grid values may be negative (``--amplitude -1``, ``--omega -4:-2:3``).
+
+Any model with the fluid: ``--scenario mjcf --model FILE.xml [--drive JOINT] [--pair A B]``
+sweeps ``--omega`` and ``--amplitude`` of the drive's input (:mod:`.source`; any joint types).
 """
 
 from __future__ import annotations
@@ -19,8 +22,15 @@ from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
-from comparisons.sweeps.grid import LINE_HOLD_PARAMETERS, SCENARIOS, Numerics, parse_axis
+from comparisons.sweeps.grid import (
+    LINE_HOLD_PARAMETERS,
+    SCENARIOS,
+    Numerics,
+    parameters,
+    parse_axis,
+)
 from comparisons.sweeps.run import SweepInterrupted, run_sweep
+from comparisons.sweeps.source import ModelFile
 from comparisons.sweeps.store import SweepLocked, SweepMismatch
 from mjcf import builder
 
@@ -64,10 +74,10 @@ def _join_negative(argv: list[str], options: set[str]) -> list[str]:
     return out
 
 
-def _flagged_line(rows: Sequence[dict[str, object]], csv: object) -> str:
+def _flagged_line(rows: Sequence[dict[str, object]], csv: object, scenario: str) -> str:
     counts = Counter(str(r["status"]) for r in rows)
     first = rows[0]
-    where = ", ".join(f"{n} {float(first[n]):g}" for n in LINE_HOLD_PARAMETERS)
+    where = ", ".join(f"{n} {float(first[n]):g}" for n in parameters(scenario))
     return (
         f"warning: {len(rows)} point(s) flagged in {csv} ("
         + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
@@ -132,6 +142,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar=("X", "Y"),
         help="heatmap axes (default: the first two swept parameters)",
     )
+    parser.add_argument(
+        "--model",
+        type=Path,
+        default=None,
+        help="scenario mjcf: the MJCF file (any joints; its timestep and integrator are replaced)",
+    )
+    parser.add_argument(
+        "--drive", default="xi1", help="scenario mjcf: the commanded joint (default %(default)s)"
+    )
+    parser.add_argument(
+        "--pair",
+        nargs=2,
+        default=None,
+        metavar=("A", "B"),
+        help="scenario mjcf: the fluid sphere bodies whose separation is measured "
+        "(default: the first two)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     argv = list(sys.argv[1:] if argv is None else argv)
     numeric = {f"--{n}" for n in LINE_HOLD_PARAMETERS} | {"--T", "--timestep"}
@@ -141,6 +168,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         numerics = Numerics(T=args.T, timestep=args.timestep, integrator=args.integrator)
     except ValueError as exc:
         parser.error(str(exc))
+    model = None
+    if args.model is not None:
+        pair = tuple(args.pair) if args.pair else None
+        try:
+            model = ModelFile(str(args.model), drive=args.drive, pair=pair)
+        except ValueError as exc:
+            parser.error(str(exc))
     client = _client(args.scheduler) if args.scheduler else None
     try:
         result = run_sweep(
@@ -153,9 +187,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             executor=client,
             progress=not args.no_progress,
             axes=tuple(args.axes) if args.axes else None,
+            model=model,
         )
-    except (SweepMismatch, SweepLocked) as exc:
+    except (SweepMismatch, SweepLocked, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyError as exc:  # a missing joint or servo, named in its message
+        print(f"error: {exc.args[0]}", file=sys.stderr)
         return 2
     except SweepInterrupted as exc:
         r = exc.result
@@ -176,6 +214,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         + (", ".join(str(p) for p in result.figures) or "none")
     )
     if result.flagged:
-        print(_flagged_line(result.flagged, result.csv), file=sys.stderr)
+        print(_flagged_line(result.flagged, result.csv, args.scenario), file=sys.stderr)
         return 1
     return 0

@@ -1,5 +1,8 @@
 """The sweep's grid: scenarios and their parameters, how points are simulated, grid points.
 
+Scenarios: ``line_hold`` (below) and ``mjcf``, any model file driven through one commanded
+joint (:mod:`.source`, parameters ``omega`` and ``amplitude``).
+
 Scenario ``line_hold``: ``mjcf.builder.line_compliant``, xi1 = A cos(omega t) commanded, xi2 on a
 spring (stiffness ``k``, ``damping``), spheres of radius 2 on the x axis starting at
 x0 = (-d0/2, d0/2). Grid parameters (:data:`LINE_HOLD_PARAMETERS`, with their defaults): ``omega``
@@ -21,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from comparisons.sweeps.source import MJCF_PARAMETERS, ModelFile
+from comparisons.sweeps.source import invalid_reason as _mjcf_invalid_reason
 from mjcf import builder
 
 #: line_hold's grid parameters and their defaults (Fig. 4/5-like: mu = 5, k = 45, d0 = 8, A = 1).
@@ -35,7 +40,7 @@ LINE_HOLD_PARAMETERS: dict[str, float] = {
 }
 #: Parameters that change the model (the rest change only the control sequence).
 MODEL_PARAMETERS = ("k", "damping", "mu1", "mu2", "d0")
-SCENARIOS = {"line_hold": LINE_HOLD_PARAMETERS}
+SCENARIOS = {"line_hold": LINE_HOLD_PARAMETERS, "mjcf": MJCF_PARAMETERS}
 
 NUMERICS = ("T", "timestep", "integrator")
 
@@ -131,9 +136,15 @@ def _norm(value: object) -> object:
 
 
 def invalid_reason(
-    point: Mapping[str, float], numerics: Numerics, scenario: str = "line_hold"
+    point: Mapping[str, float],
+    numerics: Numerics,
+    scenario: str = "line_hold",
+    source: ModelFile | None = None,
 ) -> str | None:
     """Why `point` cannot be simulated (one line), or None when it can.
+
+    Scenario ``mjcf``: :func:`.source.invalid_reason` for the model file `source`. Scenario
+    ``line_hold``:
 
     Every parameter must be finite; ``k``, ``damping`` >= 0; ``mu1``, ``mu2`` > 0; ``d0`` above
     contact (``d0 > R1 + R2``); ``omega`` nonzero with at least two steps per input period and at
@@ -142,6 +153,10 @@ def invalid_reason(
     the joint limit would clip the input silently). Then the model's own checks
     (:func:`mjcf.builder.check_config`).
     """
+    if scenario == "mjcf":
+        if source is None:
+            return "the mjcf scenario needs a model file (--model FILE)"
+        return _mjcf_invalid_reason(source, point, numerics.timestep, numerics.T)
     names = list(parameters(scenario))
     for name in names:
         if not math.isfinite(float(point[name])):
@@ -187,8 +202,9 @@ def invalid_reason(
 
 
 def model_key(point: Mapping[str, float]) -> tuple[float, ...]:
-    """The parameters that change the model (points with equal keys share one MjModel)."""
-    return tuple(float(point[n]) for n in MODEL_PARAMETERS)
+    """The parameters that change the model (points with equal keys share one MjModel; every
+    point of the mjcf scenario shares its file's)."""
+    return tuple(float(point[n]) for n in MODEL_PARAMETERS if n in point)
 
 
 def line_hold_config(point: Mapping[str, float], numerics: Numerics) -> builder.SystemConfig:

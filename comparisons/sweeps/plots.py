@@ -137,7 +137,10 @@ def _band_at(base: Mapping[str, object], changes: Mapping[str, float]) -> tuple[
 
 
 def _draw_band(ax, base, fixed, xname, yname, xs, ys, scenario) -> None:  # noqa: ANN001
-    """The analytic attraction band's edges: curves when omega is an axis, else its outline."""
+    """The analytic attraction band's edges: curves when omega is an axis, else its outline
+    (line_hold only: the band is the paper's two-sphere linear response)."""
+    if scenario != "line_hold":
+        return
     base = {**base, **fixed}
     label = "analytic attraction band (transfer.attraction_band)"
     if "omega" in (xname, yname):

@@ -30,6 +30,7 @@ import numpy as np
 from comparisons.sweeps.chunk import INVALID, OK, clear_models, flagged_row, run_chunk
 from comparisons.sweeps.grid import Numerics, invalid_reason, key, model_key, points
 from comparisons.sweeps.plots import heatmaps
+from comparisons.sweeps.source import ModelFile
 from comparisons.sweeps.store import (
     Writer,
     claim,
@@ -90,16 +91,19 @@ def _execute(
     threads: int | None,
     scenario: str,
     executor: object | None,
+    source: ModelFile | None = None,
 ) -> Iterable[list[dict[str, object]]]:
     """Rows of each chunk, as chunks finish."""
     if executor is None:
         try:
             for chunk in chunks:
-                yield run_chunk(chunk, numerics, threads, scenario)
+                yield run_chunk(chunk, numerics, threads, scenario, source)
         finally:
             clear_models()  # keep no models alive in the caller's process
         return
-    futures = [executor.submit(run_chunk, chunk, numerics, threads, scenario) for chunk in chunks]
+    futures = [
+        executor.submit(run_chunk, chunk, numerics, threads, scenario, source) for chunk in chunks
+    ]
     if _is_dask(executor):
         from distributed import as_completed
     else:
@@ -117,12 +121,12 @@ def _execute(
 
 
 def _split(
-    todo: list[dict[str, float]], numerics: Numerics, scenario: str
+    todo: list[dict[str, float]], numerics: Numerics, scenario: str, source: ModelFile | None
 ) -> tuple[list[dict[str, object]], list[dict[str, float]]]:
     """(rows of the points refused before running, the points to run)."""
     refused, valid = [], []
     for p in todo:
-        reason = invalid_reason(p, numerics, scenario)
+        reason = invalid_reason(p, numerics, scenario, source)
         if reason is None:
             valid.append(p)
         else:
@@ -142,8 +146,14 @@ def run_sweep(
     progress: bool = True,
     axes: tuple[str, str] | None = None,
     limit: int | None = None,
+    model: ModelFile | str | Path | None = None,
 ) -> SweepResult:
     """Run the grid (values per parameter name; the others at their defaults).
+
+    `model`: the ``mjcf`` scenario's model file (a path, or a :class:`~.source.ModelFile` that
+    also names the drive joint and the measured pair); any joint types. Its model-level problems
+    (a bad fluid declaration, spheres overlapping at the start, a missing drive) raise before
+    anything is written, naming the body or joint.
 
     With `out`, rows go to ``out/results.csv`` as chunks finish, points already there are skipped
     and heatmaps are drawn (``axes``: the two parameters on x and y, default the first two
@@ -159,16 +169,29 @@ def run_sweep(
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
     points(scenario, grid)  # unknown parameters raise before anything is written
+    source = _source(scenario, model, numerics)
+    args = (scenario, numerics, threads, chunk_size, executor, progress, axes, limit, source)
     if out is None:
-        return _run(
-            grid, None, scenario, numerics, threads, chunk_size, executor, progress, axes, limit
-        )
+        return _run(grid, None, *args)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with locked(out):
-        return _run(
-            grid, out, scenario, numerics, threads, chunk_size, executor, progress, axes, limit
-        )
+        return _run(grid, out, *args)
+
+
+def _source(
+    scenario: str, model: ModelFile | str | Path | None, numerics: Numerics
+) -> ModelFile | None:
+    """The mjcf scenario's checked model file (None for line_hold, which builds its own)."""
+    if scenario != "mjcf":
+        if model is not None:
+            raise ValueError(f"scenario {scenario} builds its own models; model= is for mjcf")
+        return None
+    if model is None:
+        raise ValueError("the mjcf scenario needs a model file (model=PATH, --model FILE)")
+    source = model if isinstance(model, ModelFile) else ModelFile(str(model))
+    source.check(source.load(numerics.timestep, numerics.integrator))
+    return source
 
 
 def _run(  # noqa: PLR0913
@@ -182,6 +205,7 @@ def _run(  # noqa: PLR0913
     progress: bool,
     axes: tuple[str, str] | None,
     limit: int | None,
+    source: ModelFile | None,
 ) -> SweepResult:
     grid_points = points(scenario, grid)
     header = columns(scenario)
@@ -189,7 +213,7 @@ def _run(  # noqa: PLR0913
     csv_path = None
     if out is not None:
         csv_path = out / "results.csv"
-        claim(out, identity(scenario, grid, numerics), load_rows(csv_path))
+        claim(out, identity(scenario, grid, numerics, source), load_rows(csv_path))
         repair(csv_path, header)
         for row in load_rows(csv_path):
             done[key(row, numerics, scenario)] = row
@@ -200,7 +224,7 @@ def _run(  # noqa: PLR0913
     skipped = len(wanted) - len(todo)
     if limit is not None:
         todo = todo[: max(0, limit)]
-    refused, todo = _split(todo, numerics, scenario)
+    refused, todo = _split(todo, numerics, scenario, source)
     writer = Writer(csv_path, header) if csv_path is not None else None
     bar = None
     if progress and (todo or refused):
@@ -213,7 +237,7 @@ def _run(  # noqa: PLR0913
     try:
         batches = itertools.chain(
             [refused] if refused else [],
-            _execute(_chunks(todo, chunk_size), numerics, threads, scenario, executor),
+            _execute(_chunks(todo, chunk_size), numerics, threads, scenario, executor, source),
         )
         for rows in batches:
             if writer is not None:

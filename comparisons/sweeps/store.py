@@ -31,6 +31,7 @@ from pathlib import Path
 
 from comparisons.sweeps.grid import NUMERICS, Numerics, parameters
 from comparisons.sweeps.measure import MEASURED
+from comparisons.sweeps.source import ModelFile
 
 MANIFEST = "sweep.json"
 LOCK = "sweep.lock"
@@ -142,11 +143,17 @@ class Writer:
 
 
 def identity(
-    scenario: str, grid: Mapping[str, Sequence[float]] | None, numerics: Numerics
+    scenario: str,
+    grid: Mapping[str, Sequence[float]] | None,
+    numerics: Numerics,
+    source: ModelFile | None = None,
 ) -> dict[str, object]:
-    """What makes a sweep: its scenario, every parameter's sorted values, its numerics."""
+    """What makes a sweep: its scenario, every parameter's sorted values, its numerics, and for
+    the mjcf scenario its model file (path, content hash, drive, pair)."""
     grid = dict(grid or {})
+    model = {} if source is None else {"model": source.identity()}
     return {
+        **model,
         "scenario": scenario,
         "grid": {
             name: _values(grid.get(name, [default]))
@@ -172,7 +179,8 @@ def _describe(sweep: Mapping[str, object]) -> str:
     numerics = ", ".join(
         f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in sweep["numerics"].items()
     )
-    return f"{sweep['scenario']}: {grid}; {numerics}"
+    model = f" of {sweep['model']['path']}" if "model" in sweep else ""
+    return f"{sweep['scenario']}{model}: {grid}; {numerics}"
 
 
 def claim(out: Path, sweep: dict[str, object], rows: Sequence[Mapping[str, object]]) -> None:
@@ -186,6 +194,8 @@ def claim(out: Path, sweep: dict[str, object], rows: Sequence[Mapping[str, objec
         recorded = json.loads(path.read_text())
         numerics = Numerics(**{k: recorded["numerics"][k] for k in NUMERICS})
         held = identity(recorded["scenario"], recorded["grid"], numerics)
+        if "model" in recorded:
+            held = {"model": recorded["model"], **held}
         if held != sweep:
             raise SweepMismatch(
                 f"{out} holds another sweep ({_describe(held)}), not this one "
