@@ -18,6 +18,11 @@ engine plugin):
 - ``C rollout``: ``mujoco.rollout.rollout`` on one thread with the servo control precomputed per
   step (what :mod:`comparisons.sweeps` does), Euler at several steps.
 
+The servo is the default 500 rad/s at h <= 5e-4 and softer, ``servo_omega = 0.25 / h``, at the
+coarser steps: at 500 rad/s they are past the servo's stability (``omega h`` at most 0.74 for
+Euler, 1.82 for RK4, :func:`mjcf.config.max_servo_omega_h`). A softer servo lags its input more
+(about ``|xi''| / omega^2``), which is part of the error scored here.
+
 Reference configurations (the lambdified equations are derived once before timing):
 
 - ``reference.integrate`` at rtol 1e-10 (the loosest it accepts), atol 1e-12.
@@ -47,6 +52,11 @@ from mjcf import builder
 
 SAMPLE_DT = 0.005
 TOLERANCE = 2e-4
+
+
+def servo_omega(h: float) -> float:
+    """The servo of a run at step h: the default, or 0.25 / h where that is softer."""
+    return min(builder.DEFAULT_SERVO_OMEGA, 0.25 / h)
 
 
 def best_of(repeats: int, fn):  # noqa: ANN001, ANN201
@@ -150,11 +160,13 @@ def main() -> None:
     lag = float(np.abs(centres - truth).max())
     record("project rollout, Euler h=5e-4 (default)", wall, x, f"(Rollout.centres: {lag:.2e})")
     for h in (1e-3, 2.5e-3, 5e-3):  # steps that divide the sample interval
-        wall, x, _ = mujoco_project(builder.line(integrator="rk4", timestep=h), t_end, repeats)
-        record(f"project rollout, RK4 h={h:g}", wall, x)
+        line = builder.line(integrator="rk4", timestep=h, servo_omega=servo_omega(h))
+        wall, x, _ = mujoco_project(line, t_end, repeats)
+        record(f"project rollout, RK4 h={h:g} (servo {line.servo_omega:g} rad/s)", wall, x)
     for h in (5e-4, 1e-3, 2.5e-3, 5e-3):
-        wall, x = mujoco_c(builder.line(timestep=h), t_end, repeats)
-        record(f"C rollout (mujoco.rollout, 1 thread), Euler h={h:g}", wall, x)
+        line = builder.line(timestep=h, servo_omega=servo_omega(h))
+        wall, x = mujoco_c(line, t_end, repeats)
+        record(f"C rollout (1 thread), Euler h={h:g} (servo {line.servo_omega:g} rad/s)", wall, x)
 
     print("reference (scipy DOP853 on the lambdified equations):")
     wall, sol = best_of(repeats, lambda: reference.integrate(system, t, p0=p0))

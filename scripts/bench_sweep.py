@@ -13,6 +13,8 @@ also pays for loading numba's cached plugin code; ``--warmup`` runs one small ch
 5e-4 (the project's default), 1e-3 (the sweeps' default) and 2e-3, and RK4 (whose control
 ``mujoco.rollout`` holds over each step) at 1e-3 and 2e-3, against the independent reference
 (``comparisons.reference.integrate``, rtol 1e-10, sampled every 1e-3 s and measured the same way).
+The servo is the models' physical 500 rad/s at every step, so Euler at 2e-3 (omega h = 1) is
+refused as unstable and reported so.
 """
 
 from __future__ import annotations
@@ -64,6 +66,10 @@ def accuracy(T: float) -> None:
         start = time.perf_counter()
         rows = sweeps.run_chunk(points, numerics)
         wall = (time.perf_counter() - start) / len(points)
+        refused = [r for r in rows if r["status"] == "invalid"]
+        if refused:  # e.g. a step past the servo's stability (mjcf.config.max_servo_omega_h)
+            print(f"{integrator:5s} h={h:<7g} refused: {refused[0]['reason']}")
+            continue
         rel = [(r["drift_rate"] - x) / abs(x) for r, x in zip(rows, truth, strict=True)]
         err = [abs(r["drift_rate"] - x) for r, x in zip(rows, truth, strict=True)]
         print(
