@@ -218,17 +218,19 @@ def test_a_driven_dumbbell_from_the_initial_state_and_a_sweep(tmp_path) -> None:
 
     path = tmp_path / "dumbbell.xml"
     path.write_text(spec.to_xml())
-    result = sweeps.run_sweep(
-        {"omega": [4.0, 5.0], "amplitude": [0.3]},
-        tmp_path / "sweep",
-        scenario="mjcf",
-        model=path,
-        numerics=sweeps.Numerics(T=3.2, timestep=1e-3, integrator="euler"),
-        progress=False,
-    )
+    rows = []
+    for integrator in ("euler", "implicitfast"):  # the sweep's numerics replace the file's
+        rows += sweeps.run_sweep(
+            {"omega": [4.0, 5.0], "amplitude": [0.3]},
+            tmp_path / integrator,
+            scenario="mjcf",
+            model=path,
+            numerics=sweeps.Numerics(T=3.2, timestep=1e-3, integrator=integrator),
+            progress=False,
+        ).rows
     weld = 1.6 + 1.9
-    assert [r["status"] for r in result.rows] == ["ok", "ok"]
-    for row in result.rows:
+    assert [r["status"] for r in rows] == ["ok"] * 4
+    for row in rows:
         assert abs(row["drift_rate"]) < 1e-12 and math.isnan(row["contact_time"])
         assert row["d_start"] == pytest.approx(weld, abs=1e-12)
         assert row["d_end"] == pytest.approx(weld, abs=1e-12)

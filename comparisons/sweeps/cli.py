@@ -30,9 +30,8 @@ from comparisons.sweeps.grid import (
     parse_axis,
 )
 from comparisons.sweeps.run import SweepInterrupted, run_sweep
-from comparisons.sweeps.source import ModelFile
+from comparisons.sweeps.source import PLUGIN_INTEGRATORS, ModelFile
 from comparisons.sweeps.store import SweepLocked, SweepMismatch
-from mjcf import builder
 
 _HELP = {
     "omega": "input frequency omega, rad/s",
@@ -111,7 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--integrator",
         default="euler",
-        choices=sorted(builder.INTEGRATORS),
+        choices=sorted(PLUGIN_INTEGRATORS),
         help="(default %(default)s; rk4's held control biases the drift ~1%%)",
     )
     parser.add_argument(

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from comparisons.sweeps.source import MJCF_PARAMETERS, ModelFile
+from comparisons.sweeps.source import MJCF_PARAMETERS, PLUGIN_INTEGRATORS, ModelFile
 from comparisons.sweeps.source import invalid_reason as _mjcf_invalid_reason
 from mjcf import builder
 
@@ -68,8 +68,8 @@ class Numerics:
             raise ValueError(f"T must be positive, got {self.T!r}")
         if not (math.isfinite(self.timestep) and self.timestep > 0):
             raise ValueError(f"timestep must be positive, got {self.timestep!r}")
-        if self.integrator not in builder.INTEGRATORS:
-            raise ValueError(f"integrator must be one of {sorted(builder.INTEGRATORS)}")
+        if self.integrator not in PLUGIN_INTEGRATORS:
+            raise ValueError(f"integrator must be one of {sorted(PLUGIN_INTEGRATORS)}")
 
     @property
     def nstep(self) -> int:

@@ -30,8 +30,13 @@ import numpy as np
 
 import hydro_plugin
 from comparisons.mujoco_rollout import servo_for_joint
-from hydro_plugin.declaration import DeclarationError, FluidModel
-from mjcf import builder
+from hydro_plugin.declaration import SUPPORTED_INTEGRATORS, DeclarationError, FluidModel
+
+#: Integrators a sweep may name: every one the fluid plugin supports (line_hold's builder
+#: models take only mjcf.builder.INTEGRATORS; its other points are refused with its reason).
+PLUGIN_INTEGRATORS: dict[str, mujoco.mjtIntegrator] = {
+    name.lower(): mujoco.mjtIntegrator(code) for code, name in SUPPORTED_INTEGRATORS.items()
+}
 
 #: The mjcf scenario's grid parameters and their defaults (the drive's input A cos(omega t)).
 MJCF_PARAMETERS: dict[str, float] = {"omega": 3.2, "amplitude": 1.0}
@@ -72,7 +77,7 @@ class ModelFile:
             raise ValueError(f"model file {self.path} does not exist")
         model = hydro_plugin.load_model(self.path)
         model.opt.timestep = timestep
-        model.opt.integrator = builder.INTEGRATORS[integrator]
+        model.opt.integrator = PLUGIN_INTEGRATORS[integrator]
         return model
 
     def check(self, model: mujoco.MjModel) -> tuple[FluidModel, tuple[int, int]]:
