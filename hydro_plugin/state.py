@@ -209,7 +209,7 @@ def spring_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     for t in np.flatnonzero(model.tendon_stiffness):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TENDON, int(t)) or f"#{t}"
         raise ValueError(f"spring_energy does not model tendon springs (tendon '{name}')")
-    poly = model.jnt_stiffnesspoly.reshape(model.njnt, -1)
+    poly = model.jnt_stiffnesspoly.reshape(model.njnt, mujoco.mjNPOLY)
     energy = 0.0
     for j in range(model.njnt):
         a, b, c = float(model.jnt_stiffness[j]), float(poly[j, 0]), float(poly[j, 1])
