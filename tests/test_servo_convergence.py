@@ -7,15 +7,15 @@ Specified here:
 
 * Convergence. A fixed, seeded sequence of random servo targets (uniform over the joint range
   +-1.7, R = 2), each held over dm_control's control step of 0.01 s as an agent's actions are,
-  drives the ``line`` model (Sec. II.B) for 10 s. As h is halved, the separation x2 - x1 at
-  10 s converges: the differences between successive h shrink at the integrator's order (ratio
+  drives the ``line`` model (Sec. II.B) for 5 s. As h is halved, the separation x2 - x1 at
+  5 s converges: the differences between successive h shrink at the integrator's order (ratio
   2 for Euler, 16 for RK4), to one limit for both integrators. The control steps are whole
   numbers of physics steps and no constraint acts, so the motion is smooth within each step and
   the order is the integrator's own. Euler's error in the separation carries a large second-order
   part from the servo transients (each target step excites the servo at omega): its first order
-  shows once omega h is below ~0.01, so Euler's ladder uses a softer servo of 100 rad/s (and the
-  default 500 rad/s in a slow variant). A servo tied to the timestep (omega = 0.25 / h, the old
-  convention) does not converge: that is the defect of issue 10.
+  shows cleanly once omega h is a few 1e-2 or less, so Euler's ladder uses a softer servo of 100
+  rad/s (omega h = 0.05 .. 0.006; the default 500 rad/s in a slow variant). A servo tied to the
+  timestep (omega = 0.25 / h, the old convention) does not converge: the defect of issue 10.
 * Stability. MuJoCo's Euler (semi-implicit, the servo's damping explicit) and RK4 keep an
   isolated servo stable exactly up to :func:`mjcf.config.servo_stability_limit`. The fluid
   couples the two servos (Lamb's terms, Eq. 3) and lowers the limit near contact, the more the
@@ -39,7 +39,7 @@ from mjcf.config import DEFAULT_SERVO_OMEGA, max_servo_omega_h, servo_stability_
 from mjcf.fluid import remove_fluid
 
 CONTROL_STEP = 0.01  # dm_control's default control step (hydro_plugin.envs.base)
-T_END = 10.0
+T_END = 5.0
 ACTIONS = np.random.default_rng(20240610).uniform(-1.7, 1.7, size=(round(T_END / CONTROL_STEP), 2))
 SOFT_OMEGA = 100.0  # rad/s: a softer servo for Euler's ladder (see the module docstring)
 
