@@ -13,8 +13,9 @@ body holds exactly one sphere geom centred on the body origin; its ``size`` is t
 used both for contact and for the fluid. The body's mass is the shell mass m_i
 (``bodymass="shell"``; a massless shell is written as :data:`MIN_SHELL_MASS`). Each sphere body
 has a tagged child ``{sphere}_added_mass``, the ballast of :mod:`mjcf.schema`: a point mass
-(2/3) pi rho R^3 at the centre, so that MuJoCo's own solves see the isolated added mass. The paper's spheres translate on slide
-joints; their internal masses are child bodies on slide joints. A third sphere joins the fluid
+(2/3) pi rho R^3 at the centre, so that MuJoCo's own solves see the isolated added mass. The
+paper's spheres translate on slide joints; their internal masses are child bodies on slide
+joints. A third sphere joins the fluid
 by being such a body with the tag (:func:`add_fluid_sphere`); spheres may sit on any joint.
 
 Joint naming: sphere i translates on ``x{i}`` (and ``y{i}``), its internal mass on ``xi{i}``
