@@ -7,8 +7,9 @@ otherwise replace ``M`` by ``M + h D``; the plugin follows that flag). This give
 Jacobians MuJoCo evaluates, to finite-difference accuracy, and is what :func:`mujoco_transfer`
 uses. ``logm(A_d) / h`` instead returns the generator whose exact flow *is* Euler's map: it differs
 from the physics by O(h w), negligible for the 1-10 rad/s dynamics but not for the commanded-mass
-servo (``w_servo h = 0.25`` by construction): the position/velocity mixing it introduces in the
-servo modes leaks into the velocity states and leaves errors of several per cent in ``|H|``.
+servo (``w_servo h = 0.25`` at its default 500 rad/s and h = 5e-4): the position/velocity
+mixing it introduces in the servo modes leaks into the velocity states and leaves errors of
+several per cent in ``|H|``.
 :func:`mujoco_frequency_response` offers it for comparison, with the discrete response at
 ``z = exp(j w h)`` (``O(h)``; ``tests/test_transfer.py`` measures both).
 An RK4 configuration is linearised with Euler, which yields the same continuous Jacobians.
