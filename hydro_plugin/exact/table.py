@@ -1,0 +1,231 @@
+"""Two-sphere coefficient functions of separation, tabulated once per radius ratio, interpolated.
+
+For a pair (i, j) let a = R_i / (R_i + R_j), b = 1 - a, s = d / (R_i + R_j) and eps = s - 1 (the
+gap over R_i + R_j). The six excess entries of :class:`hydro_plugin.exact.coaxial.PairExcess`
+are, in units of rho (R_i + R_j)^3, Lamb's leading far-field forms times a factor G(s) -> 1:
+
+    alpha_i = 2 pi a^6 b^3 / s^6 G_0      alpha_j = 2 pi b^6 a^3 / s^6 G_1      (self, along e)
+    C_x     = -2 pi a^3 b^3 / s^3 G_2                                           (e.C.e, Eq. 3)
+    beta_i  = pi/2 a^6 b^3 / s^6 G_3      beta_j  = pi/2 b^6 a^3 / s^6 G_4      (self, across)
+    C_y     = pi a^3 b^3 / s^3 G_5                                              (across, Eq. 9)
+
+(Lamb, Sec. 98: the transverse self excess is 1/4 of the axial one; the paper's Eq. 9 has the
+axial value.) The G are smooth in x = log(eps), so they are tabulated on uniform nodes in x from
+eps_lo to eps_hi and interpolated by cubic splines (scipy's not-a-knot CubicSpline, stored as
+plain piecewise-cubic coefficients). Near contact G = G(contact) + eps (p log eps + q) + ...
+(the squeeze flow in the gap): on [0, eps_lo] that form is used with p, q matched to the
+spline's value and slope at eps_lo, so G is C^1 and its derivative has the physical log
+singularity at contact. Beyond eps_hi, G is held (G - 1 = O(s^-2) there). Inside contact
+(d < R_i + R_j) the coefficients are held at their contact values and their derivatives are
+zero, as in :func:`hydro_plugin.kernel.coefficients.pair_blocks`.
+
+:func:`evaluate` uses only floats and arrays, so a numba kernel can compile it as it stands.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from hydro_plugin.exact.blas_threads import single_blas_thread
+from hydro_plugin.exact.coaxial import contact_excess, pair_excess
+
+#: Powers of s in the leading forms of (alpha_i, alpha_j, C_x, beta_i, beta_j, C_y).
+POWERS = np.array([6.0, 6.0, 3.0, 6.0, 6.0, 3.0])
+
+
+def leading_forms(a: float) -> np.ndarray:
+    """Lamb's leading coefficients (times s^-POWERS) of the six entries, rho (R_i+R_j)^3 = 1."""
+    b = 1.0 - a
+    p = a**3 * b**3
+    return np.array(
+        [2 * math.pi * a**3 * p, 2 * math.pi * b**3 * p, -2 * math.pi * p,
+         0.5 * math.pi * a**3 * p, 0.5 * math.pi * b**3 * p, math.pi * p]
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class PairTable:
+    """The tabulated G of one radius fraction a = R_i / (R_i + R_j); see the module docstring.
+
+    coef[k, n, :] are c0..c3 of G_k = sum c_p (x - x_n)^p on [x_n, x_n + h], x_n = x0 + n h;
+    contact[k] = G_k at contact; near[k] = (p, q); lead[k] = leading form coefficient.
+    """
+
+    a: float
+    x0: float
+    h: float
+    coef: np.ndarray
+    contact: np.ndarray
+    near: np.ndarray
+    lead: np.ndarray
+    eps_lo: float
+    eps_hi: float
+    tol: float
+
+    def arrays(self) -> tuple:
+        """(lead, x0, h, coef, contact, near, eps_lo, eps_hi): what :func:`evaluate` takes."""
+        return (self.lead, self.x0, self.h, self.coef, self.contact, self.near,
+                self.eps_lo, self.eps_hi)  # fmt: skip
+
+
+#: Number of terms of the near-contact form (see :func:`near_basis`).
+NEAR_TERMS = 6
+
+
+def near_basis(eps: float) -> np.ndarray:
+    """Rows: the near-contact terms eps log eps, eps, eps^1.5, eps^2 log eps, eps^2, eps^2.5
+    (G - G(contact) = sum_p c_p term_p), and their d/deps. eps log eps is the squeeze flow in
+    the gap (axial motions); the transverse motions show eps^1.5 instead (found by fitting
+    converged solutions down to eps = 1e-4, see tests/test_exact.py)."""
+    le = math.log(eps)
+    r = math.sqrt(eps)
+    return np.array(
+        [[eps * le, eps, eps * r, eps * eps * le, eps * eps, eps * eps * r],
+         [le + 1.0, 1.0, 1.5 * r, eps * (2.0 * le + 1.0), 2.0 * eps, 2.5 * eps * r]]
+    )  # fmt: skip
+
+
+def _near_contact_fit(x, G, G0, n_fit: int) -> np.ndarray:
+    """c (6, NEAR_TERMS) of the near-contact form: equal to the node value at eps_lo = e^x0 (so
+    G is continuous there), least squares on the nodes eps_lo..e^x[n_fit]."""
+    e0 = math.exp(x[0])
+    C = near_basis(e0)[:1]  # the value row
+    Z = np.linalg.svd(C)[2][1:].T  # (NEAR_TERMS, NEAR_TERMS - 1) null space of the constraint
+    rows = np.array([near_basis(math.exp(xk))[0] for xk in x[1 : n_fit + 1]])
+    out = np.empty((G.shape[0], NEAR_TERMS))
+    for k in range(G.shape[0]):
+        c_p = np.linalg.lstsq(C, [G[k, 0] - G0[k]], rcond=None)[0]
+        resid = G[k, 1 : n_fit + 1] - G0[k] - rows @ c_p
+        y = np.linalg.lstsq(rows @ Z, resid, rcond=None)[0]
+        out[k] = c_p + Z @ y
+    return out
+
+
+@single_blas_thread()
+def build_table(
+    a: float,
+    eps_lo: float = 1e-3,
+    eps_hi: float = 1e4,
+    h: float = 0.05,
+    tol: float = 1e-11,
+    contact_L: int = 400,
+) -> PairTable:
+    """Tabulate G for radius fraction a in (0, 1) with direct solves (coaxial.pair_excess at
+    relative tolerance ``tol``) on the nodes, and the contact values by L-extrapolation."""
+    if not 0.0 < a < 1.0:
+        raise ValueError(f"radius fraction a = R_i/(R_i + R_j) must be in (0, 1), got {a}")
+    R_1, R_2 = a, 1.0 - a
+    lead = leading_forms(a)
+    x_lo, x_hi = math.log(eps_lo), math.log(eps_hi)
+    n = int(math.ceil((x_hi - x_lo) / h)) + 1
+    x = x_lo + h * np.arange(n)
+    G = np.empty((6, n))
+    for k, xk in enumerate(x):
+        s = 1.0 + math.exp(xk)
+        G[:, k] = pair_excess(R_1, R_2, s, tol=tol).values() * s**POWERS / lead
+    G0 = contact_excess(R_1, R_2, L_max=contact_L).values() / lead
+    if a == 0.5:  # equal spheres: the two self entries are one function
+        for g in (G, G0):
+            g[[0, 1]] = g[[1, 0]] = 0.5 * (g[0] + g[1])
+            g[[3, 4]] = g[[4, 3]] = 0.5 * (g[3] + g[4])
+    near = _near_contact_fit(x, G, G0, n_fit=int(round(math.log(5.0) / h)))
+    slope = eps_lo * (near @ near_basis(eps_lo)[1])  # dG/dx of the near form at x_lo: C^1
+    spline = CubicSpline(x, G, axis=1, bc_type=((1, slope), "not-a-knot"))
+    coef = np.ascontiguousarray(np.transpose(spline.c[::-1], (2, 1, 0)))  # (6, n-1, 4)
+    return PairTable(a=a, x0=x_lo, h=h, coef=coef, contact=G0, near=near, lead=lead,
+                     eps_lo=eps_lo, eps_hi=math.exp(x[-1]), tol=tol)  # fmt: skip
+
+
+def evaluate(lead, x0, h, coef, contact, near, eps_lo, eps_hi, rho, R_i, R_j, d):
+    """The 12 numbers of :func:`hydro_plugin.kernel.coefficients.pair_blocks` from a table whose
+    a is R_i / (R_i + R_j): (phi_i, phi_j, phi_c, psi_i, psi_j, psi_c) of the blocks
+    S_i = phi_i I + psi_i e e^T, S_j, C (beyond the isolated added masses), then their
+    d-derivatives; held at contact (zero derivatives) when d <= R_i + R_j."""
+    D = R_i + R_j
+    s = d / D
+    held = s <= 1.0
+    eps = 0.0 if held else s - 1.0
+    G = np.empty(6)
+    dG = np.empty(6)  # dG/ds
+    if held:
+        for k in range(6):
+            G[k] = contact[k]
+            dG[k] = 0.0
+    elif eps < eps_lo:
+        le = math.log(eps)
+        for k in range(6):
+            r = math.sqrt(eps)
+            c = near[k]
+            G[k] = contact[k] + eps * (
+                c[0] * le + c[1] + c[2] * r + eps * (c[3] * le + c[4] + c[5] * r)
+            )
+            dG[k] = (
+                c[0] * (le + 1.0)
+                + c[1]
+                + 1.5 * c[2] * r
+                + eps * (c[3] * (2.0 * le + 1.0) + 2.0 * c[4] + 2.5 * c[5] * r)
+            )
+    else:
+        x = math.log(eps)
+        n_int = coef.shape[1]
+        idx = int((x - x0) / h)
+        if idx >= n_int:
+            idx = n_int - 1
+            x = x0 + h * n_int  # held beyond eps_hi
+            beyond = True
+        else:
+            beyond = False
+        t = x - (x0 + h * idx)
+        for k in range(6):
+            c0, c1, c2, c3 = coef[k, idx, 0], coef[k, idx, 1], coef[k, idx, 2], coef[k, idx, 3]
+            G[k] = c0 + t * (c1 + t * (c2 + t * c3))
+            dG[k] = 0.0 if beyond else (c1 + t * (2.0 * c2 + t * 3.0 * c3)) / eps
+    sc = 1.0 if held else s
+    scale = rho * D**3
+    f = np.empty(6)
+    df = np.empty(6)
+    for k in range(6):
+        p = 6.0 if k != 2 and k != 5 else 3.0
+        base = lead[k] * sc**-p
+        f[k] = scale * base * G[k]
+        df[k] = 0.0 if held else scale / D * base * (dG[k] - p / s * G[k])
+    # blocks: S_i = beta_i I + (alpha_i - beta_i) e e^T, C = C_y I + (C_x - C_y) e e^T
+    return (
+        f[3], f[4], f[5], f[0] - f[3], f[1] - f[4], f[2] - f[5],
+        df[3], df[4], df[5], df[0] - df[3], df[1] - df[4], df[2] - df[5],
+    )  # fmt: skip
+
+
+#: Radius fractions are keyed to this many digits (tables are shared by equal ratios).
+_KEY_DIGITS = 12
+
+
+@lru_cache(maxsize=64)
+def table_for(a_key: float) -> PairTable:
+    """The table of radius fraction a_key <= 1/2 (built on first use, then cached)."""
+    return build_table(a_key)
+
+
+def exact_pair_blocks(rho: float, R_i: float, R_j: float, d: float) -> tuple:
+    """Converged ideal-flow blocks of a pair, in the form of
+    :func:`hydro_plugin.kernel.coefficients.pair_blocks`: (phi_i, phi_j, phi_c, psi_i, psi_j,
+    psi_c, dphi_i, dphi_j, dphi_c, dpsi_i, dpsi_j, dpsi_c), beyond the isolated added masses.
+
+    The table of the smaller sphere's fraction is used (one table serves both orders, so
+    swapping the spheres swaps the self blocks exactly).
+    """
+    if not (R_i > 0 and R_j > 0):
+        raise ValueError(f"radii must be positive, got R_i={R_i}, R_j={R_j}")
+    a = R_i / (R_i + R_j)
+    swap = a > 0.5
+    key = round(1.0 - a if swap else a, _KEY_DIGITS)
+    table = table_for(key)
+    if not swap:
+        return evaluate(*table.arrays(), rho, R_i, R_j, d)
+    v = evaluate(*table.arrays(), rho, R_j, R_i, d)
+    return (v[1], v[0], v[2], v[4], v[3], v[5], v[7], v[6], v[8], v[10], v[9], v[11])
