@@ -10,8 +10,9 @@ Writes ``exact_coefficients.md`` (tables) and ``exact_coefficients.png`` (plot) 
    tabulated interpolant's largest relative deviation from the direct solve;
 2. the same for radii 1 and 0.5 (units rho x the volume of sphere 1);
 3. contact against the zeta(3) closed forms, with the extrapolation's error estimate;
-4. three spheres on a line at spacing 2.5 R (screening of the outer coupling);
-5. the cost of one solve: N = 2 (coaxial, and the general solver) and N = 8 (a cube of side
+4. convergence in L of the coaxial solver at d/(R1+R2) = 1.25, 1.01 and contact;
+5. three spheres on a line at spacing 2.5 R (screening of the outer coupling);
+6. the cost of one solve: N = 2 (coaxial, and the general solver) and N = 8 (a cube of side
    2.5 R), with the degree L reached.
 
 Runs in a few seconds (the tables for the two radius ratios are built on the way).
@@ -36,6 +37,7 @@ from hydro_plugin import exact  # noqa: E402
 from hydro_plugin.kernel import coefficients  # noqa: E402
 
 SEPARATIONS = (1.0, 1.01, 1.05, 1.1, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0)
+CONV_L = (10, 20, 30, 50, 100, 200)
 
 
 def truncated(variant: int, R1: float, R2: float, d: float) -> np.ndarray:
@@ -157,6 +159,19 @@ def main() -> None:
               "", f"Cs = {Cs:.6f}, Cc = {Cc:.6f}; across: Cs = {0.5 + c.beta_1 / unit:.6f}, "
               f"Cc = {c.C_y / unit:.6f}. Extrapolation in L up to {c.L}; its error estimate "
               f"{c.error:.1e} (relative to the far-field sizes).", ""]  # fmt: skip
+    lines += ["## Convergence in L (coaxial solver)", "",
+              "Largest change of the six excess entries against L = 400, relative to each entry "
+              "(at contact the squeeze mode converges algebraically and L = 400 is itself off by "
+              "about 1e-4: hence the extrapolation in L of the contact section).", "",
+              "| R2/R1 | d/(R1+R2) | " + " | ".join(f"L = {L}" for L in CONV_L) + " |",
+              "|---:|---:|" + "---:|" * len(CONV_L)]  # fmt: skip
+    for q in (1.0, 0.5):
+        for s in (1.25, 1.01, 1.0):
+            ref = exact.coaxial._excess_at(400, 1.0, q, s * (1 + q))
+            errs = [np.max(np.abs(exact.coaxial._excess_at(L, 1.0, q, s * (1 + q)) / ref - 1))
+                    for L in CONV_L]  # fmt: skip
+            lines.append(f"| {q} | {s} | " + " | ".join(f"{e:.1e}" for e in errs) + " |")
+    lines.append("")
     line3 = np.array([[0.0, 0, 0], [2.5, 0, 0], [5.0, 0, 0]])
     A3 = exact.added_mass(line3, np.ones(3), tol=1e-10).A / unit
     pair = exact.pair_excess(1.0, 1.0, 5.0).C_x / unit

@@ -168,7 +168,8 @@ def test_pair_blocks_swap_with_the_spheres() -> None:
 
 
 def _body_frame(e: np.ndarray) -> np.ndarray:
-    f = np.cross(e, [0.3, -0.5, 0.8])
+    """Rows e, f, g; in the plane z = 0, f = z x e is the paper's y^b (Fig. 9) and g = z."""
+    f = np.cross([0.0, 0.0, 1.0], e) if abs(e[2]) < 1e-12 else np.cross(e, [0.3, -0.5, 0.8])
     f /= np.linalg.norm(f)
     return np.array([e, f, np.cross(e, f)])  # rows: e, f, g
 
@@ -237,10 +238,34 @@ def test_adaptive_solver_meets_its_tolerance() -> None:
         ref = exact.pair_excess(1.0, 1.0, d, tol=1e-13).values()
         scale = coaxial._scales(1.0, 1.0, d)
         assert np.max(np.abs(p.values() - ref) / scale) < 1e-8
-    centres = np.array([[0.0, 0, 0], [2.5, 0, 0], [0.4, 2.4, 0.3]])
-    sol = exact.added_mass(centres, np.ones(3), tol=1e-6)
-    ref = exact.added_mass_at(centres, np.ones(3), sol.L + 12)
+
+
+@pytest.mark.parametrize(
+    "centres",
+    [
+        [[0.0, 0, 0], [2.5, 0, 0], [5.0, 0, 0]],  # collinear
+        [[0.0, 0, 0], [2.5, 0, 0], [1.25, 2.5 * math.sqrt(0.75), 0]],  # triangle
+        [[0.0, 0, 0], [2.5, 0, 0], [0.0, 2.5, 0]],  # L-shape
+    ],
+    ids=["collinear", "triangle", "L-shape"],
+)
+def test_three_spheres_meet_the_issue_tolerance(centres) -> None:
+    """Issue 11: three spheres at spacing 2.5 radii, the full 9 x 9 A to 1e-6 of its largest
+    entry (against a solve 12 degrees higher)."""
+    centres = np.array(centres)
+    sol = exact.added_mass(centres, np.ones(3), rho=RHO, tol=1e-6)
+    ref = exact.added_mass_at(centres, np.ones(3), sol.L + 12, rho=RHO)
     assert np.abs(sol.A - ref).max() < 1e-6 * np.abs(ref).max()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("q", [1.0, 0.5])
+def test_contact_extrapolation_is_stable_in_L(q: float) -> None:
+    """Convergence study at contact: extrapolations from L <= 400 and L <= 800 agree to 5e-8
+    of every entry (the closed forms check 1e-9 for equal spheres, moving along the line)."""
+    lo = exact.contact_excess(1.0, q, L_max=400).values()
+    hi = exact.contact_excess(1.0, q, L_max=800).values()
+    assert np.max(np.abs(lo / hi - 1)) < 5e-8
 
 
 # --- many bodies ----------------------------------------------------------------------------------
