@@ -59,7 +59,7 @@ def legendre_table(lmax: int, x: float) -> np.ndarray:
     return P
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=4)  # the grids are (L(L+2))^2 entries each: keep few degrees
 def _layout(L: int):
     """Real unknowns of one sphere: degree n, order m >= 0, part (0: Re, 1: Im), in order
     [Re x_n0, Re x_n1, Im x_n1, ..., Re x_nn, Im x_nn] for n = 1..L (offset n^2 - 1)."""
@@ -89,7 +89,7 @@ def _layout(L: int):
         )
         power = (np.abs(kt - sgn * ms) - kt - ms).astype(int) % 4  # i^power, exactly
         phase = np.array([1.0, 1j, -1.0, -1j])[power] * (-1.0) ** ns
-        grids[sgn] = (Mq, absM, log_mag, phase)
+        grids[sgn] = (Mq, log_mag, phase)
     return n, m, part, N, grids
 
 
@@ -135,7 +135,7 @@ def _real_block(L: int, R_i: float, R_j: float, Y: np.ndarray) -> np.ndarray:
     ns = n[None, :].astype(float)
     radial = nt * math.log(R_i) + (ns + 1.0) * math.log(R_j)
     T = {}
-    for sgn, (Mq, _absM, log_mag, phase) in grids.items():
+    for sgn, (Mq, log_mag, phase) in grids.items():
         T[sgn] = phase * np.exp(log_mag + radial) * Y[N, Mq + off]
     Tp, Tm = T[1], T[-1]
     tgt_im = (part == 1)[:, None]

@@ -81,7 +81,8 @@ def near_basis(eps: float) -> np.ndarray:
     """Rows: the near-contact terms eps log eps, eps, eps^1.5, eps^2 log eps, eps^2, eps^2.5
     (G - G(contact) = sum_p c_p term_p), and their d/deps. eps log eps is the squeeze flow in
     the gap (axial motions); the transverse motions show eps^1.5 instead (found by fitting
-    converged solutions down to eps = 1e-4, see tests/test_exact.py)."""
+    converged solves down to eps = 1e-4; test_interpolant_matches_direct_solves checks the
+    interpolant at eps = 2e-4)."""
     le = math.log(eps)
     r = math.sqrt(eps)
     return np.array(
