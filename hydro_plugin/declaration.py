@@ -60,6 +60,15 @@ class FluidModel:
     rho: float
     variant: str
     spheres: tuple[FluidSphere, ...]
+    tolerance: float = schema.DEFAULT_TOLERANCE
+
+    def exact_table(self) -> np.ndarray:
+        """The packed table of the ``exact`` variant (its one pair), or an empty array."""
+        if self.variant != "exact":
+            return np.zeros(0)
+        from hydro_plugin.kernel.exact import pack
+
+        return pack(self.spheres[0].R, self.spheres[1].R, self.tolerance)
 
     @property
     def variant_code(self) -> int:
@@ -194,7 +203,26 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
         if geomnum[b] == 0:
             _add_ballast(view, int(b), spheres)
     spheres = tuple(spheres)
-    return FluidModel(instance=instance, rho=rho, variant=variant, spheres=spheres)
+    text = _config(view, instance, schema.TOLERANCE, None)
+    tolerance = schema.DEFAULT_TOLERANCE
+    if text is not None:
+        try:
+            tolerance = float(text)
+        except ValueError:
+            tolerance = math.nan
+        if not (1e-14 <= tolerance <= 1e-3):
+            raise DeclarationError(
+                f"{label}: config 'tolerance' must be a number in [1e-14, 1e-3], got {text!r}"
+            )
+    if variant == "exact" and len(spheres) != 2:
+        raise DeclarationError(
+            f"{label}: variant 'exact' is implemented for two spheres; {len(spheres)} need the "
+            f"many-body solution (hydro_plugin.exact.added_mass computes it, but not per step), "
+            f"not pairwise superposition"
+        )
+    return FluidModel(
+        instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance
+    )
 
 
 def _read_sphere(view: ModelView, body: int) -> FluidSphere:

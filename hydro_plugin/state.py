@@ -91,7 +91,8 @@ def fluid_terms(
     n = len(fluid.spheres)
     A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
     P = np.ascontiguousarray(sphere_centres(fluid, data)).ravel()
-    status = pair_terms(fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g)
+    table = fluid.exact_table()
+    status = pair_terms(fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g, table)
     if status >= 0:
         i, j = fluid.pairs[status]
         raise FloatingPointError(

@@ -50,13 +50,17 @@ INSTANCE_NAME = "fluid"
 DENSITY = "density"
 VARIANT = "variant"
 BODYMASS = "bodymass"
+TOLERANCE = "tolerance"
 
 #: Every configuration attribute of the plugin, in registration order.
-ATTRIBUTES: tuple[str, ...] = (DENSITY, VARIANT, BODYMASS)
+ATTRIBUTES: tuple[str, ...] = (DENSITY, VARIANT, BODYMASS, TOLERANCE)
 
 #: Coefficient variants (see hydro_plugin.kernel.coefficients): the paper's Eqs. 3 and 9 as
-#: printed, or Lamb's transverse self term.
-VARIANTS: tuple[str, ...] = ("paper", "lamb")
+#: printed, Lamb's transverse self term, or the converged ideal-flow solution of
+#: hydro_plugin.exact (two spheres; its relative tolerance is the config key ``tolerance``).
+VARIANTS: tuple[str, ...] = ("paper", "lamb", "exact")
+#: Default relative tolerance of the ``exact`` variant's tabulated coefficients.
+DEFAULT_TOLERANCE = 1e-11
 DEFAULT_VARIANT = "paper"
 
 #: Body-mass conventions a file may declare (see the module docstring).

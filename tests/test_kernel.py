@@ -24,7 +24,9 @@ def terms(P, V, variant="paper", radii=RADII, rho=RHO):
     P, V = np.asarray(P, float), np.asarray(V, float)
     n = P.shape[0]
     A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
-    status = kernel.pair_terms(rho, VARIANT[variant], radii[:n].copy(), P.ravel(), V.ravel(), A, g)
+    status = kernel.pair_terms(
+        rho, VARIANT[variant], radii[:n].copy(), P.ravel(), V.ravel(), A, g, np.zeros(0)
+    )
     assert status == -1
     return A, g
 
@@ -252,7 +254,8 @@ def test_coincident_centres_are_reported_by_pair() -> None:
     P = np.array([[0.0, 0, 0], [5.0, 0, 0], [5.0, 0, 0]]).ravel()
     A, g = np.zeros((9, 9)), np.zeros(9)
     # pairs in order (0, 1), (0, 2), (1, 2): the third one coincides
-    assert kernel.pair_terms(RHO, kernel.PAPER, RADII.copy(), P, np.zeros(9), A, g) == 2
+    no_table = np.zeros(0)
+    assert kernel.pair_terms(RHO, kernel.PAPER, RADII.copy(), P, np.zeros(9), A, g, no_table) == 2
 
 
 # ------------------------------------------------------------------ linear algebra

@@ -127,6 +127,13 @@ class Coefficients:
     dNy: float
 
 
+def _exact_blocks(rho: float, R1: float, R2: float, d: float, code: int) -> tuple:
+    """pair_blocks' numbers from the converged coefficients (variant "exact")."""
+    from hydro_plugin.exact import exact_pair_blocks
+
+    return exact_pair_blocks(rho, R1, R2, d)
+
+
 def coefficients(system: System, d: float) -> Coefficients:
     """The kernel's pair blocks at ``d``, read as Eq. 3 / Eq. 9 coefficients.
 
@@ -136,7 +143,8 @@ def coefficients(system: System, d: float) -> Coefficients:
     """
     s1, s2 = system.spheres
     code = kernel.VARIANT_CODES[system.variant]
-    p1, p2, pc, q1, q2, qc, dp1, dp2, dpc, dq1, dq2, dqc = kernel.pair_blocks(
+    blocks = kernel.pair_blocks if code != kernel.EXACT else _exact_blocks
+    p1, p2, pc, q1, q2, qc, dp1, dp2, dpc, dq1, dq2, dqc = blocks(
         float(system.rho), float(s1.R), float(s2.R), float(d), code
     )
     return Coefficients(

@@ -92,6 +92,12 @@ def closed_form_coefficients(config: SystemConfig, damping: float | None = None)
     ``M2`` is the passive sphere's effective mass along the line of centres (Eq. 3) or across it
     (Eq. 9: the ``"lamb"`` variant's transverse self term); ``n = N_x`` along, ``-N_y`` across.
     """
+    if config.variant not in ("paper", "lamb"):
+        raise ValueError(
+            f"{config.name}: the closed-form transfer function is written for the paper's "
+            f"series (variants 'paper', 'lamb'), not {config.variant!r}; use the numeric "
+            f"linearisation (comparisons.transfer.mujoco_transfer)"
+        )
     config = with_damping(config, damping)
     r = roles(config)
     sa, sb = config.spheres[r.driven], config.spheres[r.passive]

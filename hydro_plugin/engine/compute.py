@@ -146,7 +146,8 @@ def _evaluate(m, d, buf, h):
 
     # 2. kernel: A(P), g, and their generalized forms
     npair = n * (n - 1) // 2
-    status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g)
+    table = x.f64s(buf + 8 * h[x.S_EXACT], h[x.S_EXACT + 1] - h[x.S_EXACT])
+    status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table)
     if status >= 0:
         x.fail(d, buf, h, nq + nv + nu + status)
         return

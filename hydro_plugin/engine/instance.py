@@ -55,7 +55,7 @@ SECTIONS = (
     "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
     "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
     "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
-    "snap_state", "snap_time", "X", "B", "Smat", "u", "y", "pivs", "messages",
+    "snap_state", "snap_time", "exact", "X", "B", "Smat", "u", "y", "pivs", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_JREADY < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -186,6 +186,12 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     na = int(m.na)
     full = bool(m.nhistory or m.npluginstate)
     nstate = capi.LIB.mj_stateSize(model_address, FULLPHYSICS) if full else nq + nv + na
+    table = np.zeros(0)
+    if fluid is not None and problem is None:
+        try:
+            table = fluid.exact_table()
+        except ValueError as exc:
+            problem = f"fluid variant 'exact': {exc}"
     entity = _entity_messages(view, fluid)
     sphere_space = SPHERE_SPACE_MIN_NV <= nv and 3 * n < nv
     messages = [encode(row) for row in entity + _generic_messages(problem)]
@@ -197,7 +203,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "W": nv * nv, "Mp": nv * nv, "H": nv * nv, "a": nv, "grad": nv, "delta": nv, "rhs": nv,
         "work": max(nv, 36), "piv": nv, "recon_qpos": nq,
         "recon_qvel": nv, "snap_ctrl": nu, "snap_applied": nv,
-        "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1,
+        "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1, "exact": table.size,
         "X": 3 * n * nv if sphere_space else 0, "B": 9 * n * n if sphere_space else 0,
         "Smat": 9 * n * n if sphere_space else 0, "u": 3 * n, "y": 3 * n, "pivs": 3 * n,
         "messages": len(messages) * MSG_WIDTH // 8,
@@ -245,6 +251,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         ints[ints[S["bodies"]] : ints[S["bodies"]] + n] = fluid.bodies
         floats[ints[S["rho"]]] = fluid.rho
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
+        floats[ints[S["exact"]] : ints[S["exact"]] + table.size] = table
     rows = ints[ints[S["messages"]] :].view(np.uint8).reshape(len(messages), MSG_WIDTH)
     rows[:] = np.stack(messages)
     return address, problem

@@ -6,6 +6,7 @@ these; only the independent reference (:mod:`comparisons.reference`) is written 
 """
 
 from hydro_plugin.kernel.coefficients import (
+    EXACT,
     LAMB,
     PAPER,
     VARIANT_CODES,
@@ -36,6 +37,7 @@ from hydro_plugin.kernel.solve import (
 )
 
 __all__ = [
+    "EXACT",
     "LAMB",
     "MAX_OVERLAP_FRACTION",
     "MIN_SEPARATION_FRACTION",

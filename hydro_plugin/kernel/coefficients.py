@@ -25,6 +25,8 @@ Variants (codes for the compiled kernel)
 ``PAPER`` (0): Eqs. 3 and 9 as printed, the same self excess along and across the line of centres,
 M_i = m_i + (2/3) pi rho R_i^3 (1 + 3 R_1^3 R_2^3 / d^6).
 ``LAMB`` (1): Lamb (Hydrodynamics, Sec. 98) has 3/4 in place of 3 across the line of centres.
+``EXACT`` (2): the converged ideal-flow coefficients of :mod:`hydro_plugin.exact`, tabulated per
+pair (:mod:`hydro_plugin.kernel.exact`); :func:`pair_blocks` serves PAPER and LAMB only.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ from mjcf import schema
 
 PAPER = 0
 LAMB = 1
-VARIANT_CODES = {"paper": PAPER, "lamb": LAMB}
+EXACT = 2  # converged coefficients, tabulated per pair (hydro_plugin.kernel.exact)
+VARIANT_CODES = {"paper": PAPER, "lamb": LAMB, "exact": EXACT}
 
 
 #: Isolated-sphere added mass (2/3) pi rho R^3 (Eq. 3 as d -> infinity); the MJCF body-mass

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydro_plugin.kernel.coefficients import added_mass, pair_blocks
+from hydro_plugin.kernel.coefficients import EXACT, added_mass, pair_blocks
+from hydro_plugin.kernel.exact import exact_blocks
 from hydro_plugin.kernel.jit import kernel
 
 #: Centre distances below this fraction of R_i + R_j are a broken state (no line of centres).
@@ -61,8 +62,11 @@ def remove_ballast(ballast, A):
 
 
 @kernel
-def pair_terms(rho, variant, radii, P, V, A, g):
+def pair_terms(rho, variant, radii, P, V, A, g, table):
     """Fill A (3n, 3n) with the fluid inertia A_0 + A(P) and g (3n,) with -(dA/dt) V + dT/dP.
+
+    `table` is the packed exact table of the (one) pair for variant EXACT
+    (:func:`hydro_plugin.kernel.exact.pack`), unused otherwise (pass an empty array).
 
     Returns -1, or the index (pairs (i, j), i < j, in order) of the first pair whose centres
     coincide. For each block B = phi I + psi e e^T and r' = v_j - v_i:
@@ -85,9 +89,11 @@ def pair_terms(rho, variant, radii, P, V, A, g):
             if not d > MIN_SEPARATION_FRACTION * (radii[i] + radii[j]):
                 return p
             e = (r0 / d, r1 / d, r2 / d)
-            phi0, phi1, phi2, psi0, psi1, psi2, dphi0, dphi1, dphi2, dpsi0, dpsi1, dpsi2 = (
-                pair_blocks(rho, radii[i], radii[j], d, variant)
-            )
+            if variant == EXACT:
+                blocks = exact_blocks(table, rho, radii[i], radii[j], d)
+            else:
+                blocks = pair_blocks(rho, radii[i], radii[j], d, variant)
+            phi0, phi1, phi2, psi0, psi1, psi2, dphi0, dphi1, dphi2, dpsi0, dpsi1, dpsi2 = blocks
             for a in range(3):
                 for b in range(3):
                     delta = 1.0 if a == b else 0.0

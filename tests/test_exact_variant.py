@@ -1,0 +1,86 @@
+"""The ``exact`` coefficient variant in the plugin (issue 11): the converged ideal-flow inertia of
+two spheres, per step.
+
+Checked against the independent N-sphere multipole solver (:func:`hydro_plugin.exact.added_mass`,
+which shares nothing with the tabulated pair coefficients the kernel evaluates), and as physics:
+the exact coupled acceleration in each evaluation, and energy conserved by free motion (which
+holds only if the forces are the derivatives of the tabulated energy).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+import hydro_plugin
+from hydro_plugin import exact
+from hydro_plugin.state import fluid_terms, generalized_terms, total_energy
+from mjcf import builder
+
+
+def planar_exact(**kwargs: object) -> mujoco.MjModel:
+    config = builder.planar(variant="exact", R=(2.0, 1.0), **kwargs)
+    return builder.build_model(config)
+
+
+@pytest.mark.parametrize("offset", [(0.3, 0.0), (-0.9, 1.1), (-2.9, -0.2)])
+def test_the_plugins_exact_inertia_is_the_multipole_solution(offset: tuple) -> None:
+    model = planar_exact()
+    data = mujoco.MjData(model)
+    fluid = hydro_plugin.check(model)
+    data.qpos[[0, 2]] += offset  # sphere 1's x and y: from far apart to a gap of 1e-2
+    _, _, A, _ = fluid_terms(model, data)
+    centres = data.geom_xpos[fluid.geoms]
+    gap = np.linalg.norm(centres[1] - centres[0]) - fluid.radii.sum()
+    assert gap > 0
+    solution = exact.added_mass(centres, fluid.radii, fluid.rho)
+    total = A + np.diag(np.repeat(fluid.ballasts, 3))  # the plugin's share plus MuJoCo's
+    np.testing.assert_allclose(total, solution.A, rtol=0, atol=1e-8 * np.abs(solution.A).max())
+
+
+def test_each_exact_evaluation_is_the_coupled_acceleration() -> None:
+    model = planar_exact()
+    data = mujoco.MjData(model)
+    data.qvel[:] = np.linspace(0.4, -0.3, model.nv)
+    data.ctrl[:] = 0.2
+    mujoco.mj_forward(model, data)
+    A_q, G_q = generalized_terms(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    expected = np.linalg.solve(M + A_q, data.qfrc_smooth - data.qfrc_fluid + G_q)
+    applied = np.linalg.solve(M, data.qfrc_smooth)  # Euler without implicit damping
+    np.testing.assert_allclose(applied, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+
+
+def test_free_motion_conserves_energy_with_exact_coefficients() -> None:
+    """Undriven (servos removed), sphere 1 coasts past sphere 2 within a fifth of a radius;
+    RK4 at a small step."""
+    config = builder.planar(variant="exact", R=(2.0, 1.0), integrator="rk4", timestep=1e-3)
+    spec = builder.build_spec(config)
+    for actuator in list(spec.actuators):
+        spec.delete(actuator)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qvel[[0, 1]] = [2.4, 1.75]  # x1', y1': aimed just past sphere 2
+    mujoco.mj_forward(model, data)
+    fluid = hydro_plugin.check(model)
+    e0, worst, closest = total_energy(model, data), 0.0, np.inf
+    for _ in range(3000):
+        mujoco.mj_step(model, data)
+        worst = max(worst, abs(total_energy(model, data) - e0))
+        c = data.geom_xpos[fluid.geoms]
+        closest = min(closest, np.linalg.norm(c[1] - c[0]) - fluid.radii.sum())
+    assert 0 < closest < 0.3  # deep in the near field, no contact
+    assert worst < 1e-10 * e0, worst / e0
+
+
+def test_exact_is_refused_for_three_spheres_and_a_bad_tolerance() -> None:
+    spec = builder.build_spec(builder.planar(variant="exact"))
+    builder.add_fluid_sphere(spec, "sphere3", R=1.0, position=(0.0, 7.0), m=1.0)
+    with pytest.raises(ValueError, match="two spheres; 3 need the many-body"):
+        spec.compile()
+    spec = builder.build_spec(builder.planar(variant="exact"))
+    spec.plugins[0].config = {**spec.plugins[0].config, "tolerance": "0.5"}
+    with pytest.raises(ValueError, match="'tolerance' must be"):
+        spec.compile()
