@@ -20,6 +20,8 @@ from comparisons.scenarios.bode import (
     fig4,
     fig7,
 )
+from comparisons.scenarios.collision import collision_scenario
+from comparisons.scenarios.mechanisms import limit_scenario, pendulum_scenario, rod_scenario
 from comparisons.scenarios.result import Metric, Progress, ScenarioResult
 from comparisons.scenarios.swimmer import swimmer3_scenario
 from comparisons.scenarios.trajectories import (
@@ -46,6 +48,10 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "fig8": fig8,
     "fig10": fig10,
     "swimmer3": swimmer3_scenario,
+    "rod": rod_scenario,
+    "collision": collision_scenario,
+    "pendulum": pendulum_scenario,
+    "limit": limit_scenario,
 }
 
 __all__ = [
