@@ -61,14 +61,22 @@ class FluidModel:
     variant: str
     spheres: tuple[FluidSphere, ...]
     tolerance: float = schema.DEFAULT_TOLERANCE
+    walls: tuple[tuple[str, tuple[float, ...]], ...] = ()
 
     def exact_table(self) -> np.ndarray:
-        """The packed table of the ``exact`` variant (its one pair), or an empty array."""
+        """The packed table of the ``exact`` variant (its one pair: two spheres, or one sphere
+        and its image in a wall), or an empty array."""
         if self.variant != "exact":
             return np.zeros(0)
         from hydro_plugin.kernel.exact import pack
 
-        return pack(self.spheres[0].R, self.spheres[1].R, self.tolerance)
+        other = self.spheres[-1] if not self.walls else self.spheres[0]
+        return pack(self.spheres[0].R, other.R, self.tolerance)
+
+    @property
+    def wall(self) -> np.ndarray:
+        """(point on the plane, unit normal) of the wall, (6,), or an empty array."""
+        return np.array(self.walls[0][1]) if self.walls else np.zeros(0)
 
     @property
     def variant_code(self) -> int:
@@ -214,15 +222,46 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
             raise DeclarationError(
                 f"{label}: config 'tolerance' must be a number in [1e-14, 1e-3], got {text!r}"
             )
-    if variant == "exact" and len(spheres) != 2:
+    walls = _read_walls(view, label, _config(view, instance, schema.WALLS, None))
+    bodies = len(spheres) * (1 + len(walls))
+    if variant == "exact" and bodies != 2:
         raise DeclarationError(
-            f"{label}: variant 'exact' is implemented for two spheres; {len(spheres)} need the "
-            f"many-body solution (hydro_plugin.exact.added_mass computes it, but not per step), "
-            f"not pairwise superposition"
+            f"{label}: variant 'exact' is implemented for two spheres (or one sphere and a "
+            f"wall); {len(spheres)} spheres and their images need the many-body solution "
+            f"(hydro_plugin.exact.added_mass computes it, but not per step), not pairwise sums"
         )
     return FluidModel(
-        instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance
-    )
+        instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance,
+        walls=walls,
+    )  # fmt: skip
+
+
+def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:
+    """The declared plane walls: ((geom name, (point, normal)), ...); one at most."""
+    if text is None:
+        return ()
+    names = text.split()
+    if len(names) > 1:
+        raise DeclarationError(
+            f"{label}: config 'walls' lists {len(names)} planes; one wall is supported (two "
+            f"walls need an infinite series of images)"
+        )
+    m = view.m
+    geoms = {view.name("geom", g): g for g in range(m.ngeom)}
+    if names[0] not in geoms:
+        raise DeclarationError(
+            f"{label}: wall geom '{names[0]}' (config 'walls') is not in the model"
+        )
+    g = geoms[names[0]]
+    if int(view.array("geom_type", m.ngeom)[g]) != int(mujoco.mjtGeom.mjGEOM_PLANE):
+        raise DeclarationError(f"{label}: wall geom '{names[0]}' must be a plane")
+    if int(view.array("geom_bodyid", m.ngeom)[g]) != 0:
+        raise DeclarationError(f"{label}: wall geom '{names[0]}' must belong to the world body")
+    point = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)[g].copy()
+    quat = view.array("geom_quat", 4 * m.ngeom, ctypes.c_double).reshape(-1, 4)[g].copy()
+    normal = np.zeros(3)
+    mujoco.mju_rotVecQuat(normal, np.array([0.0, 0.0, 1.0]), quat)
+    return ((names[0], tuple(point) + tuple(normal / np.linalg.norm(normal))),)
 
 
 def _read_sphere(view: ModelView, body: int) -> FluidSphere:

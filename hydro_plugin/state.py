@@ -13,7 +13,13 @@ import numpy as np
 
 from hydro_plugin import declaration
 from hydro_plugin.declaration import DeclarationError, FluidModel
-from hydro_plugin.kernel import generalized, pair_terms, remove_ballast, velocity_product
+from hydro_plugin.kernel import (
+    generalized,
+    pair_terms,
+    remove_ballast,
+    velocity_product,
+    wall_terms,
+)
 
 
 def fluid_of(model: mujoco.MjModel, fluid: FluidModel | None = None) -> FluidModel:
@@ -92,7 +98,16 @@ def fluid_terms(
     A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
     P = np.ascontiguousarray(sphere_centres(fluid, data)).ravel()
     table = fluid.exact_table()
-    status = pair_terms(fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g, table)
+    if fluid.walls:
+        status = wall_terms(
+            fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g, table, fluid.wall,
+            np.zeros(2 * n), np.zeros(6 * n), np.zeros(6 * n), np.zeros((6 * n, 6 * n)),
+            np.zeros(6 * n),
+        )  # fmt: skip
+        if status >= 0:
+            raise FloatingPointError("a fluid sphere's centre is on the wall plane")
+    else:
+        status = pair_terms(fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g, table)
     if status >= 0:
         i, j = fluid.pairs[status]
         raise FloatingPointError(

@@ -51,9 +51,11 @@ DENSITY = "density"
 VARIANT = "variant"
 BODYMASS = "bodymass"
 TOLERANCE = "tolerance"
+#: Plane geoms (names, space-separated) that bound the fluid: rigid walls (method of images).
+WALLS = "walls"
 
 #: Every configuration attribute of the plugin, in registration order.
-ATTRIBUTES: tuple[str, ...] = (DENSITY, VARIANT, BODYMASS, TOLERANCE)
+ATTRIBUTES: tuple[str, ...] = (DENSITY, VARIANT, BODYMASS, TOLERANCE, WALLS)
 
 #: Coefficient variants (see hydro_plugin.kernel.coefficients): the paper's Eqs. 3 and 9 as
 #: printed, Lamb's transverse self term, or the converged ideal-flow solution of

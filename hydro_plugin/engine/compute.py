@@ -53,6 +53,7 @@ from hydro_plugin.kernel import (
     pair_terms,
     remove_ballast,
     velocity_product,
+    wall_terms,
 )
 
 
@@ -66,6 +67,44 @@ def _bias_is_zero(ma, h):
         return True
     gravity = x.f64s(ma + h[I.H_GRAVITY], 3)
     return gravity[0] == 0.0 and gravity[1] == 0.0 and gravity[2] == 0.0
+
+
+@njit(**x.JIT)
+def _real_pair(p, n):
+    """The index among the n real spheres' pairs of pair p of the doubled (walled) system, or
+    -1 when p involves an image."""
+    for i in range(2 * n):
+        for j in range(i + 1, 2 * n):
+            if p == 0:
+                return i * n - i * (i + 1) // 2 + (j - i - 1) if j < n else -1
+            p -= 1
+    return -1
+
+
+@njit(**x.JIT)
+def _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
+    """kernel.wall_terms with the instance's scratch; reports a failure and returns False."""
+    n, nq, nv, nu = h[I.H_N], h[I.H_NQ], h[I.H_NV], h[I.H_NU]
+    radii2 = x.section(buf, h, x.S_RADII2, 2 * n)
+    P2 = x.section(buf, h, x.S_P2, 6 * n)
+    status = wall_terms(
+        rho, h[I.H_VARIANT], radii, P, V, A, g, table, x.section(buf, h, x.S_WALL, 6), radii2,
+        P2, x.section(buf, h, x.S_V2, 6 * n),
+        x.section(buf, h, x.S_A2, 36 * n * n).reshape((6 * n, 6 * n)),
+        x.section(buf, h, x.S_G2, 6 * n),
+    )  # fmt: skip
+    npair = n * (n - 1) // 2
+    for kind in range(2):
+        if kind == 1:
+            status = deepest_overlap(radii2, P2)
+        if status >= 0:
+            real = _real_pair(status, n)
+            if real >= 0:
+                x.fail(d, buf, h, nq + nv + nu + kind * npair + real)
+            else:
+                x.fail(d, buf, h, x.generic(h, x.G_WALL_OVERLAP if kind else x.G_WALL_COINCIDENT))
+            return False
+    return True
 
 
 @njit(**x.JIT)
@@ -147,14 +186,18 @@ def _evaluate(m, d, buf, h):
     # 2. kernel: A(P), g, and their generalized forms
     npair = n * (n - 1) // 2
     table = x.f64s(buf + 8 * h[x.S_EXACT], h[x.S_EXACT + 1] - h[x.S_EXACT])
-    status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table)
-    if status >= 0:
-        x.fail(d, buf, h, nq + nv + nu + status)
-        return
-    status = deepest_overlap(radii, P)
-    if status >= 0:
-        x.fail(d, buf, h, nq + nv + nu + npair + status)
-        return
+    if h[I.H_WALL] != 0:
+        if not _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
+            return
+    else:
+        status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table)
+        if status >= 0:
+            x.fail(d, buf, h, nq + nv + nu + status)
+            return
+        status = deepest_overlap(radii, P)
+        if status >= 0:
+            x.fail(d, buf, h, nq + nv + nu + npair + status)
+            return
     # the ballast is MuJoCo's inertia: its velocity-product force is in MuJoCo's bias already
     remove_ballast(x.section(buf, h, x.S_BALLAST, n), A)
     if h[I.H_CONSTJ] == 0:

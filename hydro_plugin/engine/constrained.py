@@ -276,6 +276,10 @@ def _fluid_force(m, d, buf, h, W, symmetric, A_q, f, Mp, a, tau, sparse, J, rown
     )  # fmt: skip
     for r in range(nv):
         tau[r] = y[r] - f[r]
+    # MuJoCo's solver starts from its warm start and stops at its tolerance (1e-8 by default):
+    # starting it at the minimiser makes its answer exact
+    warm = x.f64s(x.i64(capi.address_of(d) + h[x.D_WARMSTART]), nv)
+    warm[:] = a_t
     for i in range(nefc):
         jar = _row_dot(sparse, J, rownnz, rowadr, colind, nv, i, a_t) - aref[i]
         force, _ = _force(i, ne, nf, jar, D[i], R[i], floss[i])

@@ -43,7 +43,7 @@ H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = 
 # gravity) and mj_rne can be skipped; H_GRAVITY: byte offset of mjModel.opt.gravity;
 # H_CONSTJ: the centre Jacobian is constant (every sphere on a translation-only chain, so
 # J' q' = 0 too); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
-H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT, H_SPHERESPACE = 42, 43, 44, 45, 46, 47
+H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT, H_SPHERESPACE, H_WALL = range(41, 48)
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
 H_DATA = 48  # offsets of layout.DATA_ARRAYS, then of layout.DATA_VALUES
@@ -55,7 +55,8 @@ SECTIONS = (
     "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
     "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
     "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
-    "snap_state", "snap_time", "exact", "X", "B", "Smat", "u", "y", "pivs", "messages",
+    "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "X", "B",
+    "Smat", "u", "y", "pivs", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_JREADY < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -78,6 +79,8 @@ GENERIC = (
     "elliptic",
     "noslip",
     "constraint_not_converged",
+    "wall_coincident",
+    "wall_overlap",
 )
 G = {name: k for k, name in enumerate(GENERIC)}
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -152,6 +155,11 @@ def _generic_messages(problem: str | None) -> list[str]:
         "the noslip solver post-processes constraint forces with MuJoCo's inertia alone; the "
         "fluid plugin needs noslip_iterations = 0"
     )
+    rows["wall_coincident"] = "a fluid sphere's centre reached the wall plane"
+    rows["wall_overlap"] = (
+        f"a fluid sphere passed into the wall by more than {MAX_OVERLAP_FRACTION / 2:g} of its "
+        f"radius (a step too large for its speed?); the state is no longer physical"
+    )
     rows["constraint_not_converged"] = (
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
     )
@@ -192,6 +200,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
             table = fluid.exact_table()
         except ValueError as exc:
             problem = f"fluid variant 'exact': {exc}"
+    walled = int(fluid is not None and bool(fluid.walls))
     entity = _entity_messages(view, fluid)
     sphere_space = SPHERE_SPACE_MIN_NV <= nv and 3 * n < nv
     messages = [encode(row) for row in entity + _generic_messages(problem)]
@@ -204,6 +213,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "work": max(nv, 36), "piv": nv, "recon_qpos": nq,
         "recon_qvel": nv, "snap_ctrl": nu, "snap_applied": nv,
         "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1, "exact": table.size,
+        "wall": 6 * walled, "radii2": 2 * n * walled, "P2": 6 * n * walled,
+        "V2": 6 * n * walled, "g2": 6 * n * walled, "A2": 36 * n * n * walled,
         "X": 3 * n * nv if sphere_space else 0, "B": 9 * n * n if sphere_space else 0,
         "Smat": 9 * n * n if sphere_space else 0, "u": 3 * n, "y": 3 * n, "pivs": 3 * n,
         "messages": len(messages) * MSG_WIDTH // 8,
@@ -232,6 +243,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_GRAVITY] = layout.offset("mjModel", "opt.gravity")
     ints[H_NJNT] = int(m.njnt)
     ints[H_SPHERESPACE] = int(sphere_space)
+    ints[H_WALL] = walled
     ints[H_CONSTJ] = int(
         fluid is not None
         and all(declaration.translation_only(model_address, s.body) for s in fluid.spheres)
@@ -252,6 +264,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         floats[ints[S["rho"]]] = fluid.rho
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
         floats[ints[S["exact"]] : ints[S["exact"]] + table.size] = table
+        floats[ints[S["wall"]] : ints[S["wall"]] + 6 * walled] = fluid.wall
     rows = ints[ints[S["messages"]] :].view(np.uint8).reshape(len(messages), MSG_WIDTH)
     rows[:] = np.stack(messages)
     return address, problem

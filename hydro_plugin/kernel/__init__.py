@@ -26,6 +26,7 @@ from hydro_plugin.kernel.pairs import (
     deepest_overlap,
     pair_terms,
     remove_ballast,
+    wall_terms,
 )
 from hydro_plugin.kernel.solve import (
     cholesky_solve,
@@ -61,4 +62,5 @@ __all__ = [
     "remove_ballast",
     "transverse_excess",
     "velocity_product",
+    "wall_terms",
 ]

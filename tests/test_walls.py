@@ -1,0 +1,108 @@
+"""Plane walls by the method of images (issue 11, item 2).
+
+One sphere of radius a at centre height h above a wall: Lamb's series for its added mass,
+in units of the isolated (2/3) pi rho a^3, are 1 + (3/8)(a/h)^3 + ... moving normal to the wall
+and 1 + (3/16)(a/h)^3 + ... moving along it. The paper's pair terms applied to the sphere and its
+image reproduce those leading terms; the ``exact`` variant converges them near the wall (checked
+against the independent multipole solver with the image as a second sphere).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+import hydro_plugin
+from hydro_plugin import exact
+from hydro_plugin.state import generalized_inertia, total_energy
+from mjcf import builder, fluid, schema
+
+A_RADIUS, RHO, SHELL = 1.0, 1.0, 2.0
+
+
+def walled(h: float, variant: str = "paper", normal: tuple = (0.0, 0.0, 1.0)) -> mujoco.MjModel:
+    """One sphere on x, y, z slides, its centre h above the plane geom "floor" (normal given)."""
+    spec = mujoco.MjSpec()
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.timestep = 1e-3
+    plugin = fluid.declare_fluid(spec, RHO, variant)
+    plugin.config = {**plugin.config, schema.WALLS: "floor"}
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    quat = np.zeros(4)
+    mujoco.mju_quatZ2Vec(quat, n)
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[20, 20, 1],
+                            quat=quat, contype=0, conaffinity=0)  # fmt: skip
+    body = spec.worldbody.add_body(name="ball", pos=list(h * n), mass=SHELL, ipos=[0, 0, 0],
+                                   inertia=[0.4 * SHELL] * 3, explicitinertial=True)  # fmt: skip
+    for axis in ("x", "y", "z"):
+        axis_vector = np.eye(3)["xyz".index(axis)]
+        body.add_joint(name=axis, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis_vector)
+    body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[A_RADIUS, 0, 0], contype=0, conaffinity=0
+    )
+    fluid.tag_fluid_sphere(body)
+    builder.add_ballast(body, RHO, A_RADIUS)
+    return spec.compile()
+
+
+def added_masses(model: mujoco.MjModel) -> tuple[float, float]:
+    """(normal, parallel) added mass in units of the isolated one, from M + A_q (z is normal)."""
+    data = mujoco.MjData(model)
+    inertia = generalized_inertia(model, data)
+    iso = builder.added_mass(RHO, A_RADIUS)
+    return (inertia[2, 2] - SHELL) / iso, (inertia[0, 0] - SHELL) / iso
+
+
+@pytest.mark.parametrize("h", [4.0, 8.0, 16.0])
+def test_the_paper_series_with_its_image_gives_lambs_leading_wall_terms(h: float) -> None:
+    normal, parallel = added_masses(walled(h))
+    x = (A_RADIUS / h) ** 3
+    assert normal - 1 == pytest.approx(3 / 8 * x, rel=2 * x)  # + O(x^2)
+    assert parallel - 1 == pytest.approx(3 / 16 * x, rel=2 * x)
+
+
+@pytest.mark.parametrize("h", [1.05, 1.5, 3.0])
+def test_exact_wall_terms_are_the_multipole_solution_with_the_image(h: float) -> None:
+    normal, parallel = added_masses(walled(h, "exact"))
+    centres = np.array([[0.0, 0.0, h], [0.0, 0.0, -h]])
+    A2 = exact.added_mass(centres, np.array([A_RADIUS, A_RADIUS]), RHO).A
+    R = np.diag([1.0, 1.0, -1.0])
+    Jm = np.vstack([np.eye(3), R])
+    A = 0.5 * Jm.T @ A2 @ Jm
+    iso = builder.added_mass(RHO, A_RADIUS)
+    assert normal == pytest.approx(A[2, 2] / iso, rel=1e-8)
+    assert parallel == pytest.approx(A[0, 0] / iso, rel=1e-8)
+    assert normal > parallel > 1.0  # the wall adds inertia, more for normal motion
+
+
+def test_a_tilted_wall_is_the_same_wall() -> None:
+    """Rotating the whole problem leaves the added mass along the normal unchanged."""
+    model = walled(2.0, normal=(1.0, 1.0, 0.0))
+    inertia = generalized_inertia(model, mujoco.MjData(model))
+    n = np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+    reference = added_masses(walled(2.0))
+    iso = builder.added_mass(RHO, A_RADIUS)
+    assert (n @ inertia @ n - SHELL) / iso == pytest.approx(reference[0], rel=1e-12)
+
+
+def test_coasting_along_a_wall_conserves_energy() -> None:
+    model = walled(1.6, "exact")
+    data = mujoco.MjData(model)
+    data.qvel[:] = [1.0, 0.3, -0.2]  # approaches the wall, then the image pushes it back
+    mujoco.mj_forward(model, data)
+    e0, worst = total_energy(model, data), 0.0
+    for _ in range(1000):
+        mujoco.mj_step(model, data)
+        worst = max(worst, abs(total_energy(model, data) - e0))
+    assert worst < 1e-10 * e0
+
+
+def test_walls_are_refused_when_unsupported() -> None:
+    for walls, message in (("floor other", "one wall is supported"), ("ghost", "not in the model")):
+        spec = builder.build_spec(builder.line())
+        spec.plugins[0].config = {**spec.plugins[0].config, schema.WALLS: walls}
+        with pytest.raises(ValueError, match=message):
+            spec.compile()
+    hydro_plugin.check(walled(3.0))
