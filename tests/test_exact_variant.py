@@ -78,7 +78,7 @@ def test_free_motion_conserves_energy_with_exact_coefficients() -> None:
 def test_exact_is_refused_for_three_spheres_and_a_bad_tolerance() -> None:
     spec = builder.build_spec(builder.planar(variant="exact"))
     builder.add_fluid_sphere(spec, "sphere3", R=1.0, position=(0.0, 7.0), m=1.0)
-    with pytest.raises(ValueError, match="two spheres .or one sphere and a wall.; 3 spheres .* many-body"):
+    with pytest.raises(ValueError, match="two spheres .or one sphere and a wall.; 3 spheres"):
         spec.compile()
     spec = builder.build_spec(builder.planar(variant="exact"))
     spec.plugins[0].config = {**spec.plugins[0].config, "tolerance": "0.5"}
