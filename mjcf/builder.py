@@ -243,7 +243,12 @@ def to_xml(config: SystemConfig) -> str:
     ``MjSpec.to_xml`` rounds numbers to six significant digits, which would put the last digits
     of the inertias and servo gains off; the attributes derived here are written exactly.
     """
-    spec = build_spec(config)
+    return exact_xml(build_spec(config), _HEADER.format(name=config.name))
+
+
+def exact_xml(spec: mujoco.MjSpec, header: str) -> str:
+    """``spec.to_xml()`` with every body's mass and inertia and every general actuator's gains
+    rewritten at full double precision, and `header` as the file's leading comment."""
     root = ET.fromstring(spec.to_xml())
     for element in root.iter("body"):
         body = spec.body(element.get("name"))
@@ -254,7 +259,7 @@ def to_xml(config: SystemConfig) -> str:
         actuator = spec.actuator(element.get("name"))
         element.set("gainprm", repr(float(actuator.gainprm[0])))
         element.set("biasprm", " ".join(repr(float(v)) for v in actuator.biasprm[:3]))
-    root.insert(0, ET.Comment(_HEADER.format(name=config.name)))
+    root.insert(0, ET.Comment(header))
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="unicode") + "\n"
 
@@ -308,6 +313,7 @@ __all__: Sequence[str] = (
     "planar",
     "write_all",
     "to_xml",
+    "exact_xml",
     "servo_ctrl",
     "mass_joint_name",
     "sphere_positions",

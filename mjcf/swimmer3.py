@@ -26,13 +26,12 @@ models. The shipped ``mjcf/swimmer3.xml`` is :func:`to_xml` with the defaults
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from mjcf.builder import add_ballast
+from mjcf.builder import add_ballast, exact_xml
 from mjcf.config import INTEGRATORS
 from mjcf.fluid import declare_fluid, tag_fluid_sphere
 from mjcf.schema import isolated_added_mass
@@ -239,21 +238,9 @@ def to_xml(**kwargs: object) -> str:
     """MJCF text of :func:`build_spec`, inertias and servo gains at full double precision
     (``MjSpec.to_xml`` rounds to six digits)."""
     spec = build_spec(**kwargs)  # type: ignore[arg-type]
-    root = ET.fromstring(spec.to_xml())
-    for element in root.iter("body"):
-        body = spec.body(element.get("name"))
-        inertial = element.find("inertial")
-        inertial.set("mass", repr(float(body.mass)))
-        inertial.set("diaginertia", " ".join(repr(float(v)) for v in body.inertia))
-    for element in root.iter("general"):
-        actuator = spec.actuator(element.get("name"))
-        element.set("gainprm", repr(float(actuator.gainprm[0])))
-        element.set("biasprm", " ".join(repr(float(v)) for v in actuator.biasprm[:3]))
     omega = float(kwargs.get("omega", SERVO_OMEGA))  # type: ignore[arg-type]
     zeta = float(kwargs.get("damping_ratio", SERVO_DAMPING_RATIO))  # type: ignore[arg-type]
-    root.insert(0, ET.Comment(_HEADER.format(omega=omega, zeta=zeta)))
-    ET.indent(root, space="  ")
-    return ET.tostring(root, encoding="unicode") + "\n"
+    return exact_xml(spec, _HEADER.format(omega=omega, zeta=zeta))
 
 
 def path() -> Path:
