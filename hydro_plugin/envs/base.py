@@ -215,20 +215,8 @@ class SphereTask(base.Task):
         )
 
     def before_step(self, action, physics: HydroPhysics) -> None:
-        action = getattr(action, "continuous_actions", action)
         spec = self.action_spec(physics)
-        try:
-            values = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be an array of {spec.shape[0]} floats: {exc}") from exc
-        if values.shape != spec.shape:
-            raise ValueError(
-                f"action must have shape {spec.shape} (targets for {spec.name.split()}), "
-                f"got shape {values.shape}"
-            )
-        if not np.all(np.isfinite(values)):
-            raise ValueError(f"action must be finite, got {values.tolist()}")
-        physics.set_control(np.clip(values, spec.minimum, spec.maximum))
+        physics.set_control(np.clip(checked_action(action, spec), spec.minimum, spec.maximum))
 
     # ------------------------------------------------------------------ episodes
     def initial_positions(self, physics: HydroPhysics) -> np.ndarray:
@@ -266,3 +254,21 @@ class SphereTask(base.Task):
 
     def get_termination(self, physics: HydroPhysics) -> float | None:
         return 0.0 if physics.in_contact() else None
+
+
+def checked_action(action, spec) -> np.ndarray:
+    """`action` (or its continuous_actions) as a float array of `spec`'s shape; ValueError naming
+    the actuators for a wrong shape or a non-finite entry."""
+    action = getattr(action, "continuous_actions", action)
+    try:
+        values = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"action must be an array of {spec.shape[0]} floats: {exc}") from exc
+    if values.shape != spec.shape:
+        raise ValueError(
+            f"action must have shape {spec.shape} (targets for {spec.name.split()}), "
+            f"got shape {values.shape}"
+        )
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"action must be finite, got {values.tolist()}")
+    return values

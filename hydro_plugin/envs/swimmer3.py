@@ -87,19 +87,8 @@ class Swim(suite_base.Task):
         )
 
     def before_step(self, action, physics: base.HydroPhysics) -> None:
-        action = getattr(action, "continuous_actions", action)
         spec = self.action_spec(physics)
-        try:
-            values = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be an array of 2 floats: {exc}") from exc
-        if values.shape != spec.shape:
-            raise ValueError(
-                f"action must have shape (2,) (targets for {spec.name.split()}), "
-                f"got shape {values.shape}"
-            )
-        if not np.all(np.isfinite(values)):
-            raise ValueError(f"action must be finite, got {values.tolist()}")
+        values = base.checked_action(action, spec)
         targets = swimmer3.REST_DISTANCE + np.clip(values, spec.minimum, spec.maximum)
         for joint, target in zip(STROKE_JOINTS, targets, strict=True):
             physics.data.ctrl[physics.model.name2id(f"servo_{joint}", "actuator")] = target
