@@ -16,6 +16,14 @@ environment rollout is bit-for-bit the MuJoCo rollout ``ctrl = action; mj_step x
 (tests/test_envs.py checks it). After the ``n_sub_steps`` steps the position stage is refreshed
 (``mj_kinematics``, ``mj_comPos``, ``mj_camlight``: pure functions of ``qpos``) so that the
 observations and ``physics.render`` belong to the returned state.
+
+Without the fluid
+-----------------
+:func:`without_fluid` recompiles an environment's model with the fluid removed
+(:func:`mjcf.fluid.remove_fluid`: the same mechanism in vacuum, masses and ballast kept) and keeps
+its task, control step and time limit: the baseline against which the fluid's cost in an
+environment is measured (``scripts/bench_envs.py``). The sphere bookkeeping (centres, contact,
+observations) keeps the fluid's declaration.
 """
 
 from __future__ import annotations
@@ -33,7 +41,7 @@ from dm_env import specs
 import hydro_plugin
 from hydro_plugin.declaration import FluidModel
 from hydro_plugin.state import set_zero_sphere_momenta, sphere_centres
-from mjcf import builder
+from mjcf import builder, fluid, upgrade
 
 #: Default control step (s): 20 physics steps at the shipped timestep 5e-4.
 DEFAULT_CONTROL_TIMESTEP = 0.01
@@ -48,18 +56,27 @@ class HydroPhysics(dm_mujoco.Physics):
     """
 
     _fluid: FluidModel | None = None
+    #: The MJCF text and folder the model was compiled from (what :func:`without_fluid`
+    #: recompiles); None for :meth:`from_model`.
+    _source: tuple[str, str | None] | None = None
+    #: The fluid declaration kept by a physics whose fluid was removed (:func:`without_fluid`).
+    _vacuum: FluidModel | None = None
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_xml_path(cls, file_path: str | Path) -> HydroPhysics:
         # compiled with mujoco directly, then wrapped: dm_control's own MjModel.from_xml_* keeps
         # the last parsed model in a module global
-        return cls.from_model(dm_mujoco.wrapper.MjModel(hydro_plugin.load_model(file_path)))
+        physics = cls.from_model(dm_mujoco.wrapper.MjModel(hydro_plugin.load_model(file_path)))
+        physics._source = (Path(file_path).read_text(), str(Path(file_path).resolve().parent))
+        return physics
 
     @classmethod
     def from_xml_string(cls, xml_string: str, assets: dict | None = None) -> HydroPhysics:
         model = mujoco.MjModel.from_xml_string(xml_string, assets or {})
-        return cls.from_model(dm_mujoco.wrapper.MjModel(model))
+        physics = cls.from_model(dm_mujoco.wrapper.MjModel(model))
+        physics._source = (xml_string, None) if not assets else None
+        return physics
 
     @classmethod
     def from_model(cls, model) -> HydroPhysics:
@@ -73,7 +90,7 @@ class HydroPhysics(dm_mujoco.Physics):
 
     def _reload_from_data(self, data) -> None:
         super()._reload_from_data(data)
-        self._fluid = hydro_plugin.check(self.model.ptr)
+        self._fluid = self._vacuum or hydro_plugin.check(self.model.ptr)
 
     # ------------------------------------------------------------------ stepping
     def step(self, nstep: int = 1) -> None:
@@ -162,6 +179,29 @@ def make_environment(
     if "n_sub_steps" not in kwargs and "control_timestep" not in kwargs:
         kwargs["control_timestep"] = DEFAULT_CONTROL_TIMESTEP
     return HydroEnvironment(physics, task, **kwargs)
+
+
+def without_fluid(env: HydroEnvironment) -> HydroEnvironment:
+    """`env` (in place, returned) with its model recompiled without the fluid
+    (:func:`mjcf.fluid.remove_fluid`), its task, control step and time limit unchanged.
+
+    For measuring what the fluid costs (``scripts/bench_envs.py``); the sphere bookkeeping keeps
+    the fluid's declaration. Raises ValueError for a physics not built from MJCF
+    (:meth:`HydroPhysics.from_xml_path`, :meth:`~HydroPhysics.from_xml_string`, the tasks' own).
+    """
+    physics = env.physics
+    if physics._source is None:
+        raise ValueError("without_fluid needs a physics built from MJCF (from_xml_path/_string)")
+    text, folder = physics._source
+    if upgrade.is_legacy(text):
+        text = upgrade.upgrade_xml(text)
+    spec = mujoco.MjSpec.from_string(text)
+    if folder is not None:
+        spec.modelfiledir = folder
+    model = fluid.remove_fluid(spec).compile()
+    physics._vacuum = physics.fluid
+    physics._reload_from_model(dm_mujoco.wrapper.MjModel(model))
+    return env
 
 
 class SphereTask(base.Task):
