@@ -23,6 +23,14 @@ in the variant ``"lamb"``, the self term ``(1 + (3/4) R1^3 R2^3 / d^6)`` instead
 ``(1 + 3 R1^3 R2^3 / d^6)`` (Lamb's coefficient for transverse motion). The variant only
 enters ``T_y``, so it has no effect on line systems.
 
+Coefficient interface: the six functions of d in these energies (self excesses and coupling,
+along and across) come from a :class:`~comparisons.reference.coefficients.Coefficients` object,
+so any variant can be checked against the reference. ``"paper"`` and ``"lamb"`` are derived
+symbolically (:mod:`.derivation`); the variant ``"exact"`` (the converged coefficients of
+``hydro_plugin.exact``) and any ``ReferenceSystem(coefficients=...)`` run through the numeric
+Euler-Lagrange path (:mod:`.numeric`), which reproduces the symbolic one for paper and lamb to
+round-off.
+
 * Line model (``planar=False``): ``p_i = x_i``, ``d = |x2 - x1|``, ``T = T_x(d, x1', x2')``.
 * Planar model (``planar=True``): ``p_i = (x_i, y_i)``, ``d = sqrt((x2-x1)^2 + (y2-y1)^2)``,
   ``theta = atan2(y2 - y1, x2 - x1)`` (direction from sphere 1 to sphere 2), body-frame
@@ -60,12 +68,22 @@ Far apart this is the mechanical connection of Eq. 6, so sphere ``i`` then oscil
 Units are whatever consistent set the caller uses (the paper's are unitless; its Fig. 2 uses
 ``rho = 1``, ``R = 2``, ``mu = 5``). Times in seconds, angles in radians.
 
-Modules, in the direction data flows: :mod:`.system` (the parameters and their validation),
+Modules, in the direction data flows: :mod:`.coefficients` (the coefficient functions),
+:mod:`.system` (the parameters and their validation),
 :mod:`.derivation` (sympy: the Euler-Lagrange equations, lambdified once per structure),
+:mod:`.numeric` (the same equations evaluated numerically for any coefficients),
 :mod:`.equations` (their numerical evaluation and the zero-momentum start), :mod:`.integration`
 (DOP853 across input switches, to contact) and :mod:`.invariants` (energy and momenta).
 """
 
+from comparisons.reference.coefficients import (
+    EXACT,
+    LAMB,
+    PAPER,
+    Coefficients,
+    PairCoefficients,
+    coefficients_for,
+)
 from comparisons.reference.equations import Equations, initial_state
 from comparisons.reference.integration import integrate
 from comparisons.reference.invariants import energy, momentum, sphere_momenta
@@ -78,12 +96,18 @@ from comparisons.reference.system import (
 )
 
 __all__ = [
+    "EXACT",
+    "LAMB",
+    "PAPER",
     "VARIANTS",
+    "Coefficients",
     "Equations",
     "InternalMass",
+    "PairCoefficients",
     "ReferenceSolution",
     "ReferenceSystem",
     "Sphere",
+    "coefficients_for",
     "energy",
     "initial_state",
     "integrate",

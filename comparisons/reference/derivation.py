@@ -168,8 +168,14 @@ def _compile(planar: bool, variant: str, compliant: tuple[int, ...]) -> _Compile
 
 
 def compiled(system: ReferenceSystem) -> _Compiled:
+    """The equations of `system`: derived with sympy for paper and lamb (cached per structure),
+    evaluated numerically for any other coefficient functions (:mod:`.numeric`)."""
     compliant = tuple(i for i, sph in enumerate(system.spheres) if not sph.mass.commanded)
-    return _compile(system.planar, system.variant, compliant)
+    if system.symbolic:
+        return _compile(system.planar, system.variant, compliant)
+    from comparisons.reference.numeric import numeric_compiled
+
+    return numeric_compiled(system.planar, compliant, system.coefficient_functions)
 
 
 def params(system: ReferenceSystem) -> list[float]:

@@ -12,8 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from comparisons.inputs import Input
+from comparisons.reference.coefficients import Coefficients, coefficients_for
 
-VARIANTS = ("paper", "lamb")
+VARIANTS = ("paper", "lamb", "exact")
+#: Variants whose equations the symbolic path (:mod:`.derivation`) derives with sympy.
+SYMBOLIC_VARIANTS = ("paper", "lamb")
 _UNIT_TOL = 1e-12
 
 
@@ -54,13 +57,19 @@ class ReferenceSystem:
 
     ``planar=False``: line model (Eq. 3 + Eq. 5 + Eq. 7). ``planar=True``: planar model
     (Eq. 12 + Eq. 15 generalized to any inertial axis). ``variant``: ``"paper"`` (the ``M_i`` of
-    Eq. 3 in ``T_y`` too) or ``"lamb"`` (self term ``1 + (3/4) R1^3 R2^3/d^6`` in ``T_y``).
+    Eq. 3 in ``T_y`` too) or ``"lamb"`` (self term ``1 + (3/4) R1^3 R2^3/d^6`` in ``T_y``), both
+    derived symbolically, or ``"exact"`` (the converged coefficients of
+    :mod:`comparisons.reference.coefficients`, through the numeric path of :mod:`.numeric`).
+    ``coefficients``: any :class:`~comparisons.reference.coefficients.Coefficients` object; when
+    given it replaces the variant's coefficient functions and the numeric path is used (with
+    ``PAPER`` or ``LAMB`` it reproduces the symbolic path to round-off).
     """
 
     rho: float
     spheres: tuple[Sphere, Sphere]
     planar: bool
     variant: str = "paper"
+    coefficients: Coefficients | None = None
 
     def __post_init__(self) -> None:
         _validate_system(self)
@@ -69,6 +78,17 @@ class ReferenceSystem:
     def dim(self) -> int:
         """Spatial dimension of a sphere position: 1 (line) or 2 (planar)."""
         return 2 if self.planar else 1
+
+    @property
+    def coefficient_functions(self) -> Coefficients:
+        """The coefficient functions in use: ``coefficients``, or those of ``variant``."""
+        return self.coefficients or coefficients_for(self.variant)
+
+    @property
+    def symbolic(self) -> bool:
+        """True when the equations come from the sympy derivation (paper and lamb, no
+        ``coefficients`` object), False for the numeric path."""
+        return self.coefficients is None and self.variant in SYMBOLIC_VARIANTS
 
 
 @dataclass
@@ -105,6 +125,11 @@ def _validate_system(system: ReferenceSystem) -> None:
     if system.variant not in VARIANTS:
         raise ValueError(
             f"ReferenceSystem.variant must be one of {VARIANTS}, got {system.variant!r}"
+        )
+    if system.coefficients is not None and not isinstance(system.coefficients, Coefficients):
+        raise TypeError(
+            "ReferenceSystem.coefficients must provide name and at(rho, R_1, R_2, d) "
+            f"(comparisons.reference.coefficients.Coefficients), got {system.coefficients!r}"
         )
     if not isinstance(system.planar, bool):
         raise TypeError(f"ReferenceSystem.planar must be a bool, got {system.planar!r}")
