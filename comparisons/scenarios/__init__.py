@@ -21,6 +21,9 @@ from comparisons.scenarios.bode import (
     fig7,
 )
 from comparisons.scenarios.collision import collision_scenario
+from comparisons.scenarios.exact import fig2_exact, fig10_exact
+from comparisons.scenarios.exact_coefficients import exact_coefficients_scenario
+from comparisons.scenarios.many_body import three_spheres_scenario
 from comparisons.scenarios.mechanisms import limit_scenario, pendulum_scenario, rod_scenario
 from comparisons.scenarios.result import Metric, Progress, ScenarioResult
 from comparisons.scenarios.swimmer import swimmer3_scenario
@@ -52,6 +55,10 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "collision": collision_scenario,
     "pendulum": pendulum_scenario,
     "limit": limit_scenario,
+    "fig2_exact": fig2_exact,
+    "fig10_exact": fig10_exact,
+    "exact_coefficients": exact_coefficients_scenario,
+    "three_spheres": three_spheres_scenario,
 }
 
 __all__ = [
