@@ -14,7 +14,11 @@ midpoint.
 :func:`run_chunk` is the unit of work sent to an executor: a module-level function of its
 arguments only (it pickles by reference). Models are built in the process that runs it and kept
 in a small per-process cache; one chunk runs at a time per process (a lock), so each worker
-process gives its ``threads`` cores to MuJoCo.
+process gives its ``threads`` cores to MuJoCo. Within a chunk each model gets one scratch MjData
+and each distinct start (model, the drive's value and rate at t = 0: all that
+:func:`comparisons.mujoco_rollout.initial_state` depends on) is computed once, so the points of a
+chunk that differ only in ``omega`` share their initial state instead of each paying for the
+fluid plugin's per-MjData set-up and the zero-momentum solve.
 
 Every row has a ``status``: ``ok``; ``invalid`` (refused before running,
 :func:`~.grid.invalid_reason`); or ``failed`` (MuJoCo or the fluid plugin stopped the physics).
@@ -84,6 +88,11 @@ def _model(
     while len(_MODELS) > _MODEL_CACHE_SIZE:
         _MODELS.popitem(last=False)
     return model
+
+
+#: Per chunk (cleared when it ends): a scratch MjData per model and the initial states by start.
+_DATAS: dict[int, mujoco.MjData] = {}
+_STARTS: dict[tuple, np.ndarray] = {}
 
 
 def clear_models() -> None:
@@ -169,11 +178,16 @@ def _prepare(
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     model = _model(point, numerics, source)
     drive = "xi1" if source is None else source.drive
-    data = mujoco.MjData(model)
     inp = Sinusoid(float(point["amplitude"]), float(point["omega"]))
-    initial_state(model, data, {drive: inp})  # checks that no two spheres overlap
-    state = np.empty(mujoco.mj_stateSize(model, spec))
-    mujoco.mj_getState(model, data, state, spec)
+    start = (id(model), drive, inp.value(0.0), inp.rate(0.0))  # the model outlives the chunk
+    if start not in _STARTS:
+        if id(model) not in _DATAS:
+            _DATAS[id(model)] = mujoco.MjData(model)
+        data = _DATAS[id(model)]
+        initial_state(model, data, {drive: inp})  # checks that no two spheres overlap
+        _STARTS[start] = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, _STARTS[start], spec)
+    state = _STARTS[start].copy()
     actuator = servo_for_joint(model, drive)
     kp = model.actuator_gainprm[actuator, 0]
     kv = -model.actuator_biasprm[actuator, 2]
@@ -244,16 +258,20 @@ def run_chunk(
         start = time.perf_counter()
         rows: list[dict[str, object] | None] = [None] * len(chunk)
         runs: list[tuple[int, _Run]] = []
-        for index, point in enumerate(chunk):
-            reason = invalid_reason(point, numerics, scenario, source)
-            if reason is None:
-                try:
-                    args = (point, numerics) if source is None else (point, numerics, source)
-                    runs.append((index, _prepare(*args)))
-                except (KeyError, ValueError, mujoco.FatalError) as exc:
-                    reason = str(exc.args[0]) if isinstance(exc, KeyError) else str(exc)
-            if reason is not None:
-                rows[index] = flagged_row(point, numerics, scenario, INVALID, reason)
+        try:
+            for index, point in enumerate(chunk):
+                reason = invalid_reason(point, numerics, scenario, source)
+                if reason is None:
+                    try:
+                        args = (point, numerics) if source is None else (point, numerics, source)
+                        runs.append((index, _prepare(*args)))
+                    except (KeyError, ValueError, mujoco.FatalError) as exc:
+                        reason = str(exc.args[0]) if isinstance(exc, KeyError) else str(exc)
+                if reason is not None:
+                    rows[index] = flagged_row(point, numerics, scenario, INVALID, reason)
+        finally:
+            _DATAS.clear()
+            _STARTS.clear()
         results = _simulate([r for _, r in runs], threads, h) if runs else []
         for (index, run), (traj, fault) in zip(runs, results, strict=True):
             point = run.point
