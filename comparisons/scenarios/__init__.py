@@ -41,6 +41,7 @@ from comparisons.scenarios.trajectories import (
     position_metric,
     separation_error,
 )
+from comparisons.scenarios.wall import wall_scenario
 
 SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "fig2": fig2,
@@ -59,6 +60,7 @@ SCENARIOS: dict[str, Callable[..., ScenarioResult]] = {
     "fig10_exact": fig10_exact,
     "exact_coefficients": exact_coefficients_scenario,
     "three_spheres": three_spheres_scenario,
+    "wall": wall_scenario,
 }
 
 __all__ = [
