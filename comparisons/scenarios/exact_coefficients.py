@@ -1,8 +1,8 @@
 """What the paper's truncation costs: paper and lamb against exact coefficients (issue 11, item 3).
 
-The table and the plot are those of ``scripts/exact_coefficients.py`` (loaded from the
-repository, not duplicated): equal spheres and radii 1 : 0.5, Cs and Cc along and across the line
-of centres in units of rho x (sphere volume). The metrics check the converged coefficients where
+The table and the plot are :mod:`comparisons.coefficient_table`'s (which
+``scripts/exact_coefficients.py`` prints too): equal spheres and radii 1 : 0.5, Cs and Cc along
+and across the line of centres in units of rho x (sphere volume). The metrics check the converged coefficients where
 something independent is known:
 
 - at contact, two equal spheres: ``Cs + Cc = (9/8) zeta(3) - 1`` and ``Cs - Cc = (3/2) zeta(3)
@@ -20,37 +20,23 @@ coefficients; the coupling scales H but does not move the band.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
-from functools import cache
 from pathlib import Path
-from types import ModuleType
 
 from scipy.special import zeta
 
+from comparisons import coefficient_table
 from comparisons.reference import coefficients as co
 from comparisons.scenarios.result import Metric, Progress, ScenarioResult, replace_atomically
 from comparisons.transfer.roles import roles
 from hydro_plugin import exact
 from mjcf import builder
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "exact_coefficients.py"
 #: Separation (in radii) of the far-field check against Lamb's next term.
 FAR_D_OVER_R = 16.0
 #: Separations d (R = 2, the paper's spheres) at which the attraction band is evaluated.
 BAND_D = (8.0, 5.0, 4.4, 4.1)
-
-
-@cache
-def script() -> ModuleType:
-    """scripts/exact_coefficients.py as a module (its tables and plot)."""
-    if not SCRIPT.is_file():
-        raise FileNotFoundError(f"the exact_coefficients scenario needs {SCRIPT}")
-    spec = importlib.util.spec_from_file_location("exact_coefficients_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def contact_closed_form_error() -> tuple[float, float, float]:
@@ -103,8 +89,8 @@ def band_table() -> list[str]:
     return rows
 
 
-def _plot(s: ModuleType, tmp: Path) -> None:
-    """The script's plot into `tmp` (drawn as a .png beside it, then moved onto it)."""
+def _plot(s, tmp: Path) -> None:
+    """The table module's plot into `tmp` (drawn as a .png beside it, then moved onto it)."""
     png = tmp.with_name(tmp.name + ".png")
     try:
         s.plot(png)
@@ -122,7 +108,7 @@ def exact_coefficients_scenario(
     out: Path, progress: Progress = None, horizon: float = 1.0
 ) -> ScenarioResult:
     """Paper and lamb against exact two-sphere coefficients: table, plot, attraction band."""
-    s = script()
+    s = coefficient_table
     tables, worst = [], 0.0
     for R1, R2 in ((1.0, 1.0), (1.0, 0.5)):
         rows, w = s.coefficient_rows(R1, R2)
