@@ -2,8 +2,8 @@
 
 The table and the plot are :mod:`comparisons.coefficient_table`'s (which
 ``scripts/exact_coefficients.py`` prints too): equal spheres and radii 1 : 0.5, Cs and Cc along
-and across the line of centres in units of rho x (sphere volume). The metrics check the converged coefficients where
-something independent is known:
+and across the line of centres in units of rho x (sphere volume). The metrics check the
+converged coefficients where something independent is known:
 
 - at contact, two equal spheres: ``Cs + Cc = (9/8) zeta(3) - 1`` and ``Cs - Cc = (3/2) zeta(3)
   - 1`` along the line of centres (closed forms);
