@@ -131,6 +131,7 @@ def test_the_error_left_is_the_servo_lag() -> None:
     assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.02)
 
 
+@pytest.mark.slow  # 14 s; the main job's and test_fluid_forces' conservation checks stay default
 def test_energy_has_no_secular_drift() -> None:
     """No input (xi1 held), compliant mass released from 0.5: 100 periods of its oscillation."""
     config = builder.line_compliant()

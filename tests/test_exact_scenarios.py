@@ -105,6 +105,7 @@ def test_numeric_path_follows_the_symbolic_trajectories() -> None:
         assert np.max(np.abs(a.p - b.p)) < 1e-10  # measured 4e-12 over 60 s
 
 
+@pytest.mark.slow  # 4 s; test_exact_variant checks energy through the plugin by default
 def test_exact_reference_conserves_energy_and_momentum() -> None:
     """Held mass, undamped compliant mass: the fluid's energy exchange with the spheres is
     conservative with exact coefficients too, down to contact (where the run stops)."""

@@ -29,6 +29,7 @@ def results(tmp_path_factory) -> dict:
             for name in ("rod", "collision", "pendulum", "limit")}  # fmt: skip
 
 
+@pytest.mark.slow  # tests/test_scenarios.py runs these scenarios (horizon 0.25) by default
 @pytest.mark.parametrize("name", ["rod", "collision", "pendulum", "limit"])
 def test_every_metric_meets_its_tolerance_and_the_figure_is_drawn(results, name) -> None:
     result = results[name]
