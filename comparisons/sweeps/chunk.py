@@ -95,10 +95,25 @@ _DATAS: dict[int, mujoco.MjData] = {}
 _STARTS: dict[tuple, np.ndarray] = {}
 
 
+#: Per process: the rollout's control input and state output arrays, reused by consecutive
+#: chunks of one shape. A fresh array of this size per chunk (10-100 MB) fragments the heap
+#: against the rows kept between chunks: a 10,000-point sweep's RSS grew by ~200 MiB.
+_BUFFERS: dict[str, np.ndarray] = {}
+
+
+def _buffer(name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """The reusable array `name` of `shape` (contents undefined)."""
+    if name not in _BUFFERS or _BUFFERS[name].shape != shape:
+        _BUFFERS.pop(name, None)
+        _BUFFERS[name] = np.empty(shape)
+    return _BUFFERS[name]
+
+
 def clear_models() -> None:
-    """Forget the models this process built for sweeps."""
+    """Forget the models and the rollout buffers this process keeps for sweeps."""
     with _LOCK:
         _MODELS.clear()
+        _BUFFERS.clear()
 
 
 #: A row's status: computed, refused before running, or stopped by MuJoCo or the fluid plugin.
@@ -202,19 +217,31 @@ def _prepare(
 
 
 def _simulate(
-    runs: list[_Run], threads: int, h: float
+    runs: list[_Run], threads: int, h: float, reuse: bool = False
 ) -> list[tuple[np.ndarray | None, str | None]]:
     """(trajectory, fault) per run: one ``mujoco.rollout`` call, isolated per point if it raises,
-    a faulty trajectory's reason from a rerun alone."""
+    a faulty trajectory's reason from a rerun alone. `reuse`: the control and state arrays are
+    the process's reusable buffers (the trajectories are views into them until the next chunk;
+    the reruns get their own)."""
     from mujoco import rollout as mj_rollout
 
-    datas = [mujoco.MjData(runs[0].model) for _ in range(min(threads, len(runs)))]
+    model = runs[0].model
+    datas = [mujoco.MjData(model) for _ in range(min(threads, len(runs)))]
+    nstep = runs[0].ctrl.shape[0]
+    nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    outputs = {}
+    if reuse:
+        control = _buffer("ctrl", (len(runs), *runs[0].ctrl.shape))
+        for i, run in enumerate(runs):
+            control[i] = run.ctrl
+        outputs["state"] = _buffer("state", (len(runs), nstep, nstate))
+        if model.nsensordata:
+            outputs["sensordata"] = _buffer("sensordata", (len(runs), nstep, model.nsensordata))
+    else:
+        control = np.array([r.ctrl for r in runs])
     try:
         states, _ = mj_rollout.rollout(
-            [r.model for r in runs],
-            datas,
-            np.array([r.state0 for r in runs]),
-            np.array([r.ctrl for r in runs]),
+            [r.model for r in runs], datas, np.array([r.state0 for r in runs]), control, **outputs
         )
     except mujoco.FatalError as exc:
         if len(runs) == 1:
@@ -272,7 +299,7 @@ def run_chunk(
         finally:
             _DATAS.clear()
             _STARTS.clear()
-        results = _simulate([r for _, r in runs], threads, h) if runs else []
+        results = _simulate([r for _, r in runs], threads, h, reuse=True) if runs else []
         for (index, run), (traj, fault) in zip(runs, results, strict=True):
             point = run.point
             if fault is not None:
