@@ -31,6 +31,7 @@ test-slow: $(STAMP)
 # Benchmarks (not part of the tests): the fluid plugin's cost against bare MuJoCo.
 bench: $(STAMP)
 	$(PY) scripts/bench_step.py --out results/bench_step.md
+	$(PY) scripts/bench_scale.py --out results/bench_scale.md
 
 mjcf: $(STAMP)
 	$(PY) scripts/generate_mjcf.py
