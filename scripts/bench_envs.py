@@ -38,6 +38,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from report import publish  # scripts/ is on sys.path when a script runs
 
 from hydro_plugin import envs
 from hydro_plugin.envs import base
@@ -224,10 +225,7 @@ def main() -> None:
     if args.profile:
         for task in args.tasks:
             rows += profile(task, args.steps)
-    text = "\n".join(rows) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    publish(rows, args.out)
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from report import publish  # scripts/ is on sys.path when a script runs
 
 KB = 1024.0
 LABELS = {
@@ -206,10 +207,7 @@ def main() -> None:
                 f"deviation from the line {worst:.1f} MiB"
             )
     rows += ["", "Least-squares lines through (environments, RSS - baseline):", "", *fits]
-    text = "\n".join(rows) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    publish(rows, args.out)
 
 
 if __name__ == "__main__":

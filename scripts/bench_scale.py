@@ -23,6 +23,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from report import publish  # scripts/ is on sys.path when a script runs
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 from mjcf import fluid
@@ -93,10 +94,7 @@ def main() -> None:
     if len(args.counts) >= 2:
         lines += ["", "Growth exponent of the fluid's own cost (fluid - bare), largest two N:", ""]
         lines += [f"- {i}: {exponent(rows, i):.2f}" for i in INTEGRATORS]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    publish(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from mujoco import batch, rollout
+from report import publish  # scripts/ is on sys.path when a script runs
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 import mjcf
@@ -203,10 +204,7 @@ def main() -> None:
     rows += bench_rollout(nbatch=32, nstep=4000, repeats=max(5, args.repeats // 2))
     rows += bench_batch(nsim=64, nstep=500, repeats=max(3, args.repeats // 3))
     rows += bench_constraints(args.steps, max(3, args.repeats // 2))
-    text = "\n".join(rows) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    publish(rows, args.out)
 
 
 if __name__ == "__main__":

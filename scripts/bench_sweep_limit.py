@@ -40,6 +40,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from mujoco import batch, rollout
+from report import publish  # scripts/ is on sys.path when a script runs
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 from comparisons import sweeps
@@ -337,10 +338,7 @@ def main() -> None:
         f"Cores the machine gave two concurrent busy processes (one: 1; an idle 2-core machine: "
         f"2), before / after the measurements: {before:.2f} / {cores_available():.2f}",
     ]
-    text = "\n".join(rows) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    publish(rows, args.out)
 
 
 if __name__ == "__main__":
