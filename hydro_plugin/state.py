@@ -16,8 +16,7 @@ from hydro_plugin.declaration import DeclarationError, FluidModel
 from hydro_plugin.kernel import (
     generalized,
     pair_terms,
-    remove_ballast,
-    velocity_product,
+    plugin_share,
     wall_terms,
 )
 
@@ -116,8 +115,7 @@ def fluid_terms(
         )
     # MuJoCo's own bias force carries the ballast's share of J' q' (the ballast is a body), so
     # the velocity-product force is that of the inertia the plugin adds, the ballast removed
-    remove_ballast(fluid.ballasts, A)
-    velocity_product(A, centre_bias_acceleration(model, data, fluid), g)
+    plugin_share(fluid.ballasts, True, centre_bias_acceleration(model, data, fluid), A, g)
     return J, V, A, g
 
 

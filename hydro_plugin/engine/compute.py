@@ -51,8 +51,7 @@ from hydro_plugin.kernel import (
     generalized_force,
     lu_solve,
     pair_terms,
-    remove_ballast,
-    velocity_product,
+    plugin_share,
     wall_terms,
 )
 
@@ -198,10 +197,7 @@ def _evaluate(m, d, buf, h):
         if status >= 0:
             x.fail(d, buf, h, nq + nv + nu + npair + status)
             return
-    # the ballast is MuJoCo's inertia: its velocity-product force is in MuJoCo's bias already
-    remove_ballast(x.section(buf, h, x.S_BALLAST, n), A)
-    if h[I.H_CONSTJ] == 0:
-        velocity_product(A, c, g)
+    plugin_share(x.section(buf, h, x.S_BALLAST, n), h[I.H_CONSTJ] == 0, c, A, g)
     nefc = x.i32(da + h[I.H_NEFC])
     sphere_space = h[I.H_SPHERESPACE] != 0 and nefc == 0 and solves_with_m(m, buf, h, integrator)
     if sphere_space:

@@ -25,6 +25,7 @@ from hydro_plugin.kernel.pairs import (
     MIN_SEPARATION_FRACTION,
     deepest_overlap,
     pair_terms,
+    plugin_share,
     remove_ballast,
     wall_terms,
 )
@@ -59,6 +60,7 @@ __all__ = [
     "mean_force_y",
     "pair_blocks",
     "pair_terms",
+    "plugin_share",
     "remove_ballast",
     "transverse_excess",
     "velocity_product",

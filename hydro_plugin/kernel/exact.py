@@ -30,17 +30,21 @@ def _built(a_key: float, tol: float) -> _table.PairTable:
     return _table.build_table(a_key, tol=tol)
 
 
+@lru_cache(maxsize=32)
 def pack(R_i: float, R_j: float, tol: float) -> np.ndarray:
-    """The packed table of the pair (R_i, R_j) at relative tolerance `tol` (built on first use
-    in this process: about a second per radius ratio)."""
+    """The packed table of the pair (R_i, R_j) at relative tolerance `tol`, read-only (built on
+    first use in this process: about a second per radius ratio; then shared, since the Python
+    API asks for it at every evaluation)."""
     a = R_i / (R_i + R_j)
     swap = a > 0.5
     t = _built(round(1.0 - a if swap else a, 12), float(tol))
     n_int = t.coef.shape[1]
     head = [float(swap), t.x0, t.h, t.eps_lo, t.eps_hi, float(n_int)]
-    return np.concatenate(
+    packed = np.concatenate(
         [head, t.lead, t.contact, np.ravel(t.near), np.ravel(t.coef)]
     ).astype(np.float64)
+    packed.setflags(write=False)
+    return packed
 
 
 @kernel

@@ -17,6 +17,7 @@ import numpy as np
 from hydro_plugin.kernel.coefficients import EXACT, added_mass, pair_blocks
 from hydro_plugin.kernel.exact import exact_blocks
 from hydro_plugin.kernel.jit import kernel
+from hydro_plugin.kernel.solve import velocity_product
 
 #: Centre distances below this fraction of R_i + R_j are a broken state (no line of centres).
 MIN_SEPARATION_FRACTION = 1e-6
@@ -59,6 +60,17 @@ def remove_ballast(ballast, A):
     for s in range(ballast.shape[0]):
         for k in range(3):
             A[3 * s + k, 3 * s + k] -= ballast[s]
+
+
+@kernel
+def plugin_share(ballast, rotating, c, A, g):
+    """A, g <- the part of the fluid's inertia and velocity force that the plugin adds: A less
+    the ballast MuJoCo carries, then g - A c with c = J' q' (only on rotating chains: c = 0 on
+    slide chains). The order matters: MuJoCo's bias force already holds the ballast's
+    velocity-product force, so it must not be in the A that multiplies c."""
+    remove_ballast(ballast, A)
+    if rotating:
+        velocity_product(A, c, g)
 
 
 @kernel
