@@ -162,57 +162,53 @@ def _plot(tr: Trajectories, paper_full: reference.ReferenceSolution, planar: boo
     ax_d.legend(loc="best", fontsize=7)
 
 
-def fig2_exact(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
-    """Fig. 2 with exact coefficients: MuJoCo vs the reference, and the contact-time shift."""
+def _exact_figure(
+    name: str, title: str, config, inputs, until: float, tolerance: float, planar: bool,
+    axes_layout: dict, note: str, out: Path, progress: Progress, horizon: float,
+) -> ScenarioResult:  # fmt: skip
+    """A paper figure rerun with exact coefficients: MuJoCo vs the reference, position error
+    until `until` within `tolerance`, and the contact-time shift."""
     import matplotlib.pyplot as plt
 
     tr, exact_full, paper_full = simulate_exact(
-        builder.line(), fig2_inputs(), PAPER_HORIZON * horizon, progress
+        config, inputs, PAPER_HORIZON * horizon, progress
     )
-    fig, axes = plt.subplots(2, 1, figsize=(7, 7))
-    _plot(tr, paper_full, False, axes)
-    axes[0].set_title("Fig. 2 with exact coefficients (paper's series dotted)")
-    metrics = {"mujoco_vs_reference": position_metric(tr, 60.0, 2e-4)}
+    fig, axes = plt.subplots(2, 1, **axes_layout)
+    _plot(tr, paper_full, planar, axes)
+    axes[0].set_title(f"{title.split(' - ')[0]} (paper's series dotted)")
+    metrics = {"mujoco_vs_reference": position_metric(tr, until, tolerance)}
     if tr.mujoco.contact_time is not None:
         metrics["contact_time"] = _contact_time_metric(tr, exact_full)
     return ScenarioResult(
-        name="fig2_exact",
-        title="Fig. 2 with exact coefficients - attraction, contact-time shift",
+        name=name,
+        title=title,
         metrics=metrics,
-        figure=save_figure(fig, out / "fig2_exact.png"),
+        figure=save_figure(fig, out / f"{name}.png"),
         data=_data(tr, exact_full, paper_full),
-        notes=_shift_notes(tr, exact_full, paper_full)
-        + [
-            "Along the line of centres the converged coupling is stronger than Eq. 3's N_x "
-            "(17 % at contact) and the self excesses grow faster near contact, so the spheres "
-            "attract faster as they close in."
-        ],
+        notes=_shift_notes(tr, exact_full, paper_full) + [note],
     )
+
+
+def fig2_exact(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
+    """Fig. 2 with exact coefficients: MuJoCo vs the reference, and the contact-time shift."""
+    return _exact_figure(
+        "fig2_exact", "Fig. 2 with exact coefficients - attraction, contact-time shift",
+        builder.line(), fig2_inputs(), 60.0, 2e-4, False, {"figsize": (7, 7)},
+        "Along the line of centres the converged coupling is stronger than Eq. 3's N_x "
+        "(17 % at contact) and the self excesses grow faster near contact, so the spheres "
+        "attract faster as they close in.",
+        out, progress, horizon,
+    )  # fmt: skip
 
 
 def fig10_exact(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
     """Fig. 10 with exact coefficients: MuJoCo vs the reference, and the contact-time shift."""
-    import matplotlib.pyplot as plt
-
-    tr, exact_full, paper_full = simulate_exact(
-        builder.planar(), fig10_inputs(), PAPER_HORIZON * horizon, progress
-    )
-    fig, axes = plt.subplots(2, 1, figsize=(5.5, 8.5), height_ratios=(2, 1))
-    _plot(tr, paper_full, True, axes)
-    axes[0].set_title("Fig. 10 with exact coefficients (paper's series dotted)")
-    metrics = {"mujoco_vs_reference": position_metric(tr, 40.0, 1e-3)}
-    if tr.mujoco.contact_time is not None:
-        metrics["contact_time"] = _contact_time_metric(tr, exact_full)
-    return ScenarioResult(
-        name="fig10_exact",
-        title="Fig. 10 with exact coefficients - the spiral, contact-time shift",
-        metrics=metrics,
-        figure=save_figure(fig, out / "fig10_exact.png"),
-        data=_data(tr, exact_full, paper_full),
-        notes=_shift_notes(tr, exact_full, paper_full)
-        + [
-            "In the plane two errors of the series act in opposite senses: across the line of "
-            "centres the paper's Eq. 9 self excess is about four times the converged one (Lamb's "
-            "3/4 in place of 3), while along it and in both couplings the series is too small."
-        ],
-    )
+    return _exact_figure(
+        "fig10_exact", "Fig. 10 with exact coefficients - the spiral, contact-time shift",
+        builder.planar(), fig10_inputs(), 40.0, 1e-3, True,
+        {"figsize": (5.5, 8.5), "height_ratios": (2, 1)},
+        "In the plane two errors of the series act in opposite senses: across the line of "
+        "centres the paper's Eq. 9 self excess is about four times the converged one (Lamb's "
+        "3/4 in place of 3), while along it and in both couplings the series is too small.",
+        out, progress, horizon,
+    )  # fmt: skip

@@ -119,6 +119,18 @@ def rigid_start(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     data.qvel[spheres] = -rows[others] @ data.qvel[others] / rows[spheres].sum()
 
 
+def _drift_ratios(runs: dict, what: str, seconds: float) -> dict[str, Metric]:
+    """Per integrator: momentum drift with the constraint `what` over that without (<= 1)."""
+    return {
+        f"{what}_{i}": Metric(
+            runs[i, True].drift / runs[i, False].drift, 1.0,
+            f"momentum drift with the {what} / without ({i.upper()}, {seconds:g} s)",
+            compared=len(runs[i, True].t) - 1,
+        )
+        for i in INTEGRATORS
+    }  # fmt: skip
+
+
 def rod_scenario(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
     """(a) Rigid rod between unequal spheres: momentum drift against the free pair."""
     seconds = _seconds(horizon)
@@ -129,14 +141,7 @@ def rod_scenario(out: Path, progress: Progress = None, horizon: float = 1.0) -> 
         runs[integrator, rod] = _drift_run(model, ROD_INPUTS, seconds, start, "xi1",
                                            _part(progress, k / 4, (k + 1) / 4))  # fmt: skip
     stretch = max(float(np.abs(runs[i, True].d - runs[i, True].d[0]).max()) for i in INTEGRATORS)
-    metrics = {
-        f"rod_{i}": Metric(
-            runs[i, True].drift / runs[i, False].drift, 1.0,
-            f"momentum drift with the rod / without ({i.upper()}, {seconds:g} s)",
-            compared=len(runs[i, True].t) - 1,
-        )
-        for i in INTEGRATORS
-    }  # fmt: skip
+    metrics = _drift_ratios(runs, "rod", seconds)
     metrics["rod_holds"] = Metric(stretch, ROD_HOLD, "max |d - d(0)| of the rod's runs")
     drifts = ", ".join(
         f"{i.upper()} {runs[i, True].drift:.1e} with the rod, {runs[i, False].drift:.1e} without"
@@ -209,14 +214,7 @@ def limit_scenario(out: Path, progress: Progress = None, horizon: float = 1.0) -
     runs = {key: _drift_run(spec.compile(), inputs, t, throw, "xi2",
                             _part(progress, k / len(cases), (k + 1) / len(cases)))
             for k, (key, (spec, inputs, t)) in enumerate(cases.items())}  # fmt: skip
-    metrics = {
-        f"limit_{i}": Metric(
-            runs[i, True].drift / runs[i, False].drift, 1.0,
-            f"momentum drift with the limit / without ({i.upper()}, {seconds:g} s)",
-            compared=len(runs[i, True].t) - 1,
-        )
-        for i in INTEGRATORS
-    }  # fmt: skip
+    metrics = _drift_ratios(runs, "limit", seconds)
     rest = [runs["at rest", h].drift for h in (TIMESTEP, TIMESTEP / 2)]
     metrics["limit_order"] = Metric(
         abs(math.log2(rest[0] / rest[1]) - 4.0), ORDER_TOLERANCE,
