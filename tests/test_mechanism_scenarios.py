@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from comparisons.scenarios import SCENARIOS, collision, mechanisms
+from comparisons.scenarios import SCENARIOS, collision, collision_physics, mechanisms
 
 #: The limit's two runs are different motions whose drifts are integration errors of one size:
 #: at 2 s (horizon 0.1) its RK4 ratio is 1.5, from 5 s on below 1 (the scenario's note).
@@ -61,7 +61,7 @@ def test_the_collision_conserves_momentum_and_is_the_elastic_impulse(results) ->
     v_minus = np.array(data["touch"]["v"])
     v_plus = np.array(data["separation"]["v"])
     Mc = np.array(data["contact_inertia"])
-    n = collision.NORMAL
+    n = collision_physics.NORMAL
     assert n @ v_minus < 0 < n @ v_plus  # they approached, and they part
     assert n @ v_plus == pytest.approx(-(n @ v_minus), rel=1e-2)  # restitution 1
     assert v_plus @ Mc @ v_plus == pytest.approx(v_minus @ Mc @ v_minus, rel=1e-4)  # undamped
@@ -71,13 +71,13 @@ def test_the_collision_conserves_momentum_and_is_the_elastic_impulse(results) ->
 def test_the_contact_inertia_is_eq_3_and_it_matters() -> None:
     """Mc at d = R1 + R2 is the paper's Eq. 3; the elastic answer with the isolated added
     masses alone (no Lamb terms) is more than 1 % away, so the 1 % comparison can fail."""
-    Mc = collision.contact_inertia()
-    added = [2.0 / 3.0 * np.pi * R**3 for R in collision.RADII]  # rho = 1
-    isolated = np.diag(np.array(collision.SHELLS) + added)
+    Mc = collision_physics.contact_inertia()
+    added = [2.0 / 3.0 * np.pi * R**3 for R in collision_physics.RADII]  # rho = 1
+    isolated = np.diag(np.array(collision_physics.SHELLS) + added)
     assert Mc[0, 1] == Mc[1, 0] == pytest.approx(-2.0 * np.pi * 8.0 / 27.0)  # -N_x at d = 3
     assert np.all(np.diag(Mc) > np.diag(isolated))
     v = np.array([0.95, -0.74])
-    with_lamb, without = collision.elastic(v), collision.elastic(v, isolated)
+    with_lamb, without = collision_physics.elastic(v), collision_physics.elastic(v, isolated)
     assert np.linalg.norm(with_lamb - without) > 0.01 * np.linalg.norm(with_lamb)
 
 
