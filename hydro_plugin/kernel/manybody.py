@@ -1,0 +1,365 @@
+"""The many-body fluid inertia A(P) of N spheres and its velocity terms, compiled (issue 11).
+
+The converged counterpart of :func:`hydro_plugin.kernel.pairs.pair_terms` for three or more
+spheres: the multipole solution of :mod:`hydro_plugin.exact.multipole` (same equations, same
+unknowns) at a fixed degree L, with no allocation, so the engine plugin can run it every step.
+:func:`manybody_terms` fills A = A_0 + A(P) (T = 1/2 V.A V) and g = -(dA/dt) V + dT/dP.
+
+Method, in units of the largest radius ell (A = rho ell^3 A_s, g = rho ell^2 g_s):
+
+- The system S X = X0, S = I - M (blocks :mod:`hydro_plugin.kernel.manybody_tables`), for the
+  3N unit velocities at once, by block Gauss-Seidel over the spheres. D S is symmetric
+  positive definite (D of manybody_tables) and the reflection operator M is small away from
+  contact (spectral radius 0.07 for three spheres 2.5 radii apart), so a sweep gains about a
+  decade; the previous call's X is the next call's start (warm start, kept in the scratch).
+- The energy functional is B = 4 pi D X0, so A_s - A_0 = 4 pi (X - X0)^T D X0, symmetric.
+- Forces from the exact derivative of the truncated system (multipole.added_mass_gradient):
+  the adjoint of S is D S D^-1, so with x_V = X V,
+      dT/dQ^{ij}    = 4 pi (D_i x_V,i) . (dM^{ij}/dQ) x_V,j    (Q = c_j - c_i, each pair once),
+      ((dA/dt) V)_k = 4 pi X_k . D (dM/dt) x_V,  dM^{ij}/dt = (v_j - v_i) . dM^{ij}/dQ,
+  no extra solve: the first is the dual table of the pair contracted with the gradient
+  tables, the second one block per pair applied to x_V.
+
+Overlapping spheres are not held at contact here: the truncated system at degree L is evaluated
+as it is (smooth in P, forces consistent with its energy); the multipole series itself needs
+separated spheres, so a caller holds or refuses such states.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydro_plugin.kernel.jit import kernel
+from hydro_plugin.kernel.manybody_tables import (
+    accumulate_dual,
+    fill_block,
+    fill_coefficients,
+    gradient_tables,
+    irregular_table,
+    radial_scales,
+    table_size,
+)
+from hydro_plugin.kernel.pairs import MIN_SEPARATION_FRACTION
+
+#: Default relative tolerance on the Gauss-Seidel update of the solution.
+SOLVE_TOL = 1e-13
+#: Sweeps after which the solve is called failed (the spheres are too close for the degree).
+MAX_SWEEPS = 400
+_HEADER = 8  # [L, n, warm start valid, sweeps of the last call, ...]
+
+
+@kernel
+def _offsets(n, L):
+    """Start of each work array in the scratch (a tuple, no allocation), the last entry its
+    total length: 0-3 cp, cm, ip, im; 4-5 degree, weight; 6 D; 7 blocks; 8 X; 9-10 sweep rows;
+    11 x_V; 12 (dM/dt) x_V; 13 u; 14 Y; 15 dY; 16 dual table; 17 dY along r'; 18 one block;
+    19-20 radial scales; 21 scaled radii and centres."""
+    K = L * (L + 2)
+    K2 = K * K
+    T2 = 2 * table_size(L)
+    o1 = _HEADER + K2
+    o2 = o1 + K2
+    o3 = o2 + K2
+    o4 = o3 + K2
+    o5 = o4 + K
+    o6 = o5 + K
+    o7 = o6 + n * K
+    o8 = o7 + (n * (n - 1) // 2) * K2
+    o9 = o8 + n * K * 3 * n
+    o10 = o9 + K * 3 * n
+    o11 = o10 + K * 3 * n
+    o12 = o11 + n * K
+    o13 = o12 + n * K
+    o14 = o13 + K
+    o15 = o14 + T2
+    o16 = o15 + 3 * T2
+    o17 = o16 + T2
+    o18 = o17 + T2
+    o19 = o18 + K2
+    o20 = o19 + K
+    o21 = o20 + K
+    o22 = o21 + 4 * n
+    return (_HEADER, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14, o15, o16,
+            o17, o18, o19, o20, o21, o22)  # fmt: skip
+
+
+@kernel
+def scratch_size(n, L):
+    """Length of the float64 scratch :func:`manybody_terms` needs for n spheres at degree L
+    (about (n (n - 1) / 2 + 4) (L (L + 2))^2 + 3 n^2 L (L + 2) numbers; 6.8 MB for n = 8,
+    L = 12)."""
+    return _offsets(n, L)[22]
+
+
+@kernel
+def _x0(a, c, R):
+    """Isolated solution X0 (degree 1 of a sphere of radius R, unknown a < 3) for unit velocity
+    along c: x0 = -R g / 2 with e.n = U_z Y_1^0 + 2 Re(g_1 Y_1^1), g_1 = (U_x - i U_y)/sqrt 2."""
+    if a == 0 and c == 2:
+        return -0.5 * R
+    if a == 1 and c == 0:
+        return -0.5 * R / math.sqrt(2.0)
+    if a == 2 and c == 1:
+        return 0.5 * R / math.sqrt(2.0)
+    return 0.0
+
+
+@kernel
+def _pair(n, i, j):
+    """Index of the pair (i < j) in the order (0,1), (0,2), ..., (1,2), ..."""
+    return i * n - i * (i + 1) // 2 + (j - i - 1)
+
+
+@kernel
+def _build(n, L, Rs, Ps, o, scratch):
+    """D (per sphere and unknown) and the stored blocks M^{ij}, i < j, at the scaled centres."""
+    K = L * (L + 2)
+    cp, cm = scratch[o[0] : o[1]], scratch[o[1] : o[2]]
+    ip, im = scratch[o[2] : o[3]], scratch[o[3] : o[4]]
+    degree, weight = scratch[o[4] : o[5]], scratch[o[5] : o[6]]
+    D = scratch[o[6] : o[7]]
+    Y = scratch[o[14] : o[15]]
+    rs, cs = scratch[o[19] : o[20]], scratch[o[20] : o[21]]
+    for s in range(n):
+        for a in range(K):
+            D[s * K + a] = weight[a] * (degree[a] + 1.0) / degree[a] * Rs[s]
+    for i in range(n):
+        for j in range(i + 1, n):
+            start = o[7] + _pair(n, i, j) * K * K
+            blk = scratch[start : start + K * K].reshape((K, K))
+            irregular_table(L, Ps[3 * j] - Ps[3 * i], Ps[3 * j + 1] - Ps[3 * i + 1],
+                            Ps[3 * j + 2] - Ps[3 * i + 2], Y)  # fmt: skip
+            radial_scales(L, Rs[i], Rs[j], degree, rs, cs)
+            fill_block(cp, cm, ip, im, rs, cs, Y, blk)
+
+
+@kernel
+def _solve(n, L, Rs, o, scratch, tol):
+    """X (n K, 3n) <- S^-1 X0 by block Gauss-Seidel from the X in the scratch; the number of
+    sweeps, or -1 if MAX_SWEEPS did not reach the tolerance."""
+    K = L * (L + 2)
+    m3 = 3 * n
+    D = scratch[o[6] : o[7]]
+    X = scratch[o[8] : o[9]].reshape((n * K, m3))
+    new = scratch[o[9] : o[10]].reshape((K, m3))
+    acc = scratch[o[10] : o[11]].reshape((K, m3))
+    for sweep in range(1, MAX_SWEEPS + 1):
+        change = 0.0
+        big = 0.0
+        for t in range(n):
+            new[:, :] = 0.0
+            acc[:, :] = 0.0
+            for s in range(n):
+                if s == t:
+                    continue
+                lo, hi = min(s, t), max(s, t)
+                start = o[7] + _pair(n, lo, hi) * K * K
+                blk = scratch[start : start + K * K].reshape((K, K))
+                if t < s:  # stored M^{ts}: new += M^{ts} X_s
+                    for a in range(K):
+                        for b in range(K):
+                            mab = blk[a, b]
+                            for c in range(m3):
+                                new[a, c] += mab * X[s * K + b, c]
+                else:  # M^{ts} = D_t^-1 (M^{st})^T D_s: acc += (M^{st})^T D_s X_s
+                    for a in range(K):
+                        for b in range(K):
+                            mab = blk[a, b] * D[s * K + a]
+                            for c in range(m3):
+                                acc[b, c] += mab * X[s * K + a, c]
+            for a in range(K):
+                inv = 1.0 / D[t * K + a]
+                for c in range(m3):
+                    v = new[a, c] + acc[a, c] * inv
+                    if a < 3:
+                        v += _x0(a, c - 3 * t, Rs[t])
+                    change = max(change, abs(v - X[t * K + a, c]))
+                    big = max(big, abs(v))
+                    X[t * K + a, c] = v
+        if not change <= tol * big:  # NaN included: keep sweeping, then fail
+            continue
+        return sweep
+    return -1
+
+
+@kernel
+def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol=SOLVE_TOL):
+    """Fill A (3n, 3n) with A_0 + A(P) and g (3n,) with -(dA/dt) V + dT/dP, many-body, degree L.
+
+    The same contract as :func:`hydro_plugin.kernel.pairs.pair_terms` (T = 1/2 V.A V, sphere s
+    at [3s, 3s + 3), A symmetric); scratch is a float64 array of :func:`scratch_size` (n, L)
+    entries, zeros at first use (the degree tables are built then, and whenever n or L change);
+    it carries the solution to the next call as a warm start. tol: relative change of the
+    solution at which the sweeps stop. Returns -1, or the index (pairs (i, j), i < j, in order)
+    of the first pair whose centres coincide, or of the closest pair when the solve fails
+    (spheres too deep in contact for degree L); scratch[3] holds the sweeps used."""
+    n = radii.shape[0]
+    K = L * (L + 2)
+    m3 = 3 * n
+    o = _offsets(n, L)
+    closest, p_closest = np.inf, 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = 0.0
+            for k in range(3):
+                d += (P[3 * j + k] - P[3 * i + k]) ** 2
+            d = math.sqrt(d)
+            if not d > MIN_SEPARATION_FRACTION * (radii[i] + radii[j]):
+                return _pair(n, i, j)
+            if d / (radii[i] + radii[j]) < closest:
+                closest, p_closest = d / (radii[i] + radii[j]), _pair(n, i, j)
+    if scratch[0] != L or scratch[1] != n:
+        cp, cm, ip = scratch[o[0] : o[1]], scratch[o[1] : o[2]], scratch[o[2] : o[3]]
+        im, degree, weight = scratch[o[3] : o[4]], scratch[o[4] : o[5]], scratch[o[5] : o[6]]
+        fill_coefficients(L, cp, cm, ip, im, degree, weight)
+        scratch[0], scratch[1], scratch[2] = L, n, 0.0
+    ell = 0.0
+    for s in range(n):
+        ell = max(ell, radii[s])
+    Rs = scratch[o[21] : o[21] + n]
+    Ps = scratch[o[21] + n : o[22]]
+    for s in range(n):
+        Rs[s] = radii[s] / ell
+    for k in range(m3):
+        Ps[k] = P[k] / ell
+    X = scratch[o[8] : o[9]].reshape((n * K, m3))
+    if scratch[2] == 0.0:  # cold start from the isolated solutions
+        X[:, :] = 0.0
+        for s in range(n):
+            for a in range(3):
+                for c in range(3):
+                    X[s * K + a, 3 * s + c] = _x0(a, c, Rs[s])
+    _build(n, L, Rs, Ps, o, scratch)
+    sweeps = _solve(n, L, Rs, o, scratch, tol)
+    scratch[3] = sweeps
+    if sweeps < 0:
+        scratch[2] = 0.0
+        return p_closest
+    scratch[2] = 1.0
+    _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch)
+    return -1
+
+
+@kernel
+def _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch):
+    """A and g from the solved X (the formulas of the module docstring)."""
+    K = L * (L + 2)
+    m3 = 3 * n
+    cp, cm = scratch[o[0] : o[1]], scratch[o[1] : o[2]]
+    ip, im = scratch[o[2] : o[3]], scratch[o[3] : o[4]]
+    degree = scratch[o[4] : o[5]]
+    D = scratch[o[6] : o[7]]
+    X = scratch[o[8] : o[9]].reshape((n * K, m3))
+    Y, dY = scratch[o[14] : o[15]], scratch[o[15] : o[16]].reshape((3, o[15] - o[14]))
+    G, dYr = scratch[o[16] : o[17]], scratch[o[17] : o[18]]
+    tmp = scratch[o[18] : o[19]].reshape((K, K))
+    rs, cs = scratch[o[19] : o[20]], scratch[o[20] : o[21]]
+    u = scratch[o[13] : o[14]]
+    four_pi = 4.0 * math.pi
+    for r in range(m3):
+        for s in range(n):
+            for c in range(3):
+                acc = 0.0
+                for a in range(3):
+                    x0 = _x0(a, c, Rs[s])
+                    if x0 != 0.0:
+                        q = s * K + a
+                        own = _x0(a, r - 3 * s, Rs[s]) if r // 3 == s else 0.0
+                        acc += (X[q, r] - own) * D[q] * x0
+                A[r, 3 * s + c] = four_pi * acc
+    for r in range(m3):
+        for c in range(r + 1, m3):
+            A[r, c] = A[c, r] = 0.5 * (A[r, c] + A[c, r])
+    scale_A = rho * ell**3
+    for r in range(m3):
+        for c in range(m3):
+            A[r, c] *= scale_A
+        A[r, r] += scale_A * (2.0 / 3.0) * math.pi * Rs[r // 3] ** 3
+    xV = scratch[o[11] : o[12]]
+    y = scratch[o[12] : o[13]]
+    for q in range(n * K):
+        acc = 0.0
+        for c in range(m3):
+            acc += X[q, c] * V[c]
+        xV[q] = acc
+        y[q] = 0.0
+    dT = scratch[o[9] : o[9] + m3]  # the solve's work rows are free now
+    for k in range(m3):
+        dT[k] = 0.0
+    for i in range(n):
+        for j in range(i + 1, n):
+            irregular_table(L, Ps[3 * j] - Ps[3 * i], Ps[3 * j + 1] - Ps[3 * i + 1],
+                            Ps[3 * j + 2] - Ps[3 * i + 2], Y)  # fmt: skip
+            gradient_tables(L, Y, dY)
+            radial_scales(L, Rs[i], Rs[j], degree, rs, cs)
+            for a in range(K):
+                u[a] = D[i * K + a] * xV[i * K + a]
+            accumulate_dual(cp, cm, ip, im, rs, cs, u, xV[j * K : (j + 1) * K], G)
+            rd = (V[3 * j] - V[3 * i], V[3 * j + 1] - V[3 * i + 1], V[3 * j + 2] - V[3 * i + 2])
+            for t in range(G.shape[0]):
+                dYr[t] = rd[0] * dY[0, t] + rd[1] * dY[1, t] + rd[2] * dY[2, t]
+            for c in range(3):
+                f = 0.0
+                for t in range(G.shape[0]):
+                    f += G[t] * dY[c, t]
+                dT[3 * j + c] += four_pi * f
+                dT[3 * i + c] -= four_pi * f
+            fill_block(cp, cm, ip, im, rs, cs, dYr, tmp)  # dM^{ij}/dt
+            for a in range(K):
+                acc = 0.0
+                for b in range(K):
+                    acc += tmp[a, b] * xV[j * K + b]
+                    y[j * K + b] += tmp[a, b] * u[a] / D[j * K + b]
+                y[i * K + a] += acc
+    scale_g = rho * ell**2
+    for k in range(m3):
+        acc = 0.0
+        for q in range(n * K):
+            acc += X[q, k] * D[q] * y[q]
+        g[k] = scale_g * (dT[k] - four_pi * acc)
+
+
+def manybody_scratch(n: int, L: int) -> np.ndarray:
+    """A fresh scratch for :func:`manybody_terms` (n spheres, degree L)."""
+    return np.zeros(int(scratch_size(n, L)))
+
+
+def evaluate(rho: float, radii, P, V, L: int, scratch: np.ndarray | None = None) -> tuple:
+    """(A, g, sweeps) of :func:`manybody_terms` with fresh arrays (Python API, tests, scripts);
+    raises ValueError naming the pair if the kernel refuses the configuration."""
+    radii = np.ascontiguousarray(radii, dtype=float)
+    P = np.ascontiguousarray(P, dtype=float).ravel()
+    V = np.ascontiguousarray(V, dtype=float).ravel()
+    n = radii.shape[0]
+    if P.shape != (3 * n,) or V.shape != (3 * n,):
+        raise ValueError(f"P and V must have 3n = {3 * n} entries, got {P.shape}, {V.shape}")
+    A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
+    scratch = manybody_scratch(n, L) if scratch is None else scratch
+    status = manybody_terms(rho, radii, P, V, L, A, g, scratch)
+    if status >= 0:
+        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        i, j = pairs[status]
+        raise ValueError(
+            f"manybody_terms refused spheres {i} and {j} (coincident centres, or too close for "
+            f"degree L={L})"
+        )
+    return A, g, int(scratch[3])
+
+
+def degree_for_tolerance(centres, radii, tol: float, L_max: int = 40) -> int:
+    """The smallest L at which A differs from A at L - 1 by at most tol x its largest entry
+    (the convergence is geometric, lam^(2L) of multipole.initial_degree, so the error of A at
+    L is then below tol with margin), at the given configuration: the caller picks L once.
+    Raises if L_max does not suffice."""
+    centres = np.asarray(centres, dtype=float)
+    P = centres.ravel()
+    V = np.zeros_like(P)
+    prev = evaluate(1.0, radii, P, V, 1)[0]
+    for L in range(2, L_max + 1):
+        cur = evaluate(1.0, radii, P, V, L)[0]
+        if np.max(np.abs(cur - prev)) <= tol * np.max(np.abs(cur)):
+            return L
+        prev = cur
+    raise RuntimeError(f"degree_for_tolerance: tol={tol} not reached by L={L_max}")
