@@ -243,11 +243,76 @@ def spring_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     return float(energy)
 
 
+def gravity_on(model: mujoco.MjModel) -> bool:
+    """Whether MuJoCo applies gravity: ``opt.gravity`` nonzero and ``mjDSBL_GRAVITY`` clear."""
+    disabled = model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
+    return not disabled and bool(np.any(model.opt.gravity != 0.0))
+
+
+def _ballast_bodies(model: mujoco.MjModel, fluid: FluidModel) -> np.ndarray:
+    """Body ids of the fluid's ballasts: the bodies it tags that hold no geom (mjcf/schema.py)."""
+    tagged = np.asarray(model.body_plugin) == fluid.instance
+    return np.flatnonzero(tagged & (np.asarray(model.body_geomnum) == 0))
+
+
+def gravity_energy(
+    model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
+) -> float:
+    """Potential energy of gravity as the model applies it: V_g = -sum_b (1 - c_b) m_b g.x_b.
+
+    The sum runs over MuJoCo's bodies (shells, internal masses, arms; x_b the body's centre of
+    mass ``xipos``, m_b ``body_mass``, c_b its ``gravcomp``, whose upward force -c_b m_b g at
+    x_b MuJoCo adds among the passive forces, so not when springs and dampers are both
+    disabled). Zero when gravity is off (:func:`gravity_on`).
+
+    What it leaves out, and why: the added mass is inertia, not weight. Gravity on the fluid
+    is held by its hydrostatic pressure -rho g.x, which adds linearly to the potential flow's
+    Bernoulli pressure; its whole effect on a sphere is Archimedes' buoyancy -rho (4/3) pi R^3
+    g at the centre, whatever the motion. The model has no hydrostatic pressure, so it has no
+    buoyancy either: gravity weighs the bodies alone, as if the fluid had no weight. (A model
+    that wants buoyancy can give a sphere's body ``gravcomp = rho (4/3) pi R^3 / m_b``, whose
+    force acts at the body's centre of mass, the sphere's centre when they coincide; it then
+    enters here through c_b.)
+
+    The ballast (a tagged body without geom carrying part of A_0 for MuJoCo's mass matrix) is
+    fluid inertia and must not weigh, but MuJoCo weighs every body by its ``body_mass``, and
+    the fluid plugin removes the ballast's inertia and not its weight. With gravity on, a
+    ballast of nonzero mass therefore raises ValueError naming it: the simulated motion then
+    depends on the ballast, and no energy of the model's physics is conserved. ``gravcomp =
+    1`` on the ballast body cancels its weight exactly (then it contributes nothing).
+    """
+    if not gravity_on(model):
+        return 0.0
+    fluid = fluid_of(model, fluid)
+    weight = np.array(model.body_mass, dtype=float)
+    passive_off = int(mujoco.mjtDisableBit.mjDSBL_SPRING) | int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
+    if model.opt.disableflags & passive_off != passive_off:  # MuJoCo skips gravcomp otherwise
+        weight *= 1.0 - np.asarray(model.body_gravcomp)
+    for b in _ballast_bodies(model, fluid):
+        if weight[b] != 0.0:
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) or f"#{b}"
+            g = ", ".join(f"{v:g}" for v in model.opt.gravity)
+            raise ValueError(
+                f"fluid ballast '{name}' (mass {model.body_mass[b]:.6g}) weighs under gravity "
+                f"({g}): MuJoCo weighs it and the plugin does not remove that, so the motion "
+                "depends on the ballast; set gravcomp=\"1\" on it, drop it, or turn gravity off"
+            )
+    mujoco.mj_kinematics(model, data)
+    return -float(weight @ (np.asarray(data.xipos) @ np.asarray(model.opt.gravity)))
+
+
 def total_energy(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> float:
-    """Kinetic (bodies and fluid) plus spring energy (not gravity's potential)."""
-    return kinetic_energy(model, data, fluid) + spring_energy(model, data)
+    """Kinetic energy of bodies and fluid (:func:`kinetic_energy`) plus the joint springs'
+    (:func:`spring_energy`) plus gravity's on the bodies (:func:`gravity_energy`: no weight for
+    the fluid's inertia, no buoyancy; raises ValueError for a ballast with weight).
+
+    The Hamiltonian of the model's Lagrangian L = T - V_spring - V_g (Eqs. 3, 5, 7, 9): constant
+    along a motion that no actuator, damper, contact or applied force does work on."""
+    fluid = fluid_of(model, fluid)
+    potential = spring_energy(model, data) + gravity_energy(model, data, fluid)
+    return kinetic_energy(model, data, fluid) + potential
 
 
 def linear_momentum(
