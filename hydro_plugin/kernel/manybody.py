@@ -11,7 +11,9 @@ Method, in units of the largest radius ell (A = rho ell^3 A_s, g = rho ell^2 g_s
   3N unit velocities at once, by block Gauss-Seidel over the spheres. D S is symmetric
   positive definite (D of manybody_tables) and the reflection operator M is small away from
   contact (spectral radius 0.07 for three spheres 2.5 radii apart), so a sweep gains about a
-  decade; the previous call's X is the next call's start (warm start, kept in the scratch).
+  decade. Warm start: the scratch keeps the solutions at the last two centres P_1, P_2, and the
+  sweeps start from the secant prediction X_2 + alpha (X_2 - X_1), alpha the projection of
+  P - P_2 on P_2 - P_1 (first-order exact along a smooth path, as the steps of a run are).
 - The energy functional is B = 4 pi D X0, so A_s - A_0 = 4 pi (X - X0)^T D X0, symmetric.
 - Forces from the exact derivative of the truncated system (multipole.added_mass_gradient):
   the adjoint of S is D S D^-1, so with x_V = X V,
@@ -47,7 +49,7 @@ from hydro_plugin.kernel.pairs import MIN_SEPARATION_FRACTION
 SOLVE_TOL = 1e-13
 #: Sweeps after which the solve is called failed (the spheres are too close for the degree).
 MAX_SWEEPS = 400
-_HEADER = 8  # [L, n, warm start valid, sweeps of the last call, ...]
+_HEADER = 8  # [L, n, solutions kept (0, 1, 2), sweeps of the last call, ...]
 
 
 @kernel
@@ -55,7 +57,7 @@ def _offsets(n, L):
     """Start of each work array in the scratch (a tuple, no allocation), the last entry its
     total length: 0-3 cp, cm, ip, im; 4-5 degree, weight; 6 D; 7 blocks; 8 X; 9-10 sweep rows;
     11 x_V; 12 (dM/dt) x_V; 13 u; 14 Y; 15 dY; 16 dual table; 17 dY along r'; 18 one block;
-    19-20 radial scales; 21 scaled radii and centres."""
+    19-20 radial scales; 21 scaled radii and centres; 22 the previous X; 23 P_1, P_2."""
     K = L * (L + 2)
     K2 = K * K
     T2 = 2 * table_size(L)
@@ -81,8 +83,10 @@ def _offsets(n, L):
     o20 = o19 + K
     o21 = o20 + K
     o22 = o21 + 4 * n
+    o23 = o22 + n * K * 3 * n
+    o24 = o23 + 6 * n
     return (_HEADER, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14, o15, o16,
-            o17, o18, o19, o20, o21, o22)  # fmt: skip
+            o17, o18, o19, o20, o21, o22, o23, o24)  # fmt: skip
 
 
 @kernel
@@ -90,7 +94,7 @@ def scratch_size(n, L):
     """Length of the float64 scratch :func:`manybody_terms` needs for n spheres at degree L
     (about (n (n - 1) / 2 + 4) (L (L + 2))^2 + 3 n^2 L (L + 2) numbers; 6.8 MB for n = 8,
     L = 12)."""
-    return _offsets(n, L)[22]
+    return _offsets(n, L)[24]
 
 
 @kernel
@@ -133,6 +137,38 @@ def _build(n, L, Rs, Ps, o, scratch):
                             Ps[3 * j + 2] - Ps[3 * i + 2], Y)  # fmt: skip
             radial_scales(L, Rs[i], Rs[j], degree, rs, cs)
             fill_block(cp, cm, ip, im, rs, cs, Y, blk)
+
+
+@kernel
+def _start(n, K, Ps, X, X1, P12, Rs, scratch):
+    """The starting X of the sweeps: the isolated solutions (nothing kept), the last solution
+    (one kept) or the secant prediction (two kept); shifts the kept solutions and centres."""
+    m3 = 3 * n
+    kept = scratch[2]
+    if kept == 0.0:
+        X[:, :] = 0.0
+        for s in range(n):
+            for a in range(3):
+                for c in range(3):
+                    X[s * K + a, 3 * s + c] = _x0(a, c, Rs[s])
+    alpha = 0.0
+    if kept == 2.0:
+        num, den = 0.0, 0.0
+        for k in range(m3):
+            step = P12[m3 + k] - P12[k]
+            num += (Ps[k] - P12[m3 + k]) * step
+            den += step * step
+        if den > 0.0:
+            alpha = min(2.0, max(-2.0, num / den))
+    if kept > 0.0:
+        for q in range(n * K):
+            for c in range(m3):
+                x = X[q, c]
+                X[q, c] = x + alpha * (x - X1[q * m3 + c])
+                X1[q * m3 + c] = x
+    for k in range(m3):
+        P12[k] = P12[m3 + k]
+        P12[m3 + k] = Ps[k]
 
 
 @kernel
@@ -225,19 +261,14 @@ def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol=SOLVE_TOL):
     for k in range(m3):
         Ps[k] = P[k] / ell
     X = scratch[o[8] : o[9]].reshape((n * K, m3))
-    if scratch[2] == 0.0:  # cold start from the isolated solutions
-        X[:, :] = 0.0
-        for s in range(n):
-            for a in range(3):
-                for c in range(3):
-                    X[s * K + a, 3 * s + c] = _x0(a, c, Rs[s])
+    _start(n, K, Ps, X, scratch[o[22] : o[23]], scratch[o[23] : o[24]], Rs, scratch)
     _build(n, L, Rs, Ps, o, scratch)
     sweeps = _solve(n, L, Rs, o, scratch, tol)
     scratch[3] = sweeps
     if sweeps < 0:
         scratch[2] = 0.0
         return p_closest
-    scratch[2] = 1.0
+    scratch[2] = min(scratch[2] + 1.0, 2.0)
     _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch)
     return -1
 
