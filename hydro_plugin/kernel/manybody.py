@@ -174,13 +174,15 @@ def _start(n, K, Ps, X, X1, P12, Rs, scratch):
 @kernel
 def _solve(n, L, Rs, o, scratch, tol):
     """X (n K, 3n) <- S^-1 X0 by block Gauss-Seidel from the X in the scratch; the number of
-    sweeps, or -1 if MAX_SWEEPS did not reach the tolerance."""
+    sweeps, or -1 if MAX_SWEEPS did not reach the tolerance. Stops when the last update, or
+    the error it predicts for the next one (ratio of successive updates), is below tol."""
     K = L * (L + 2)
     m3 = 3 * n
     D = scratch[o[6] : o[7]]
     X = scratch[o[8] : o[9]].reshape((n * K, m3))
     new = scratch[o[9] : o[10]].reshape((K, m3))
     acc = scratch[o[10] : o[11]].reshape((K, m3))
+    last = np.inf
     for sweep in range(1, MAX_SWEEPS + 1):
         change = 0.0
         big = 0.0
@@ -214,9 +216,12 @@ def _solve(n, L, Rs, o, scratch, tol):
                     change = max(change, abs(v - X[t * K + a, c]))
                     big = max(big, abs(v))
                     X[t * K + a, c] = v
-        if not change <= tol * big:  # NaN included: keep sweeping, then fail
-            continue
-        return sweep
+        # the error left is about change r / (1 - r), r = change / last (geometric sweeps)
+        rate = change / last if sweep > 1 and last > 0.0 else 1.0
+        last = change
+        if change <= tol * big or (rate < 0.5 and change * rate <= 0.5 * tol * big):
+            return sweep  # (NaN fails both tests: keep sweeping, then fail)
+
     return -1
 
 
