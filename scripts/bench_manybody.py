@@ -4,8 +4,9 @@
 
 Equal spheres (R = 1) on a line (N = 3), a square (N = 4) and a cube (N = 8) of side 2.5 and
 3.5 radii. For each degree L: microseconds per call of ``kernel.manybody.manybody_terms`` (A and
-g), the calls following a smooth path P + k dt V as the steps of a run do (warm start from the
-scratch; dt = 1e-3, |V| ~ 0.1), the median over repeats; the Gauss-Seidel sweeps per call; and
+g), the calls following a smooth path P + sin(k dt) V as the steps of a run do (warm start from
+the scratch; dt = 1e-3, entries of V ~ 0.1), the median over repeats; the Gauss-Seidel sweeps
+per call; and
 the error of A, max |A_L - A_ref| / max |A_ref|, against the kernel at L_ref = 20 (itself checked
 against hydro_plugin.exact.multipole in tests/test_manybody_kernel.py). The last columns give the
 degree that :func:`kernel.manybody.degree_for_tolerance` picks for 1e-6 and 1e-8.
@@ -14,6 +15,7 @@ degree that :func:`kernel.manybody.degree_for_tolerance` picks for 1e-6 and 1e-8
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import statistics
@@ -41,21 +43,26 @@ def configuration(n: int, spacing: float) -> np.ndarray:
     return np.array(c)
 
 
+def path(P0: np.ndarray, V: np.ndarray, k: int) -> np.ndarray:
+    """The k-th call's centres: an oscillation P0 + sin(k dt) V, dt = 1e-3 (bounded, smooth)."""
+    return P0 + math.sin(1e-3 * k) * V
+
+
 def us_per_call(P0, V, L: int, budget: float, repeats: int) -> tuple[float, float]:
-    """Median microseconds per warm call along P0 + k dt V, and the mean sweeps per call."""
+    """Median microseconds per warm call along :func:`path`, and the mean sweeps per call."""
     n = len(P0) // 3
     radii = np.ones(n)
     A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
     scratch = manybody.manybody_scratch(n, L)
     manybody.manybody_terms(1.0, radii, P0, V, L, A, g, scratch)  # compile, tables, cold start
     t0 = time.perf_counter()
-    manybody.manybody_terms(1.0, radii, P0 + 1e-3 * V, V, L, A, g, scratch)
+    manybody.manybody_terms(1.0, radii, path(P0, V, 1), V, L, A, g, scratch)
     calls = max(3, min(2000, int(budget / max(time.perf_counter() - t0, 1e-7))))
     times, sweeps, k = [], [], 2
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(calls):
-            status = manybody.manybody_terms(1.0, radii, P0 + 1e-3 * k * V, V, L, A, g, scratch)
+            status = manybody.manybody_terms(1.0, radii, path(P0, V, k), V, L, A, g, scratch)
             if status >= 0:
                 raise RuntimeError(f"manybody_terms refused pair {status} at L={L}")
             sweeps.append(scratch[3])
