@@ -92,7 +92,7 @@ def _offsets(n, L):
 @kernel
 def scratch_size(n, L):
     """Length of the float64 scratch :func:`manybody_terms` needs for n spheres at degree L
-    (about (n (n - 1) / 2 + 4) (L (L + 2))^2 + 3 n^2 L (L + 2) numbers; 6.8 MB for n = 8,
+    (about (n (n - 1) / 2 + 6) (L (L + 2))^2 + 6 n^2 L (L + 2) numbers; 8.1 MB for n = 8,
     L = 12)."""
     return _offsets(n, L)[24]
 
