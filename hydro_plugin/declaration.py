@@ -347,6 +347,26 @@ def translation_only(model: mujoco.MjModel | int, body: int) -> bool:
     return True
 
 
+def constant_centre_jacobian(model: mujoco.MjModel | int, body: int, geom: int) -> bool:
+    """Whether the centre Jacobian of the sphere geom `geom` on `body` is constant: every joint
+    above it is a slide joint (:func:`translation_only`), or the body's only joint is a free
+    joint and the geom's centre is the body's origin (the free joint's translation moves it with
+    the identity, its rotation not at all). Then J' q' = 0 as well."""
+    if translation_only(model, body):
+        return True
+    view = ModelView(model if isinstance(model, int) else model._address)
+    m = view.m
+    jntadr = int(view.array("body_jntadr", m.nbody)[body])
+    if int(view.array("body_jntnum", m.nbody)[body]) != 1 or jntadr < 0:
+        return False
+    if int(view.array("jnt_type", m.njnt)[jntadr]) != int(mujoco.mjtJoint.mjJNT_FREE):
+        return False
+    pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double)[3 * geom : 3 * geom + 3]
+    return bool(np.all(pos == 0.0)) and translation_only(
+        model, int(view.array("body_parentid", m.nbody)[body])
+    )
+
+
 def unsupported(model: mujoco.MjModel | int) -> str | None:
     """Why the plugin cannot integrate this model exactly as it is now, or None.
 

@@ -37,7 +37,7 @@ DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 (D_QPOS, D_QVEL, D_ACT, D_CTRL, D_APPLIED, D_XFRC, D_XIPOS, D_GEOM_XPOS, D_PASSIVE, D_FLUID,
  D_ACTUATOR, D_PLUGIN_DATA, D_SMOOTH, D_CONSTRAINT, D_EFC_J, D_EFC_ROWNNZ, D_EFC_ROWADR,
  D_EFC_COLIND, D_EFC_D, D_EFC_R, D_EFC_FLOSS, D_EFC_AREF, D_EFC_TYPE, D_QDERIV,
- D_WARMSTART) = range(
+ D_WARMSTART, D_M) = range(
     I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
 (M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_M_ROWNNZ, M_M_ROWADR, M_M_COLIND,
  M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_TIMESTEP, M_INTEGRATOR, M_DISABLE, M_ENABLE,
@@ -72,7 +72,6 @@ S_SNAP_APPLIED = I.S["snap_applied"]
 S_SNAP_CTRL = I.S["snap_ctrl"]
 S_SNAP_STATE = I.S["snap_state"]
 S_SNAP_TIME = I.S["snap_time"]
-S_X = I.S["X"]
 S_EXACT = I.S["exact"]
 S_WALL = I.S["wall"]
 S_RADII2 = I.S["radii2"]
@@ -83,10 +82,23 @@ S_A2 = I.S["A2"]
 G_WALL_COINCIDENT = I.G["wall_coincident"]
 G_WALL_OVERLAP = I.G["wall_overlap"]
 S_B = I.S["B"]
-S_SMAT = I.S["Smat"]
 S_U = I.S["u"]
 S_Y = I.S["y"]
 S_PIVS = I.S["pivs"]
+S_CHAIN = I.S["chain"]
+S_JVAL = I.S["jval"]
+S_TINFO = I.S["tinfo"]
+S_WBLK = I.S["wblk"]
+S_WPIV = I.S["wpiv"]
+S_XBLK = I.S["xblk"]
+S_SBLK = I.S["sblk"]
+S_PBLK = I.S["pblk"]
+S_PPIV = I.S["ppiv"]
+S_DAMP = I.S["damp"]
+S_SVEC = I.S["svec"]
+S_KRYLOV = I.S["krylov"]
+S_HESS = I.S["hess"]
+S_GIVENS = I.S["givens"]
 S_SNAP_XFRC = I.S["snap_xfrc"]
 S_TAU = I.S["tau"]
 S_POLY = I.S["poly"]
@@ -168,6 +180,24 @@ def section(buf, h, name_index, n):
 
 
 @njit(**JIT)
+def block(buf, h, name_index, offset, rows, cols):
+    """The (rows, cols) matrix at word `offset` of a section (no reshape at run time)."""
+    return carray(capi.voidptr(buf + 8 * (h[name_index] + offset)), (rows, cols), np.float64)
+
+
+@njit(**JIT)
+def whole(buf, h, name_index):
+    """A whole section (sections lie in SECTIONS order, each up to the next one's start)."""
+    return f64s(buf + 8 * h[name_index], h[name_index + 1] - h[name_index])
+
+
+@njit(**JIT)
+def words(buf, h, name_index, offset, n):
+    """The n float64 words at word `offset` of a section."""
+    return f64s(buf + 8 * (h[name_index] + offset), n)
+
+
+@njit(**JIT)
 def first_nonfinite(x):
     for k in range(x.shape[0]):
         if not math.isfinite(x[k]):
@@ -224,7 +254,8 @@ def _layout_key() -> int:
 
     here = pathlib.Path(__file__).resolve().parent
     linked = sorted((here.parent / "kernel").glob("*.py")) + [
-        here / name for name in ("integrator.py", "constrained.py", "sphere_space.py", "capi.py")
+        here / name
+        for name in ("integrator.py", "constrained.py", "sphere_space.py", "trees.py", "capi.py")
     ]
     parts = [
         [p.read_bytes() for p in linked],

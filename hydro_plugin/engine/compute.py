@@ -41,14 +41,17 @@ from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.constrained import constrained_solve
-from hydro_plugin.engine.integrator import integrator_matrix, solves_with_m
-from hydro_plugin.engine.sphere_space import sphere_space_solve
+from hydro_plugin.engine.integrator import integrator_matrix
+from hydro_plugin.engine.sphere_space import (
+    sparse_jacobian,
+    sparse_transpose_product,
+    sphere_space_solve,
+)
 from hydro_plugin.kernel import (
     cholesky_solve,
     coupled_solve,
     deepest_overlap,
     generalized,
-    generalized_force,
     lu_solve,
     pair_terms,
     plugin_share,
@@ -107,6 +110,42 @@ def _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
 
 
 @njit(**x.JIT)
+def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
+    """The centre Jacobian J (3n, nv) (once per mjData where it is constant), V = J q' and, on
+    rotating chains, c = J' q' (``mj_jac``, ``mj_jacDot``)."""
+    da = capi.address_of(d)
+    n, nv = h[I.H_N], h[I.H_NV]
+    geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), n, np.int64)
+    bodies = carray(capi.voidptr(buf + 8 * h[x.S_BODIES]), n, np.int64)
+    geom_xpos_address = x.i64(da + h[x.D_GEOM_XPOS])
+    if h[I.H_JREADY] == 0 or h[I.H_CONSTJ] == 0:
+        for s in range(n):
+            row = J[3 * s : 3 * s + 3]
+            capi.call_jac(
+                h[x.F_JAC], m, d, capi.voidptr(row.ctypes.data), capi.voidptr(0),
+                capi.voidptr(geom_xpos_address + 24 * geoms[s]), np.int32(bodies[s]),
+            )  # fmt: skip
+    h[I.H_JREADY] = 1
+    for r in range(3 * n):
+        acc = 0.0
+        for a in range(nv):
+            acc += J[r, a] * qvel[a]
+        V[r] = acc
+    if h[I.H_CONSTJ] == 0:  # a rotating chain: the centres' velocity-product acceleration
+        Jdot = x.section(buf, h, x.S_JDOT, 3 * nv).reshape((3, nv))
+        for s in range(n):
+            capi.call_jac(
+                h[x.F_JACDOT], m, d, capi.voidptr(Jdot.ctypes.data), capi.voidptr(0),
+                capi.voidptr(geom_xpos_address + 24 * geoms[s]), np.int32(bodies[s]),
+            )  # fmt: skip
+            for k in range(3):
+                acc = 0.0
+                for a in range(nv):
+                    acc += Jdot[k, a] * qvel[a]
+                c[3 * s + k] = acc
+
+
+@njit(**x.JIT)
 def _evaluate(m, d, buf, h):
     """The fluid force of one evaluation (steps 1-4 of the module docstring)."""
     ma = capi.address_of(m)
@@ -131,7 +170,6 @@ def _evaluate(m, d, buf, h):
         return
 
     geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), n, np.int64)
-    bodies = carray(capi.voidptr(buf + 8 * h[x.S_BODIES]), n, np.int64)
     rho = x.f64(buf + 8 * h[x.S_RHO])
     P = x.section(buf, h, x.S_P, 3 * n)
     V = x.section(buf, h, x.S_V, 3 * n)
@@ -156,32 +194,17 @@ def _evaluate(m, d, buf, h):
         for k in range(3):
             P[3 * s + k] = x.f64(centre + 8 * k)
         radii[s] = x.f64(geom_size + 24 * geoms[s])
-        if h[I.H_JREADY] == 0 or h[I.H_CONSTJ] == 0:
-            row = J[3 * s : 3 * s + 3]
-            capi.call_jac(
-                h[x.F_JAC], m, d, capi.voidptr(row.ctypes.data), capi.voidptr(0),
-                capi.voidptr(centre), np.int32(bodies[s]),
-            )  # fmt: skip
-    h[I.H_JREADY] = 1
-    for r in range(3 * n):
-        acc = 0.0
-        for a in range(nv):
-            acc += J[r, a] * qvel[a]
-        V[r] = acc
+    nefc = x.i32(da + h[I.H_NEFC])
+    sphere_space = (
+        h[I.H_TREES] != 0
+        and nefc == 0
+        and (integrator == x.EULER or integrator == x.RK4 or h[I.H_TREES_IMPLICIT] != 0)
+    )
     c = x.section(buf, h, x.S_C, 3 * n)
-    if h[I.H_CONSTJ] == 0:  # a rotating chain: the centres' velocity-product acceleration
-        Jdot = x.section(buf, h, x.S_JDOT, 3 * nv).reshape((3, nv))
-        for s in range(n):
-            capi.call_jac(
-                h[x.F_JACDOT], m, d, capi.voidptr(Jdot.ctypes.data), capi.voidptr(0),
-                capi.voidptr(geom_xpos_address + 24 * geoms[s]), np.int32(bodies[s]),
-            )  # fmt: skip
-            for k in range(3):
-                acc = 0.0
-                for a in range(nv):
-                    acc += Jdot[k, a] * qvel[a]
-                c[3 * s + k] = acc
-
+    if sphere_space:
+        sparse_jacobian(m, d, buf, h, h[I.H_CONSTJ] == 0)
+    else:
+        _dense_jacobian(m, d, buf, h, J, qvel, V, c)
     # 2. kernel: A(P), g, and their generalized forms
     npair = n * (n - 1) // 2
     table = x.f64s(buf + 8 * h[x.S_EXACT], h[x.S_EXACT + 1] - h[x.S_EXACT])
@@ -198,10 +221,9 @@ def _evaluate(m, d, buf, h):
             x.fail(d, buf, h, nq + nv + nu + npair + status)
             return
     plugin_share(x.section(buf, h, x.S_BALLAST, n), h[I.H_CONSTJ] == 0, c, A, g)
-    nefc = x.i32(da + h[I.H_NEFC])
-    sphere_space = h[I.H_SPHERESPACE] != 0 and nefc == 0 and solves_with_m(m, buf, h, integrator)
     if sphere_space:
-        generalized_force(J, g, G_q)
+        G_q[:] = 0.0
+        sparse_transpose_product(buf, h, g, 1.0, G_q)
     else:
         generalized(J, A, g, A_q, G_q)
 
@@ -252,7 +274,7 @@ def _evaluate(m, d, buf, h):
 
     # 4. the integrator's matrix W, the coupled (and constrained) solve, the fluid force
     if sphere_space:
-        if not sphere_space_solve(m, d, buf, h, J, A, G_q, f, tau):
+        if not sphere_space_solve(m, d, buf, h, integrator, A, G_q, f, tau):
             x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
             return
     elif nefc == 0:

@@ -27,13 +27,16 @@ import mujoco
 import numpy as np
 
 from hydro_plugin import declaration
-from hydro_plugin.engine import capi, layout, pickling
+from hydro_plugin.engine import capi, layout, pickling, trees
 from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
 
 MAGIC = 0x43535046  # "CSPF"
-#: Models with at least this many dofs, and more dofs than sphere coordinates (3n < nv), solve in
-#: sphere space when the integrator's matrix is M (engine/sphere_space.py); smaller ones dense.
+#: Models with at least this many dofs solve in sphere space (engine/sphere_space.py) while no
+#: constraint is active, when the integrator's matrix is block diagonal over kinematic trees
+#: (engine/trees.py); smaller ones solve densely.
 SPHERE_SPACE_MIN_NV = 24
+#: Krylov steps per GMRES cycle of the sphere-space solve (engine/sphere_space.py: KRYLOV).
+KRYLOV = 40
 MSG_WIDTH = 256  # bytes per message row (32 words)
 
 # header words (int64)
@@ -43,24 +46,28 @@ H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = 
 # gravity) and mj_rne can be skipped; H_GRAVITY: byte offset of mjModel.opt.gravity;
 # H_CONSTJ: the centre Jacobian is constant (every sphere on a translation-only chain, so
 # J' q' = 0 too); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
-H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT, H_SPHERESPACE, H_WALL = range(41, 48)
+H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT, H_WALL = range(41, 47)
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
 H_DATA = 48  # offsets of layout.DATA_ARRAYS, then of layout.DATA_VALUES
 H_TIME = H_DATA + len(layout.DATA_ARRAYS)
 H_WARNING, H_NE, H_NF, H_NEFC = H_TIME + 1, H_TIME + 2, H_TIME + 3, H_TIME + 4
 H_MODEL = 80  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
+# H_TREES: the sphere-space solve applies (tables of engine/trees.py in the buffer);
+# H_TREES_IMPLICIT: also for the implicit integrators; H_JSREADY: its sparse J is computed
+H_TREES, H_TREES_IMPLICIT, H_JSREADY = 97, 98, 99
 H_SECTION = 100  # word offsets of the sections below, in SECTIONS order
 SECTIONS = (
     "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
     "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
     "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
-    "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "X", "B",
-    "Smat", "u", "y", "pivs", "messages",
+    "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
+    "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
+    "svec", "krylov", "hess", "givens", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_JREADY < H_DATA and H_NEFC < H_MODEL, "header overlap"
-assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_SECTION
+assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_TREES
 S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
 
 #: Messages after the per-entity ones (qpos entries, dofs, actuators, sphere pairs), in order.
@@ -202,7 +209,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
             problem = f"fluid variant 'exact': {exc}"
     walled = int(fluid is not None and bool(fluid.walls))
     entity = _entity_messages(view, fluid)
-    sphere_space = SPHERE_SPACE_MIN_NV <= nv and 3 * n < nv
+    plan = None
+    if fluid is not None and n and SPHERE_SPACE_MIN_NV <= nv:
+        plan = trees.plan(view, list(fluid.bodies))
+    blocks = plan.sizes if plan is not None else dict.fromkeys(trees.BLOCK_SECTIONS, 0)
+    spaced = plan is not None
     messages = [encode(row) for row in entity + _generic_messages(problem)]
     sizes = {
         "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n,
@@ -215,8 +226,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1, "exact": table.size,
         "wall": 6 * walled, "radii2": 2 * n * walled, "P2": 6 * n * walled,
         "V2": 6 * n * walled, "g2": 6 * n * walled, "A2": 36 * n * n * walled,
-        "X": 3 * n * nv if sphere_space else 0, "B": 9 * n * n if sphere_space else 0,
-        "Smat": 9 * n * n if sphere_space else 0, "u": 3 * n, "y": 3 * n, "pivs": 3 * n,
+        "B": 9 * n * n * spaced, "u": 3 * n, "y": 3 * n, "pivs": 3 * n,
+        "chain": plan.chain.size if spaced else 0, "jval": 3 * int(plan.chain[n]) if spaced else 0,
+        "tinfo": plan.table.size if spaced else 0, **blocks, "damp": nv,
+        "svec": 18 * n * spaced, "krylov": (KRYLOV + 1) * 3 * n * spaced,
+        "hess": (KRYLOV + 1) * KRYLOV * spaced, "givens": (3 * KRYLOV + 1) * spaced,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -242,11 +256,15 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_SLIDEONLY] = int(bool(np.all(jnt_type == slide)) and m.nflex == 0 and m.ntendon == 0)
     ints[H_GRAVITY] = layout.offset("mjModel", "opt.gravity")
     ints[H_NJNT] = int(m.njnt)
-    ints[H_SPHERESPACE] = int(sphere_space)
+    ints[H_TREES] = int(spaced)
+    ints[H_TREES_IMPLICIT] = int(spaced and plan.implicit)
     ints[H_WALL] = walled
     ints[H_CONSTJ] = int(
         fluid is not None
-        and all(declaration.translation_only(model_address, s.body) for s in fluid.spheres)
+        and all(
+            declaration.constant_centre_jacobian(model_address, s.body, s.geom)
+            for s in fluid.spheres
+        )
     )
     ints[H_NMSG_ENTITY] = len(entity)
     ints[H_FUNC:H_CONTROL] = [capi.address(f) for f in capi.FUNCTIONS]
@@ -265,6 +283,9 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
         floats[ints[S["exact"]] : ints[S["exact"]] + table.size] = table
         floats[ints[S["wall"]] : ints[S["wall"]] + 6 * walled] = fluid.wall
+        if spaced:
+            ints[ints[S["chain"]] : ints[S["chain"]] + plan.chain.size] = plan.chain
+            ints[ints[S["tinfo"]] : ints[S["tinfo"]] + plan.table.size] = plan.table
     rows = ints[ints[S["messages"]] :].view(np.uint8).reshape(len(messages), MSG_WIDTH)
     rows[:] = np.stack(messages)
     return address, problem

@@ -13,6 +13,10 @@ matrix, or MuJoCo would not integrate the accelerations the solve found:
   (``mjd_freeMhat``);
 - implicit: W = M - h D with the bias (Coriolis) derivatives, on D's whole sparsity.
 
+W is block diagonal over MuJoCo's kinematic trees when M and D are (no tendon or actuator couples
+two trees): :func:`tree_matrix` forms one tree's block, for the sphere-space solve of
+:mod:`hydro_plugin.engine.sphere_space`; :func:`integrator_matrix` forms the whole nv x nv W.
+
 The fluid's own force is integrated explicitly by the implicit integrators (MuJoCo includes a
 plugin's passive force in qfrc_passive but not in D), as for every other plugin.
 """
@@ -28,18 +32,20 @@ from hydro_plugin.engine import instance as I
 
 
 @njit(**x.JIT)
-def _euler_damping(m, buf, h, W):
-    """W += h diag(B) (Euler's implicit joint damping); returns whether any B is nonzero."""
+def euler_damping(m, buf, h, B):
+    """B (nv,) <- Euler's implicitly integrated joint damping per dof (dof_damping plus what a
+    joint inherits from its actuator; zero where Euler's damping is disabled); returns whether
+    any is nonzero."""
     ma = capi.address_of(m)
     nv = h[I.H_NV]
-    damped = False
+    B[:] = 0.0
     if (x.i32(ma + h[x.M_DISABLE]) & (x.DSBL_EULERDAMP | x.DSBL_DAMPER)) != 0:
-        return damped
-    step = x.f64(ma + h[x.M_TIMESTEP])
+        return False
     damping = x.f64s(x.i64(ma + h[x.M_DAMPING]), nv)
     dof_jnt = carray(capi.voidptr(x.i64(ma + h[x.M_DOF_JNTID])), nv, np.int32)
     jnt_actuator = x.i64(ma + h[x.M_JNT_ACTUATORID])
     poly = x.section(buf, h, x.S_POLY, 2)
+    damped = False
     for a in range(nv):
         b = damping[a]
         if x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1 and h[x.F_ACTDAMP] != 0:
@@ -48,22 +54,9 @@ def _euler_damping(m, buf, h, W):
                 h[x.F_ACTDAMP], m, np.int32(x.OBJ_JOINT), dof_jnt[a],
                 capi.voidptr(poly.ctypes.data),
             )  # fmt: skip
-        if W.shape[0]:
-            W[a, a] += step * b
+        B[a] = b
         damped = damped or b != 0.0
     return damped
-
-
-@njit(**x.JIT)
-def solves_with_m(m, buf, h, integrator):
-    """Whether the integrator's W is M itself (RK4; Euler without implicit damping), so that
-    MuJoCo's sparse factor of M (``mj_solveM``) applies W^-1."""
-    if integrator == x.RK4:
-        return True
-    if integrator != x.EULER:
-        return False
-    none = x.section(buf, h, x.S_WORK, 0).reshape((0, 0))
-    return not _euler_damping(m, buf, h, none)
 
 
 @njit(**x.JIT)
@@ -72,49 +65,57 @@ def _ints(address, n):
 
 
 @njit(**x.JIT)
-def _implicit_terms(m, d, buf, h, W, fast):
-    """W -= h D as mj_implicit forms it (see the module docstring)."""
+def implicit_derivatives(m, d, h, integrator):
+    """qDeriv <- D for the implicit integrators (``mjd_smooth_vel``; once per evaluation)."""
+    if integrator == x.IMPLICITFAST or integrator == x.IMPLICIT:
+        fast = integrator == x.IMPLICITFAST
+        capi.call_smooth_vel(h[x.F_SMOOTHVEL], m, d, np.int32(0 if fast else 1))
+
+
+@njit(**x.JIT)
+def _implicit_terms(m, d, buf, h, W, fast, a0, k, j0, nj):
+    """W -= h D on the dofs [a0, a0 + k) of the joints [j0, j0 + nj) as mj_implicit forms it
+    (see the module docstring); qDeriv must hold D (:func:`implicit_derivatives`)."""
     ma = capi.address_of(m)
     da = capi.address_of(d)
     nv = h[I.H_NV]
     step = x.f64(ma + h[x.M_TIMESTEP])
-    capi.call_smooth_vel(h[x.F_SMOOTHVEL], m, d, np.int32(0 if fast else 1))
     d_rownnz = _ints(x.i64(ma + h[x.M_D_ROWNNZ]), nv)
     d_rowadr = _ints(x.i64(ma + h[x.M_D_ROWADR]), nv)
     d_colind = x.i64(ma + h[x.M_D_COLIND])
     qderiv = x.i64(da + h[x.D_QDERIV])
     if not fast:
-        for i in range(nv):
-            for k in range(d_rownnz[i]):
-                j = x.i32(d_colind + 4 * (d_rowadr[i] + k))
-                W[i, j] -= step * x.f64(qderiv + 8 * (d_rowadr[i] + k))
+        for i in range(a0, a0 + k):
+            for kd in range(d_rownnz[i]):
+                j = x.i32(d_colind + 4 * (d_rowadr[i] + kd))
+                W[i - a0, j - a0] -= step * x.f64(qderiv + 8 * (d_rowadr[i] + kd))
         return
     m_rownnz = _ints(x.i64(ma + h[x.M_M_ROWNNZ]), nv)
     m_rowadr = _ints(x.i64(ma + h[x.M_M_ROWADR]), nv)
     m_colind = x.i64(ma + h[x.M_M_COLIND])
-    for i in range(nv):
-        for k in range(m_rownnz[i]):
-            j = x.i32(m_colind + 4 * (m_rowadr[i] + k))
+    for i in range(a0, a0 + k):
+        for km in range(m_rownnz[i]):
+            j = x.i32(m_colind + 4 * (m_rowadr[i] + km))
             if j > i:
                 continue
             for kd in range(d_rownnz[i]):
                 if x.i32(d_colind + 4 * (d_rowadr[i] + kd)) == j:
                     value = step * x.f64(qderiv + 8 * (d_rowadr[i] + kd))
-                    W[i, j] -= value
+                    W[i - a0, j - a0] -= value
                     if j != i:
-                        W[j, i] -= value
+                        W[j - a0, i - a0] -= value
                     break
     block = x.section(buf, h, x.S_WORK, 36)
     jnt_type = _ints(x.i64(ma + h[x.M_JNT_TYPE]), h[I.H_NJNT])
-    dof = 0
-    for jnt in range(h[I.H_NJNT]):
+    dof = a0
+    for jnt in range(j0, j0 + nj):
         if jnt_type[jnt] == x.JNT_FREE:
             if capi.call_free_mhat(
                 h[x.F_FREEMHAT], m, d, np.int32(jnt), step, capi.voidptr(block.ctypes.data)
             ):
                 for r in range(6):
                     for c in range(6):
-                        W[dof + r, dof + c] = block[6 * r + c]
+                        W[dof - a0 + r, dof - a0 + c] = block[6 * r + c]
             dof += 6
         elif jnt_type[jnt] == x.JNT_BALL:
             dof += 3
@@ -127,13 +128,49 @@ def integrator_matrix(m, d, buf, h, W, integrator):
     """W <- the integrator's matrix (module docstring); returns whether it is symmetric
     positive definite by construction (Cholesky) or needs LU."""
     capi.call_full_m(h[x.F_FULLM], m, d, capi.voidptr(W.ctypes.data))
+    nv = h[I.H_NV]
     if integrator == x.EULER:
-        _euler_damping(m, buf, h, W)
+        B = x.section(buf, h, x.S_DAMP, nv)
+        if euler_damping(m, buf, h, B):
+            step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
+            for a in range(nv):
+                W[a, a] += step * B[a]
         return True
-    if integrator == x.IMPLICITFAST:
-        _implicit_terms(m, d, buf, h, W, True)
+    if integrator == x.IMPLICITFAST or integrator == x.IMPLICIT:
+        implicit_derivatives(m, d, h, integrator)
+        _implicit_terms(m, d, buf, h, W, integrator == x.IMPLICITFAST, 0, nv, 0, h[I.H_NJNT])
         return False
-    if integrator == x.IMPLICIT:
-        _implicit_terms(m, d, buf, h, W, False)
+    return True
+
+
+@njit(**x.JIT)
+def tree_matrix(m, d, buf, h, W, integrator, a0, k, j0, nj, damped):
+    """W (k, k) <- the block of the integrator's matrix on one kinematic tree's dofs
+    [a0, a0 + k) and joints [j0, j0 + nj), from MuJoCo's sparse M (d.M, rows of its lower
+    triangle). Before the first tree of an evaluation: the damping section holds
+    :func:`euler_damping` (Euler, `damped` whether it is nonzero) and qDeriv
+    :func:`implicit_derivatives` (implicit integrators)."""
+    ma = capi.address_of(m)
+    nv = h[I.H_NV]
+    m_rownnz = _ints(x.i64(ma + h[x.M_M_ROWNNZ]), nv)
+    m_rowadr = _ints(x.i64(ma + h[x.M_M_ROWADR]), nv)
+    m_colind = x.i64(ma + h[x.M_M_COLIND])
+    M = x.i64(capi.address_of(d) + h[x.D_M])
+    W[:, :] = 0.0
+    for i in range(a0, a0 + k):
+        for km in range(m_rownnz[i]):
+            j = x.i32(m_colind + 4 * (m_rowadr[i] + km))
+            value = x.f64(M + 8 * (m_rowadr[i] + km))
+            W[i - a0, j - a0] = value
+            W[j - a0, i - a0] = value
+    if integrator == x.EULER:
+        if damped:
+            step = x.f64(ma + h[x.M_TIMESTEP])
+            B = x.section(buf, h, x.S_DAMP, nv)
+            for i in range(k):
+                W[i, i] += step * B[a0 + i]
+        return True
+    if integrator == x.IMPLICITFAST or integrator == x.IMPLICIT:
+        _implicit_terms(m, d, buf, h, W, integrator == x.IMPLICITFAST, a0, k, j0, nj)
         return False
     return True

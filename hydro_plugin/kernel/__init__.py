@@ -20,6 +20,12 @@ from hydro_plugin.kernel.coefficients import (
     pair_blocks,
     transverse_excess,
 )
+from hydro_plugin.kernel.manybody import (
+    degree_for_tolerance,
+    manybody_scratch,
+    manybody_terms,
+    scratch_size,
+)
 from hydro_plugin.kernel.pairs import (
     MAX_OVERLAP_FRACTION,
     MIN_SEPARATION_FRACTION,
@@ -30,10 +36,14 @@ from hydro_plugin.kernel.pairs import (
     wall_terms,
 )
 from hydro_plugin.kernel.solve import (
+    cholesky_backsolve,
+    cholesky_factor,
     cholesky_solve,
     coupled_solve,
     generalized,
     generalized_force,
+    lu_backsolve,
+    lu_factor,
     lu_solve,
     velocity_product,
 )
@@ -48,21 +58,30 @@ __all__ = [
     "PAPER",
     "VARIANT_CODES",
     "added_mass",
+    "cholesky_backsolve",
+    "cholesky_factor",
     "cholesky_solve",
     "deepest_overlap",
+    "degree_for_tolerance",
     "coupled_solve",
     "effective_mass",
     "generalized",
     "generalized_force",
     "longitudinal_excess",
+    "lu_backsolve",
+    "lu_factor",
     "lu_solve",
+    "manybody_scratch",
+    "manybody_terms",
     "mean_force_x",
     "mean_force_y",
     "pair_blocks",
     "pair_terms",
     "plugin_share",
     "remove_ballast",
+    "scratch_size",
     "transverse_excess",
     "velocity_product",
     "wall_terms",
 ]
+

@@ -67,11 +67,10 @@ def velocity_product(A, c, g):
 
 
 @kernel
-def cholesky_solve(H, x):
-    """Solve H y = x in place (x <- y) for symmetric positive definite H, overwritten by its
-    Cholesky factor (the diagonal holds the reciprocals). Returns False (x undefined) when H is
-    not positive definite."""
-    n = x.shape[0]
+def cholesky_factor(H):
+    """H <- its Cholesky factor L (lower triangle; the diagonal holds the reciprocals 1/L_jj),
+    for symmetric positive definite H. Returns False when H is not positive definite."""
+    n = H.shape[0]
     for j in range(n):
         s = H[j, j]
         for k in range(j):
@@ -85,28 +84,43 @@ def cholesky_solve(H, x):
             for k in range(j):
                 s -= H[i, k] * H[j, k]
             H[i, j] = s * inv
-    for i in range(n):
-        s = x[i]
-        for k in range(i):
-            s -= H[i, k] * x[k]
-        x[i] = s * H[i, i]
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for k in range(i + 1, n):
-            s -= H[k, i] * x[k]
-        x[i] = s * H[i, i]
     return True
 
 
 @kernel
-def lu_solve(H, x, piv):
-    """Solve H y = x in place (x <- y) for a general square H, overwritten by its LU factors
-    (partial pivoting; piv, float64 (n,), receives the row order). Returns False (x undefined)
-    when H is singular."""
+def cholesky_backsolve(L, x):
+    """x <- H^-1 x with L from :func:`cholesky_factor` (forward then backward substitution)."""
     n = x.shape[0]
     for i in range(n):
-        piv[i] = i
+        s = x[i]
+        for k in range(i):
+            s -= L[i, k] * x[k]
+        x[i] = s * L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s * L[i, i]
+
+
+@kernel
+def cholesky_solve(H, x):
+    """Solve H y = x in place (x <- y) for symmetric positive definite H, overwritten by its
+    Cholesky factor. Returns False (x undefined) when H is not positive definite."""
+    if not cholesky_factor(H):
+        return False
+    cholesky_backsolve(H, x)
+    return True
+
+
+@kernel
+def lu_factor(H, piv):
+    """H <- its LU factors with partial pivoting (unit lower L below the diagonal, U on and
+    above it); piv (float64 (n,)) receives the row interchanges (LAPACK's ipiv: row j was
+    swapped with row piv[j] at step j). Returns False when H is singular."""
+    n = H.shape[0]
     for j in range(n):
+        piv[j] = j
         p, big = j, abs(H[j, j])
         for i in range(j + 1, n):
             if abs(H[i, j]) > big:
@@ -116,8 +130,7 @@ def lu_solve(H, x, piv):
         if p != j:
             for k in range(n):
                 H[j, k], H[p, k] = H[p, k], H[j, k]
-            piv[j], piv[p] = piv[p], piv[j]
-            x[j], x[p] = x[p], x[j]
+            piv[j] = p
         inv = 1.0 / H[j, j]
         for i in range(j + 1, n):
             w = H[i, j] * inv
@@ -125,12 +138,37 @@ def lu_solve(H, x, piv):
             if w != 0.0:
                 for k in range(j + 1, n):
                     H[i, k] -= w * H[j, k]
-            x[i] -= w * x[j]
+    return True
+
+
+@kernel
+def lu_backsolve(LU, piv, x):
+    """x <- H^-1 x with LU and piv from :func:`lu_factor`."""
+    n = x.shape[0]
+    for j in range(n):
+        p = int(piv[j])
+        if p != j:
+            x[j], x[p] = x[p], x[j]
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= LU[i, k] * x[k]
+        x[i] = s
     for i in range(n - 1, -1, -1):
         s = x[i]
         for k in range(i + 1, n):
-            s -= H[i, k] * x[k]
-        x[i] = s / H[i, i]
+            s -= LU[i, k] * x[k]
+        x[i] = s / LU[i, i]
+
+
+@kernel
+def lu_solve(H, x, piv):
+    """Solve H y = x in place (x <- y) for a general square H, overwritten by its LU factors
+    (partial pivoting; piv, float64 (n,), receives the row interchanges). Returns False
+    (x undefined) when H is singular."""
+    if not lu_factor(H, piv):
+        return False
+    lu_backsolve(H, piv, x)
     return True
 
 
