@@ -13,7 +13,8 @@ body holds exactly one sphere geom centred on the body origin; its ``size`` is t
 used both for contact and for the fluid. The body's mass is the shell mass m_i
 (``bodymass="shell"``; a massless shell is written as :data:`MIN_SHELL_MASS`). Each sphere body
 has a tagged child ``{sphere}_added_mass``, the ballast of :mod:`mjcf.schema`: a point mass
-(2/3) pi rho R^3 at the centre, so that MuJoCo's own solves see the isolated added mass. The
+(2/3) pi rho R^3 at the centre, so that MuJoCo's own solves see the isolated added mass, with
+``gravcomp="1"`` so that MuJoCo does not weigh it (the fluid's inertia has no weight). The
 paper's spheres translate on slide joints; their internal masses are child bodies on slide
 joints. A third sphere joins the fluid
 by being such a body with the tag (:func:`add_fluid_sphere`); spheres may sit on any joint.
@@ -156,13 +157,20 @@ def _add_internal_mass(
 
 def add_ballast(body: mujoco.MjsBody, rho: float, R: float) -> mujoco.MjsBody:
     """Add to sphere `body` its ballast: a tagged point mass (2/3) pi rho R^3 at the centre (the
-    body origin, where the builder puts the sphere geom), with no rotational inertia."""
+    body origin, where the builder puts the sphere geom), with no rotational inertia.
+
+    The ballast is fluid inertia, which has no weight (the model has no buoyancy either), but
+    MuJoCo weighs every body by its mass; ``gravcomp = 1`` makes MuJoCo's gravity compensation
+    (a passive force m g upward at the body's centre of mass) cancel that weight exactly, so the
+    motion under gravity does not depend on the ballast. The plugin refuses a ballast without it.
+    """
     ballast = body.add_body(
         name=f"{body.name}{BALLAST_SUFFIX}",
         mass=added_mass(rho, R),
         ipos=[0.0, 0.0, 0.0],
         inertia=[0.0, 0.0, 0.0],
         explicitinertial=True,
+        gravcomp=1.0,
     )
     tag_fluid_sphere(ballast)
     return ballast
@@ -233,7 +241,7 @@ _HEADER = """
   paper's massless shells are written as 1e-09, since MuJoCo refuses moving bodies without mass).
   The tagged child body *_added_mass is ballast: a point mass (2/3) pi rho R^3 at the centre
   that lets MuJoCo see the isolated added mass; the plugin subtracts it from the fluid inertia it
-  adds, so the physics depends on rho and R alone.
+  adds, and its gravcomp="1" cancels its weight, so the physics depends on rho and R alone.
 """
 
 

@@ -8,7 +8,7 @@
   paper's massless shells are written as 1e-09, since MuJoCo refuses moving bodies without mass).
   The tagged child body *_added_mass is ballast: a point mass (2/3) pi rho R^3 at the centre
   that lets MuJoCo see the isolated added mass; the plugin subtracts it from the fluid inertia it
-  adds, so the physics depends on rho and R alone.
+  adds, and its gravcomp="1" cancels its weight, so the physics depends on rho and R alone.
 -->
   <compiler angle="radian" />
   <option timestep="0.0005" gravity="0 0 0" />
@@ -32,7 +32,7 @@
       <joint name="x1" type="slide" ref="-4" axis="1 0 0" />
       <geom name="shell1" size="2" condim="1" rgba="0.3 0.5 0.9 0.35" />
       <plugin instance="fluid" />
-      <body name="sphere1_added_mass">
+      <body name="sphere1_added_mass" gravcomp="1">
         <inertial pos="0 0 0" mass="16.755160819145562" diaginertia="0.0 0.0 0.0" />
         <plugin instance="fluid" />
       </body>
@@ -47,7 +47,7 @@
       <joint name="x2" type="slide" ref="4" axis="1 0 0" />
       <geom name="shell2" size="2" condim="1" rgba="0.9 0.5 0.3 0.35" />
       <plugin instance="fluid" />
-      <body name="sphere2_added_mass">
+      <body name="sphere2_added_mass" gravcomp="1">
         <inertial pos="0 0 0" mass="16.755160819145562" diaginertia="0.0 0.0 0.0" />
         <plugin instance="fluid" />
       </body>

@@ -31,7 +31,7 @@
       <joint name="x" type="slide" axis="1 0 0" />
       <geom name="shell2" size="1" contype="0" conaffinity="0" condim="1" rgba="0.3 0.5 0.9 0.5" />
       <plugin instance="fluid" />
-      <body name="sphere2_added_mass">
+      <body name="sphere2_added_mass" gravcomp="1">
         <inertial pos="0 0 0" mass="2.0943951023931953" diaginertia="0.0 0.0 0.0" />
         <plugin instance="fluid" />
       </body>
@@ -40,7 +40,7 @@
         <joint name="d12" type="slide" ref="3" axis="-1 0 0" />
         <geom name="shell1" size="1" contype="0" conaffinity="0" condim="1" rgba="0.9 0.5 0.3 0.5" />
         <plugin instance="fluid" />
-        <body name="sphere1_added_mass">
+        <body name="sphere1_added_mass" gravcomp="1">
           <inertial pos="0 0 0" mass="2.0943951023931953" diaginertia="0.0 0.0 0.0" />
           <plugin instance="fluid" />
         </body>
@@ -50,7 +50,7 @@
         <joint name="d23" type="slide" ref="3" axis="1 0 0" />
         <geom name="shell3" size="1" contype="0" conaffinity="0" condim="1" rgba="0.9 0.5 0.3 0.5" />
         <plugin instance="fluid" />
-        <body name="sphere3_added_mass">
+        <body name="sphere3_added_mass" gravcomp="1">
           <inertial pos="0 0 0" mass="2.0943951023931953" diaginertia="0.0 0.0 0.0" />
           <plugin instance="fluid" />
         </body>
