@@ -87,72 +87,108 @@ def pair_terms(rho, variant, radii, P, V, A, g, table):
                      + psi/d (r' (e.w) + e (r'.w) - 2 e (e.r')(e.w))
     """
     n = radii.shape[0]
-    A[:, :] = 0.0
-    g[:] = 0.0
-    for s in range(n):
+    for s in range(n):  # every block of A is written: the diagonal ones here, the others once
         isolated = added_mass(rho, radii[s])
-        for k in range(3):
-            A[3 * s + k, 3 * s + k] = isolated
+        g[3 * s] = 0.0
+        g[3 * s + 1] = 0.0
+        g[3 * s + 2] = 0.0
+        for a in range(3):
+            for b in range(3):
+                A[3 * s + a, 3 * s + b] = isolated if a == b else 0.0
     p = -1
     for i in range(n):
+        bi = 3 * i
+        vi0, vi1, vi2 = V[bi], V[bi + 1], V[bi + 2]
+        vii = vi0 * vi0 + vi1 * vi1 + vi2 * vi2
+        gi0 = 0.0
+        gi1 = 0.0
+        gi2 = 0.0
         for j in range(i + 1, n):
             p += 1
+            bj = 3 * j
             r0, r1, r2, d = separation(P, i, j)
             if not d > MIN_SEPARATION_FRACTION * (radii[i] + radii[j]):
                 return p
-            e = (r0 / d, r1 / d, r2 / d)
+            inv = 1.0 / d
+            e0, e1, e2 = r0 * inv, r1 * inv, r2 * inv
             if variant == EXACT:
                 blocks = exact_blocks(table, rho, radii[i], radii[j], d)
             else:
                 blocks = pair_blocks(rho, radii[i], radii[j], d, variant)
             phi0, phi1, phi2, psi0, psi1, psi2, dphi0, dphi1, dphi2, dpsi0, dpsi1, dpsi2 = blocks
-            for a in range(3):
-                for b in range(3):
-                    delta = 1.0 if a == b else 0.0
-                    ee = e[a] * e[b]
-                    A[3 * i + a, 3 * i + b] += phi0 * delta + psi0 * ee
-                    A[3 * j + a, 3 * j + b] += phi1 * delta + psi1 * ee
-                    c = phi2 * delta + psi2 * ee
-                    A[3 * i + a, 3 * j + b] += c
-                    A[3 * j + a, 3 * i + b] += c
-            vi = (V[3 * i], V[3 * i + 1], V[3 * i + 2])
-            vj = (V[3 * j], V[3 * j + 1], V[3 * j + 2])
-            rd = (vj[0] - vi[0], vj[1] - vi[1], vj[2] - vi[2])
-            er = e[0] * rd[0] + e[1] * rd[1] + e[2] * rd[2]
-            ei = e[0] * vi[0] + e[1] * vi[1] + e[2] * vi[2]
-            ej = e[0] * vj[0] + e[1] * vj[1] + e[2] * vj[2]
-            vii = vi[0] * vi[0] + vi[1] * vi[1] + vi[2] * vi[2]
-            vjj = vj[0] * vj[0] + vj[1] * vj[1] + vj[2] * vj[2]
-            vij = vi[0] * vj[0] + vi[1] * vj[1] + vi[2] * vj[2]
-            ri = rd[0] * vi[0] + rd[1] * vi[1] + rd[2] * vi[2]
-            rj = rd[0] * vj[0] + rd[1] * vj[1] + rd[2] * vj[2]
-            # dT/dr = 1/2 grad(vi, vi; S_i) + 1/2 grad(vj, vj; S_j) + grad(vi, vj; C)
+            # S_i, S_j added to the diagonal blocks, C written to (i, j) and (j, i)
+            _add_block(A, bi, bi, phi0, psi0, e0, e1, e2, True)
+            _add_block(A, bj, bj, phi1, psi1, e0, e1, e2, True)
+            _add_block(A, bi, bj, phi2, psi2, e0, e1, e2, False)
+            _add_block(A, bj, bi, phi2, psi2, e0, e1, e2, False)
+            vj0, vj1, vj2 = V[bj], V[bj + 1], V[bj + 2]
+            rd0, rd1, rd2 = vj0 - vi0, vj1 - vi1, vj2 - vi2  # r'
+            er = e0 * rd0 + e1 * rd1 + e2 * rd2
+            ei = e0 * vi0 + e1 * vi1 + e2 * vi2
+            ej = e0 * vj0 + e1 * vj1 + e2 * vj2
+            vjj = vj0 * vj0 + vj1 * vj1 + vj2 * vj2
+            vij = vi0 * vj0 + vi1 * vj1 + vi2 * vj2
+            ri = rd0 * vi0 + rd1 * vi1 + rd2 * vi2
+            rj = rd0 * vj0 + rd1 * vj1 + rd2 * vj2
+            q0, q1, q2 = psi0 * inv, psi1 * inv, psi2 * inv  # psi / d
+            # dT/dr = c_e e + c_vi vi + c_vj vj:
+            # 1/2 grad(vi, vi; S_i) + 1/2 grad(vj, vj; S_j) + grad(vi, vj; C)
             c_e = (
-                0.5 * (dphi0 * vii + dpsi0 * ei * ei - 2.0 * psi0 / d * ei * ei)
-                + 0.5 * (dphi1 * vjj + dpsi1 * ej * ej - 2.0 * psi1 / d * ej * ej)
+                0.5 * (dphi0 * vii + (dpsi0 - 2.0 * q0) * ei * ei)
+                + 0.5 * (dphi1 * vjj + (dpsi1 - 2.0 * q1) * ej * ej)
                 + dphi2 * vij
-                + dpsi2 * ei * ej
-                - 2.0 * psi2 / d * ei * ej
+                + (dpsi2 - 2.0 * q2) * ei * ej
             )
-            c_vi = psi0 / d * ei + psi2 / d * ej
-            c_vj = psi1 / d * ej + psi2 / d * ei
+            c_vi = q0 * ei + q2 * ej
+            c_vj = q1 * ej + q2 * ei
             # (dB/dt) w = a w + b e + c r' for (S_i, vi), (S_j, vj), (C, vj), (C, vi)
             a_ii, a_jj, a_c = dphi0 * er, dphi1 * er, dphi2 * er
-            b_ii = dpsi0 * er * ei + psi0 / d * (ri - 2.0 * er * ei)
-            b_jj = dpsi1 * er * ej + psi1 / d * (rj - 2.0 * er * ej)
-            b_cj = dpsi2 * er * ej + psi2 / d * (rj - 2.0 * er * ej)
-            b_ci = dpsi2 * er * ei + psi2 / d * (ri - 2.0 * er * ei)
-            c_ii, c_jj = psi0 / d * ei, psi1 / d * ej
-            c_cj, c_ci = psi2 / d * ej, psi2 / d * ei
-            for k in range(3):
-                dT = c_e * e[k] + c_vi * vi[k] + c_vj * vj[k]
-                Si_vi = a_ii * vi[k] + b_ii * e[k] + c_ii * rd[k]
-                Sj_vj = a_jj * vj[k] + b_jj * e[k] + c_jj * rd[k]
-                C_vj = a_c * vj[k] + b_cj * e[k] + c_cj * rd[k]
-                C_vi = a_c * vi[k] + b_ci * e[k] + c_ci * rd[k]
-                g[3 * i + k] += -(Si_vi + C_vj) - dT
-                g[3 * j + k] += -(Sj_vj + C_vi) + dT
+            b_ii = dpsi0 * er * ei + q0 * (ri - 2.0 * er * ei)
+            b_jj = dpsi1 * er * ej + q1 * (rj - 2.0 * er * ej)
+            b_cj = dpsi2 * er * ej + q2 * (rj - 2.0 * er * ej)
+            b_ci = dpsi2 * er * ei + q2 * (ri - 2.0 * er * ei)
+            c_i = q0 * ei + q2 * ej  # r' coefficient of S_i vi + C vj
+            c_j = q1 * ej + q2 * ei  # r' coefficient of S_j vj + C vi
+            # g_i += -(S_i' vi + C' vj) - dT/dr, g_j += -(S_j' vj + C' vi) + dT/dr
+            e_i = b_ii + b_cj + c_e
+            e_j = b_jj + b_ci - c_e
+            gi0 -= a_ii * vi0 + a_c * vj0 + e_i * e0 + c_i * rd0 + c_vi * vi0 + c_vj * vj0
+            gi1 -= a_ii * vi1 + a_c * vj1 + e_i * e1 + c_i * rd1 + c_vi * vi1 + c_vj * vj1
+            gi2 -= a_ii * vi2 + a_c * vj2 + e_i * e2 + c_i * rd2 + c_vi * vi2 + c_vj * vj2
+            g[bj] += c_vi * vi0 + c_vj * vj0 - (a_jj * vj0 + a_c * vi0 + e_j * e0 + c_j * rd0)
+            g[bj + 1] += c_vi * vi1 + c_vj * vj1 - (a_jj * vj1 + a_c * vi1 + e_j * e1 + c_j * rd1)
+            g[bj + 2] += c_vi * vi2 + c_vj * vj2 - (a_jj * vj2 + a_c * vi2 + e_j * e2 + c_j * rd2)
+        g[bi] += gi0
+        g[bi + 1] += gi1
+        g[bi + 2] += gi2
     return -1
+
+
+@kernel
+def _add_block(A, r, c, phi, psi, e0, e1, e2, add):
+    """A[r:r+3, c:c+3] (+)= phi I + psi e e^T."""
+    p00, p01, p02 = phi + psi * e0 * e0, psi * e0 * e1, psi * e0 * e2
+    p11, p12, p22 = phi + psi * e1 * e1, psi * e1 * e2, phi + psi * e2 * e2
+    if add:
+        A[r, c] += p00
+        A[r, c + 1] += p01
+        A[r, c + 2] += p02
+        A[r + 1, c] += p01
+        A[r + 1, c + 1] += p11
+        A[r + 1, c + 2] += p12
+        A[r + 2, c] += p02
+        A[r + 2, c + 1] += p12
+        A[r + 2, c + 2] += p22
+    else:
+        A[r, c] = p00
+        A[r, c + 1] = p01
+        A[r, c + 2] = p02
+        A[r + 1, c] = p01
+        A[r + 1, c + 1] = p11
+        A[r + 1, c + 2] = p12
+        A[r + 2, c] = p02
+        A[r + 2, c + 1] = p12
+        A[r + 2, c + 2] = p22
 
 
 @kernel
