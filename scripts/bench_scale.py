@@ -63,6 +63,79 @@ def measure(counts: list[int], repeats: int, budget: float) -> list[dict]:
     return rows
 
 
+def profile(n: int, reps: int) -> dict[str, float]:
+    """Microseconds per call of the parts of one fluid evaluation (Euler) of the N-sphere swarm,
+    timed inside compiled loops on the instance buffer of a live mjData: the pair terms (A and
+    g), the per-tree blocks (W factorized, S = J W^-1 J^T), the preconditioner and the GMRES
+    solve of the sphere system (plus the Krylov steps it took)."""
+    import ctypes
+
+    from numba import njit
+
+    from hydro_plugin.engine import access as x
+    from hydro_plugin.engine import capi
+    from hydro_plugin.engine import instance as I
+    from hydro_plugin.engine import sphere_space as sp
+    from hydro_plugin.kernel import PAPER, pair_terms
+
+    spec = swarm_spec(n)
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qvel[:] = np.linspace(-0.1, 0.1, model.nv)
+    data.ctrl[:] = 0.3
+    mujoco.mj_step(model, data, 10)
+    buf = int(data.plugin_data[0])
+    h = np.ctypeslib.as_array((ctypes.c_int64 * I.H_SIZE).from_address(buf))
+
+    def section(name: str, size: int) -> np.ndarray:
+        address = int(buf + 8 * h[I.S[name]])
+        return np.ctypeslib.as_array((ctypes.c_double * size).from_address(address))
+
+    m3 = 3 * n
+    P, V, radii = section("P", m3).copy(), section("V", m3).copy(), section("radii", n).copy()
+    A, g = np.zeros((m3, m3)), np.zeros(m3)
+    rhs, u = section("rhs", model.nv), section("u", m3)
+    b, y = np.zeros(m3), np.zeros(m3)
+
+    @njit
+    def pairs(reps, radii, P, V, A, g):
+        for _ in range(reps):
+            pair_terms(1.0, PAPER, radii, P, V, A, g, np.zeros(0))
+
+    @njit
+    def blocks(reps, m, d, buf, h, rhs, u):
+        for _ in range(reps):
+            sp._tree_blocks(capi.voidptr(m), capi.voidptr(d), buf, h, x.EULER, rhs, u)
+
+    @njit
+    def precondition(reps, buf, h, A):
+        for _ in range(reps):
+            sp._preconditioner(buf, h, A)
+
+    @njit
+    def solve(reps, buf, h, A, b, y):
+        for _ in range(reps):
+            sp._gmres(buf, h, A, b, y)
+
+    pairs(1, radii, P, V, A, g)
+    A -= np.diag(np.repeat(section("ballast", n), 3))  # the plugin's share, as compute forms it
+    blocks(1, model._address, data._address, buf, h, rhs, u)
+    sp._product(A, u, b)
+    steps = {}
+    for name, call in (
+        ("pair terms", lambda k: pairs(k, radii, P, V, A.copy(), g)),
+        ("tree blocks", lambda k: blocks(k, model._address, data._address, buf, h, rhs, u)),
+        ("preconditioner", lambda k: precondition(k, buf, h, A)),
+        ("GMRES", lambda k: solve(k, buf, h, A, b, y)),
+    ):
+        call(1)
+        t0 = time.perf_counter()
+        call(reps)
+        steps[name] = 1e6 * (time.perf_counter() - t0) / reps
+    return steps
+
+
 def exponent(rows: list[dict], integrator: str) -> float:
     """Growth exponent of the fluid's own cost over the two largest counts."""
     mine = [r for r in rows if r["integrator"] == integrator]
@@ -79,6 +152,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/bench_scale.md"))
     args = parser.parse_args()
     rows = measure(args.counts, args.repeats, args.budget)
+    parts = {n: profile(n, 20000 if n <= 8 else 300) for n in (8, 64) if n in args.counts}
     lines = [
         "# Sphere-count scaling of the fluid plugin (scripts/bench_scale.py)", "",
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
@@ -94,6 +168,13 @@ def main() -> None:
     if len(args.counts) >= 2:
         lines += ["", "Growth exponent of the fluid's own cost (fluid - bare), largest two N:", ""]
         lines += [f"- {i}: {exponent(rows, i):.2f}" for i in INTEGRATORS]
+    if parts:
+        lines += ["", "Profile of one fluid evaluation (Euler), us per call of each part:", ""]
+        lines += ["| part | " + " | ".join(f"N = {n}" for n in parts) + " |",
+                  "|---|" + "---|" * len(parts)]  # fmt: skip
+        for name in next(iter(parts.values())):
+            cells = " | ".join(f"{p[name]:.1f}" for p in parts.values())
+            lines.append(f"| {name} | {cells} |")
     publish(lines, args.out)
 
 
