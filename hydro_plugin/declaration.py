@@ -298,7 +298,8 @@ def _read_sphere(view: ModelView, body: int) -> FluidSphere:
 
 
 def _add_ballast(view: ModelView, body: int, spheres: list[FluidSphere]) -> None:
-    """Check tagged body `body` (no geoms) as the ballast of its parent sphere and record it."""
+    """Check tagged body `body` (no geoms) as the ballast of its parent sphere and record it: a
+    point mass at the sphere centre, welded to it, with ``gravcomp = 1`` (:mod:`mjcf.schema`)."""
     m = view.m
     name = view.name("body", body)
     parent = int(view.array("body_parentid", m.nbody)[body])
@@ -327,6 +328,17 @@ def _add_ballast(view: ModelView, body: int, spheres: list[FluidSphere]) -> None
             f"frame), got {centre}"
         )
     mass = float(view.array("body_mass", m.nbody, ctypes.c_double)[body])
+    gravcomp = float(view.array("body_gravcomp", m.nbody, ctypes.c_double)[body])
+    if mass != 0 and gravcomp != 1:
+        # The ballast is fluid inertia, which has no weight (and the model has no buoyancy);
+        # MuJoCo weighs it unless its gravity compensation cancels the weight exactly. Checked
+        # here, whatever the gravity, so that a gravity set later cannot make the motion depend
+        # on the ballast.
+        raise DeclarationError(  # short: MuJoCo's error buffer cuts long messages
+            f"fluid ballast '{name}' has gravcomp {gravcomp:g}: MuJoCo weighs it, but fluid "
+            f'inertia has no weight; set gravcomp="1" on it or run `python -m '
+            f"hydro_plugin.upgrade FILE`"
+        )
     spheres[owner[0]] = replace(sphere, ballast=sphere.ballast + mass)
 
 

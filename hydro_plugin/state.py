@@ -275,28 +275,29 @@ def gravity_energy(
     enters here through c_b.)
 
     The ballast (a tagged body without geom carrying part of A_0 for MuJoCo's mass matrix) is
-    fluid inertia and must not weigh, but MuJoCo weighs every body by its ``body_mass``, and
-    the fluid plugin removes the ballast's inertia and not its weight. With gravity on, a
-    ballast of nonzero mass therefore raises ValueError naming it: the simulated motion then
-    depends on the ballast, and no energy of the model's physics is conserved. ``gravcomp =
-    1`` on the ballast body cancels its weight exactly (then it contributes nothing).
+    fluid inertia and has no weight. MuJoCo weighs every body by its ``body_mass``; the ballast's
+    ``gravcomp = 1``, which :mod:`hydro_plugin.declaration` requires of every ballast when the
+    model is loaded, cancels that weight exactly, so c_b = 1 and it contributes nothing here.
+    MuJoCo skips its whole passive stage when springs and dampers are both disabled (the gravity
+    compensation and the fluid plugin with it); with gravity on, a ballast of nonzero mass then
+    weighs, and this raises ValueError naming it.
     """
     if not gravity_on(model):
         return 0.0
     fluid = fluid_of(model, fluid)
     weight = np.array(model.body_mass, dtype=float)
     passive_off = int(mujoco.mjtDisableBit.mjDSBL_SPRING) | int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
-    if model.opt.disableflags & passive_off != passive_off:  # MuJoCo skips gravcomp otherwise
-        weight *= 1.0 - np.asarray(model.body_gravcomp)
-    for b in _ballast_bodies(model, fluid):
-        if weight[b] != 0.0:
-            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) or f"#{b}"
-            g = ", ".join(f"{v:g}" for v in model.opt.gravity)
-            raise ValueError(
-                f"fluid ballast '{name}' (mass {model.body_mass[b]:.6g}) weighs under gravity "
-                f"({g}): MuJoCo weighs it and the plugin does not remove that, so the motion "
-                "depends on the ballast; set gravcomp=\"1\" on it, drop it, or turn gravity off"
-            )
+    if model.opt.disableflags & passive_off != passive_off:
+        weight *= 1.0 - np.asarray(model.body_gravcomp)  # a ballast's c_b = 1: no weight
+    else:
+        for b in _ballast_bodies(model, fluid):
+            if weight[b] != 0.0:
+                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) or f"#{b}"
+                raise ValueError(
+                    f"fluid ballast '{name}' (mass {weight[b]:.6g}) weighs under gravity: springs "
+                    "and dampers are both disabled, so MuJoCo skips its passive stage, the "
+                    "ballast's gravcomp and the fluid plugin with it; enable springs or dampers"
+                )
     mujoco.mj_kinematics(model, data)
     return -float(weight @ (np.asarray(data.xipos) @ np.asarray(model.opt.gravity)))
 
@@ -306,7 +307,7 @@ def total_energy(
 ) -> float:
     """Kinetic energy of bodies and fluid (:func:`kinetic_energy`) plus the joint springs'
     (:func:`spring_energy`) plus gravity's on the bodies (:func:`gravity_energy`: no weight for
-    the fluid's inertia, no buoyancy; raises ValueError for a ballast with weight).
+    the fluid's inertia, no buoyancy; raises ValueError for a ballast that MuJoCo weighs).
 
     The Hamiltonian of the model's Lagrangian L = T - V_spring - V_g (Eqs. 3, 5, 7, 9): constant
     along a motion that no actuator, damper, contact or applied force does work on."""

@@ -4,8 +4,8 @@ Specifications: a released mechanism under gravity (a hinge pendulum whose bob i
 beside a sphere on sprung slides) keeps T (bodies and fluid) + V_spring + V_gravity constant to
 RK4's accuracy while gravity moves energy in and out of T + V_spring; the gravity part is
 MuJoCo's own potential (mjENBL_ENERGY); the fluid's inertia has no weight, so a ballast (which
-MuJoCo would weigh) is refused under gravity unless gravcomp = 1 cancels its weight, and then
-the motion is that of the same spheres without a ballast.
+MuJoCo would weigh) is refused unless gravcomp = 1 cancels its weight, and then the motion is
+that of the same spheres without a ballast.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def test_gravity_energy_is_mujocos_potential_of_the_bodies() -> None:
 
 def _falling_pair(ballast: str) -> mujoco.MjModel:
     """Two spheres under gravity -y: ``s1`` on a y slide, ``s2`` on x and y slides; `ballast`:
-    ``"weighed"`` (the builder's), ``"cancelled"`` (gravcomp 1) or ``"none"``."""
+    ``"weighed"`` (gravcomp 0), ``"cancelled"`` (gravcomp 1, the builder's) or ``"none"``."""
     spec = mujoco.MjSpec()
     spec.option.gravity = list(GRAVITY)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
@@ -77,15 +77,14 @@ def _falling_pair(ballast: str) -> mujoco.MjModel:
         body = spec.body(f"{name}_added_mass")
         if ballast == "none":
             spec.delete(body)
-        elif ballast == "cancelled":
-            body.gravcomp = 1.0
+        elif ballast == "weighed":
+            body.gravcomp = 0.0
     return spec.compile()
 
 
 def test_a_weighed_ballast_is_refused_and_a_cancelled_one_changes_nothing() -> None:
-    weighed = _falling_pair("weighed")
     with pytest.raises(ValueError, match="fluid ballast 's1_added_mass'.*gravcomp"):
-        state.total_energy(weighed, mujoco.MjData(weighed))
+        _falling_pair("weighed")  # refused when MuJoCo compiles it (its forward pass)
     runs = {}
     for ballast in ("cancelled", "none"):
         model = _falling_pair(ballast)
