@@ -1,7 +1,7 @@
 """Convert MJCF files from older fluid declarations to the current plugin form.
 
-Two older forms exist, and in both a fluid sphere's body mass is its shell mass plus the isolated
-added mass (2/3) pi rho R^3:
+Three older forms exist. In the first two a fluid sphere's body mass is its shell mass plus the
+isolated added mass (2/3) pi rho R^3:
 - the pre-plugin ``<custom>`` form (``hydro/density``, ``hydro/variant``, ``hydro/spheres``),
   which only this package's Python callback could read;
 - the plugin form with ``bodymass="shell+added"``.
@@ -9,7 +9,13 @@ added mass (2/3) pi rho R^3:
 the same density, variant and spheres, each sphere's ``<inertial>`` mass (and inertia, in
 proportion) reduced to the shell mass, the isolated added mass moved into a ballast body at the
 sphere centre (see :mod:`mjcf.schema`), and ``bodymass="shell"``. A massless shell becomes
-:data:`mjcf.schema.MIN_SHELL_MASS`. Everything else in the file is kept as written.
+:data:`mjcf.schema.MIN_SHELL_MASS`.
+
+The third is the current form with ballasts that MuJoCo weighs: a ballast is fluid inertia,
+which has no weight, so it must carry ``gravcomp="1"`` (MuJoCo's gravity compensation, an upward
+force m g at its centre of mass, cancels its weight exactly); the plugin refuses a ballast
+without it. The converter writes ``gravcomp="1"`` on every ballast it creates and on every
+ballast of the file that lacks it. Everything else in the file is kept as written.
 """
 
 from __future__ import annotations
@@ -24,10 +30,56 @@ class UpgradeError(ValueError):
 
 
 def is_legacy(text: str) -> bool:
-    """Whether MJCF `text` declares the fluid in an older form (``<custom>``, or
-    ``bodymass="shell+added"``)."""
+    """Whether MJCF `text` declares the fluid in an older form (``<custom>``,
+    ``bodymass="shell+added"``, or a ballast without ``gravcomp="1"``)."""
     root = _parse(text)
-    return _legacy_fields(root) is not None or _legacy_instance(root) is not None
+    return (
+        _legacy_fields(root) is not None
+        or _legacy_instance(root) is not None
+        or bool(_weighed_ballasts(root))
+    )
+
+
+def _geoms(body: ET.Element) -> list[ET.Element]:
+    """The geoms of `body` itself: its <geom> children and those inside its <frame> children."""
+    found = []
+    for child in body:
+        if child.tag == "geom":
+            found.append(child)
+        elif child.tag == "frame":
+            found.extend(_geoms(child))
+    return found
+
+
+def _weighed_ballasts(root: ET.Element) -> list[ET.Element]:
+    """The ballast bodies (tagged with a fluid instance, no geom: :mod:`mjcf.schema`) whose
+    ``gravcomp`` is not 1, so that MuJoCo weighs them."""
+    names = {
+        instance.get("name")
+        for plugin in root.iter("plugin")
+        if plugin.get("plugin") == schema.PLUGIN_NAME
+        for instance in plugin.iter("instance")
+    }
+    weighed = []
+    for body in root.iter("body"):
+        tagged = any(p.get("instance") in names for p in body.findall("plugin"))
+        if tagged and not _geoms(body) and _gravcomp(body) != 1.0:
+            weighed.append(body)
+    return weighed
+
+
+def _gravcomp(body: ET.Element) -> float:
+    text = body.get("gravcomp", "0")
+    try:
+        return float(text)
+    except ValueError as exc:
+        raise UpgradeError(f"body '{body.get('name')}': gravcomp {text!r} is not a number") from exc
+
+
+def _cancel_ballast_weights(root: ET.Element) -> None:
+    """Write ``gravcomp="1"`` on every ballast that lacks it (its weight is then cancelled)."""
+    for body in _weighed_ballasts(root):
+        body.set("gravcomp", "1")
 
 
 def _legacy_instance(root: ET.Element) -> ET.Element | None:
@@ -68,7 +120,7 @@ def _shell_masses(root: ET.Element, names: list[str], rho: float, instance: str)
             )
         shell = max(shell, schema.MIN_SHELL_MASS)
         inertial.set("mass", repr(shell))
-        ballast = ET.Element("body", {"name": f"{name}{schema.BALLAST_SUFFIX}"})
+        ballast = ET.Element("body", {"name": f"{name}{schema.BALLAST_SUFFIX}", "gravcomp": "1"})
         ET.SubElement(
             ballast, "inertial",
             {"pos": spheres[0].get("pos", "0 0 0"), "mass": repr(added),
@@ -95,6 +147,7 @@ def _upgrade_instance(root: ET.Element, instance: ET.Element) -> str:
     ]
     _shell_masses(root, tagged, rho, name)
     configs[schema.BODYMASS].set("value", schema.DEFAULT_BODYMASS)
+    _cancel_ballast_weights(root)
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="unicode") + "\n"
 
@@ -130,8 +183,13 @@ def upgrade_xml(text: str, instance: str = schema.INSTANCE_NAME) -> str:
         legacy = _legacy_instance(root)
         if legacy is not None:
             return _upgrade_instance(root, legacy)
+        if _weighed_ballasts(root):
+            _cancel_ballast_weights(root)
+            ET.indent(root, space="  ")
+            return ET.tostring(root, encoding="unicode") + "\n"
         raise UpgradeError(
-            'no older fluid declaration (<custom> hydro/density, or bodymass="shell+added") found'
+            'no older fluid declaration (<custom> hydro/density, bodymass="shell+added", or a '
+            'ballast without gravcomp="1") found'
         )
     if any(p.get("plugin") == schema.PLUGIN_NAME for p in root.iter("plugin")):
         raise UpgradeError(f"the file already declares the {schema.PLUGIN_NAME} plugin")

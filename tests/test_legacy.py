@@ -21,6 +21,7 @@ from helpers import trajectory
 import hydro_plugin
 import mjcf
 from hydro_plugin import upgrade
+from mjcf import upgrade as mjcf_upgrade
 
 DATA = Path(__file__).resolve().parent / "data"
 LEGACY = {
@@ -201,3 +202,24 @@ def test_installed_is_deprecated_like_install() -> None:
     with pytest.warns(DeprecationWarning, match="no longer needed"):
         with hydro_plugin.installed(model):
             pass
+
+
+def test_a_file_whose_ballasts_lack_gravcomp_is_refused_and_converted() -> None:
+    """A ballast is fluid inertia, which has no weight: MuJoCo would weigh it, so the plugin
+    refuses one without gravcomp="1" (naming it and the converter), and the converter adds it;
+    under gravity the converted file then moves as the shipped one."""
+    shipped = mjcf.path("line").read_text()
+    old = shipped.replace(' gravcomp="1"', "")
+    assert old != shipped and "gravcomp" not in old
+    with pytest.raises(ValueError, match=r"'sphere1_added_mass'.*python -m hydro_plugin\.upgrade"):
+        mujoco.MjModel.from_xml_string(old)
+    assert mjcf_upgrade.is_legacy(old) and not mjcf_upgrade.is_legacy(shipped)
+    new = hydro_plugin.upgrade_xml(old)
+    assert new.count('gravcomp="1"') == 2
+    model, reference = mujoco.MjModel.from_xml_string(new), mjcf.load("line")
+    for m in (model, reference):
+        m.opt.gravity[:] = [-3.0, 0.0, 0.0]  # along the slides
+    np.testing.assert_array_equal(trajectory(model, NSTEP), trajectory(reference, NSTEP))
+    with pytest.warns(DeprecationWarning, match="upgrade"):
+        loaded = hydro_plugin.load_model(old)
+    assert loaded.body_gravcomp[loaded.body("sphere2_added_mass").id] == 1.0
