@@ -24,14 +24,18 @@ the sphere centre (no joint, no geom, zero rotational inertia) whose mass is the
 mass, written so that MuJoCo's own solve and its constraint solver see that inertia too (a light
 shell would otherwise leave MuJoCo's mass matrix nearly singular). The plugin subtracts the
 ballast's mass from the fluid inertia it adds, so the physics depends on rho and R alone, whatever
-the ballast holds::
+the ballast holds. The fluid's inertia has no weight (and the model no buoyancy), but MuJoCo
+weighs every body: a ballast carries ``gravcomp="1"``, whose gravity compensation (an upward
+force m g at its centre of mass) cancels its weight exactly; the plugin refuses a ballast
+without it::
 
     <body name="sphere1"> <plugin instance="fluid"/> <geom size="2"/> ...
-      <body name="sphere1_added_mass"> <plugin instance="fluid"/>
+      <body name="sphere1_added_mass" gravcomp="1"> <plugin instance="fluid"/>
         <inertial pos="0 0 0" mass="16.755..." diaginertia="0 0 0"/> </body>
 
 Files written before this convention say ``shell+added`` (body mass m_i + (2/3) pi rho R^3); the
-plugin refuses them with a message naming the converter (:mod:`mjcf.upgrade`). MuJoCo refuses
+plugin refuses them with a message naming the converter (:mod:`mjcf.upgrade`), which also adds
+``gravcomp="1"`` to ballasts written without it. MuJoCo refuses
 moving bodies without mass, so a massless shell (the paper's m_i = 0) is written as
 :data:`MIN_SHELL_MASS`.
 
