@@ -62,11 +62,19 @@ class FluidModel:
     spheres: tuple[FluidSphere, ...]
     tolerance: float = schema.DEFAULT_TOLERANCE
     walls: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    #: Degree L of the many-body solve (``exact``, three or more spheres, no wall), else 0:
+    #: fixed per model, chosen at qpos0 (:mod:`hydro_plugin.manybody_degree`).
+    degree: int = 0
+
+    @property
+    def manybody(self) -> bool:
+        """Whether the fluid is solved by the many-body kernel (kernel.manybody) at degree L."""
+        return self.degree > 0
 
     def exact_table(self) -> np.ndarray:
         """The packed table of the ``exact`` variant (its one pair: two spheres, or one sphere
-        and its image in a wall), or an empty array."""
-        if self.variant != "exact":
+        and its image in a wall), or an empty array (other variants, the many-body solve)."""
+        if self.variant != "exact" or self.manybody:
             return np.zeros(0)
         from hydro_plugin.kernel.exact import pack
 
@@ -223,16 +231,27 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
                 f"{label}: config 'tolerance' must be a number in [1e-14, 1e-3], got {text!r}"
             )
     walls = _read_walls(view, label, _config(view, instance, schema.WALLS, None))
-    bodies = len(spheres) * (1 + len(walls))
-    if variant == "exact" and bodies != 2:
+    if variant == "exact" and walls and len(spheres) != 1:
         raise DeclarationError(
-            f"{label}: variant 'exact' is implemented for two spheres (or one sphere and a "
-            f"wall); {len(spheres)} spheres and their images need the many-body solution "
-            f"(hydro_plugin.exact.added_mass computes it, but not per step), not pairwise sums"
+            f"{label}: variant 'exact' with a wall is implemented for one sphere (and its "
+            f"image); {len(spheres)} spheres and their images need the many-body solution of "
+            f"the doubled system, which is not wired with walls"
         )
+    if variant == "exact" and not walls and len(spheres) < 2:
+        raise DeclarationError(
+            f"{label}: variant 'exact' needs two or more spheres (or one sphere and a wall)"
+        )
+    degree = 0
+    if variant == "exact" and not walls and len(spheres) >= 3:
+        from hydro_plugin.manybody_degree import model_degree  # chosen at qpos0, see there
+
+        try:
+            degree = model_degree(view, spheres, tolerance, label)
+        except ValueError as exc:
+            raise DeclarationError(str(exc)) from None
     return FluidModel(
         instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance,
-        walls=walls,
+        walls=walls, degree=degree,
     )  # fmt: skip
 
 

@@ -15,10 +15,13 @@ from hydro_plugin import declaration
 from hydro_plugin.declaration import DeclarationError, FluidModel
 from hydro_plugin.kernel import (
     generalized,
+    manybody_scratch,
+    manybody_terms,
     pair_terms,
     plugin_share,
     wall_terms,
 )
+from hydro_plugin.kernel.manybody import SOLVE_TOL
 
 
 def fluid_of(model: mujoco.MjModel, fluid: FluidModel | None = None) -> FluidModel:
@@ -105,6 +108,8 @@ def fluid_terms(
         )  # fmt: skip
         if status >= 0:
             raise FloatingPointError("a fluid sphere's centre is on the wall plane")
+    elif fluid.manybody:  # variant exact, three or more spheres: the plugin's many-body solve
+        status = _manybody_terms(fluid, P, V, A, g)
     else:
         status = pair_terms(fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g, table)
     if status >= 0:
@@ -117,6 +122,27 @@ def fluid_terms(
     # the velocity-product force is that of the inertia the plugin adds, the ballast removed
     plugin_share(fluid.ballasts, True, centre_bias_acceleration(model, data, fluid), A, g)
     return J, V, A, g
+
+
+_SCRATCH: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _manybody_terms(fluid: FluidModel, P, V, A, g) -> int:
+    """kernel.manybody_terms at the fluid's degree L, as the plugin calls it, from a cold start
+    (a scratch kept per (n, L), its warm start cleared: the result does not depend on earlier
+    calls); raises FloatingPointError when the solve does not converge."""
+    n, L = len(fluid.spheres), fluid.degree
+    if (n, L) not in _SCRATCH:
+        _SCRATCH[(n, L)] = manybody_scratch(n, L)
+    scratch = _SCRATCH[(n, L)]
+    scratch[2] = scratch[3] = 0.0  # no solution kept: start from the isolated spheres
+    status = manybody_terms(fluid.rho, fluid.radii, P, V, L, A, g, scratch, SOLVE_TOL)
+    if status >= 0 and scratch[3] < 0:
+        raise FloatingPointError(
+            f"the many-body solve (variant 'exact', degree L = {L}) did not converge: spheres "
+            f"too close for that degree"
+        )
+    return status
 
 
 def generalized_terms(

@@ -75,11 +75,13 @@ def test_free_motion_conserves_energy_with_exact_coefficients() -> None:
     assert worst < 1e-10 * e0, worst / e0
 
 
-def test_exact_is_refused_for_three_spheres_and_a_bad_tolerance() -> None:
+def test_exact_takes_the_many_body_solve_for_three_spheres_and_refuses_a_bad_tolerance() -> None:
+    """Three spheres: no pair table, the many-body solve at a degree L chosen at qpos0
+    (tests/test_exact_manybody_plugin.py checks its physics)."""
     spec = builder.build_spec(builder.planar(variant="exact"))
     builder.add_fluid_sphere(spec, "sphere3", R=1.0, position=(0.0, 7.0), m=1.0)
-    with pytest.raises(ValueError, match="two spheres .or one sphere and a wall.; 3 spheres"):
-        spec.compile()
+    fluid = hydro_plugin.check(spec.compile())
+    assert fluid.degree > 1 and fluid.exact_table().size == 0
     spec = builder.build_spec(builder.planar(variant="exact"))
     spec.plugins[0].config = {**spec.plugins[0].config, "tolerance": "0.5"}
     with pytest.raises(ValueError, match="'tolerance' must be"):

@@ -53,10 +53,12 @@ from hydro_plugin.kernel import (
     deepest_overlap,
     generalized,
     lu_solve,
+    manybody_terms,
     pair_terms,
     plugin_share,
     wall_terms,
 )
+from hydro_plugin.kernel.manybody import SOLVE_TOL
 
 
 @njit(**x.JIT)
@@ -107,6 +109,30 @@ def _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
                 x.fail(d, buf, h, x.generic(h, x.G_WALL_OVERLAP if kind else x.G_WALL_COINCIDENT))
             return False
     return True
+
+
+@njit(**x.JIT)
+def _free_terms(buf, h, rho, radii, P, V, A, g, table):
+    """A and g without a wall: kernel.pair_terms, or kernel.manybody_terms at the instance's
+    degree L (variant exact, three or more spheres). The message row of a failure, or -1:
+    coincident centres name their pair; a many-body solve that did not converge names the
+    pair that overlaps too deep if one does, else says the spheres are too close for L."""
+    base = h[I.H_NQ] + h[I.H_NV] + h[I.H_NU]
+    if h[I.H_DEGREE] == 0:
+        status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table)
+        return base + status if status >= 0 else -1
+    scratch = x.whole(buf, h, x.S_MANYBODY)
+    scratch[3] = 0.0  # the kernel leaves the sweeps here, -1 when the solve failed
+    status = manybody_terms(rho, radii, P, V, h[I.H_DEGREE], A, g, scratch, SOLVE_TOL)
+    if status < 0:
+        return -1
+    if scratch[3] >= 0.0:
+        return base + status
+    overlap = deepest_overlap(radii, P)
+    if overlap >= 0:
+        n = h[I.H_N]
+        return base + n * (n - 1) // 2 + overlap
+    return x.generic(h, x.G_MANYBODY_NOT_CONVERGED)
 
 
 @njit(**x.JIT)
@@ -212,9 +238,9 @@ def _evaluate(m, d, buf, h):
         if not _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
             return
     else:
-        status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table)
-        if status >= 0:
-            x.fail(d, buf, h, nq + nv + nu + status)
+        row = _free_terms(buf, h, rho, radii, P, V, A, g, table)
+        if row >= 0:
+            x.fail(d, buf, h, row)
             return
         status = deepest_overlap(radii, P)
         if status >= 0:

@@ -28,7 +28,7 @@ import numpy as np
 
 from hydro_plugin import declaration
 from hydro_plugin.engine import capi, layout, pickling, trees
-from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
+from hydro_plugin.kernel import MAX_OVERLAP_FRACTION, scratch_size
 
 MAGIC = 0x43535046  # "CSPF"
 #: Models with at least this many dofs solve in sphere space (engine/sphere_space.py) while no
@@ -47,6 +47,8 @@ H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = 
 # H_CONSTJ: the centre Jacobian is constant (every sphere on a translation-only chain, so
 # J' q' = 0 too); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
 H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT, H_WALL = range(41, 47)
+# H_DEGREE: degree L of the many-body solve (variant exact, 3 or more spheres), 0 when unused
+H_DEGREE = 47
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
 H_DATA = 48  # offsets of layout.DATA_ARRAYS, then of layout.DATA_VALUES
@@ -63,10 +65,10 @@ SECTIONS = (
     "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
-    "svec", "krylov", "hess", "givens", "messages",
+    "svec", "krylov", "hess", "givens", "manybody", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
-assert H_CONTROL < H_SLIDEONLY and H_JREADY < H_DATA and H_NEFC < H_MODEL, "header overlap"
+assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
 assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_TREES
 S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
 
@@ -88,6 +90,7 @@ GENERIC = (
     "constraint_not_converged",
     "wall_coincident",
     "wall_overlap",
+    "manybody_not_converged",
 )
 G = {name: k for k, name in enumerate(GENERIC)}
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -134,7 +137,7 @@ def _entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel 
     return rows
 
 
-def _generic_messages(problem: str | None) -> list[str]:
+def _generic_messages(problem: str | None, degree: int = 0) -> list[str]:
     rows = {
         "nonfinite": "the fluid force became non-finite",
         "not_pd": "the inertia of bodies and fluid (M + A_q) is not positive definite",
@@ -166,6 +169,11 @@ def _generic_messages(problem: str | None) -> list[str]:
     rows["wall_overlap"] = (
         f"a fluid sphere passed into the wall by more than {MAX_OVERLAP_FRACTION / 2:g} of its "
         f"radius (a step too large for its speed?); the state is no longer physical"
+    )
+    rows["manybody_not_converged"] = (
+        f"the many-body multipole solve of variant 'exact' (degree L = {degree}, chosen at "
+        f"qpos0) did not converge: two spheres are too close for that degree (near or in "
+        f"contact); a tighter tolerance at a closer qpos0 raises L"
     )
     rows["constraint_not_converged"] = (
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
@@ -214,7 +222,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         plan = trees.plan(view, list(fluid.bodies))
     blocks = plan.sizes if plan is not None else dict.fromkeys(trees.BLOCK_SECTIONS, 0)
     spaced = plan is not None
-    messages = [encode(row) for row in entity + _generic_messages(problem)]
+    degree = fluid.degree if fluid is not None and problem is None else 0
+    messages = [encode(row) for row in entity + _generic_messages(problem, degree)]
     sizes = {
         "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n,
         "g": 3 * n, "A": 9 * n * n, "J": 3 * n * nv, "Jdot": 3 * nv, "c": 3 * n, "A_q": nv * nv,
@@ -231,6 +240,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "tinfo": plan.table.size if spaced else 0, **blocks, "damp": nv,
         "svec": 18 * n * spaced, "krylov": (KRYLOV + 1) * 3 * n * spaced,
         "hess": (KRYLOV + 1) * KRYLOV * spaced, "givens": (3 * KRYLOV + 1) * spaced,
+        "manybody": int(scratch_size(n, degree)) if degree else 0,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -259,6 +269,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_TREES] = int(spaced)
     ints[H_TREES_IMPLICIT] = int(spaced and plan.implicit)
     ints[H_WALL] = walled
+    ints[H_DEGREE] = degree
     ints[H_CONSTJ] = int(
         fluid is not None
         and all(
