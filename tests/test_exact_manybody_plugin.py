@@ -108,6 +108,7 @@ def test_generalized_inertia_is_the_multipole_solution(centres) -> None:
         planar = np.array([3 * s + k for s in range(3) for k in range(2)])  # x, y of each
         reference = solution.A[np.ix_(planar, planar)]
         error = np.abs(fluid_block - reference).max() / np.abs(reference).max()
+        print(f"L = {fluid.degree}, shift {shift}: error of A {error:.1e}")
         assert error < 1e-6, (shift, error)
 
 
@@ -128,6 +129,7 @@ def test_released_compliant_run_conserves_energy() -> None:
                 worst = max(worst, abs(total_energy(m, d) - e0))
         assert np.abs(d.qvel).max() > 0.1  # it moved
         drifts[variant] = worst / e0
+    print("energy drift / E0:", drifts)
     assert drifts["exact"] < 1e-9, drifts
     assert drifts["exact"] < 10 * drifts["paper"] + 1e-12, drifts
 
@@ -162,6 +164,7 @@ def test_the_middle_sphere_screens_the_outer_coupling_in_mujocos_run() -> None:
     pair = exact.pair_excess(1.0, 1.0, 2 * SPACING, rho=RHO)
     assert pairwise == pytest.approx(pair.C_x / (RHO * volume), rel=1e-5)
     screening = 1.0 - many / pairwise
+    print(f"outer coupling {many:.6f} rho V, pairwise {pairwise:.6f}: screened {screening:.1%}")
     assert 0.25 < screening < 0.35, (many, pairwise)
 
 
