@@ -181,3 +181,43 @@ def test_exact_with_a_wall_and_two_spheres_is_refused() -> None:
     )
     with pytest.raises(ValueError, match="with a wall is implemented for one sphere"):
         mujoco.MjModel.from_xml_string(xml)
+
+
+def test_too_close_for_the_degree_fails_with_a_message() -> None:
+    """L is fixed at qpos0 (tolerance 1e-4: L = 6 at 2.5 R); pushed into contact (d = 1.8 R,
+    within the allowed overlap), the solve at that degree stops converging and the step says
+    so, rather than returning an unconverged inertia."""
+    m = model(LINE, 1e-4)
+    d = mujoco.MjData(m)
+    d.qpos[0] = 0.7
+    with pytest.raises(mujoco.FatalError, match="did not converge: two spheres are too close"):
+        mujoco.mj_forward(m, d)
+
+
+def test_the_degree_is_chosen_at_the_kinematics_of_qpos0() -> None:
+    """qpos0_centres (read from the body tree, no mjData) is where mj_kinematics puts the
+    sphere centres at qpos0, for hinge, ball, free and nested bodies with rotated frames."""
+    from hydro_plugin.declaration import ModelView
+    from hydro_plugin.manybody_degree import qpos0_centres
+
+    xml = model_xml(LINE, 1e-6).replace(
+        "<worldbody>",
+        """<worldbody>
+        <body name="arm" pos="1 -9 0.5" euler="10 20 30">
+          <joint type="hinge" axis="0 0 1" ref="0.3"/>
+          <geom type="capsule" size="0.1 1" mass="1"/>
+          <body name="h" pos="0.5 3 0" euler="0 40 0"><joint type="ball"/><plugin instance="fluid"/>
+            <geom type="sphere" size="0.7" pos="1 0.2 0" mass="1" contype="0" conaffinity="0"/>
+          </body>
+        </body>
+        <body name="f" pos="-3 5 1" quat="0.9 0.1 0.3 0.2"><freejoint/><plugin instance="fluid"/>
+          <geom type="sphere" size="0.5" pos="0.3 0 0.1" mass="1" contype="0" conaffinity="0"/>
+        </body>""",
+    )
+    m = mujoco.MjModel.from_xml_string(xml)
+    fluid = hydro_plugin.check(m)
+    assert len(fluid.spheres) == 5 and fluid.degree > 1
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    centres = qpos0_centres(ModelView(m._address), list(fluid.geoms))
+    np.testing.assert_allclose(centres, d.geom_xpos[fluid.geoms], atol=1e-12)
