@@ -181,7 +181,7 @@ def test_three_spheres_the_middle_sphere_screens_the_outer_pair(tmp_path) -> Non
     assert abs(many["outer coupling along"]) < 0.8 * abs(pair["outer coupling along"])
     ratios = np.array(result.data["outer_coupling_ratio_minus_1"]["along"])
     assert np.all(ratios < 0) and np.all(np.diff(np.abs(ratios)) < 0)  # fades with spacing
-    assert any("two spheres" in note for note in result.notes)
+    assert any("runs with the many-body solve" in note for note in result.notes)
 
 
 @pytest.mark.slow

@@ -14,8 +14,9 @@ the other sign) ``1 + 4 R^3 / s^3 + O(s^-5)``. The three-body term is ``O(s^-6)`
 terms, the order of the self terms the paper keeps. The metrics check the solver against these
 leading terms far apart (s = 20 R).
 
-No MuJoCo run: the plugin's ``exact`` variant is two-sphere only and refuses three spheres (the
-scenario builds such a model and reports the plugin's message).
+The plugin's ``exact`` variant runs three or more spheres with the many-body solve
+(kernel.manybody, degree L chosen at qpos0); the scenario builds such a model and reports the
+degree, and tests/test_exact_manybody_plugin.py measures this screening in MuJoCo's dynamics.
 """
 
 from __future__ import annotations
@@ -86,7 +87,8 @@ def screening(s: float) -> tuple[float, float]:
 
 
 def plugin_refusal() -> str:
-    """What MuJoCo's fluid plugin says to three spheres with variant 'exact' (or that it ran)."""
+    """What MuJoCo's fluid plugin does with three spheres and variant 'exact': the degree of its
+    many-body solve, or its refusal."""
     spheres = tuple(
         SphereConfig(R=1.0, m=1.0, position=(SPACING * i, 0.0), mass=InternalMassConfig(1.0))
         for i in range(3)
@@ -95,10 +97,15 @@ def plugin_refusal() -> str:
     try:
         with warnings.catch_warnings():  # the plugin also warns; its error is the finding
             warnings.simplefilter("ignore", RuntimeWarning)
-            builder.build_model(config)
+            model = builder.build_model(config)
     except Exception as exc:  # the plugin's refusal, whatever its type, is the finding
         return f"{type(exc).__name__}: {exc}"
-    return "the model compiled (the plugin accepted three spheres with 'exact')"
+    from hydro_plugin import check
+
+    return (
+        f"the model compiles and runs with the many-body solve at degree L = "
+        f"{check(model).degree} (the config's tolerance, chosen at qpos0)"
+    )
 
 
 def three_spheres_scenario(
@@ -143,8 +150,9 @@ def three_spheres_scenario(
         "reflection terms -8 R^3/s^3 and +4 R^3/s^3 give "
         f"{-800 / SPACING**3:.0f} % and {400 / SPACING**3:+.0f} % here (higher reflections are "
         "not small at this spacing).",
-        "No MuJoCo run: the plugin's 'exact' variant is two-sphere only; building three spheres "
-        f"with it gives: {plugin_refusal()}",
+        "MuJoCo's plugin with variant 'exact' and three spheres: "
+        f"{plugin_refusal()}; tests/test_exact_manybody_plugin.py measures the screening in its "
+        "dynamics.",
     ]
     metrics = {
         f"reflection_{key}": Metric(
