@@ -14,9 +14,10 @@ make T jump whenever L changes.
 What it means when spheres come closer than at qpos0: the tolerance is no longer guaranteed.
 The error of A decays like lam^(2L), lam = max_i xi_i/R_i with xi_i the distance from centre i
 of the pair's limit point (docs/exact.md), and lam grows to 1 at contact, where the squeeze
-motions converge only like L^-2: no affordable L meets 1e-6 there (equal spheres at a gap of
-R/10 already need L of order 40, at 2 L^4 N^2 words of scratch and seconds per step). Choosing
-L at contact distance is therefore not an option; a model that must meet the tolerance at its
+motions converge only like L^-2: no affordable L meets 1e-6 there. For 1e-6, three equal
+spheres on a line need L = 9 at spacing 2.5 R, 11 at 2.3 R and 16 at 2.1 R (degree_for_tolerance;
+the cost per step grows like L^4). Choosing L at contact distance is therefore not an option;
+a model that must meet the tolerance at its
 closest approach should be declared with qpos0 at that approach (or a tighter tolerance). When
 the solve itself stops converging (spheres too deep into contact for L) the plugin fails with a
 message saying so.
