@@ -19,18 +19,6 @@ from hydro_plugin.kernel.jit import kernel
 
 
 @kernel
-def generalized_force(J, g, G_q):
-    """G_q = J^T g (nv,) alone, skipping the zero entries of J."""
-    m3, nv = J.shape
-    for a in range(nv):
-        acc = 0.0
-        for r in range(m3):
-            if J[r, a] != 0.0:
-                acc += J[r, a] * g[r]
-        G_q[a] = acc
-
-
-@kernel
 def generalized(J, A, g, A_q, G_q):
     """A_q = J^T A J (nv, nv) and G_q = J^T g (nv,), skipping the zero entries of J (a dof
     moves a few centre coordinates at most)."""
