@@ -67,14 +67,24 @@ def _check_cache(*modules) -> None:
     """Refuse compiled code that numba loaded from an on-disk cache made from an older layout.
 
     numba keys its cache on each function's own source file, so constants frozen from another
-    module (the buffer layout in instance.py) can be stale after that module changed. The
-    stale cache is cleared, and the error asks for a restart, which then recompiles."""
+    module (the buffer layout in instance.py, the tree table of trees.py) can be stale after
+    that module changed, in the cfuncs and in every compiled function they call. The cache of
+    every compiled function of the engine and the kernel is cleared (a callee loaded from a
+    stale cache would read the buffer with the old layout), and the error asks for a restart,
+    which then recompiles."""
+    import sys
+
     from hydro_plugin.engine import access
 
     stale = [m.__name__ for m in modules if m.compiled_layout_key() != access.LAYOUT_KEY]
     if not stale:
         return
-    for module in modules:
+    linked = [
+        module
+        for name, module in list(sys.modules.items())
+        if name.startswith(("hydro_plugin.engine.", "hydro_plugin.kernel."))
+    ]
+    for module in linked:
         for value in vars(module).values():
             cache = getattr(value, "_cache", None)
             if cache is not None and hasattr(cache, "flush"):
