@@ -23,11 +23,12 @@ import numpy as np
 
 #: Words per fluid tree in the tree table: first dof, dof count, first entry of the tree's
 #: spheres in the sphere list, their count, first joint, joint count, and the offsets of its
-#: blocks in the W, pivot, X (W^-1 J^T), S, preconditioner and preconditioner-pivot sections.
-TREE_WORDS = 12
+#: blocks in the W, pivot, X (W^-1 J^T), S and preconditioner-pivot sections (the
+#: preconditioner's blocks have S's shapes and lie at the S offsets of their own section).
+TREE_WORDS = 11
 #: The float64 sections of the per-tree blocks (sizes in TreePlan.sizes).
 BLOCK_SECTIONS = ("wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv")
-(T_DOF, T_NDOF, T_SPH, T_NSPH, T_JNT, T_NJNT, T_W, T_WPIV, T_X, T_S, T_P, T_PPIV) = range(12)
+(T_DOF, T_NDOF, T_SPH, T_NSPH, T_JNT, T_NJNT, T_W, T_WPIV, T_X, T_S, T_PPIV) = range(11)
 
 
 @dataclass
@@ -96,15 +97,14 @@ def plan(view, bodies: list[int]) -> TreePlan | None:
         joints = np.flatnonzero((jnt_dofadr >= a0) & (jnt_dofadr < a0 + k))
         m3 = 3 * len(members)
         table += [a0, k, len(spheres), len(members), int(joints[0]), len(joints)]
-        table += [sizes["wblk"], sizes["wpiv"], sizes["xblk"], sizes["sblk"], sizes["pblk"],
-                  sizes["ppiv"]]  # fmt: skip
+        table += [sizes["wblk"], sizes["wpiv"], sizes["xblk"], sizes["sblk"], sizes["ppiv"]]
         sizes["wblk"] += k * k
         sizes["wpiv"] += k
         sizes["xblk"] += k * m3
         sizes["sblk"] += m3 * m3
-        sizes["pblk"] += m3 * m3
         sizes["ppiv"] += m3
         spheres += members
+    sizes["pblk"] = sizes["sblk"]
     implicit = m.nD == 0 or _within_trees(view, "D", dof_tree)
     return TreePlan(
         implicit=implicit,
