@@ -94,7 +94,7 @@ def _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
     status = wall_terms(
         rho, h[I.H_VARIANT], radii, P, V, A, g, table, x.section(buf, h, x.S_WALL, 6), radii2,
         P2, x.section(buf, h, x.S_V2, 6 * n),
-        x.section(buf, h, x.S_A2, 36 * n * n).reshape((6 * n, 6 * n)),
+        x.block(buf, h, x.S_A2, 0, 6 * n, 6 * n),
         x.section(buf, h, x.S_G2, 6 * n),
     )  # fmt: skip
     npair = n * (n - 1) // 2
@@ -158,7 +158,7 @@ def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
             acc += J[r, a] * qvel[a]
         V[r] = acc
     if h[I.H_CONSTJ] == 0:  # a rotating chain: the centres' velocity-product acceleration
-        Jdot = x.section(buf, h, x.S_JDOT, 3 * nv).reshape((3, nv))
+        Jdot = x.block(buf, h, x.S_JDOT, 0, 3, nv)
         for s in range(n):
             capi.call_jac(
                 h[x.F_JACDOT], m, d, capi.voidptr(Jdot.ctypes.data), capi.voidptr(0),
@@ -200,10 +200,10 @@ def _evaluate(m, d, buf, h):
     P = x.section(buf, h, x.S_P, 3 * n)
     V = x.section(buf, h, x.S_V, 3 * n)
     g = x.section(buf, h, x.S_G, 3 * n)
-    A = x.section(buf, h, x.S_A, 9 * n * n).reshape((3 * n, 3 * n))
-    J = x.section(buf, h, x.S_J, 3 * n * nv).reshape((3 * n, nv))
-    A_q = x.section(buf, h, x.S_A_Q, nv * nv).reshape((nv, nv))
-    M = x.section(buf, h, x.S_M, nv * nv).reshape((nv, nv))
+    A = x.block(buf, h, x.S_A, 0, 3 * n, 3 * n)
+    J = x.block(buf, h, x.S_J, 0, 3 * n, nv)
+    A_q = x.block(buf, h, x.S_A_Q, 0, nv, nv)
+    M = x.block(buf, h, x.S_M, 0, nv, nv)
     G_q = x.section(buf, h, x.S_G_Q, nv)
     bias = x.section(buf, h, x.S_BIAS, nv)
     f = x.section(buf, h, x.S_F, nv)
@@ -310,7 +310,7 @@ def _evaluate(m, d, buf, h):
             x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
             return
     else:
-        W = x.section(buf, h, x.S_W, nv * nv).reshape((nv, nv))
+        W = x.block(buf, h, x.S_W, 0, nv, nv)
         symmetric = integrator_matrix(m, d, buf, h, W, integrator)
         status = constrained_solve(m, d, buf, h, W, symmetric, A_q, f, G_q, tau)
         if status >= 0:
@@ -367,7 +367,7 @@ def _step_start(m, d, buf, h):
     with Euler), then q+ = q (+) h q'+."""
     da = capi.address_of(d)
     nq, nv = h[I.H_NQ], h[I.H_NV]
-    M = x.section(buf, h, x.S_M, nv * nv).reshape((nv, nv))
+    M = x.block(buf, h, x.S_M, 0, nv, nv)
     qacc = x.section(buf, h, x.S_QACC, nv)
     integrator = x.i32(capi.address_of(m) + h[x.M_INTEGRATOR])
     symmetric = integrator_matrix(m, d, buf, h, M, x.EULER if integrator == x.RK4 else integrator)

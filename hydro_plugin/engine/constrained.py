@@ -125,15 +125,15 @@ def constrained_solve(m, d, buf, h, W, symmetric, A_q, f, G_q, tau):
     floss = x.f64s(x.i64(da + h[x.D_EFC_FLOSS]), nefc)
     aref = x.f64s(x.i64(da + h[x.D_EFC_AREF]), nefc)
 
-    Mp = x.section(buf, h, x.S_MP, nv * nv).reshape((nv, nv))
-    H = x.section(buf, h, x.S_H, nv * nv).reshape((nv, nv))
+    Mp = x.block(buf, h, x.S_MP, 0, nv, nv)
+    H = x.block(buf, h, x.S_H, 0, nv, nv)
     a = x.section(buf, h, x.S_ACC, nv)
     grad = x.section(buf, h, x.S_GRAD, nv)
     delta = x.section(buf, h, x.S_DELTA, nv)
     rhs = x.section(buf, h, x.S_RHS, nv)
     work = x.section(buf, h, x.S_WORK, nv)
     none = x.section(buf, h, x.S_WORK, 0)
-    flat = none.reshape((0, 0))
+    flat = x.block(buf, h, x.S_WORK, 0, 0, 0)
 
     capi.call_full_m(h[x.F_FULLM], m, d, capi.voidptr(Mp.ctypes.data))
     for r in range(nv):
@@ -244,12 +244,12 @@ def _fluid_force(m, d, buf, h, W, symmetric, A_q, f, Mp, a, tau, sparse, J, rown
                  colind, nefc, ne, nf, D, R, floss, aref):  # fmt: skip
     """tau = W q* - f - J^T force(J a_t - aref) with q* = (M' + K)^-1 M' a', a_t = M^-1 W q*."""
     nv = h[I.H_NV]
-    H = x.section(buf, h, x.S_H, nv * nv).reshape((nv, nv))
+    H = x.block(buf, h, x.S_H, 0, nv, nv)
     q = x.section(buf, h, x.S_QACC, nv)
     y = x.section(buf, h, x.S_RHS, nv)
     piv = x.section(buf, h, x.S_PIV, nv)
     a_t = x.section(buf, h, x.S_GRAD, nv)
-    none = x.section(buf, h, x.S_WORK, 0).reshape((0, 0))
+    none = x.block(buf, h, x.S_WORK, 0, 0, 0)
     if x.i32(capi.address_of(m) + h[x.M_INTEGRATOR]) == x.RK4:
         q[:] = a  # K = 0
     else:
