@@ -30,7 +30,6 @@ import cProfile
 import io
 import math
 import os
-import platform
 import pstats
 import statistics
 import time
@@ -38,21 +37,12 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from report import publish  # scripts/ is on sys.path when a script runs
+from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
 from hydro_plugin import envs
 from hydro_plugin.envs import base
 
 KINDS = ("bare", "fluid")
-
-
-def machine_line() -> str:
-    return (
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"{platform.system()} {platform.release()}; Python {platform.python_version()}, "
-        f"mujoco {mujoco.__version__}; load average at start "
-        + " ".join(f"{v:.2f}" for v in os.getloadavg())
-    )
 
 
 def environments(task: str) -> dict[str, base.HydroEnvironment]:
@@ -185,7 +175,7 @@ def main() -> None:
     rows = [
         "# dm_control throughput with and without the fluid (scripts/bench_envs.py)",
         "",
-        machine_line(),
+        machine_line(load=True),
         "",
         f"env.step per second: medians of {args.repeats} interleaved blocks of {args.steps} "
         "control steps each (resets included); fluid/bare from the medians, [range of the "

@@ -14,8 +14,6 @@ gives L, the microseconds per ``mj_step`` (median of interleaved repeats) and th
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -23,7 +21,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from bench_manybody import configuration  # scripts/ is on sys.path when a script runs
-from report import publish
+from report import machine_line, publish
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 
@@ -76,8 +74,7 @@ def main() -> None:
     lines = [
         "# `exact` with N >= 3 spheres: microseconds per mj_step (scripts/bench_exact_step.py)",
         "",
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"{platform.system()} {platform.release()}. Unit spheres, side 2.5 R, three slide "
+        f"{machine_line()}. Unit spheres, side 2.5 R, three slide "
         "joints each with springs, Euler h = 1e-3 (one fluid evaluation per step); median of "
         f"{args.repeats} interleaved repeats, each about {args.budget:g} s; `paper` is the same "
         "model with the paper's pairwise coefficients, measured in the same run.",

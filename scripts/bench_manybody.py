@@ -16,14 +16,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
 
 import numpy as np
-from report import publish  # scripts/ is on sys.path when a script runs
+from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
 from hydro_plugin.kernel import manybody
 
@@ -84,8 +82,7 @@ def main() -> None:
     lines = [
         "# Many-body kernel: cost and accuracy against the degree L (scripts/bench_manybody.py)",
         "",
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"{platform.system()} {platform.release()}. One call = A (3N x 3N) and g (3N) of "
+        f"{machine_line()}. One call = A (3N x 3N) and g (3N) of "
         "`kernel.manybody.manybody_terms`, warm (calls along a smooth path); error of A "
         f"relative to its largest entry, against L = {L_REF}.",
         "",

@@ -24,8 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -33,7 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from report import publish  # scripts/ is on sys.path when a script runs
+from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
 KB = 1024.0
 LABELS = {
@@ -124,16 +122,6 @@ def run_child(*args: str) -> dict[str, float]:
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(args)} failed:\n{done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
-
-
-def machine_line() -> str:
-    import mujoco
-
-    return (
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"{platform.system()} {platform.release()}; Python {platform.python_version()}, "
-        f"mujoco {mujoco.__version__}"
-    )
 
 
 def main() -> None:

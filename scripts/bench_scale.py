@@ -15,15 +15,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
-from report import publish  # scripts/ is on sys.path when a script runs
+from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 from mjcf import fluid
@@ -155,8 +153,7 @@ def main() -> None:
     parts = {n: profile(n, 20000 if n <= 8 else 300) for n in (8, 64) if n in args.counts}
     lines = [
         "# Sphere-count scaling of the fluid plugin (scripts/bench_scale.py)", "",
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"{platform.system()} {platform.release()}; mujoco {mujoco.__version__}", "",
+        machine_line(), "",
         "us per mj_step (median of interleaved repeats)", "",
         "| N | nv | integrator | bare | fluid | fluid/bare |", "|---|---|---|---|---|---|",
     ]  # fmt: skip

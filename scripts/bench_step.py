@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -30,7 +29,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from mujoco import batch, rollout
-from report import publish  # scripts/ is on sys.path when a script runs
+from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 import mjcf
@@ -194,12 +193,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument("--out", type=Path, default=Path("results/bench_step.md"))
     args = parser.parse_args()
-    machine = (
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"{platform.system()} {platform.release()}; Python {platform.python_version()}, "
-        f"mujoco {mujoco.__version__}"
-    )
-    rows = ["# Cost of the fluid plugin (scripts/bench_step.py)", "", machine, ""]
+    rows = ["# Cost of the fluid plugin (scripts/bench_step.py)", "", machine_line(), ""]
     rows += bench_steps(args.steps, args.repeats)
     rows += bench_rollout(nbatch=32, nstep=4000, repeats=max(5, args.repeats // 2))
     rows += bench_batch(nsim=64, nstep=500, repeats=max(3, args.repeats // 3))

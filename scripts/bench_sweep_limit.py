@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import platform
 import statistics
 import tempfile
 import time
@@ -40,7 +39,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from mujoco import batch, rollout
-from report import publish  # scripts/ is on sys.path when a script runs
+from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 from comparisons import sweeps
@@ -72,15 +71,6 @@ def cores_available() -> float:
     one = statistics.median(run(1) for _ in range(3))
     two = statistics.median(run(2) for _ in range(3))
     return 2.0 * one / two
-
-
-def machine_line() -> str:
-    return (
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"{platform.system()} {platform.release()}; Python {platform.python_version()}, "
-        f"mujoco {mujoco.__version__}; load average at start "
-        + " ".join(f"{v:.2f}" for v in os.getloadavg())
-    )
 
 
 class Rollouts:
@@ -325,7 +315,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/bench_sweep_limit.md"))
     args = parser.parse_args()
     numerics = sweeps.Numerics(T=args.T)
-    rows = ["# Sweeps at the limit (scripts/bench_sweep_limit.py)", "", machine_line(), ""]
+    rows = ["# Sweeps at the limit (scripts/bench_sweep_limit.py)", "", machine_line(load=True), ""]
     before = cores_available()
     rows += local(numerics, args.threads, args.repeats)
     print("\n".join(rows), flush=True)
