@@ -24,30 +24,9 @@ from bench_manybody import configuration  # scripts/ is on sys.path when a scrip
 from report import machine_line, publish
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
+from mjcf.spring_spheres import spring_spheres_xml
 
 TOLERANCES = (1e-4, 1e-6, 1e-8)
-
-
-def model_xml(centres: np.ndarray, variant: str, tolerance: float) -> str:
-    """The benchmark model (see the module docstring)."""
-    bodies = []
-    for k, c in enumerate(centres):
-        joints = "".join(
-            f'<joint name="{a}{k}" type="slide" axis="{v}" stiffness="3"/>'
-            for a, v in (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1"))
-        )
-        bodies.append(
-            f'<body name="s{k}" pos="{c[0]} {c[1]} {c[2]}"><plugin instance="fluid"/>{joints}'
-            f'<geom type="sphere" size="1" mass="2" contype="0" conaffinity="0"/></body>'
-        )
-    return f"""<mujoco>
-  <option timestep="1e-3" integrator="Euler" gravity="0 0 0"/>
-  <extension><plugin plugin="coupled_spheres.fluid"><instance name="fluid">
-    <config key="density" value="1"/><config key="variant" value="{variant}"/>
-    <config key="tolerance" value="{tolerance}"/>
-  </instance></plugin></extension>
-  <worldbody>{"".join(bodies)}</worldbody>
-</mujoco>"""
 
 
 def fresh(model: mujoco.MjModel) -> mujoco.MjData:
@@ -84,9 +63,11 @@ def main() -> None:
     ]
     for n in args.counts:
         centres = configuration(n, 2.5)
-        models = {"paper": mujoco.MjModel.from_xml_string(model_xml(centres, "paper", 1e-6))}
-        for tol in TOLERANCES:
-            models[tol] = mujoco.MjModel.from_xml_string(model_xml(centres, "exact", tol))
+        declared = {"paper": ("paper", 1e-6), **{tol: ("exact", tol) for tol in TOLERANCES}}
+        models = {
+            key: mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, v, t, stiffness=3.0))
+            for key, (v, t) in declared.items()
+        }
         steps = {}
         for key, model in models.items():  # compile, tables, and a step count per budget
             data = fresh(model)

@@ -20,6 +20,7 @@ import pytest
 import hydro_plugin
 from hydro_plugin import exact
 from hydro_plugin.state import generalized_inertia, generalized_terms, total_energy
+from mjcf.spring_spheres import spring_spheres_xml
 
 RHO = 1.0
 SPACING = 2.5  # centre distance in radii (R = 1), the issue's three-sphere configurations
@@ -36,26 +37,12 @@ def model_xml(
     axes: str = "xy",
     integrator: str = "RK4",
 ) -> str:
-    """Unit spheres (shell mass 2) at `centres` on slide joints along `axes` with springs of
-    `stiffness`; the spheres in `fixed` are welded to the world (still in the fluid)."""
-    bodies = []
-    for k, (x, y) in enumerate(centres):
-        joints = "" if k in fixed else "".join(
-            f'<joint name="{a}{k}" type="slide" axis="{v}" stiffness="{stiffness}"/>'
-            for a, v in (("x", "1 0 0"), ("y", "0 1 0")) if a in axes
-        )  # fmt: skip
-        bodies.append(
-            f'<body name="s{k}" pos="{x} {y} 0"><plugin instance="fluid"/>{joints}'
-            f'<geom type="sphere" size="1" mass="2" contype="0" conaffinity="0"/></body>'
-        )
-    return f"""<mujoco>
-  <option timestep="2e-3" integrator="{integrator}" gravity="0 0 0"/>
-  <extension><plugin plugin="coupled_spheres.fluid"><instance name="fluid">
-    <config key="density" value="{RHO}"/><config key="variant" value="{variant}"/>
-    <config key="tolerance" value="{tolerance}"/>
-  </instance></plugin></extension>
-  <worldbody>{"".join(bodies)}</worldbody>
-</mujoco>"""
+    """Unit spheres (shell mass 2) at `centres` in the plane on slide joints along `axes` with
+    springs of `stiffness`; the spheres in `fixed` are welded to the world (still in the fluid)."""
+    return spring_spheres_xml(
+        centres, variant, tolerance, rho=RHO, axes=axes, stiffness=stiffness, fixed=fixed,
+        integrator=integrator, timestep=2e-3,
+    )  # fmt: skip
 
 
 def model(centres, tolerance: float, **kwargs) -> mujoco.MjModel:
