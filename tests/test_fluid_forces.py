@@ -43,7 +43,7 @@ MODELS = {
         builder.perpendicular(damping=0.4, variant="lamb", integrator=i)
     ),
     "three_spheres": three_spheres,
-    "swarm8": lambda i: swarm(8, i),  # solved in sphere space (RK4, Euler) and dense (implicit)
+    "swarm8": lambda i: swarm(8, i),  # solved in sphere space (tests/test_sphere_space.py)
 }
 
 

@@ -1,0 +1,51 @@
+"""The sphere-space solve over kinematic trees (engine/sphere_space.py) is the dense coupled
+solve in other arithmetic: for every integrator, the fluid force it returns equals the one the
+dense nv x nv solve returns for the same model and state (the dense path is the one checked
+against MuJoCo's own matrices in tests/test_fluid_forces.py and tests/test_constraints.py)."""
+
+from __future__ import annotations
+
+import ctypes
+
+import mujoco
+import numpy as np
+import pytest
+
+from hydro_plugin.engine import instance as I
+from mjcf.swarm import swarm_spec
+
+
+def header(data: mujoco.MjData) -> np.ndarray:
+    """The plugin instance buffer's header words of `data` (one fluid instance)."""
+    return np.ctypeslib.as_array((ctypes.c_int64 * I.H_SIZE).from_address(int(data.plugin_data[0])))
+
+
+@pytest.mark.parametrize(
+    ("integrator", "damping"),
+    [("EULER", 0.0), ("EULER", 0.7), ("RK4", 0.0), ("IMPLICITFAST", 0.7), ("IMPLICIT", 0.7)],
+)
+def test_sphere_space_force_is_the_dense_solve(integrator: str, damping: float) -> None:
+    """Joint damping makes Euler's W = M + h diag(B) differ from M, and enters D."""
+    spec = swarm_spec(8)  # 8 free spheres with servo-driven internal masses: nv = 56
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
+    model = spec.compile()
+    model.dof_damping[:] = damping
+    data = mujoco.MjData(model)
+    h = header(data)
+    assert h[I.H_TREES] == 1 and h[I.H_TREES_IMPLICIT] == 1  # the swarm's trees are separate
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        mujoco.mj_resetData(model, data)
+        data.qpos[:] += rng.uniform(-0.4, 0.4, model.nq)  # quaternions renormalised by MuJoCo
+        data.qvel[:] = rng.normal(size=model.nv)
+        data.ctrl[:] = rng.normal(scale=0.3, size=model.nu)
+        data.qfrc_applied[:] = rng.normal(size=model.nv)
+        mujoco.mj_forward(model, data)
+        assert data.nefc == 0
+        spaced = data.qfrc_fluid.copy()
+        h[I.H_TREES] = 0  # the same evaluation through the dense solve
+        mujoco.mj_forward(model, data)
+        h[I.H_TREES] = 1
+        dense = data.qfrc_fluid.copy()
+        assert np.abs(dense).max() > 1e-3  # the fluid is doing something
+        np.testing.assert_allclose(spaced, dense, rtol=1e-10, atol=1e-11 * np.abs(dense).max())
