@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from hydro_plugin.engine import instance as I
+from mjcf import fluid
 from mjcf.swarm import swarm_spec
 
 
@@ -30,13 +31,35 @@ def test_sphere_space_force_is_the_dense_solve(integrator: str, damping: float) 
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
     model = spec.compile()
     model.dof_damping[:] = damping
+    assert_as_dense(model, 0.4)
+
+
+def test_trees_of_several_spheres_and_spheres_fixed_to_the_world() -> None:
+    """A tree holding two spheres (one on a hinge under a free sphere, off its body's origin: a
+    rotating chain, so J and J' q' are evaluated each time, and an S block coupling the two)
+    and a sphere welded to the world (in no tree) give the dense solve's force too."""
+    spec = swarm_spec(6)
+    arm = spec.body("sphere0").add_body(
+        name="arm", pos=[0.0, 0.0, 1.6], mass=0.5, inertia=[0.05] * 3
+    )
+    arm.add_joint(name="swing", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0], damping=0.3)
+    arm.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.5, 0, 0], pos=[1.0, 0, 0], condim=1)
+    fluid.tag_fluid_sphere(arm)
+    rock = spec.worldbody.add_body(name="rock", pos=[-3.0, 0.0, 0.0])
+    rock.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.8, 0, 0], condim=1)
+    fluid.tag_fluid_sphere(rock)
+    assert_as_dense(spec.compile(), 0.1)
+
+
+def assert_as_dense(model: mujoco.MjModel, spread: float) -> None:
+    """qfrc_fluid of the sphere-space solve and of the dense one, at random separated states."""
     data = mujoco.MjData(model)
     h = header(data)
-    assert h[I.H_TREES] == 1 and h[I.H_TREES_IMPLICIT] == 1  # the swarm's trees are separate
+    assert h[I.H_TREES] == 1 and h[I.H_TREES_IMPLICIT] == 1  # no tendon couples two trees
     rng = np.random.default_rng(3)
     for _ in range(3):
         mujoco.mj_resetData(model, data)
-        data.qpos[:] += rng.uniform(-0.4, 0.4, model.nq)  # quaternions renormalised by MuJoCo
+        data.qpos[:] += rng.uniform(-spread, spread, model.nq)  # MuJoCo renormalises quaternions
         data.qvel[:] = rng.normal(size=model.nv)
         data.ctrl[:] = rng.normal(scale=0.3, size=model.nu)
         data.qfrc_applied[:] = rng.normal(size=model.nv)
