@@ -52,15 +52,31 @@ def _ints(buf, h, name_index, n):
 
 
 @njit(**x.JIT)
+def _chains(buf, h):
+    """The chain table (n + 1 offsets, then the dofs), the dofs alone, and the J values along
+    the chains (three rows of the chain's length per sphere) of the instance."""
+    n = h[I.H_N]
+    chain = _ints(buf, h, x.S_CHAIN, n + 1)
+    chain = _ints(buf, h, x.S_CHAIN, n + 1 + chain[n])
+    return chain, chain[n + 1 :], x.whole(buf, h, x.S_JVAL)
+
+
+@njit(**x.JIT)
+def _trees(buf, h):
+    """The tree table (the count, then TREE_WORDS per tree), the count, and the sphere list."""
+    nt = _ints(buf, h, x.S_TINFO, 1)[0]
+    table = _ints(buf, h, x.S_TINFO, 1 + T.TREE_WORDS * nt + h[I.H_N])
+    return table, nt, table[1 + T.TREE_WORDS * nt :]
+
+
+@njit(**x.JIT)
 def sparse_jacobian(m, d, buf, h, rotating):
     """The nonzeros of the centre Jacobian J along each sphere's chain (jval: three rows of the
     chain's length per sphere), V = J q' and, on rotating chains, c = J' q'. A constant J
     (H_CONSTJ) is computed once per mjData."""
     da = capi.address_of(d)
     n, nv = h[I.H_N], h[I.H_NV]
-    chain = _ints(buf, h, x.S_CHAIN, n + 1)
-    dofs = _ints(buf, h, x.S_CHAIN, n + 1 + chain[n])[n + 1 :]
-    jval = x.section(buf, h, x.S_JVAL, 3 * chain[n])
+    chain, dofs, jval = _chains(buf, h)
     rows = x.block(buf, h, x.S_JDOT, 0, 3, nv)
     geoms = _ints(buf, h, x.S_GEOMS, n)
     bodies = _ints(buf, h, x.S_BODIES, n)
@@ -103,9 +119,7 @@ def sparse_jacobian(m, d, buf, h, rotating):
 def sparse_transpose_product(buf, h, w, scale, out):
     """out (nv,) += scale J^T w (w: 3n centre forces)."""
     n = h[I.H_N]
-    chain = _ints(buf, h, x.S_CHAIN, n + 1)
-    dofs = _ints(buf, h, x.S_CHAIN, n + 1 + chain[n])[n + 1 :]
-    jval = x.section(buf, h, x.S_JVAL, 3 * chain[n])
+    chain, dofs, jval = _chains(buf, h)
     for s in range(n):
         start, length = chain[s], chain[s + 1] - chain[s]
         for k in range(3):
@@ -127,24 +141,12 @@ def _vec(buf, h, slot):
 
 
 @njit(**x.JIT)
-def _tables(buf, h):
-    """The chain table (offsets, then dofs), the J values and the tree table (count, records,
-    sphere list) of the instance."""
-    n = h[I.H_N]
-    chain = _ints(buf, h, x.S_CHAIN, n + 1)
-    chain = _ints(buf, h, x.S_CHAIN, n + 1 + chain[n])
-    nt = _ints(buf, h, x.S_TINFO, 1)[0]
-    table = _ints(buf, h, x.S_TINFO, 1 + T.TREE_WORDS * nt + n)
-    return chain, x.whole(buf, h, x.S_JVAL), table, nt
-
-
-@njit(**x.JIT)
 def _tree_blocks(m, d, buf, h, integrator, r, u):
     """Per fluid tree: W's block factorized, u = J W^-1 r on its spheres and
     S = J W^-1 J^T (the rows of X = W^-1 J^T first)."""
-    n, nv = h[I.H_N], h[I.H_NV]
-    chain, jval, table, nt = _tables(buf, h)
-    spheres = table[1 + T.TREE_WORDS * nt :]
+    nv = h[I.H_NV]
+    chain, dofs, jval = _chains(buf, h)
+    table, nt, spheres = _trees(buf, h)
     sblk = x.whole(buf, h, x.S_SBLK)
     damped = False
     if integrator == x.EULER:
@@ -180,8 +182,8 @@ def _tree_blocks(m, d, buf, h, integrator, r, u):
                 acc = 0.0
                 for e in range(length):
                     value = jval[3 * start + kk * length + e]
-                    col[chain[n + 1 + start + e] - a0] = value
-                    acc += value * xt[chain[n + 1 + start + e] - a0]
+                    col[dofs[start + e] - a0] = value
+                    acc += value * xt[dofs[start + e] - a0]
                 u[3 * s + kk] = acc
                 if symmetric:
                     cholesky_backsolve(W, col)
@@ -196,7 +198,7 @@ def _tree_blocks(m, d, buf, h, integrator, r, u):
                 for c in range(m3):
                     acc = 0.0
                     for e in range(length):
-                        dof = chain[n + 1 + start + e] - a0
+                        dof = dofs[start + e] - a0
                         acc += jval[3 * start + kk * length + e] * X[c, dof]
                     sblk[row + c] = acc
     return True
@@ -207,10 +209,7 @@ def _tree_apply(buf, h, blocks, p, out, identity):
     """out <- Bd p with Bd block diagonal over the fluid trees, its blocks in `blocks` (the S or
     the preconditioner section; both at the S offsets), zero or (identity) the identity on
     spheres fixed to the world."""
-    n = h[I.H_N]
-    nt = _ints(buf, h, x.S_TINFO, 1)[0]
-    table = _ints(buf, h, x.S_TINFO, 1 + T.TREE_WORDS * nt + n)
-    spheres = table[1 + T.TREE_WORDS * nt :]
+    table, nt, spheres = _trees(buf, h)
     if identity:
         out[:] = p
     else:
@@ -239,10 +238,7 @@ def _tree_apply(buf, h, blocks, p, out, identity):
 def _preconditioner(buf, h, A):
     """Each tree's block of (I + A S)^-1, (I + A_tt S_t)^-1 with A_tt A between the tree's
     spheres, explicitly (LU in the B section's scratch)."""
-    n = h[I.H_N]
-    nt = _ints(buf, h, x.S_TINFO, 1)[0]
-    table = _ints(buf, h, x.S_TINFO, 1 + T.TREE_WORDS * nt + n)
-    spheres = table[1 + T.TREE_WORDS * nt :]
+    table, nt, spheres = _trees(buf, h)
     sblk = x.whole(buf, h, x.S_SBLK)
     pblk = x.whole(buf, h, x.S_PBLK)
     e = _vec(buf, h, V_R)
