@@ -156,8 +156,10 @@ def test_entry_point_is_declared_for_mujoco() -> None:
     assert ours, f"no mujoco.plugins entry point for the fluid among {list(points)}"
 
 
+@pytest.mark.slow  # about 70 s: a fresh venv installs the wheel and its dependencies
 def test_installed_wheel_works_outside_the_source_tree(wheel: Path, tmp_path: Path) -> None:
-    """Fresh venv + the wheel with its dependencies; the models load from the installed copy."""
+    """Fresh venv + the wheel with its dependencies; the models load from the installed copy.
+    (The default suite still builds the wheel and checks what it ships.)"""
     env_dir = tmp_path / "venv"
     try:
         venv.EnvBuilder(with_pip=True, clear=True).create(env_dir)
