@@ -10,12 +10,13 @@ the plugin and its tags removed, the bodies' masses kept), measured side by side
 2. threaded ``mujoco.rollout`` on 1 and 2 threads: the speed-up (the plugin takes no GIL);
 3. ``mujoco.batch.Batch`` steps per second with 2 threads on line_compliant;
 4. a step with active constraints (a rigid rod between the spheres, issue 10) against the same
-   fluid model without the rod.
+   fluid model without the rod;
+5. the two-sphere ``exact`` variant against ``paper`` on the paper models (issue 11).
 
 Targets (issue 8): fluid/bare <= 1.3 on the paper models and <= 1.6 on three spheres; rollout
 speed-up on 2 threads >= 1.8; Batch throughput with the fluid >= 0.7 x bare. Issue 10: a
-constrained fluid step <= 3 x an unconstrained fluid step. The table is
-printed and written to --out (markdown) with the machine it ran on.
+constrained fluid step <= 3 x an unconstrained fluid step. Issue 11: exact <= 1.5 x paper.
+The table is printed and written to --out (markdown) with the machine it ran on.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import argparse
 import os
 import statistics
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -34,6 +36,7 @@ from report import machine_line, publish  # scripts/ is on sys.path when a scrip
 import hydro_plugin  # noqa: F401  (registers the plugin)
 import mjcf
 from mjcf import builder
+from mjcf.paper import PAPER_MODELS
 
 
 def three_spheres_spec() -> mujoco.MjSpec:
@@ -68,6 +71,22 @@ def us_per_step(model: mujoco.MjModel, data: mujoco.MjData, steps: int) -> float
     return 1e6 * (time.perf_counter() - t0) / steps
 
 
+def interleaved(
+    models: dict[str, mujoco.MjModel], steps: int, repeats: int
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Median and fastest us per mj_step of each model, its repeats interleaved with the
+    others' (so a change in the machine's load falls on all of them alike)."""
+    datas = {key: mujoco.MjData(model) for key, model in models.items()}
+    times: dict[str, list[float]] = {key: [] for key in models}
+    for _ in range(repeats):
+        for key, model in models.items():
+            times[key].append(us_per_step(model, datas[key], steps))
+    return (
+        {k: statistics.median(v) for k, v in times.items()},
+        {k: min(v) for k, v in times.items()},
+    )
+
+
 def bench_steps(steps: int, repeats: int) -> list[str]:
     rows = [
         f"us per mj_step ({repeats} interleaved repeats of {steps} steps; fluid/bare from the "
@@ -77,17 +96,34 @@ def bench_steps(steps: int, repeats: int) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     for name, (fluid, bare) in model_pairs().items():
-        times: dict[str, list[float]] = {"bare": [], "fluid": []}
-        datas = {"bare": mujoco.MjData(bare), "fluid": mujoco.MjData(fluid)}
-        models = {"bare": bare, "fluid": fluid}
-        for _ in range(repeats):
-            for key in ("bare", "fluid"):
-                times[key].append(us_per_step(models[key], datas[key], steps))
-        med = {k: statistics.median(v) for k, v in times.items()}
-        best = {k: min(v) for k, v in times.items()}
+        med, best = interleaved({"bare": bare, "fluid": fluid}, steps, repeats)
         rows.append(
             f"| {name} | {fluid.nv} | {med['bare']:.2f} | {med['fluid']:.2f} | "
             f"{med['fluid'] / med['bare']:.2f} | {best['fluid'] / best['bare']:.2f} |"
+        )
+    return rows
+
+
+def bench_exact(steps: int, repeats: int) -> list[str]:
+    """Issue 11: the two-sphere ``exact`` variant (its tabulated converged coefficients)
+    against ``paper`` on each paper model (target: exact <= 1.5 x paper)."""
+    rows = [
+        "",
+        f"two spheres, variant exact against paper: us per mj_step ({repeats} interleaved "
+        f"repeats of {steps} steps)",
+        "",
+        "| model | paper | exact | exact/paper | (fastest) |",
+        "|---|---|---|---|---|",
+    ]
+    for name, make in PAPER_MODELS.items():
+        models = {
+            variant: builder.build_spec(replace(make(), variant=variant)).compile()
+            for variant in ("paper", "exact")
+        }
+        med, best = interleaved(models, steps, repeats)
+        rows.append(
+            f"| {name} | {med['paper']:.2f} | {med['exact']:.2f} | "
+            f"{med['exact'] / med['paper']:.2f} | {best['exact'] / best['paper']:.2f} |"
         )
     return rows
 
@@ -172,14 +208,12 @@ def bench_constraints(steps: int, repeats: int) -> list[str]:
         spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
         free = spec.compile()
         builder.add_rod(spec, "x1", "x2")
-        models = {"free": free, "rod": spec.compile()}
-        datas = {k: mujoco.MjData(m) for k, m in models.items()}
-        times: dict[str, list[float]] = {"free": [], "rod": []}
-        for _ in range(repeats):
-            for key in times:
-                times[key].append(us_per_step(models[key], datas[key], steps))
-        assert datas["rod"].nefc > 0  # the rod acted in every step
-        med = {k: statistics.median(v) for k, v in times.items()}
+        rod = spec.compile()
+        med, _ = interleaved({"free": free, "rod": rod}, steps, repeats)
+        data = mujoco.MjData(rod)
+        start(rod, data)
+        mujoco.mj_step(rod, data)
+        assert data.nefc > 0  # the rod acts
         rows.append(
             f"| {integrator} | {med['free']:.2f} | {med['rod']:.2f} | "
             f"{med['rod'] / med['free']:.2f} |"
@@ -195,6 +229,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = ["# Cost of the fluid plugin (scripts/bench_step.py)", "", machine_line(), ""]
     rows += bench_steps(args.steps, args.repeats)
+    rows += bench_exact(args.steps, max(3, args.repeats // 2))
     rows += bench_rollout(nbatch=32, nstep=4000, repeats=max(5, args.repeats // 2))
     rows += bench_batch(nsim=64, nstep=500, repeats=max(3, args.repeats // 3))
     rows += bench_constraints(args.steps, max(3, args.repeats // 2))

@@ -19,16 +19,18 @@ singularity at contact. Beyond eps_hi, G is held (G - 1 = O(s^-2) there). Inside
 (d < R_i + R_j) the coefficients are held at their contact values and their derivatives are
 zero, as in :func:`hydro_plugin.kernel.coefficients.pair_blocks`.
 
-:func:`evaluate` uses only floats and arrays, so a numba kernel can compile it as it stands.
+:func:`evaluate` uses only floats and arrays (its helper is ``register_jitable``), so a numba kernel
+can compile it as it stands.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
+from numba.extending import register_jitable
 from scipy.interpolate import CubicSpline
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
@@ -67,10 +69,21 @@ class PairTable:
     eps_hi: float
     tol: float
 
+    @cached_property
+    def packed(self) -> np.ndarray:
+        """The table as one flat float64 array, what :func:`evaluate` reads: [x0, h, eps_lo,
+        eps_hi, n_int, lead (6), contact (6), near (6 x 6), coef (6 x n_int x 4)] (read-only)."""
+        n_int = self.coef.shape[1]
+        head = [self.x0, self.h, self.eps_lo, self.eps_hi, float(n_int)]
+        flat = np.concatenate(
+            [head, self.lead, self.contact, np.ravel(self.near), np.ravel(self.coef)]
+        ).astype(np.float64)
+        flat.setflags(write=False)
+        return flat
+
     def arrays(self) -> tuple:
-        """(lead, x0, h, coef, contact, near, eps_lo, eps_hi): what :func:`evaluate` takes."""
-        return (self.lead, self.x0, self.h, self.coef, self.contact, self.near,
-                self.eps_lo, self.eps_hi)  # fmt: skip
+        """(packed,): what :func:`evaluate` takes before (rho, R_i, R_j, d)."""
+        return (self.packed,)
 
 
 #: Number of terms of the near-contact form (see :func:`near_basis`).
@@ -142,63 +155,78 @@ def build_table(
                      eps_lo=eps_lo, eps_hi=math.exp(x[-1]), tol=tol)  # fmt: skip
 
 
-def evaluate(lead, x0, h, coef, contact, near, eps_lo, eps_hi, rho, R_i, R_j, d):
-    """The 12 numbers of :func:`hydro_plugin.kernel.coefficients.pair_blocks` from a table whose
-    a is R_i / (R_i + R_j): (phi_i, phi_j, phi_c, psi_i, psi_j, psi_c) of the blocks
-    S_i = phi_i I + psi_i e e^T, S_j, C (beyond the isolated added masses), then their
-    d-derivatives; held at contact (zero derivatives) when d <= R_i + R_j."""
+#: Offsets of the parts of :attr:`PairTable.packed`.
+_LEAD, _CONTACT, _NEAR, _COEF = 5, 11, 17, 53
+
+
+@register_jitable
+def _entry(T, k, p, powered, where):
+    """Entry k of the six in units of rho (R_i + R_j)^3 and its s-derivative, lead_k s^-p G_k,
+    from the packed table T. `where` locates s: (held, near_form, s, eps, le, r, idx, t,
+    beyond) from :func:`evaluate`; `powered` = s^-p (1 when held)."""
+    held, near_form, s, eps, le, r, idx, t, beyond = where
+    if held:
+        return T[_LEAD + k] * T[_CONTACT + k], 0.0
+    if near_form:
+        c = _NEAR + 6 * k
+        c0, c1, c2, c3, c4, c5 = T[c], T[c + 1], T[c + 2], T[c + 3], T[c + 4], T[c + 5]
+        G = T[_CONTACT + k] + eps * (c0 * le + c1 + c2 * r + eps * (c3 * le + c4 + c5 * r))
+        dG = (
+            c0 * (le + 1.0)
+            + c1
+            + 1.5 * c2 * r
+            + eps * (c3 * (2.0 * le + 1.0) + 2.0 * c4 + 2.5 * c5 * r)
+        )
+    else:
+        c = _COEF + 4 * (k * int(T[4]) + idx)
+        c0, c1, c2, c3 = T[c], T[c + 1], T[c + 2], T[c + 3]
+        G = c0 + t * (c1 + t * (c2 + t * c3))
+        dG = 0.0 if beyond else (c1 + t * (2.0 * c2 + t * 3.0 * c3)) / eps
+    base = T[_LEAD + k] * powered
+    return base * G, base * (dG - p / s * G)
+
+
+def evaluate(T, rho, R_i, R_j, d):
+    """The 12 numbers of :func:`hydro_plugin.kernel.coefficients.pair_blocks` from the packed
+    table T (:attr:`PairTable.packed`) whose a is R_i / (R_i + R_j): (phi_i, phi_j, phi_c,
+    psi_i, psi_j, psi_c) of the blocks S_i = phi_i I + psi_i e e^T, S_j, C (beyond the isolated
+    added masses), then their d-derivatives; held at contact (zero derivatives) when
+    d <= R_i + R_j. Allocates nothing: the plugin calls it for every pair at every evaluation."""
+    x0, h, eps_lo, n_int = T[0], T[1], T[2], int(T[4])
     D = R_i + R_j
     s = d / D
     held = s <= 1.0
     eps = 0.0 if held else s - 1.0
-    G = np.empty(6)
-    dG = np.empty(6)  # dG/ds
-    if held:
-        for k in range(6):
-            G[k] = contact[k]
-            dG[k] = 0.0
-    elif eps < eps_lo:
-        le = math.log(eps)
-        for k in range(6):
-            r = math.sqrt(eps)
-            c = near[k]
-            G[k] = contact[k] + eps * (
-                c[0] * le + c[1] + c[2] * r + eps * (c[3] * le + c[4] + c[5] * r)
-            )
-            dG[k] = (
-                c[0] * (le + 1.0)
-                + c[1]
-                + 1.5 * c[2] * r
-                + eps * (c[3] * (2.0 * le + 1.0) + 2.0 * c[4] + 2.5 * c[5] * r)
-            )
-    else:
-        x = math.log(eps)
-        n_int = coef.shape[1]
+    near_form = not held and eps < eps_lo
+    le = math.log(eps) if not held else 0.0
+    r = math.sqrt(eps)
+    idx, t, beyond = 0, 0.0, False
+    if not held and not near_form:
+        x = le
         idx = int((x - x0) / h)
         if idx >= n_int:
             idx = n_int - 1
             x = x0 + h * n_int  # held beyond eps_hi
             beyond = True
-        else:
-            beyond = False
         t = x - (x0 + h * idx)
-        for k in range(6):
-            c0, c1, c2, c3 = coef[k, idx, 0], coef[k, idx, 1], coef[k, idx, 2], coef[k, idx, 3]
-            G[k] = c0 + t * (c1 + t * (c2 + t * c3))
-            dG[k] = 0.0 if beyond else (c1 + t * (2.0 * c2 + t * 3.0 * c3)) / eps
-    sc = 1.0 if held else s
+    where = (held, near_form, s, eps, le, r, idx, t, beyond)
+    inv = 1.0 if held else 1.0 / s
+    inv3 = inv * inv * inv
+    inv6 = inv3 * inv3
+    a_i, da_i = _entry(T, 0, 6.0, inv6, where)
+    a_j, da_j = _entry(T, 1, 6.0, inv6, where)
+    c_x, dc_x = _entry(T, 2, 3.0, inv3, where)
+    b_i, db_i = _entry(T, 3, 6.0, inv6, where)
+    b_j, db_j = _entry(T, 4, 6.0, inv6, where)
+    c_y, dc_y = _entry(T, 5, 3.0, inv3, where)
     scale = rho * D**3
-    f = np.empty(6)
-    df = np.empty(6)
-    for k in range(6):
-        p = 6.0 if k != 2 and k != 5 else 3.0
-        base = lead[k] * sc**-p
-        f[k] = scale * base * G[k]
-        df[k] = 0.0 if held else scale / D * base * (dG[k] - p / s * G[k])
+    ds = scale / D  # d/dd = (1/D) d/ds
     # blocks: S_i = beta_i I + (alpha_i - beta_i) e e^T, C = C_y I + (C_x - C_y) e e^T
     return (
-        f[3], f[4], f[5], f[0] - f[3], f[1] - f[4], f[2] - f[5],
-        df[3], df[4], df[5], df[0] - df[3], df[1] - df[4], df[2] - df[5],
+        scale * b_i, scale * b_j, scale * c_y,
+        scale * (a_i - b_i), scale * (a_j - b_j), scale * (c_x - c_y),
+        ds * db_i, ds * db_j, ds * dc_y,
+        ds * (da_i - db_i), ds * (da_j - db_j), ds * (dc_x - dc_y),
     )  # fmt: skip
 
 
