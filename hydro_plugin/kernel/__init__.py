@@ -33,7 +33,6 @@ from hydro_plugin.kernel.pairs import (
     pair_terms,
     plugin_share,
     remove_ballast,
-    wall_terms,
 )
 from hydro_plugin.kernel.solve import (
     cholesky_backsolve,
@@ -46,6 +45,7 @@ from hydro_plugin.kernel.solve import (
     lu_solve,
     velocity_product,
 )
+from hydro_plugin.kernel.walls import wall_terms
 
 __all__ = [
     "EXACT",
