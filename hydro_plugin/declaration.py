@@ -62,8 +62,9 @@ class FluidModel:
     spheres: tuple[FluidSphere, ...]
     tolerance: float = schema.DEFAULT_TOLERANCE
     walls: tuple[tuple[str, tuple[float, ...]], ...] = ()
-    #: Degree L of the many-body solve (``exact``, three or more spheres, no wall), else 0:
-    #: fixed per model, chosen at qpos0 (:mod:`hydro_plugin.manybody_degree`).
+    #: Degree L of the many-body solve (``exact``: three or more spheres, or with walls three or
+    #: more spheres and images), else 0: fixed per model, chosen at qpos0
+    #: (:mod:`hydro_plugin.manybody_degree`, :mod:`hydro_plugin.wall_images`).
     degree: int = 0
 
     @property
@@ -83,8 +84,13 @@ class FluidModel:
 
     @property
     def wall(self) -> np.ndarray:
-        """(point on the plane, unit normal) of the wall, (6,), or an empty array."""
-        return np.array(self.walls[0][1]) if self.walls else np.zeros(0)
+        """(point on the plane, unit normal) of each wall, (6 k,), or an empty array."""
+        return np.array([x for _, plane in self.walls for x in plane], dtype=float)
+
+    @property
+    def copies(self) -> int:
+        """Spheres of the image system: each sphere and its 2^k - 1 images in k walls."""
+        return len(self.spheres) << len(self.walls)
 
     @property
     def variant_code(self) -> int:
@@ -231,22 +237,20 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
                 f"{label}: config 'tolerance' must be a number in [1e-14, 1e-3], got {text!r}"
             )
     walls = _read_walls(view, label, _config(view, instance, schema.WALLS, None))
-    if variant == "exact" and walls and len(spheres) != 1:
-        raise DeclarationError(
-            f"{label}: variant 'exact' with a wall is implemented for one sphere (and its "
-            f"image); {len(spheres)} spheres and their images need the many-body solution of "
-            f"the doubled system, which is not wired with walls"
-        )
     if variant == "exact" and not walls and len(spheres) < 2:
         raise DeclarationError(
             f"{label}: variant 'exact' needs two or more spheres (or one sphere and a wall)"
         )
     degree = 0
-    if variant == "exact" and not walls and len(spheres) >= 3:
-        from hydro_plugin.manybody_degree import model_degree  # chosen at qpos0, see there
+    copies = len(spheres) << len(walls)  # the image system (kernel.walls)
+    if variant == "exact" and copies >= 3:  # not one pair: the many-body solve at degree L
+        from hydro_plugin import manybody_degree, wall_images  # chosen at qpos0, see there
 
         try:
-            degree = model_degree(view, spheres, tolerance, label)
+            if walls:
+                degree = wall_images.model_degree(view, spheres, walls, tolerance, label)
+            else:
+                degree = manybody_degree.model_degree(view, spheres, tolerance, label)
         except ValueError as exc:
             raise DeclarationError(str(exc)) from None
     return FluidModel(

@@ -19,9 +19,11 @@ from hydro_plugin.kernel import (
     manybody_terms,
     pair_terms,
     plugin_share,
+    wall_manybody_terms,
     wall_terms,
 )
 from hydro_plugin.kernel.manybody import SOLVE_TOL
+from hydro_plugin.kernel.walls import real_pair
 
 
 def fluid_of(model: mujoco.MjModel, fluid: FluidModel | None = None) -> FluidModel:
@@ -101,13 +103,7 @@ def fluid_terms(
     P = np.ascontiguousarray(sphere_centres(fluid, data)).ravel()
     table = fluid.exact_table()
     if fluid.walls:
-        status = wall_terms(
-            fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g, table, fluid.wall,
-            np.zeros(2 * n), np.zeros(6 * n), np.zeros(6 * n), np.zeros((6 * n, 6 * n)),
-            np.zeros(6 * n),
-        )  # fmt: skip
-        if status >= 0:
-            raise FloatingPointError("a fluid sphere's centre is on the wall plane")
+        status = _wall_terms(fluid, P, V, A, g, table)
     elif fluid.manybody:  # variant exact, three or more spheres: the plugin's many-body solve
         status = _manybody_terms(fluid, P, V, A, g)
     else:
@@ -127,15 +123,54 @@ def fluid_terms(
 _SCRATCH: dict[tuple[int, int], np.ndarray] = {}
 
 
-def _manybody_terms(fluid: FluidModel, P, V, A, g) -> int:
-    """kernel.manybody_terms at the fluid's degree L, as the plugin calls it, from a cold start
-    (a scratch kept per (n, L), its warm start cleared: the result does not depend on earlier
-    calls); raises FloatingPointError when the solve does not converge."""
-    n, L = len(fluid.spheres), fluid.degree
+def _cold_scratch(n: int, L: int) -> np.ndarray:
+    """The many-body scratch for n spheres at degree L (kept per (n, L)), its warm start
+    cleared: the result does not depend on earlier calls."""
     if (n, L) not in _SCRATCH:
         _SCRATCH[(n, L)] = manybody_scratch(n, L)
     scratch = _SCRATCH[(n, L)]
     scratch[2] = scratch[3] = 0.0  # no solution kept: start from the isolated spheres
+    return scratch
+
+
+def _wall_terms(fluid: FluidModel, P, V, A, g, table) -> int:
+    """kernel.wall_terms, or kernel.wall_manybody_terms at the fluid's degree L, of the image
+    system in the fluid's walls, as the plugin calls them (cold start); the status of a pair
+    of real spheres, else raises FloatingPointError (a centre on a wall plane, or a solve that
+    did not converge)."""
+    n, total, L = len(fluid.spheres), fluid.copies, fluid.degree
+    radii2, P2, V2, g2 = (np.zeros(k * total) for k in (1, 3, 3, 3))
+    A2 = np.zeros((3 * total, 3 * total))
+    if fluid.manybody:
+        scratch = _cold_scratch(total, L)
+        status = wall_manybody_terms(
+            fluid.rho, fluid.radii, P, V, L, A, g, fluid.wall, radii2, P2, V2, A2, g2, scratch,
+            SOLVE_TOL,
+        )  # fmt: skip
+        if status >= 0 and scratch[3] < 0:
+            raise FloatingPointError(
+                f"the many-body solve (variant 'exact', degree L = {L}) of the spheres and their "
+                f"images in the walls did not converge: spheres too close to each other or to a "
+                f"wall for that degree"
+            )
+    else:
+        status = wall_terms(
+            fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g, table, fluid.wall, radii2,
+            P2, V2, A2, g2,
+        )  # fmt: skip
+    if status >= 0:
+        real = int(real_pair(status, n, total))
+        if real < 0:
+            raise FloatingPointError("a fluid sphere's centre is on a wall plane")
+        return real
+    return -1
+
+
+def _manybody_terms(fluid: FluidModel, P, V, A, g) -> int:
+    """kernel.manybody_terms at the fluid's degree L, as the plugin calls it, from a cold start
+    (:func:`_cold_scratch`); raises FloatingPointError when the solve does not converge."""
+    n, L = len(fluid.spheres), fluid.degree
+    scratch = _cold_scratch(n, L)
     status = manybody_terms(fluid.rho, fluid.radii, P, V, L, A, g, scratch, SOLVE_TOL)
     if status >= 0 and scratch[3] < 0:
         raise FloatingPointError(

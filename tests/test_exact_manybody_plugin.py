@@ -155,21 +155,6 @@ def test_the_middle_sphere_screens_the_outer_coupling_in_mujocos_run() -> None:
     assert 0.25 < screening < 0.35, (many, pairwise)
 
 
-def test_exact_with_a_wall_and_two_spheres_is_refused() -> None:
-    """The many-body solve is not wired with walls: two spheres and their images are refused."""
-    xml = (
-        model_xml(LINE[:2], 1e-6)
-        .replace(
-            '<config key="tolerance"', '<config key="walls" value="floor"/><config key="tolerance"'
-        )
-        .replace(
-            "<worldbody>", '<worldbody><geom name="floor" type="plane" size="9 9 1" pos="0 0 -3"/>'
-        )
-    )
-    with pytest.raises(ValueError, match="with a wall is implemented for one sphere"):
-        mujoco.MjModel.from_xml_string(xml)
-
-
 def test_too_close_for_the_degree_fails_with_a_message() -> None:
     """L is fixed at qpos0 (tolerance 1e-4: L = 6 at 2.5 R); pushed into contact (d = 1.8 R,
     within the allowed overlap), the solve at that degree stops converging and the step says

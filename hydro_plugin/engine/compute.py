@@ -59,6 +59,7 @@ from hydro_plugin.kernel import (
     wall_terms,
 )
 from hydro_plugin.kernel.manybody import SOLVE_TOL
+from hydro_plugin.kernel.walls import real_pair, wall_manybody_terms
 
 
 @njit(**x.JIT)
@@ -87,27 +88,41 @@ def _real_pair(p, n):
 
 @njit(**x.JIT)
 def _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
-    """kernel.wall_terms with the instance's scratch; reports a failure and returns False."""
+    """kernel.wall_terms, or kernel.wall_manybody_terms at the instance's degree L (variant
+    exact, three or more spheres and images), of the image system of the 2^k n copies in the
+    instance's k walls, with its scratch; reports a failure and returns False."""
     n, nq, nv, nu = h[I.H_N], h[I.H_NQ], h[I.H_NV], h[I.H_NU]
-    radii2 = x.section(buf, h, x.S_RADII2, 2 * n)
-    P2 = x.section(buf, h, x.S_P2, 6 * n)
-    status = wall_terms(
-        rho, h[I.H_VARIANT], radii, P, V, A, g, table, x.section(buf, h, x.S_WALL, 6), radii2,
-        P2, x.section(buf, h, x.S_V2, 6 * n),
-        x.block(buf, h, x.S_A2, 0, 6 * n, 6 * n),
-        x.section(buf, h, x.S_G2, 6 * n),
-    )  # fmt: skip
+    total = n << h[I.H_WALL]
+    wall = x.section(buf, h, x.S_WALL, 6 * h[I.H_WALL])
+    radii2 = x.section(buf, h, x.S_RADII2, total)
+    P2 = x.section(buf, h, x.S_P2, 3 * total)
+    V2 = x.section(buf, h, x.S_V2, 3 * total)
+    A2 = x.block(buf, h, x.S_A2, 0, 3 * total, 3 * total)
+    g2 = x.section(buf, h, x.S_G2, 3 * total)
+    converged = True
+    if h[I.H_DEGREE] == 0:
+        status = wall_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table, wall, radii2, P2, V2,
+                            A2, g2)  # fmt: skip
+    else:
+        scratch = x.whole(buf, h, x.S_MANYBODY)
+        scratch[3] = 0.0  # the kernel leaves the sweeps here, -1 when the solve failed
+        status = wall_manybody_terms(rho, radii, P, V, h[I.H_DEGREE], A, g, wall, radii2, P2,
+                                     V2, A2, g2, scratch, SOLVE_TOL)  # fmt: skip
+        converged = scratch[3] >= 0.0
     npair = n * (n - 1) // 2
     for kind in range(2):
         if kind == 1:
             status = deepest_overlap(radii2, P2)
-        if status >= 0:
-            real = _real_pair(status, n)
+        if status >= 0 and (converged or kind == 1):
+            real = real_pair(status, n, total)
             if real >= 0:
                 x.fail(d, buf, h, nq + nv + nu + kind * npair + real)
             else:
                 x.fail(d, buf, h, x.generic(h, x.G_WALL_OVERLAP if kind else x.G_WALL_COINCIDENT))
             return False
+    if not converged:
+        x.fail(d, buf, h, x.generic(h, x.G_MANYBODY_NOT_CONVERGED))
+        return False
     return True
 
 

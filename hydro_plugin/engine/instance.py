@@ -46,8 +46,10 @@ H_NSTATE, H_SNAP, H_REDO, H_NCALLS, H_NMSG_ENTITY, H_NA, H_FULLSNAP, H_FAILED = 
 # gravity) and mj_rne can be skipped; H_GRAVITY: byte offset of mjModel.opt.gravity;
 # H_CONSTJ: the centre Jacobian is constant (every sphere on a translation-only chain, so
 # J' q' = 0 too); H_JREADY: it has been computed for this mjData (cleared by mj_resetData)
+# H_WALL: the number k of (perpendicular) walls, whose image system has 2^k n spheres
 H_SLIDEONLY, H_GRAVITY, H_CONSTJ, H_JREADY, H_NJNT, H_WALL = range(41, 47)
-# H_DEGREE: degree L of the many-body solve (variant exact, 3 or more spheres), 0 when unused
+# H_DEGREE: degree L of the many-body solve (variant exact, 3 or more spheres, images counted),
+# 0 when unused
 H_DEGREE = 47
 H_FUNC = 16  # addresses of capi.FUNCTIONS, then mjcb_control's
 H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
@@ -137,7 +139,7 @@ def _entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel 
     return rows
 
 
-def _generic_messages(problem: str | None, degree: int = 0) -> list[str]:
+def _generic_messages(problem: str | None, degree: int = 0, walled: bool = False) -> list[str]:
     rows = {
         "nonfinite": "the fluid force became non-finite",
         "not_pd": "the inertia of bodies and fluid (M + A_q) is not positive definite",
@@ -173,7 +175,8 @@ def _generic_messages(problem: str | None, degree: int = 0) -> list[str]:
     rows["manybody_not_converged"] = (
         f"the many-body multipole solve of variant 'exact' (degree L = {degree}, chosen at "
         f"qpos0) did not converge: two spheres are too close for that degree (near or in "
-        f"contact); a tighter tolerance at a closer qpos0 raises L"
+        f"contact{', or a sphere near a wall' if walled else ''}); a tighter tolerance at a "
+        f"closer qpos0 raises L"
     )
     rows["constraint_not_converged"] = (
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
@@ -215,7 +218,9 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
             table = fluid.exact_table()
         except ValueError as exc:
             problem = f"fluid variant 'exact': {exc}"
-    walled = int(fluid is not None and bool(fluid.walls))
+    nwalls = len(fluid.walls) if fluid is not None else 0
+    walled = int(nwalls > 0)
+    copies = n << nwalls  # spheres of the image system (kernel.walls)
     entity = _entity_messages(view, fluid)
     plan = None
     if fluid is not None and n and SPHERE_SPACE_MIN_NV <= nv:
@@ -223,7 +228,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     blocks = plan.sizes if plan is not None else dict.fromkeys(trees.BLOCK_SECTIONS, 0)
     spaced = plan is not None
     degree = fluid.degree if fluid is not None and problem is None else 0
-    messages = [encode(row) for row in entity + _generic_messages(problem, degree)]
+    messages = [encode(row) for row in entity + _generic_messages(problem, degree, bool(walled))]
     sizes = {
         "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n,
         "g": 3 * n, "A": 9 * n * n, "J": 3 * n * nv, "Jdot": 3 * nv, "c": 3 * n, "A_q": nv * nv,
@@ -233,14 +238,14 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "work": max(nv, 36), "piv": nv, "recon_qpos": nq,
         "recon_qvel": nv, "snap_ctrl": nu, "snap_applied": nv,
         "snap_xfrc": 6 * nbody, "snap_state": nstate, "snap_time": 1, "exact": table.size,
-        "wall": 6 * walled, "radii2": 2 * n * walled, "P2": 6 * n * walled,
-        "V2": 6 * n * walled, "g2": 6 * n * walled, "A2": 36 * n * n * walled,
+        "wall": 6 * nwalls, "radii2": copies * walled, "P2": 3 * copies * walled,
+        "V2": 3 * copies * walled, "g2": 3 * copies * walled, "A2": 9 * copies**2 * walled,
         "B": 9 * n * n * spaced, "u": 3 * n, "y": 3 * n, "pivs": 3 * n,
         "chain": plan.chain.size if spaced else 0, "jval": 3 * int(plan.chain[n]) if spaced else 0,
         "tinfo": plan.table.size if spaced else 0, **blocks, "damp": nv,
         "svec": 18 * n * spaced, "krylov": (KRYLOV + 1) * 3 * n * spaced,
         "hess": (KRYLOV + 1) * KRYLOV * spaced, "givens": (3 * KRYLOV + 1) * spaced,
-        "manybody": int(scratch_size(n, degree)) if degree else 0,
+        "manybody": int(scratch_size(copies, degree)) if degree else 0,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -268,7 +273,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_NJNT] = int(m.njnt)
     ints[H_TREES] = int(spaced)
     ints[H_TREES_IMPLICIT] = int(spaced and plan.implicit)
-    ints[H_WALL] = walled
+    ints[H_WALL] = nwalls
     ints[H_DEGREE] = degree
     ints[H_CONSTJ] = int(
         fluid is not None
@@ -293,7 +298,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         floats[ints[S["rho"]]] = fluid.rho
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
         floats[ints[S["exact"]] : ints[S["exact"]] + table.size] = table
-        floats[ints[S["wall"]] : ints[S["wall"]] + 6 * walled] = fluid.wall
+        floats[ints[S["wall"]] : ints[S["wall"]] + 6 * nwalls] = fluid.wall
         if spaced:
             ints[ints[S["chain"]] : ints[S["chain"]] + plan.chain.size] = plan.chain
             ints[ints[S["tinfo"]] : ints[S["tinfo"]] + plan.table.size] = plan.table

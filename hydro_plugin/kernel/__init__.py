@@ -45,7 +45,7 @@ from hydro_plugin.kernel.solve import (
     lu_solve,
     velocity_product,
 )
-from hydro_plugin.kernel.walls import wall_terms
+from hydro_plugin.kernel.walls import wall_manybody_terms, wall_terms
 
 __all__ = [
     "EXACT",
@@ -80,6 +80,7 @@ __all__ = [
     "scratch_size",
     "transverse_excess",
     "velocity_product",
+    "wall_manybody_terms",
     "wall_terms",
 ]
 
