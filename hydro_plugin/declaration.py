@@ -260,31 +260,14 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
 
 
 def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:
-    """The declared plane walls: ((geom name, (point, normal)), ...); one at most."""
-    if text is None:
-        return ()
-    names = text.split()
-    if len(names) > 1:
-        raise DeclarationError(
-            f"{label}: config 'walls' lists {len(names)} planes; one wall is supported (two "
-            f"walls need an infinite series of images)"
-        )
-    m = view.m
-    geoms = {view.name("geom", g): g for g in range(m.ngeom)}
-    if names[0] not in geoms:
-        raise DeclarationError(
-            f"{label}: wall geom '{names[0]}' (config 'walls') is not in the model"
-        )
-    g = geoms[names[0]]
-    if int(view.array("geom_type", m.ngeom)[g]) != int(mujoco.mjtGeom.mjGEOM_PLANE):
-        raise DeclarationError(f"{label}: wall geom '{names[0]}' must be a plane")
-    if int(view.array("geom_bodyid", m.ngeom)[g]) != 0:
-        raise DeclarationError(f"{label}: wall geom '{names[0]}' must belong to the world body")
-    point = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)[g].copy()
-    quat = view.array("geom_quat", 4 * m.ngeom, ctypes.c_double).reshape(-1, 4)[g].copy()
-    normal = np.zeros(3)
-    mujoco.mju_rotVecQuat(normal, np.array([0.0, 0.0, 1.0]), quat)
-    return ((names[0], tuple(point) + tuple(normal / np.linalg.norm(normal))),)
+    """The declared plane walls ((geom name, (point, normal)), ...): up to three, perpendicular
+    (:func:`hydro_plugin.wall_images.read_walls`)."""
+    from hydro_plugin import wall_images
+
+    try:
+        return wall_images.read_walls(view, label, text)
+    except ValueError as exc:
+        raise DeclarationError(str(exc)) from None
 
 
 def _read_sphere(view: ModelView, body: int) -> FluidSphere:

@@ -1,4 +1,12 @@
-"""The image system of fluid spheres beside plane walls, and the degree L of its many-body solve.
+"""The walls of a fluid, the image system of its spheres, and the degree L of its many-body solve.
+
+Walls are plane geoms of the world body listed in the fluid's ``walls`` config; the fluid lies on
+the side their normals (the geom's z axis) point to. Up to three walls combine when they are
+mutually perpendicular (a floor, a side wall, a corner): the reflections in them commute and
+generate a finite group, 2^k copies of each sphere, so the method of images is exact for every
+variant. Parallel walls (a channel) reflect the images into an infinite series, and walls at
+another angle generate a dihedral group that is not implemented: both are refused, naming the
+walls.
 
 With variant ``exact`` and walls, the fluid of n spheres is the flow of their 2^k n copies (each
 sphere and its mirror images in the k perpendicular walls, :mod:`hydro_plugin.kernel.walls`).
@@ -11,11 +19,68 @@ is a pair close to contact (centre distance 2 h).
 
 from __future__ import annotations
 
+import ctypes
+import math
 import warnings
 
+import mujoco
 import numpy as np
 
 from hydro_plugin.manybody_degree import choose_degree, qpos0_centres
+
+#: |n_i . n_j| below this: perpendicular walls; above 1 - this: parallel walls.
+PERPENDICULAR = 1e-9
+
+
+def read_walls(view, label: str, text: str | None) -> tuple:
+    """The walls of the ``walls`` config `text` (geom names, space-separated) of the model of
+    `view` (a :class:`hydro_plugin.declaration.ModelView`): ((geom name, (point (3), unit
+    normal (3))), ...), or () without the config. ValueError naming the geom for a name not in
+    the model, not a plane, not of the world body, listed twice; naming both walls for two that
+    are parallel or not perpendicular."""
+    if text is None:
+        return ()
+    names = text.split()
+    m = view.m
+    geoms = {view.name("geom", g): g for g in range(m.ngeom)}
+    types = view.array("geom_type", m.ngeom)
+    bodies = view.array("geom_bodyid", m.ngeom)
+    points = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)
+    quats = view.array("geom_quat", 4 * m.ngeom, ctypes.c_double).reshape(-1, 4)
+    walls = []
+    for k, name in enumerate(names):
+        if name not in geoms:
+            raise ValueError(f"{label}: wall geom '{name}' (config 'walls') is not in the model")
+        if name in names[:k]:
+            raise ValueError(f"{label}: config 'walls' lists wall geom '{name}' twice")
+        g = geoms[name]
+        if int(types[g]) != int(mujoco.mjtGeom.mjGEOM_PLANE):
+            raise ValueError(f"{label}: wall geom '{name}' must be a plane")
+        if int(bodies[g]) != 0:
+            raise ValueError(f"{label}: wall geom '{name}' must belong to the world body")
+        normal = np.zeros(3)
+        mujoco.mju_rotVecQuat(normal, np.array([0.0, 0.0, 1.0]), np.array(quats[g]))
+        walls.append(
+            (name, tuple(float(x) for x in points[g]) + tuple(normal / np.linalg.norm(normal)))
+        )
+    for i in range(len(walls)):
+        for j in range(i + 1, len(walls)):
+            (a, wa), (b, wb) = walls[i], walls[j]
+            cosine = abs(float(np.dot(wa[3:], wb[3:])))
+            if cosine > 1.0 - PERPENDICULAR:
+                raise ValueError(
+                    f"{label}: walls '{a}' and '{b}' (config 'walls') are parallel: a sphere "
+                    f"between parallel walls has an infinite series of images, which is not "
+                    f"implemented; declare one of them"
+                )
+            if cosine > PERPENDICULAR:
+                angle = math.degrees(math.acos(cosine))
+                raise ValueError(
+                    f"{label}: walls '{a}' and '{b}' (config 'walls') meet at {angle:.6g} "
+                    f"degrees; walls combine only when perpendicular (their images are then "
+                    f"2^k copies of each sphere)"
+                )
+    return tuple(walls)
 
 
 def images(centres: np.ndarray, radii: np.ndarray, wall: np.ndarray) -> tuple:

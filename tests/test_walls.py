@@ -100,9 +100,9 @@ def test_coasting_along_a_wall_conserves_energy() -> None:
 
 
 def test_walls_are_refused_when_unsupported() -> None:
-    for walls, message in (("floor other", "one wall is supported"), ("ghost", "not in the model")):
+    for walls, message in (("ghost", "not in the model"), ("shell1", "must be a plane")):
         spec = builder.build_spec(builder.line())
         spec.plugins[0].config = {**spec.plugins[0].config, schema.WALLS: walls}
-        with pytest.raises(ValueError, match=message):
+        with pytest.raises(ValueError, match=f"wall geom '{walls}'.*{message}"):
             spec.compile()
     hydro_plugin.check(walled(3.0))
