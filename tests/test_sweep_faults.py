@@ -134,6 +134,29 @@ def test_trajectory_fault_finds_resets_freezes_and_nan() -> None:
     assert "instead of h" in chunk_module.trajectory_fault(skipped, 0.0, h)
 
 
+def test_chunk_fault_screen_misses_no_fault() -> None:
+    """The chunk-wide screen (chunk.faulty, one pass over a rollout's states) flags exactly the
+    trajectories trajectory_fault names: resets, freezes, NaN and a wrong step among clean
+    runs (one starting at t0 = 10), which pass."""
+    h, n = 1e-3, 50
+    good = np.zeros((n, 3))
+    good[:, 0] = h * np.arange(1, n + 1)
+    good[:, 1] = np.linspace(0, 1, n)
+    later = good + [[10.0, 0, 0]]
+    reset, frozen, nan, skipped = good.copy(), good.copy(), good.copy(), good.copy()
+    reset[20:, 0] = 0.0
+    frozen[30:] = frozen[29]
+    nan[40:, 1] = np.nan
+    skipped[10:, 0] += h
+    states = np.array([good, reset, later, frozen, nan, skipped, good])
+    t0 = [0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0]
+    named = [
+        chunk_module.trajectory_fault(s, t, h) is not None for s, t in zip(states, t0, strict=True)
+    ]
+    assert named == [False, True, False, True, True, True, False]
+    assert list(chunk_module.faulty(states, t0, h)) == named
+
+
 def _poison(monkeypatch, omega: float, step: int = 200) -> None:
     """The point at `omega` gets a NaN control at `step`: the fluid plugin fails there (it checks
     controls before MuJoCo does), in whichever thread runs that trajectory."""

@@ -18,7 +18,10 @@ process gives its ``threads`` cores to MuJoCo. Within a chunk each model gets on
 and each distinct start (model, the drive's value and rate at t = 0: all that
 :func:`comparisons.mujoco_rollout.initial_state` depends on) is computed once, so the points of a
 chunk that differ only in ``omega`` share their initial state instead of each paying for the
-fluid plugin's per-MjData set-up and the zero-momentum solve.
+fluid plugin's per-MjData set-up and the zero-momentum solve. A model's checks are made once,
+when it is built (:class:`_Built` keeps the fluid declaration they read), and what a chunk's rows
+of one model share (the measured columns, the contact distance, the analytic band) is found once
+per model (:class:`_Measured`); the rows are the same as per point.
 
 Every row has a ``status``: ``ok``; ``invalid`` (refused before running,
 :func:`~.grid.invalid_reason`); or ``failed`` (MuJoCo or the fluid plugin stopped the physics).
@@ -27,7 +30,8 @@ found in a ``mujoco.rollout`` result (:func:`trajectory_fault`): every state val
 (a fluid plugin failure in a rollout thread sets the state to NaN) and the time column must
 advance by exactly ``h`` at every step (when MuJoCo warns about a bad qpos/qvel/qacc/ctrl it
 resets the data, so time returns to 0 and qpos to qpos0, and ``mujoco.rollout`` stops stepping
-that trajectory after any warning and repeats its state: time stands still). A flagged point is
+that trajectory after any warning and repeats its state: time stands still); the whole chunk's
+states are screened at once (:func:`faulty`) and only the suspects are examined. A flagged point is
 run once more alone, in the calling thread, for its reason: the fluid plugin's error (which names
 the spheres, joint or actuator) or MuJoCo's warning. A chunk whose rollout raises (one MjData:
 MuJoCo runs in the calling thread, and a plugin error raises ``mujoco.FatalError``) is rerun
@@ -59,17 +63,28 @@ from comparisons.sweeps.grid import (
 )
 from comparisons.sweeps.measure import MEASURED, band, measure
 from comparisons.sweeps.source import ModelFile, separation
+from hydro_plugin.declaration import FluidModel
 from mjcf import builder
 
 #: Models kept per process between chunks.
 _MODEL_CACHE_SIZE = 32
 _LOCK = threading.Lock()
-_MODELS: OrderedDict[tuple, mujoco.MjModel] = OrderedDict()
+_MODELS: OrderedDict[tuple, _Built] = OrderedDict()
 
 
-def _model(
+@dataclass(frozen=True)
+class _Built:
+    """A compiled model with what its checks found: its fluid declaration, and for the mjcf
+    scenario the measured pair (indices into ``fluid.spheres``)."""
+
+    model: mujoco.MjModel
+    fluid: FluidModel
+    pair: tuple[int, int] = (0, 1)
+
+
+def _built(
     point: Mapping[str, float], numerics: Numerics, source: ModelFile | None = None
-) -> mujoco.MjModel:
+) -> _Built:
     """The model of `point` (built once per process, kept in a small cache): line_hold's
     builder model, or the mjcf scenario's file `source`. Checked as the plugin checks it
     (the declaration, spheres overlapping at the start: errors name the bodies)."""
@@ -80,14 +95,21 @@ def _model(
         return _MODELS[key]
     if source is None:
         model = builder.build_model(line_hold_config(point, numerics))
-        hydro_plugin.check(model)  # the fluid is the model's engine plugin
+        built = _Built(model, hydro_plugin.check(model))  # the fluid is the model's plugin
     else:
         model = source.load(numerics.timestep, numerics.integrator)
-        source.check(model)
-    _MODELS[key] = model
+        built = _Built(model, *source.check(model))
+    _MODELS[key] = built
     while len(_MODELS) > _MODEL_CACHE_SIZE:
         _MODELS.popitem(last=False)
-    return model
+    return built
+
+
+def _model(
+    point: Mapping[str, float], numerics: Numerics, source: ModelFile | None = None
+) -> mujoco.MjModel:
+    """The compiled, checked model of `point` (:func:`_built`)."""
+    return _built(point, numerics, source).model
 
 
 #: Per chunk (cleared when it ends): a scratch MjData per model and the initial states by start.
@@ -123,12 +145,17 @@ STATUSES = (OK, INVALID, FAILED)
 
 @dataclass
 class _Run:
-    """A point ready to simulate: its model, initial state and control sequence."""
+    """A point ready to simulate: its model (with its checked fluid), initial state and control
+    sequence."""
 
     point: Mapping[str, float]
-    model: mujoco.MjModel
+    built: _Built
     state0: np.ndarray
     ctrl: np.ndarray
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.built.model
 
 
 def _one_line(text: str) -> str:
@@ -172,6 +199,17 @@ def trajectory_fault(traj: np.ndarray, t0: float, h: float) -> str | None:
     return f"time advanced by {dt[j]!r} instead of h = {h!r} at step {j + 1} (t = {t:.6g})"
 
 
+def faulty(states: np.ndarray, t0: Sequence[float], h: float) -> np.ndarray:
+    """Which trajectories of one ``mujoco.rollout`` result (``states[i]``, from time ``t0[i]``)
+    may hold a fault that :func:`trajectory_fault` names: its tests on the whole array at once
+    (a few array operations per chunk instead of a dozen per point), with the time tolerance
+    ``1e-6 h`` only, below its own (which adds a few ulp of the time), so that no fault is missed;
+    :func:`trajectory_fault` then decides for these alone."""
+    finite = np.isfinite(states).all(axis=(1, 2))
+    dt = np.diff(states[:, :, 0], axis=1, prepend=np.asarray(t0, dtype=float)[:, None])
+    return ~finite | (np.abs(dt - h) > 1e-6 * h).any(axis=1)
+
+
 def _warnings(data: mujoco.MjData) -> str:
     """MuJoCo's warnings counted in `data`, in words ("" if none)."""
     found = [
@@ -191,7 +229,8 @@ def _prepare(
     # or at its midpoint (RK4, the hold's second-order choice)
     t = h * (np.arange(nstep) + (0.5 if numerics.integrator == "rk4" else 0.0))
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    model = _model(point, numerics, source)
+    built = _built(point, numerics, source)
+    model = built.model
     drive = "xi1" if source is None else source.drive
     inp = Sinusoid(float(point["amplitude"]), float(point["omega"]))
     start = (id(model), drive, inp.value(0.0), inp.rate(0.0))  # the model outlives the chunk
@@ -199,7 +238,8 @@ def _prepare(
         if id(model) not in _DATAS:
             _DATAS[id(model)] = mujoco.MjData(model)
         data = _DATAS[id(model)]
-        initial_state(model, data, {drive: inp})  # checks that no two spheres overlap
+        # checks that no two spheres overlap; the declaration as _built read it
+        initial_state(model, data, {drive: inp}, fluid=built.fluid)
         _STARTS[start] = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, _STARTS[start], spec)
     state = _STARTS[start].copy()
@@ -213,7 +253,7 @@ def _prepare(
     ctrl[:, actuator] = xi + kv / kp * xi_dot  # mjcf.builder.servo_ctrl, vectorised
     if not np.isfinite(ctrl).all():
         raise ValueError("the servo control is not finite")
-    return _Run(point, model, state, ctrl)
+    return _Run(point, built, state, ctrl)
 
 
 def _simulate(
@@ -248,8 +288,9 @@ def _simulate(
             return [(None, f"MuJoCo error: {_one_line(exc)}")]
         return [result for run in runs for result in _simulate([run], 1, h)]
     results: list[tuple[np.ndarray | None, str | None]] = []
-    for run, traj in zip(runs, states, strict=True):
-        fault = trajectory_fault(traj, float(run.state0[0]), h)
+    suspect = faulty(states, [float(r.state0[0]) for r in runs], h)
+    for run, traj, check in zip(runs, states, suspect, strict=True):
+        fault = trajectory_fault(traj, float(run.state0[0]), h) if check else None
         if fault is not None:
             if len(runs) == 1:
                 warned = _warnings(datas[0])
@@ -259,6 +300,53 @@ def _simulate(
                 fault = alone or fault
         results.append((traj, fault))
     return results
+
+
+@dataclass(frozen=True)
+class _Measured:
+    """What a chunk's rows of one model share: the measured coordinates' state columns
+    (line_hold: the slide coordinates x1, x2, xi2; None for the mjcf scenario, whose separation
+    needs MuJoCo's kinematics), the contact distance R1 + R2 and the analytic band (which does
+    not depend on the input, :func:`.measure.band`)."""
+
+    built: _Built
+    columns: tuple[int, int, int] | None
+    radii: float
+    band: tuple[float, float]
+
+    @classmethod
+    def of(cls, run: _Run, numerics: Numerics, source: ModelFile | None) -> _Measured:
+        built, model = run.built, run.model
+        if source is None:
+            columns = tuple(1 + int(model.joint(n).qposadr[0]) for n in ("x1", "x2", "xi2"))
+            radii = sum(float(model.geom(f"shell{i}").size[0]) for i in (1, 2))
+            lines = band(line_hold_config(run.point, numerics), float(run.point["damping"]))
+            return cls(built, columns, radii, lines)
+        radii = sum(built.fluid.spheres[i].R for i in built.pair)
+        return cls(built, None, radii, (math.nan, math.nan))
+
+    def row(
+        self, run: _Run, traj: np.ndarray, numerics: Numerics, scenario: str
+    ) -> dict[str, object]:
+        """The row of `run`, whose states after each step are `traj` (time, qpos, qvel)."""
+        if self.columns is not None:  # line_hold: the spheres' slide coordinates along x
+
+            def path(column: int) -> np.ndarray:  # from the start through every step
+                return np.concatenate(([run.state0[column]], traj[:, column]))
+
+            x1, x2, xi2 = (path(c) for c in self.columns)
+            d = x2 - x1
+        else:  # any joints: the pair's centre distance by MuJoCo's kinematics
+            nq = run.model.nq
+            qpos = np.vstack([run.state0[1 : 1 + nq], traj[:, 1 : 1 + nq]])
+            d = separation(run.model, self.built.fluid, self.built.pair, qpos)
+            xi2 = np.zeros(0)  # no compliant xi2 here: xi2_max is NaN
+        point, h = run.point, numerics.timestep
+        row: dict[str, object] = {n: float(point[n]) for n in parameters(scenario)}
+        row.update(T=numerics.T, timestep=h, integrator=numerics.integrator)
+        row.update(measure(d, xi2, h, float(point["omega"]), self.radii))
+        row.update(band_lo=self.band[0], band_hi=self.band[1], status=OK, reason="")
+        return row
 
 
 def run_chunk(
@@ -300,30 +388,14 @@ def run_chunk(
             _DATAS.clear()
             _STARTS.clear()
         results = _simulate([r for _, r in runs], threads, h, reuse=True) if runs else []
+        per_model: dict[int, _Measured] = {}
         for (index, run), (traj, fault) in zip(runs, results, strict=True):
-            point = run.point
             if fault is not None:
-                rows[index] = flagged_row(point, numerics, scenario, FAILED, fault)
+                rows[index] = flagged_row(run.point, numerics, scenario, FAILED, fault)
                 continue
-            model = run.model
-            # state = (time, qpos, qvel); traj[j] is the state after step j + 1
-            qpos = np.vstack([run.state0[1 : 1 + model.nq], traj[:, 1 : 1 + model.nq]])
-            if source is None:  # line_hold: the spheres' slide coordinates along x
-                d = qpos[:, model.joint("x2").qposadr[0]] - qpos[:, model.joint("x1").qposadr[0]]
-                xi2 = qpos[:, model.joint("xi2").qposadr[0]]
-                radii = sum(float(model.geom(f"shell{i}").size[0]) for i in (1, 2))
-                lo, hi = band(line_hold_config(point, numerics), float(point["damping"]))
-            else:  # any joints: the pair's centre distance by MuJoCo's kinematics
-                fluid, pair = source.check(model)
-                d = separation(model, fluid, pair, qpos)
-                xi2 = np.zeros(0)  # no compliant xi2 here: xi2_max is NaN
-                radii = sum(fluid.spheres[i].R for i in pair)
-                lo = hi = math.nan
-            row: dict[str, object] = {n: float(point[n]) for n in parameters(scenario)}
-            row.update(T=numerics.T, timestep=h, integrator=numerics.integrator)
-            row.update(measure(d, xi2, h, float(point["omega"]), radii))
-            row.update(band_lo=lo, band_hi=hi, status=OK, reason="")
-            rows[index] = row
+            if id(run.model) not in per_model:
+                per_model[id(run.model)] = _Measured.of(run, numerics, source)
+            rows[index] = per_model[id(run.model)].row(run, traj, numerics, scenario)
         wall = (time.perf_counter() - start) / max(1, len(runs))
     for row in rows:
         if row["status"] != INVALID:
