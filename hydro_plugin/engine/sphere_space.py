@@ -30,8 +30,8 @@ from hydro_plugin.engine import instance as I
 from hydro_plugin.engine import trees as T
 from hydro_plugin.engine.integrator import euler_damping, implicit_derivatives, tree_matrix
 from hydro_plugin.kernel import (
-    cholesky_backsolve,
     cholesky_factor,
+    cholesky_forward,
     lu_backsolve,
     lu_factor,
     lu_solve,
@@ -42,8 +42,9 @@ KRYLOV = I.KRYLOV
 CYCLES = 3
 #: The sphere system is solved to a true residual below this fraction of its right-hand side.
 TOLERANCE = 1e-14
-#: Sphere systems up to this size (3n) are solved by LU directly.
-DIRECT_MAX = 12
+#: Sphere systems up to this size (3n) are solved by LU of I + A S formed explicitly: faster
+#: than preconditioned GMRES up to about eight spheres (scripts/bench_scale.py's profile).
+DIRECT_MAX = 24
 
 
 @njit(**x.JIT)
@@ -143,7 +144,7 @@ def _vec(buf, h, slot):
 @njit(**x.JIT)
 def _tree_blocks(m, d, buf, h, integrator, r, u):
     """Per fluid tree: W's block factorized, u = J W^-1 r on its spheres and
-    S = J W^-1 J^T (the rows of X = W^-1 J^T first)."""
+    S = J W^-1 J^T (the rows of X = W^-1 J^T first, or of L^-1 J^T for W = L L^T)."""
     nv = h[I.H_NV]
     chain, dofs, jval = _chains(buf, h)
     table, nt, spheres = _trees(buf, h)
@@ -168,33 +169,48 @@ def _tree_blocks(m, d, buf, h, integrator, r, u):
         xt = xr[a0 : a0 + k]
         for i in range(k):
             xt[i] = r[a0 + i]
+        # X's rows: J_row^T solved with W; u = J W^-1 r. With W = L L^T (Cholesky) only the
+        # forward half is needed: X = L^-1 J^T, xt = L^-1 r, u = X xt and S = X X^T.
         if symmetric:
-            cholesky_backsolve(W, xt)
+            cholesky_forward(W, xt)
         else:
             lu_backsolve(W, piv, xt)
-        for q in range(ns):  # X's rows: W^-1 J_row^T, and u = J W^-1 r
+        for q in range(ns):
             s = spheres[first + q]
             start, length = chain[s], chain[s + 1] - chain[s]
             for kk in range(3):
                 col = X[3 * q + kk]
                 for i in range(k):
                     col[i] = 0.0
-                acc = 0.0
-                for e in range(length):
-                    value = jval[3 * start + kk * length + e]
-                    col[dofs[start + e] - a0] = value
-                    acc += value * xt[dofs[start + e] - a0]
-                u[3 * s + kk] = acc
                 if symmetric:
-                    cholesky_backsolve(W, col)
+                    for e in range(length):
+                        col[dofs[start + e] - a0] = jval[3 * start + kk * length + e]
+                    cholesky_forward(W, col)
+                    acc = 0.0
+                    for i in range(k):
+                        acc += col[i] * xt[i]
                 else:
+                    acc = 0.0
+                    for e in range(length):
+                        value = jval[3 * start + kk * length + e]
+                        col[dofs[start + e] - a0] = value
+                        acc += value * xt[dofs[start + e] - a0]
                     lu_backsolve(W, piv, col)
+                u[3 * s + kk] = acc
         off = rec[T.T_S]
-        for q in range(ns):  # S[row, col] = J_row . X[col]
+        for q in range(ns):  # S[row, col] = J_row . W^-1 J_col^T
             s = spheres[first + q]
             start, length = chain[s], chain[s + 1] - chain[s]
             for kk in range(3):
                 row = off + (3 * q + kk) * m3
+                if symmetric:
+                    own = X[3 * q + kk]
+                    for c in range(m3):
+                        acc = 0.0
+                        for i in range(k):
+                            acc += own[i] * X[c, i]
+                        sblk[row + c] = acc
+                    continue
                 for c in range(m3):
                     acc = 0.0
                     for e in range(length):
@@ -378,17 +394,40 @@ def _gmres(buf, h, A, b, y):
 
 
 @njit(**x.JIT)
+def _system_matrix(buf, h, A, B):
+    """B <- I + A S (3n x 3n). S is block diagonal over the trees (zero on spheres fixed to the
+    world), so a tree's columns of A S are A's columns of the tree's spheres times its S block:
+    3n (3 n_t)^2 products per tree instead of a dense (3n)^3 product."""
+    table, nt, spheres = _trees(buf, h)
+    sblk = x.whole(buf, h, x.S_SBLK)
+    m3 = B.shape[0]
+    B[:, :] = 0.0
+    for t in range(nt):
+        base = 1 + T.TREE_WORDS * t
+        first, ns, off = table[base + T.T_SPH], table[base + T.T_NSPH], table[base + T.T_S]
+        mt = 3 * ns
+        for r in range(m3):
+            for p in range(ns):  # B[r, sphere p's three columns] = sum_q A[r, q's] S_qp
+                c0 = 3 * spheres[first + p]
+                acc0, acc1, acc2 = 0.0, 0.0, 0.0
+                for q in range(ns):
+                    a = 3 * spheres[first + q]
+                    w0, w1, w2 = A[r, a], A[r, a + 1], A[r, a + 2]
+                    s = off + 3 * q * mt + 3 * p
+                    acc0 += w0 * sblk[s] + w1 * sblk[s + mt] + w2 * sblk[s + 2 * mt]
+                    acc1 += w0 * sblk[s + 1] + w1 * sblk[s + mt + 1] + w2 * sblk[s + 2 * mt + 1]
+                    acc2 += w0 * sblk[s + 2] + w1 * sblk[s + mt + 2] + w2 * sblk[s + 2 * mt + 2]
+                B[r, c0], B[r, c0 + 1], B[r, c0 + 2] = acc0, acc1, acc2
+    for r in range(m3):
+        B[r, r] += 1.0
+
+
+@njit(**x.JIT)
 def _direct(buf, h, A, b, y):
     """y <- (I + A S)^-1 b by LU of the dense 3n x 3n matrix."""
     m3 = b.shape[0]
     B = x.block(buf, h, x.S_B, 0, m3, m3)
-    e, col, work = _vec(buf, h, V_R), _vec(buf, h, V_Z), _vec(buf, h, V_WORK)
-    for c in range(m3):
-        e[:] = 0.0
-        e[c] = 1.0
-        _system_product(buf, h, A, e, col, work)
-        for r in range(m3):
-            B[r, c] = col[r]
+    _system_matrix(buf, h, A, B)
     y[:] = b
     return lu_solve(B, y, x.section(buf, h, x.S_PIVS, m3))
 

@@ -37,6 +37,7 @@ from hydro_plugin.kernel.pairs import (
 from hydro_plugin.kernel.solve import (
     cholesky_backsolve,
     cholesky_factor,
+    cholesky_forward,
     cholesky_solve,
     coupled_solve,
     generalized,
@@ -59,6 +60,7 @@ __all__ = [
     "added_mass",
     "cholesky_backsolve",
     "cholesky_factor",
+    "cholesky_forward",
     "cholesky_solve",
     "deepest_overlap",
     "degree_for_tolerance",

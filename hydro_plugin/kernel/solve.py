@@ -76,14 +76,22 @@ def cholesky_factor(H):
 
 
 @kernel
-def cholesky_backsolve(L, x):
-    """x <- H^-1 x with L from :func:`cholesky_factor` (forward then backward substitution)."""
+def cholesky_forward(L, x):
+    """x <- L^-1 x with L from :func:`cholesky_factor` (forward substitution): with
+    H = L L^T, y^T H^-1 z = (L^-1 y).(L^-1 z)."""
     n = x.shape[0]
     for i in range(n):
         s = x[i]
         for k in range(i):
             s -= L[i, k] * x[k]
         x[i] = s * L[i, i]
+
+
+@kernel
+def cholesky_backsolve(L, x):
+    """x <- H^-1 x with L from :func:`cholesky_factor` (forward then backward substitution)."""
+    n = x.shape[0]
+    cholesky_forward(L, x)
     for i in range(n - 1, -1, -1):
         s = x[i]
         for k in range(i + 1, n):
