@@ -75,18 +75,6 @@ def _bias_is_zero(ma, h):
 
 
 @njit(**x.JIT)
-def _real_pair(p, n):
-    """The index among the n real spheres' pairs of pair p of the doubled (walled) system, or
-    -1 when p involves an image."""
-    for i in range(2 * n):
-        for j in range(i + 1, 2 * n):
-            if p == 0:
-                return i * n - i * (i + 1) // 2 + (j - i - 1) if j < n else -1
-            p -= 1
-    return -1
-
-
-@njit(**x.JIT)
 def _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
     """kernel.wall_terms, or kernel.wall_manybody_terms at the instance's degree L (variant
     exact, three or more spheres and images), of the image system of the 2^k n copies in the
