@@ -27,6 +27,10 @@ from comparisons.sweeps.measure import band
 
 #: Heatmaps drawn at most per sweep (one per combination of the parameters not on the axes).
 MAX_HEATMAPS = 12
+#: Fixed margins in inches (left, right, bottom, top) that fit the axis labels, ticks of up to
+#: 7 characters, the colorbar's labels and a two-line title: matplotlib's tight_layout, which
+#: measured them, cost ~60 ms a figure, a third of drawing it.
+_MARGINS = (1.12, 0.38, 0.58, 0.52)
 
 
 def heatmaps(
@@ -43,10 +47,6 @@ def heatmaps(
     none), at most :data:`MAX_HEATMAPS`; with a single swept parameter, a line plot
     (``heatmap.png``); with none, nothing. Returns the paths written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.colors import TwoSlopeNorm
 
     out = Path(out)
@@ -72,7 +72,7 @@ def heatmaps(
         z = np.full((ys.size, xs.size), np.nan)
         for r in group:
             z[np.searchsorted(ys, r[yname]), np.searchsorted(xs, r[xname])] = r["drift_rate"]
-        fig, ax = plt.subplots(figsize=(7.5, 5.5))
+        fig, ax = _figure((7.5, 5.5))
         finite = z[np.isfinite(z)]
         vmax = float(np.abs(finite).max()) if finite.size and np.abs(finite).max() > 0 else 1.0
         mesh = ax.pcolormesh(
@@ -101,9 +101,7 @@ def heatmaps(
             if not others
             else "heatmap_" + "_".join(f"{n}={v:g}" for n, v in fixed.items()) + ".png"
         )
-        fig.tight_layout()
         fig.savefig(out / name, dpi=120)
-        plt.close(fig)
         paths.append(out / name)
     return paths
 
@@ -117,6 +115,20 @@ _LABELS = {
     "d0": "initial separation d0",
     "amplitude": "input amplitude A",
 }
+
+
+def _figure(size: tuple[float, float]):  # noqa: ANN202 (matplotlib types)
+    """A figure and its axes at the fixed margins, on the Agg canvas (no pyplot: nothing to
+    close, no display backend)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    left, right, bottom, top = _MARGINS
+    (w, h) = size
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h)
+    return fig, fig.add_subplot()
 
 
 def _edges(v: np.ndarray) -> np.ndarray:
@@ -170,11 +182,9 @@ def _draw_band(ax, base, fixed, xname, yname, xs, ys, scenario) -> None:  # noqa
 
 
 def _line_plot(rows, out: Path, names: list[str], scenario: str) -> list[Path]:  # noqa: ANN001
-    import matplotlib.pyplot as plt
-
     name = names[0]
     rows = sorted(rows, key=lambda r: r[name])
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = _figure((7.0, 4.0))
     ax.plot([r[name] for r in rows], [r["drift_rate"] for r in rows], "o-", ms=3)
     ax.axhline(0.0, color="grey", lw=0.6)
     if name == "omega":
@@ -186,8 +196,6 @@ def _line_plot(rows, out: Path, names: list[str], scenario: str) -> list[Path]: 
     ax.set_xlabel(_LABELS.get(name, name))
     ax.set_ylabel("drift rate (< 0: attraction)")
     ax.set_title(f"{scenario}: drift rate, T = {rows[0]['T']:g} s", fontsize=9)
-    fig.tight_layout()
     path = out / "heatmap.png"
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return [path]
