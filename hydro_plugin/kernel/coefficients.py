@@ -105,18 +105,23 @@ def pair_blocks(rho: float, R_i: float, R_j: float, d: float, variant: int):
     """
     contact = R_i + R_j
     dc = max(d, contact)
-    alpha_i = longitudinal_excess(rho, R_i, R_i, R_j, dc)
-    alpha_j = longitudinal_excess(rho, R_j, R_i, R_j, dc)
-    beta_i = transverse_excess(rho, R_i, R_i, R_j, dc, variant)
-    beta_j = transverse_excess(rho, R_j, R_i, R_j, dc, variant)
     n_x = N_x(rho, R_i, R_j, dc)
+    inv = 1.0 / dc
+    inv3 = inv * inv * inv
+    # longitudinal_excess is N_x R_i^3 / d^3 (Eq. 3), written so to save its divisions: the
+    # plugin evaluates every pair at every step
+    alpha_i = n_x * (R_i * R_i * R_i) * inv3
+    alpha_j = n_x * (R_j * R_j * R_j) * inv3
+    fraction = 0.25 if variant == LAMB else 1.0  # transverse_excess / longitudinal_excess
+    beta_i = fraction * alpha_i
+    beta_j = fraction * alpha_j
     n_y = 0.5 * n_x  # Eq. 9
     phi0, phi1, phi2 = beta_i, beta_j, n_y
     psi0, psi1, psi2 = alpha_i - beta_i, alpha_j - beta_j, -(n_x + n_y)
     if d < contact:
         return (phi0, phi1, phi2, psi0, psi1, psi2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    s6, s3 = -6.0 * inv, -3.0 * inv  # d = dc here
     return (
         phi0, phi1, phi2, psi0, psi1, psi2,
-        -6.0 * phi0 / d, -6.0 * phi1 / d, -3.0 * phi2 / d,
-        -6.0 * psi0 / d, -6.0 * psi1 / d, -3.0 * psi2 / d,
+        s6 * phi0, s6 * phi1, s3 * phi2, s6 * psi0, s6 * psi1, s3 * psi2,
     )  # fmt: skip
