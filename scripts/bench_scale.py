@@ -64,8 +64,9 @@ def measure(counts: list[int], repeats: int, budget: float) -> list[dict]:
 def profile(n: int, reps: int) -> dict[str, float]:
     """Microseconds per call of the parts of one fluid evaluation (Euler) of the N-sphere swarm,
     timed inside compiled loops on the instance buffer of a live mjData: the pair terms (A and
-    g), the per-tree blocks (W factorized, S = J W^-1 J^T), the preconditioner and the GMRES
-    solve of the sphere system (plus the Krylov steps it took)."""
+    g), the per-tree blocks (W factorized, S = J W^-1 J^T), and the two solves of the sphere
+    system: the preconditioner and GMRES, and the direct LU (the plugin takes the direct one
+    for 3N <= sphere_space.DIRECT_MAX)."""
     import ctypes
 
     from numba import njit
@@ -116,6 +117,11 @@ def profile(n: int, reps: int) -> dict[str, float]:
         for _ in range(reps):
             sp._gmres(buf, h, A, b, y)
 
+    @njit
+    def direct(reps, buf, h, A, b, y):
+        for _ in range(reps):
+            sp._direct(buf, h, A, b, y)
+
     pairs(1, radii, P, V, A, g)
     A -= np.diag(np.repeat(section("ballast", n), 3))  # the plugin's share, as compute forms it
     blocks(1, model._address, data._address, buf, h, rhs, u)
@@ -126,6 +132,7 @@ def profile(n: int, reps: int) -> dict[str, float]:
         ("tree blocks", lambda k: blocks(k, model._address, data._address, buf, h, rhs, u)),
         ("preconditioner", lambda k: precondition(k, buf, h, A)),
         ("GMRES", lambda k: solve(k, buf, h, A, b, y)),
+        ("direct LU", lambda k: direct(k, buf, h, A, b, y)),
     ):
         call(1)
         t0 = time.perf_counter()
@@ -172,6 +179,13 @@ def main() -> None:
         for name in next(iter(parts.values())):
             cells = " | ".join(f"{p[name]:.1f}" for p in parts.values())
             lines.append(f"| {name} | {cells} |")
+        from hydro_plugin.engine.sphere_space import DIRECT_MAX
+
+        taken = ", ".join(
+            f"N = {n}: {'direct LU' if 3 * n <= DIRECT_MAX else 'preconditioner + GMRES'}"
+            for n in parts
+        )
+        lines += ["", f"The plugin's solve of the sphere system: {taken}."]
     publish(lines, args.out)
 
 
