@@ -110,6 +110,28 @@ def test_threads_and_chunking_do_not_change_results(full) -> None:
     assert _values(serial) == _values(threaded) == _values(first.rows)
 
 
+def test_a_chunk_of_different_models_gives_each_point_its_own_row() -> None:
+    """Points of four models (k, d0, mu2, damping) in one chunk share one scratch MjData, the
+    rollout's threads and per-model measurement set-up; each point's row is the one it gets
+    alone, from a fresh process state (a chunk of one), and each model keeps its own band."""
+    base = sweeps.LINE_HOLD_PARAMETERS
+    points = [
+        {**base, "k": 30.0},
+        {**base, "k": 30.0, "omega": 3.6},
+        {**base, "d0": 9.0, "omega": 2.8},
+        {**base, "mu2": 3.0, "damping": 0.3},
+        {**base, "k": 60.0, "d0": 7.0, "omega": 3.4},
+    ]
+    together = sweeps.run_chunk(points, NUMERICS, threads=2)
+    for point, row in zip(points, together, strict=True):
+        sweeps.clear_models()
+        alone = sweeps.run_chunk([point], NUMERICS, threads=1)[0]
+        assert row["status"] == alone["status"] == "ok"
+        assert _values([row]) == _values([alone])
+    bands = {(r["band_lo"], r["band_hi"]) for r in together}
+    assert len(bands) == 4 and together[0]["band_lo"] == together[1]["band_lo"]
+
+
 def test_dask_local_cluster_matches_local_run(full) -> None:
     distributed = pytest.importorskip("distributed")
     out, first = full

@@ -11,31 +11,32 @@ with Euler (its control callback runs once per step at the step's time). With RK
 held over the step (the project's rollout evaluates it at every stage) and sampled at the step's
 midpoint.
 
-:func:`run_chunk` is the unit of work sent to an executor: a module-level function of its
-arguments only (it pickles by reference). Models are built in the process that runs it and kept
-in a small per-process cache; one chunk runs at a time per process (a lock), so each worker
-process gives its ``threads`` cores to MuJoCo. Within a chunk each model gets one scratch MjData
-and each distinct start (model, the drive's value and rate at t = 0: all that
-:func:`comparisons.mujoco_rollout.initial_state` depends on) is computed once, so the points of a
-chunk that differ only in ``omega`` share their initial state instead of each paying for the
-fluid plugin's per-MjData set-up and the zero-momentum solve. A model's checks are made once,
-when it is built (:class:`_Built` keeps the fluid declaration they read), and what a chunk's rows
-of one model share (the measured columns, the contact distance, the analytic band) is found once
-per model (:class:`_Measured`); the rows are the same as per point.
+:func:`run_chunk` is the unit of work sent to an executor: a module-level function of its arguments
+only (it pickles by reference). Models are built in the process that runs it and kept in a small
+per-process cache; one chunk runs at a time per process (a lock), so each worker process gives its
+``threads`` cores to MuJoCo. Within a chunk the models share one scratch MjData (one rollout call
+needs one size signature; the fluid plugin's set-up of an MjData costs ~4 ms), which the rollout
+then uses as a thread's, and each distinct start (model, the drive's value and rate at t = 0: all
+that :func:`comparisons.mujoco_rollout.initial_state` depends on) is computed once, so the points
+of a chunk that differ only in ``omega`` share their initial state instead of each paying for the
+fluid plugin's per-MjData set-up and the zero-momentum solve. A model's checks are made once, when
+it is built (:class:`_Built` keeps the fluid declaration they read), and what a chunk's rows of one
+model share (the measured columns, the contact distance, the analytic band) is found once per model
+(:class:`_Measured`); the rows are the same as per point.
 
 Every row has a ``status``: ``ok``; ``invalid`` (refused before running,
-:func:`~.grid.invalid_reason`); or ``failed`` (MuJoCo or the fluid plugin stopped the physics).
-A flagged row keeps its parameters and its ``reason`` and no measurements. How a failure is
-found in a ``mujoco.rollout`` result (:func:`trajectory_fault`): every state value must be finite
-(a fluid plugin failure in a rollout thread sets the state to NaN) and the time column must
-advance by exactly ``h`` at every step (when MuJoCo warns about a bad qpos/qvel/qacc/ctrl it
-resets the data, so time returns to 0 and qpos to qpos0, and ``mujoco.rollout`` stops stepping
-that trajectory after any warning and repeats its state: time stands still); the whole chunk's
-states are screened at once (:func:`faulty`) and only the suspects are examined. A flagged point is
-run once more alone, in the calling thread, for its reason: the fluid plugin's error (which names
-the spheres, joint or actuator) or MuJoCo's warning. A chunk whose rollout raises (one MjData:
-MuJoCo runs in the calling thread, and a plugin error raises ``mujoco.FatalError``) is rerun
-point by point, so only the failing points are lost.
+:func:`~.grid.invalid_reason`); or ``failed`` (MuJoCo or the fluid plugin stopped the physics). A
+flagged row keeps its parameters and its ``reason`` and no measurements. How a failure is found in
+a ``mujoco.rollout`` result (:mod:`.faults`): every state value must be finite (a fluid plugin
+failure in a rollout thread sets the state to NaN) and the time column must advance by exactly
+``h`` at every step (when MuJoCo warns about a bad qpos/qvel/qacc/ctrl it resets the data, so time
+returns to 0 and qpos to qpos0, and ``mujoco.rollout`` stops stepping that trajectory after any
+warning and repeats its state: time stands still); the whole chunk's states are screened at once
+(:func:`.faults.faulty`) and only the suspects are examined. A flagged point is run once more
+alone, in the calling thread, for its reason: the fluid plugin's error (which names the spheres,
+joint or actuator) or MuJoCo's warning. A chunk whose rollout raises (one MjData: MuJoCo runs in
+the calling thread, and a plugin error raises ``mujoco.FatalError``) is rerun point by point, so
+only the failing points are lost.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ import numpy as np
 import hydro_plugin
 from comparisons.inputs import Sinusoid
 from comparisons.mujoco_rollout import initial_state, servo_for_joint
+from comparisons.sweeps.faults import faulty, trajectory_fault
 from comparisons.sweeps.grid import (
     Numerics,
     invalid_reason,
@@ -112,7 +114,9 @@ def _model(
     return _built(point, numerics, source).model
 
 
-#: Per chunk (cleared when it ends): a scratch MjData per model and the initial states by start.
+#: Per chunk (cleared when it ends): a scratch MjData per size signature (``MjModel.signature``:
+#: the chunk's models share one, as its rollout call requires, which then uses it as a thread's
+#: MjData) and the initial states by start.
 _DATAS: dict[int, mujoco.MjData] = {}
 _STARTS: dict[tuple, np.ndarray] = {}
 
@@ -173,43 +177,6 @@ def flagged_row(
     return row
 
 
-def trajectory_fault(traj: np.ndarray, t0: float, h: float) -> str | None:
-    """Why a ``mujoco.rollout`` trajectory (rows ``(time, qpos, qvel, ...)`` after each step, from
-    time `t0` at step `h`) is not physics, or None.
-
-    Non-finite values anywhere: the fluid plugin failed in a rollout thread (it sets the state to
-    NaN). The time column not advancing by exactly `h` at some step: MuJoCo warned and reset the
-    data (time back to 0) or ``mujoco.rollout`` stopped stepping after a warning (time frozen).
-    """
-    finite = np.isfinite(traj).all(axis=1)
-    if not finite.all():
-        j = int(np.flatnonzero(~finite)[0])
-        return f"the state became non-finite at step {j + 1} (t = {t0 + (j + 1) * h:.6g})"
-    time = traj[:, 0]
-    dt = np.diff(np.concatenate(([t0], time)))
-    off = np.abs(dt - h) > 1e-6 * h + 4.0 * np.spacing(np.abs(time))
-    if not off.any():
-        return None
-    j = int(np.flatnonzero(off)[0])
-    t = t0 + j * h
-    if dt[j] < 0 or time[j] == 0.0:
-        return f"MuJoCo reset the data at step {j + 1} (t = {t:.6g}) after a warning"
-    if dt[j] == 0:
-        return f"MuJoCo stopped stepping at step {j + 1} (t = {t:.6g}) after a warning"
-    return f"time advanced by {dt[j]!r} instead of h = {h!r} at step {j + 1} (t = {t:.6g})"
-
-
-def faulty(states: np.ndarray, t0: Sequence[float], h: float) -> np.ndarray:
-    """Which trajectories of one ``mujoco.rollout`` result (``states[i]``, from time ``t0[i]``)
-    may hold a fault that :func:`trajectory_fault` names: its tests on the whole array at once
-    (a few array operations per chunk instead of a dozen per point), with the time tolerance
-    ``1e-6 h`` only, below its own (which adds a few ulp of the time), so that no fault is missed;
-    :func:`trajectory_fault` then decides for these alone."""
-    finite = np.isfinite(states).all(axis=(1, 2))
-    dt = np.diff(states[:, :, 0], axis=1, prepend=np.asarray(t0, dtype=float)[:, None])
-    return ~finite | (np.abs(dt - h) > 1e-6 * h).any(axis=1)
-
-
 def _warnings(data: mujoco.MjData) -> str:
     """MuJoCo's warnings counted in `data`, in words ("" if none)."""
     found = [
@@ -235,9 +202,9 @@ def _prepare(
     inp = Sinusoid(float(point["amplitude"]), float(point["omega"]))
     start = (id(model), drive, inp.value(0.0), inp.rate(0.0))  # the model outlives the chunk
     if start not in _STARTS:
-        if id(model) not in _DATAS:
-            _DATAS[id(model)] = mujoco.MjData(model)
-        data = _DATAS[id(model)]
+        if model.signature not in _DATAS:  # mj_resetData (initial_state) clears what it held
+            _DATAS[model.signature] = mujoco.MjData(model)
+        data = _DATAS[model.signature]
         # checks that no two spheres overlap; the declaration as _built read it
         initial_state(model, data, {drive: inp}, fluid=built.fluid)
         _STARTS[start] = np.empty(mujoco.mj_stateSize(model, spec))
@@ -257,16 +224,23 @@ def _prepare(
 
 
 def _simulate(
-    runs: list[_Run], threads: int, h: float, reuse: bool = False
+    runs: list[_Run],
+    threads: int,
+    h: float,
+    reuse: bool = False,
+    scratch: mujoco.MjData | None = None,
 ) -> list[tuple[np.ndarray | None, str | None]]:
     """(trajectory, fault) per run: one ``mujoco.rollout`` call, isolated per point if it raises,
     a faulty trajectory's reason from a rerun alone. `reuse`: the control and state arrays are
     the process's reusable buffers (the trajectories are views into them until the next chunk;
-    the reruns get their own)."""
+    the reruns get their own). `scratch`: an MjData of the runs' size signature, used as the
+    first thread's (the rollout sets each trajectory's whole state)."""
     from mujoco import rollout as mj_rollout
 
     model = runs[0].model
-    datas = [mujoco.MjData(model) for _ in range(min(threads, len(runs)))]
+    count = min(threads, len(runs))
+    datas = [scratch] if scratch is not None and scratch.signature == model.signature else []
+    datas += [mujoco.MjData(model) for _ in range(count - len(datas))]
     nstep = runs[0].ctrl.shape[0]
     nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     outputs = {}
@@ -385,9 +359,11 @@ def run_chunk(
                 if reason is not None:
                     rows[index] = flagged_row(point, numerics, scenario, INVALID, reason)
         finally:
+            scratch = next(iter(_DATAS.values()), None)
             _DATAS.clear()
             _STARTS.clear()
-        results = _simulate([r for _, r in runs], threads, h, reuse=True) if runs else []
+        simulated = [r for _, r in runs]
+        results = _simulate(simulated, threads, h, reuse=True, scratch=scratch) if runs else []
         per_model: dict[int, _Measured] = {}
         for (index, run), (traj, fault) in zip(runs, results, strict=True):
             if fault is not None:
