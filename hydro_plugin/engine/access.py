@@ -201,6 +201,13 @@ def words(buf, h, name_index, offset, n):
 
 @njit(**JIT)
 def first_nonfinite(x):
+    """Index of the first non-finite entry of x, or -1 (a branch-free pass first: it
+    vectorizes, and nearly every array checked is finite)."""
+    finite = True
+    for k in range(x.shape[0]):
+        finite &= abs(x[k]) <= 1.7976931348623157e308  # False for inf and nan
+    if finite:
+        return -1
     for k in range(x.shape[0]):
         if not math.isfinite(x[k]):
             return k

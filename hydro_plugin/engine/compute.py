@@ -75,6 +75,49 @@ def _bias_is_zero(ma, h):
 
 
 @njit(**x.JIT)
+def _warn_if_closer(buf, h, radii, P, count):
+    """Warn once per mjData (mju_warning; the run goes on) when the many-body system of `count`
+    spheres (radii, centres P; with walls the 2^k n copies) has a pair whose convergence rate
+    lam = max_i xi_i/R_i (exact.coaxial.limit_ratio, 1 at or inside contact) exceeds the rate
+    stored at init, lam0 x 10^(1/(2L)) (manybody_degree.warning_rate): the error of A, the
+    tolerance at qpos0 growing like (lam/lam0)^(2L), then exceeds 10 x the tolerance. The
+    message names the pair with the largest rate (row manybody_degree.proximity_row)."""
+    near = x.section(buf, h, I.S_PROXIMITY, 4)  # lam0, warning rate, first row, warned
+    if near[3] != 0.0:
+        return
+    worst, wp, wq = 0.0, -1, -1
+    for p in range(count):
+        for q in range(p + 1, count):
+            d2 = 0.0
+            for k in range(3):
+                d2 += (P[3 * q + k] - P[3 * p + k]) ** 2
+            R1, R2 = radii[p], radii[q]
+            lam = 1.0
+            if d2 > (R1 + R2) ** 2:
+                d = np.sqrt(d2)
+                dd = d * d
+                root = np.sqrt((dd - (R1 + R2) ** 2) * (dd - (R1 - R2) ** 2))
+                xi1 = (dd + R1 * R1 - R2 * R2 - root) / (2.0 * d)
+                xi2 = (dd + R2 * R2 - R1 * R1 - root) / (2.0 * d)
+                lam = max(xi1 / R1, xi2 / R2, 0.0)
+            if lam > worst:
+                worst, wp, wq = lam, p, q
+    if not worst > near[1]:
+        return
+    near[3] = 1.0
+    n = h[I.H_N]
+    c, s, t = (wp // n) ^ (wq // n), wp % n, wq % n
+    npair = n * (n - 1) // 2
+    if s == t:  # a sphere and its image in the walls of c
+        row = (npair << h[I.H_WALL]) + (c - 1) * n + s
+    else:  # sphere i and (the image in the walls of c of) sphere j
+        i, j = min(s, t), max(s, t)
+        row = c * npair + i * (n - 1) - i * (i - 1) // 2 + j - i - 1
+    address = buf + 8 * h[x.S_MESSAGES] + I.MSG_WIDTH * (int(near[2]) + row)
+    capi.call_one(h[x.F_WARNING], capi.voidptr(address))
+
+
+@njit(**x.JIT)
 def _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
     """kernel.wall_terms, or kernel.wall_manybody_terms at the instance's degree L (variant
     exact, three or more spheres and images), of the image system of the 2^k n copies in the
@@ -111,6 +154,8 @@ def _wall_terms(d, buf, h, rho, radii, P, V, A, g, table):
     if not converged:
         x.fail(d, buf, h, x.generic(h, x.G_MANYBODY_NOT_CONVERGED))
         return False
+    if h[I.H_DEGREE] != 0:
+        _warn_if_closer(buf, h, radii2, P2, total)
     return True
 
 
@@ -128,6 +173,7 @@ def _free_terms(buf, h, rho, radii, P, V, A, g, table):
     scratch[3] = 0.0  # the kernel leaves the sweeps here, -1 when the solve failed
     status = manybody_terms(rho, radii, P, V, h[I.H_DEGREE], A, g, scratch, SOLVE_TOL)
     if status < 0:
+        _warn_if_closer(buf, h, radii, P, h[I.H_N])
         return -1
     if scratch[3] >= 0.0:
         return base + status
@@ -136,6 +182,14 @@ def _free_terms(buf, h, rho, radii, P, V, A, g, table):
         n = h[I.H_N]
         return base + n * (n - 1) // 2 + overlap
     return x.generic(h, x.G_MANYBODY_NOT_CONVERGED)
+
+
+@njit(**x.JIT)
+def _any_nonzero(a):
+    nonzero = False
+    for k in range(a.shape[0]):  # branch-free: it vectorizes
+        nonzero |= a[k] != 0.0
+    return nonzero
 
 
 @njit(**x.JIT)
@@ -286,7 +340,7 @@ def _evaluate(m, d, buf, h):
         x.fail(d, buf, h, nq + nv + nu + 2 * npair + nv + bad // 6)
         return
     xipos = x.i64(da + h[x.D_XIPOS])
-    for body in range(nbody):
+    for body in range(nbody if _any_nonzero(xfrc_applied) else 0):
         nonzero = False
         for k in range(6):
             if xfrc_applied[6 * body + k] != 0.0:
@@ -421,10 +475,10 @@ def compute(m, d, instance, capability):
 
 @njit(**x.JIT)
 def _differs(now, then):
-    for k in range(now.shape[0]):
-        if now[k] != then[k]:
-            return True
-    return False
+    differs = False
+    for k in range(now.shape[0]):  # branch-free: it vectorizes
+        differs |= now[k] != then[k]
+    return differs
 
 
 @njit(**x.JIT)

@@ -102,10 +102,33 @@ def cholesky_backsolve(L, x):
 @kernel
 def cholesky_solve(H, x):
     """Solve H y = x in place (x <- y) for symmetric positive definite H, overwritten by its
-    Cholesky factor. Returns False (x undefined) when H is not positive definite."""
-    if not cholesky_factor(H):
-        return False
-    cholesky_backsolve(H, x)
+    square-root-free Cholesky factors H = L D L^T (unit L below the diagonal, D on it: no
+    square roots on the dependency chain of a small factorization, which the plugin does at
+    every evaluation). Returns False (x undefined) when H is not positive definite."""
+    n = H.shape[0]
+    for j in range(n):
+        dj = H[j, j]
+        for k in range(j):
+            dj -= H[j, k] * H[j, k] * H[k, k]
+        if not dj > 0.0:
+            return False
+        inv = 1.0 / dj
+        for i in range(j + 1, n):
+            s = H[i, j]
+            for k in range(j):
+                s -= H[i, k] * H[j, k] * H[k, k]
+            H[i, j] = s * inv
+        H[j, j] = dj
+    for i in range(n):  # L z = x
+        s = x[i]
+        for k in range(i):
+            s -= H[i, k] * x[k]
+        x[i] = s
+    for i in range(n - 1, -1, -1):  # L^T y = D^-1 z
+        s = x[i] / H[i, i]
+        for k in range(i + 1, n):
+            s -= H[k, i] * x[k]
+        x[i] = s
     return True
 
 
