@@ -18,7 +18,9 @@ run, the paths below alternate repeat by repeat (``--repeats``; medians and the 
   the sweep does);
 - the sweep: ``comparisons.sweeps.run_sweep`` (everything included: building the models,
   initial states, controls, rollouts, faults check, measurements), rows in memory; and the same
-  into a fresh output directory (CSV and heatmap too), as the command line runs it.
+  into a fresh output directory (CSV and heatmap too), as the command line runs it; and each
+  sweep's own time, its wall less that of its ``mujoco.rollout`` call (the call timed by a
+  wrapper), which is the gap between the sweep and the fluid rollout.
 
 Target (issue 12): sweep / bare rollout >= 0.8. Then the Dask path: the same sweep on a
 ``dask.distributed.LocalCluster`` of 1 and of 2 worker processes (one rollout thread per chunk,
@@ -134,15 +136,37 @@ class Rollouts:
         return float(np.abs(self._batch("fluid") - states).max())
 
 
+#: Per local sweep (in memory: False, to disk: True), its wall seconds less those of its
+#: mujoco.rollout calls: the sweep's own work (sweep_seconds appends).
+OWN: dict[bool, list[float]] = {False: [], True: []}
+
+
 def sweep_seconds(numerics: sweeps.Numerics, threads: int, to_disk: bool, **kwargs) -> float:
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "sweep" if to_disk else None
+    """Wall seconds of one sweep of GRID; a local one's own seconds go to OWN."""
+    calls: list[float] = []
+    real = rollout.rollout
+
+    def timed(*args, **kw):  # noqa: ANN002, ANN003, ANN202 (mujoco.rollout.rollout's)
         t0 = time.perf_counter()
-        result = sweeps.run_sweep(
-            GRID, out, numerics=numerics, threads=threads, progress=False, **kwargs
-        )
-        wall = time.perf_counter() - t0
+        try:
+            return real(*args, **kw)
+        finally:
+            calls.append(time.perf_counter() - t0)
+
+    rollout.rollout = timed  # chunk._simulate looks it up at each call
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "sweep" if to_disk else None
+            t0 = time.perf_counter()
+            result = sweeps.run_sweep(
+                GRID, out, numerics=numerics, threads=threads, progress=False, **kwargs
+            )
+            wall = time.perf_counter() - t0
+    finally:
+        rollout.rollout = real
     assert len(result.rows) == len(sweeps.points(grid=GRID)) and not result.flagged
+    if "executor" not in kwargs:
+        OWN[to_disk].append(wall - sum(calls))
     return wall
 
 
@@ -167,6 +191,7 @@ def local(numerics: sweeps.Numerics, threads: int, repeats: int) -> list[str]:
         r.rollout(key)
         r.batch(key)
     sweep_seconds(numerics, threads, False)
+    OWN[False].clear()
     paths = {
         "bare mujoco.rollout": lambda: r.rollout("bare"),
         "fluid mujoco.rollout": lambda: r.rollout("fluid"),
@@ -207,6 +232,18 @@ def local(numerics: sweeps.Numerics, threads: int, repeats: int) -> list[str]:
         "",
         f"Batch over mujoco.rollout (fluid), per repeat: median {statistics.median(per):.2f}, "
         f"range [{min(per):.2f}, {max(per):.2f}]; their states agree to {r.check_batch():.1e}.",
+    ]
+    fluid = 1e3 * statistics.median(seconds["fluid mujoco.rollout"])
+    own = {k: [1e3 * v for v in values] for k, values in OWN.items()}
+    rows += [
+        "",
+        "The sweep's own time (its wall less that of its mujoco.rollout call: building and "
+        "checking the models, initial states, controls, the faults check, measurements and rows; "
+        f"to disk also the CSV and the heatmap), ms per sweep of {r.n} points, median [range]: in "
+        f"memory {statistics.median(own[False]):.0f} [{min(own[False]):.0f}, "
+        f"{max(own[False]):.0f}], to disk {statistics.median(own[True]):.0f} "
+        f"[{min(own[True]):.0f}, {max(own[True]):.0f}]; the fluid rollout call alone: "
+        f"{fluid:.0f} ms.",
     ]
     rows += stage_rows(r, repeats)
     return rows
