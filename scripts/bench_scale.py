@@ -66,7 +66,7 @@ def profile(n: int, reps: int) -> dict[str, float]:
     timed inside compiled loops on the instance buffer of a live mjData: the pair terms (A and
     g), the per-tree blocks (W factorized, S = J W^-1 J^T), and the two solves of the sphere
     system: the preconditioner and GMRES, and the direct LU (the plugin takes the direct one
-    for 3N <= sphere_space.DIRECT_MAX)."""
+    for 3N <= sphere_system.DIRECT_MAX)."""
     import ctypes
 
     from numba import njit
@@ -75,6 +75,7 @@ def profile(n: int, reps: int) -> dict[str, float]:
     from hydro_plugin.engine import capi
     from hydro_plugin.engine import instance as I
     from hydro_plugin.engine import sphere_space as sp
+    from hydro_plugin.engine import sphere_system as system
     from hydro_plugin.kernel import PAPER, pair_terms
 
     spec = swarm_spec(n)
@@ -110,22 +111,22 @@ def profile(n: int, reps: int) -> dict[str, float]:
     @njit
     def precondition(reps, buf, h, A):
         for _ in range(reps):
-            sp._preconditioner(buf, h, A)
+            system._preconditioner(buf, h, A)
 
     @njit
     def solve(reps, buf, h, A, b, y):
         for _ in range(reps):
-            sp._gmres(buf, h, A, b, y)
+            system._gmres(buf, h, A, b, y)
 
     @njit
     def direct(reps, buf, h, A, b, y):
         for _ in range(reps):
-            sp._direct(buf, h, A, b, y)
+            system._direct(buf, h, A, b, y)
 
     pairs(1, radii, P, V, A, g)
     A -= np.diag(np.repeat(section("ballast", n), 3))  # the plugin's share, as compute forms it
     blocks(1, model._address, data._address, buf, h, rhs, u)
-    sp._product(A, u, b)
+    system.dense_product(A, u, b)
     steps = {}
     for name, call in (
         ("pair terms", lambda k: pairs(k, radii, P, V, A.copy(), g)),
@@ -179,7 +180,7 @@ def main() -> None:
         for name in next(iter(parts.values())):
             cells = " | ".join(f"{p[name]:.1f}" for p in parts.values())
             lines.append(f"| {name} | {cells} |")
-        from hydro_plugin.engine.sphere_space import DIRECT_MAX
+        from hydro_plugin.engine.sphere_system import DIRECT_MAX
 
         taken = ", ".join(
             f"N = {n}: {'direct LU' if 3 * n <= DIRECT_MAX else 'preconditioner + GMRES'}"

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hydro_plugin.engine import instance as I
-from hydro_plugin.engine import sphere_space
+from hydro_plugin.engine import sphere_system
 from mjcf import fluid
 from mjcf.swarm import swarm_spec
 
@@ -39,7 +39,7 @@ def test_sphere_space_force_is_the_dense_solve(integrator: str, damping: float) 
 def test_krylov_solve_of_a_larger_swarm_is_the_dense_solve(integrator: str) -> None:
     """Twelve spheres: a sphere system too large for the direct LU, solved by preconditioned
     GMRES (the eight-sphere cases above take the direct path)."""
-    assert 3 * 8 <= sphere_space.DIRECT_MAX < 3 * 12
+    assert 3 * 8 <= sphere_system.DIRECT_MAX < 3 * 12
     spec = swarm_spec(12)
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
     model = spec.compile()

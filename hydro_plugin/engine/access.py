@@ -264,7 +264,10 @@ def _layout_key() -> int:
     here = pathlib.Path(__file__).resolve().parent
     linked = sorted((here.parent / "kernel").glob("*.py")) + [
         here / name
-        for name in ("integrator.py", "constrained.py", "sphere_space.py", "trees.py", "capi.py")
+        for name in (
+            "integrator.py", "constrained.py", "sphere_space.py", "sphere_system.py", "trees.py",
+            "capi.py",
+        )  # fmt: skip
     ]
     parts = [
         [p.read_bytes() for p in linked],

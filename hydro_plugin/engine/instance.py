@@ -26,7 +26,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from hydro_plugin import declaration
+from hydro_plugin import declaration, manybody_degree
 from hydro_plugin.engine import capi, layout, pickling, trees
 from hydro_plugin.kernel import MAX_OVERLAP_FRACTION, scratch_size
 
@@ -35,7 +35,7 @@ MAGIC = 0x43535046  # "CSPF"
 #: constraint is active, when the integrator's matrix is block diagonal over kinematic trees
 #: (engine/trees.py); smaller ones solve densely.
 SPHERE_SPACE_MIN_NV = 24
-#: Krylov steps per GMRES cycle of the sphere-space solve (engine/sphere_space.py: KRYLOV).
+#: Krylov steps per GMRES cycle of the sphere-space solve (engine/sphere_system.py: KRYLOV).
 KRYLOV = 40
 MSG_WIDTH = 256  # bytes per message row (32 words)
 
@@ -67,12 +67,18 @@ SECTIONS = (
     "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
-    "svec", "krylov", "hess", "givens", "manybody", "messages",
+    "svec", "krylov", "hess", "givens", "manybody", "proximity", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
 assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_TREES
 S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
+#: Section "proximity" (the many-body solve only, else empty), as a plain int for the compiled
+#: check (compute._warn_if_closer): lam0, the largest convergence rate of a pair at qpos0
+#: (manybody_degree.reference_rate); the rate that warns (manybody_degree.warning_rate); the
+#: message row of its first pair (manybody_degree.proximity_rows follow GENERIC); 1 once this
+#: mjData has warned, else 0.
+S_PROXIMITY = S["proximity"]
 
 #: Messages after the per-entity ones (qpos entries, dofs, actuators, sphere pairs), in order.
 GENERIC = (
@@ -201,7 +207,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
 
     Message rows, in the order the compiled code indexes them: qpos entries, dofs (qvel),
     actuators, sphere pairs (coincident), sphere pairs (overlapping), dofs (qfrc_applied),
-    bodies (xfrc_applied), then GENERIC."""
+    bodies (xfrc_applied), then GENERIC, then (many-body solve) the proximity warnings."""
     view = declaration.ModelView(model_address)
     m = view.m
     fluid, problem = _read(view, instance)
@@ -228,7 +234,9 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     blocks = plan.sizes if plan is not None else dict.fromkeys(trees.BLOCK_SECTIONS, 0)
     spaced = plan is not None
     degree = fluid.degree if fluid is not None and problem is None else 0
-    messages = [encode(row) for row in entity + _generic_messages(problem, degree, bool(walled))]
+    near = manybody_degree.proximity_rows(fluid) if degree else []
+    generic = _generic_messages(problem, degree, bool(walled))
+    messages = [encode(row) for row in entity + generic + near]
     sizes = {
         "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n,
         "g": 3 * n, "A": 9 * n * n, "J": 3 * n * nv, "Jdot": 3 * nv, "c": 3 * n, "A_q": nv * nv,
@@ -246,6 +254,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "svec": 18 * n * spaced, "krylov": (KRYLOV + 1) * 3 * n * spaced,
         "hess": (KRYLOV + 1) * KRYLOV * spaced, "givens": (3 * KRYLOV + 1) * spaced,
         "manybody": int(scratch_size(copies, degree)) if degree else 0,
+        "proximity": 4 if degree else 0,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -299,6 +308,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
         floats[ints[S["exact"]] : ints[S["exact"]] + table.size] = table
         floats[ints[S["wall"]] : ints[S["wall"]] + 6 * nwalls] = fluid.wall
+        if degree:
+            lam0 = manybody_degree.reference_rate(view, fluid)
+            rate = manybody_degree.warning_rate(lam0, degree)
+            first = len(entity) + len(GENERIC)
+            floats[ints[S_PROXIMITY] : ints[S_PROXIMITY] + 4] = (lam0, rate, first, 0.0)
         if spaced:
             ints[ints[S["chain"]] : ints[S["chain"]] + plan.chain.size] = plan.chain
             ints[ints[S["tinfo"]] : ints[S["tinfo"]] + plan.table.size] = plan.table
