@@ -21,6 +21,17 @@ a model that must meet the tolerance at its
 closest approach should be declared with qpos0 at that approach (or a tighter tolerance). When
 the solve itself stops converging (spheres too deep into contact for L) the plugin fails with a
 message saying so.
+
+Not silently: the plugin warns, once per mjData, through MuJoCo's warning path (mju_warning:
+"WARNING: fluid plugin: ..."; the run goes on), when the estimated error of A exceeds 10 x the
+tolerance, i.e. when a pair of the many-body system (spheres, or a sphere and an image in the
+walls) has lam > lam0 x 10^(1/(2L)) (:func:`warning_rate`), lam0 the largest rate at qpos0
+(:func:`reference_rate`, stored in the instance buffer at init); the message names the pair
+(or the sphere and the wall), L, the tolerance and the remedy (:func:`proximity_rows`). The
+check is compiled (engine/compute.py, ``_warn_if_closer``); ``hydro_plugin.state`` warns the
+same way (warnings.warn, :func:`proximity_warning`). Three spheres on a line 2.5 R apart at
+1e-6 (L = 9), one released to swing to 2.2 R: the numpy solver finds A's error at L there
+8.5e-6, and the run warns once (``pytest -s tests/test_exact_proximity.py``).
 """
 
 from __future__ import annotations
@@ -106,3 +117,107 @@ def model_degree(view, spheres, tolerance: float, label: str) -> int:
             stacklevel=2,
         )
     return L
+
+
+#: The proximity warning's threshold on the estimated error of A, in units of the tolerance.
+PROXIMITY_FACTOR = 10.0
+
+
+def slowest_pair(centres: np.ndarray, radii: np.ndarray) -> tuple[float, int, int]:
+    """(lam, p, q): the largest convergence rate lam = max_i xi_i/R_i over the pairs p < q of
+    spheres at `centres` (n, 3) (:func:`hydro_plugin.exact.coaxial.limit_ratio`, 1 at or
+    inside contact), and that pair (the first of equal ones); (0, -1, -1) for one sphere."""
+    from hydro_plugin.exact.coaxial import limit_ratio
+
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    worst = (0.0, -1, -1)
+    for p in range(len(radii)):
+        for q in range(p + 1, len(radii)):
+            d = float(np.linalg.norm(centres[q] - centres[p]))
+            lam = limit_ratio(float(radii[p]), float(radii[q]), d)
+            if lam > worst[0]:
+                worst = (lam, p, q)
+    return worst
+
+
+def warning_rate(lam0: float, L: int) -> float:
+    """The rate above which the error of A, which grows like lam^(2L) from the tolerance met at
+    the rate lam0 of qpos0, exceeds PROXIMITY_FACTOR x that tolerance: lam0 x 10^(1/(2L))."""
+    return lam0 * PROXIMITY_FACTOR ** (1.0 / (2 * L))
+
+
+def _system(fluid, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centres, radii) of the spheres the many-body kernel solves: the fluid's spheres, or with
+    walls their 2^k copies (wall_images.images, the kernel's order)."""
+    radii = fluid.radii
+    if not fluid.walls:
+        return np.asarray(centres, dtype=float).reshape(-1, 3), radii
+    from hydro_plugin.wall_images import images
+
+    return images(centres, radii, fluid.wall)
+
+
+def reference_rate(view, fluid) -> float:
+    """lam0: the largest convergence rate at qpos0 of the many-body system of `fluid` (a
+    declaration.FluidModel) in the model of `view`, pairs of a sphere and an image included."""
+    return slowest_pair(*_system(fluid, qpos0_centres(view, list(fluid.geoms))))[0]
+
+
+def proximity_rows(fluid) -> list[str]:
+    """The proximity warning of each pair of the many-body system, in the order the plugin's
+    compiled check indexes them (:func:`proximity_row`): for each set c of walls (bit b: wall b;
+    c = 0 without walls), each pair i < j of spheres, sphere i and the image of j in the walls of
+    c; then for each c > 0, each sphere and its image in those walls."""
+    names = [s.name for s in fluid.spheres]
+    walls = [name for name, _ in fluid.walls]
+    n = len(names)
+
+    def in_walls(c: int) -> str:
+        named = [f"'{walls[b]}'" for b in range(len(walls)) if (c >> b) & 1]
+        return f"wall {named[0]}" if len(named) == 1 else "walls " + " and ".join(named)
+
+    rows = []
+    for c in range(1 << len(walls)):
+        for i in range(n):
+            for j in range(i + 1, n):
+                who = f"fluid spheres '{names[i]}' and '{names[j]}'"
+                if c:
+                    who = f"fluid sphere '{names[i]}' and the image of '{names[j]}' in "
+                    who += in_walls(c)
+                rows.append(_proximity_message(fluid, who))
+    for c in range(1, 1 << len(walls)):
+        rows += [_proximity_message(fluid, f"fluid sphere '{s}' and {in_walls(c)}") for s in names]
+    return rows
+
+
+def _proximity_message(fluid, who: str) -> str:
+    """Short enough for a message row (engine.instance.MSG_WIDTH) with names of a few words."""
+    return (
+        f"{who} are closer than at qpos0, where variant 'exact' chose L = {fluid.degree} for "
+        f"tolerance {fluid.tolerance:g}: the error of A now exceeds {PROXIMITY_FACTOR:g} x the "
+        f"tolerance; declare qpos0 at the closest approach, or a tighter tolerance"
+    )
+
+
+def proximity_row(n: int, walls: int, p: int, q: int) -> int:
+    """Index in :func:`proximity_rows` of the pair p < q of the many-body system of n spheres in
+    `walls` walls (copy c of sphere s at c n + s): the copies' walls differ by c = c_p ^ c_q
+    (reflections are isometries, so the pair is sphere s_p and the image of s_q in c)."""
+    c, s, t = (p // n) ^ (q // n), p % n, q % n
+    npair = n * (n - 1) // 2
+    if s == t:
+        return (npair << walls) + (c - 1) * n + s
+    i, j = min(s, t), max(s, t)
+    return c * npair + i * (n - 1) - i * (i - 1) // 2 + j - i - 1
+
+
+def proximity_warning(view, fluid, centres: np.ndarray) -> str | None:
+    """The warning for the spheres of `fluid` at `centres` (n, 3), or None: the message of the
+    pair with the largest rate lam when lam exceeds :func:`warning_rate` of the rate lam0 at
+    qpos0 (:func:`reference_rate`) and the fluid's degree (the many-body solve only)."""
+    if not fluid.manybody:
+        return None
+    lam, p, q = slowest_pair(*_system(fluid, centres))
+    if not lam > warning_rate(reference_rate(view, fluid), fluid.degree):
+        return None
+    return proximity_rows(fluid)[proximity_row(len(fluid.spheres), len(fluid.walls), p, q)]

@@ -8,10 +8,12 @@ come from the same kernel functions the engine plugin runs (:mod:`hydro_plugin.k
 
 from __future__ import annotations
 
+import warnings
+
 import mujoco
 import numpy as np
 
-from hydro_plugin import declaration
+from hydro_plugin import declaration, manybody_degree
 from hydro_plugin.declaration import DeclarationError, FluidModel
 from hydro_plugin.kernel import (
     generalized,
@@ -93,7 +95,9 @@ def fluid_terms(
     """(J, V, A, g) at the state of `data`: centre Jacobian, sphere velocities (3n), the fluid
     inertia that the plugin adds to MuJoCo's, A = A_0 + A(P) less the ballast (3n, 3n), and the
     fluid's velocity force on the centres, g = -(dA/dt) V + dT/dP - A J' q' (3n), with the
-    same A (MuJoCo's bias force already holds the ballast's -m_b J' q')."""
+    same A (MuJoCo's bias force already holds the ballast's -m_b J' q'). With the many-body
+    solve, a RuntimeWarning when spheres are closer than the degree L chosen at qpos0 allows
+    (the estimated error of A above 10 x the tolerance, as the plugin warns)."""
     fluid = fluid_of(model, fluid)
     _positions(model, data)
     J = centre_jacobian(model, data, fluid)
@@ -114,6 +118,11 @@ def fluid_terms(
             f"fluid spheres '{fluid.spheres[i].name}' and '{fluid.spheres[j].name}' have "
             f"coincident centres; the line of centres is undefined"
         )
+    if fluid.manybody:  # the plugin's proximity warning (manybody_degree.proximity_warning)
+        view = declaration.ModelView(model._address)
+        message = manybody_degree.proximity_warning(view, fluid, P.reshape(-1, 3))
+        if message is not None:
+            warnings.warn(message, RuntimeWarning, stacklevel=2)
     # MuJoCo's own bias force carries the ballast's share of J' q' (the ballast is a body), so
     # the velocity-product force is that of the inertia the plugin adds, the ballast removed
     plugin_share(fluid.ballasts, True, centre_bias_acceleration(model, data, fluid), A, g)

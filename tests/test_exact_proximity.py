@@ -1,0 +1,155 @@
+"""Variant ``exact`` warns loudly when spheres come closer than the degree L chosen at qpos0
+allows (issue 11: "the model must stay exact, or refuse loudly").
+
+L is fixed at qpos0 (hydro_plugin/manybody_degree.py: energy conservation), and the error of A
+grows like (lam/lam0)^(2L) as a pair's convergence rate lam = max_i xi_i/R_i rises above lam0,
+the largest rate at qpos0 (docs/exact.md). Checked as physics: a run in which two spheres
+approach to 2.2 R (qpos0: 2.5 R), where the independent numpy solver shows that A at the
+model's L misses the declared tolerance, warns once per mjData through MuJoCo's warning path
+(the run goes on), naming the two spheres, L, the tolerance and the remedy; a run that stays
+within 2.45 R, where A still meets the tolerance, does not; a sphere swinging down towards a
+wall names the sphere and the wall; the Python API warns (warnings.warn) for the close state.
+
+MuJoCo prints a warning on stdout through C's stdio (so capfd sees it only after a flush);
+its Python hook for warnings is ``mujoco.set_mju_user_warning``, which the fixture uses.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import mujoco
+import numpy as np
+import pytest
+
+import hydro_plugin
+from hydro_plugin import exact
+from hydro_plugin.exact import multipole
+from hydro_plugin.state import generalized_inertia
+from mjcf.spring_spheres import spring_spheres_xml
+
+TOLERANCE = 1e-6
+SPACING = 2.5  # qpos0: three unit spheres on a line, 2.5 R apart
+LINE = ((0.0, 0.0), (SPACING, 0.0), (2 * SPACING, 0.0))
+STIFFNESS = 120.0  # sphere 0's spring: about two closest approaches in 400 steps of 5 ms
+
+
+@pytest.fixture
+def mujoco_warnings():
+    """The messages MuJoCo warns with (mju_warning) while the test runs."""
+    got: list[str] = []
+    old = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(got.append)
+    yield got
+    mujoco.set_mju_user_warning(old)
+
+
+def line_model() -> mujoco.MjModel:
+    """Sphere 0 on an x slider with a spring (rest at qpos0), spheres 1 and 2 fixed."""
+    xml = spring_spheres_xml(
+        LINE, "exact", TOLERANCE, axes="x", stiffness=STIFFNESS, fixed=(1, 2), integrator="RK4",
+        timestep=5e-3,
+    )  # fmt: skip
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+def release(m: mujoco.MjModel, d: mujoco.MjData, start: float, steps: int) -> float:
+    """Release sphere 0 at rest from x = start; the closest centre distance to sphere 1."""
+    d.qpos[0] = start
+    d.qvel[:] = 0.0
+    closest = np.inf
+    for _ in range(steps):
+        mujoco.mj_step(m, d)
+        closest = min(closest, float(d.geom_xpos[1, 0] - d.geom_xpos[0, 0]))  # spheres 0, 1
+    return closest
+
+
+def error_at_degree(gap: float, L: int) -> float:
+    """The error of A at degree L, in units of its largest entry, with sphere 0 at centre
+    distance `gap` from sphere 1 (the numpy solver against itself converged to 1e-9, a thousandth
+    of the tolerance)."""
+    centres = np.array([[SPACING - gap, 0.0, 0.0], [SPACING, 0.0, 0.0], [2 * SPACING, 0.0, 0.0]])
+    converged = exact.added_mass(centres, np.ones(3), tol=1e-9).A
+    truncated = multipole.added_mass_at(centres, np.ones(3), L)
+    return float(np.abs(truncated - converged).max() / np.abs(converged).max())
+
+
+def test_close_approach_warns_once_naming_the_pair(mujoco_warnings) -> None:
+    """Released 0.3 R farther out, sphere 0 swings to 2.2 R from sphere 1 (twice), where A at
+    the model's L errs by more than the tolerance: one warning (per mjData) naming 's0' and
+    's1', the degree and the tolerance; the run goes on (MuJoCo's warning, not an error)."""
+    m = line_model()
+    fluid = hydro_plugin.check(m)
+    L = fluid.degree
+    assert L >= 3 and mujoco_warnings == []  # the many-body solve; qpos0 itself is fine
+    d = mujoco.MjData(m)
+    closest = release(m, d, -0.3, 400)
+    assert closest < SPACING - 0.28, closest  # it came in to about 2.2 R
+    assert np.isfinite(d.qpos).all()
+    lost = error_at_degree(closest, L)
+    print(f"L = {L}: closest {closest:.4f} R, error of A there {lost:.1e}")
+    assert lost > TOLERANCE  # the tolerance is really lost there
+    assert len(mujoco_warnings) == 1, mujoco_warnings
+    message = mujoco_warnings[0]
+    assert message.startswith("fluid plugin: fluid spheres 's0' and 's1' are closer than")
+    assert f"L = {L} " in message and f"tolerance {TOLERANCE:g}" in message
+    assert "declare qpos0 at the closest approach" in message
+    # once per mjData: another one warns again, at its first close evaluation
+    d2 = mujoco.MjData(m)
+    d2.qpos[0] = 0.3
+    mujoco.mj_forward(m, d2)
+    assert mujoco_warnings[1:] == [message]
+
+
+def test_run_near_qpos0_does_not_warn(mujoco_warnings) -> None:
+    """Released 0.05 R farther out, sphere 0 comes no closer than 2.45 R, where A still meets
+    the tolerance: no warning."""
+    m = line_model()
+    L = hydro_plugin.check(m).degree
+    d = mujoco.MjData(m)
+    closest = release(m, d, -0.05, 400)
+    assert SPACING - 0.06 < closest < SPACING - 0.04, closest
+    assert error_at_degree(closest, L) < TOLERANCE
+    assert mujoco_warnings == []
+
+
+def test_sphere_near_a_wall_names_the_wall(mujoco_warnings) -> None:
+    """Two unit spheres at height 2 above the floor, 5 apart (the slowest rate at qpos0: each
+    sphere with its image, 4 apart); sphere 0 swings on a vertical spring down to about 1.6:
+    one warning naming sphere 's0' and wall 'floor'."""
+    xml = spring_spheres_xml(
+        ((0.0, 0.0, 2.0), (5.0, 0.0, 2.0)), "exact", TOLERANCE, axes="z", stiffness=STIFFNESS,
+        fixed=(1,), integrator="Euler", timestep=5e-3,
+    )  # fmt: skip
+    xml = xml.replace(
+        '<config key="tolerance"', '<config key="walls" value="floor"/><config key="tolerance"'
+    ).replace(
+        "<worldbody>",
+        '<worldbody><geom name="floor" type="plane" size="20 20 1" contype="0" conaffinity="0"/>',
+    )
+    m = mujoco.MjModel.from_xml_string(xml)
+    assert hydro_plugin.check(m).manybody
+    d = mujoco.MjData(m)
+    d.qpos[0] = 0.4
+    lowest = np.inf
+    for _ in range(150):
+        mujoco.mj_step(m, d)
+        lowest = min(lowest, float(d.geom_xpos[1, 2]))  # geom 0 is the floor
+    assert lowest < 1.65, lowest
+    assert len(mujoco_warnings) == 1, mujoco_warnings
+    assert mujoco_warnings[0].startswith("fluid plugin: fluid sphere 's0' and wall 'floor' are")
+
+
+def test_python_api_warns_for_the_close_state(mujoco_warnings) -> None:
+    """hydro_plugin.state evaluates A at a state 2.2 R apart with a RuntimeWarning naming the
+    pair; at qpos0 without one."""
+    m = line_model()
+    d = mujoco.MjData(m)
+    with pytest.warns(RuntimeWarning, match="fluid spheres 's0' and 's1' are closer") as record:
+        d.qpos[0] = 0.3
+        generalized_inertia(m, d)
+    assert len(record) == 1
+    d.qpos[0] = 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        generalized_inertia(m, d)
