@@ -194,8 +194,8 @@ def _proximity_message(fluid, who: str) -> str:
     """Short enough for a message row (engine.instance.MSG_WIDTH) with names of a few words."""
     return (
         f"{who} are closer than at qpos0, where variant 'exact' chose L = {fluid.degree} for "
-        f"tolerance {fluid.tolerance:g}: the error of A now exceeds {PROXIMITY_FACTOR:g} x the "
-        f"tolerance; declare qpos0 at the closest approach, or a tighter tolerance"
+        f"tolerance {fluid.tolerance:g}: the estimated error of A now exceeds "
+        f"{PROXIMITY_FACTOR:g} x the tolerance; declare qpos0 at the closest approach"
     )
 
 
