@@ -28,7 +28,7 @@ tolerance, i.e. when a pair of the many-body system (spheres, or a sphere and an
 walls) has lam > lam0 x 10^(1/(2L)) (:func:`warning_rate`), lam0 the largest rate at qpos0
 (:func:`reference_rate`, stored in the instance buffer at init); the message names the pair
 (or the sphere and the wall), L, the tolerance and the remedy (:func:`proximity_rows`). The
-check is compiled (engine/compute.py, ``_warn_if_closer``); ``hydro_plugin.state`` warns the
+check is compiled (engine/terms.py, ``_warn_if_closer``); ``hydro_plugin.state`` warns the
 same way (warnings.warn, :func:`proximity_warning`). Three spheres on a line 2.5 R apart at
 1e-6 (L = 9), one released to swing to 2.2 R: the numpy solver finds A's error at L there
 8.5e-6, and the run warns once (``pytest -s tests/test_exact_proximity.py``).

@@ -266,7 +266,7 @@ def _layout_key() -> int:
         here / name
         for name in (
             "integrator.py", "constrained.py", "sphere_space.py", "sphere_system.py", "trees.py",
-            "capi.py",
+            "capi.py", "terms.py", "stepping.py",
         )  # fmt: skip
     ]
     parts = [

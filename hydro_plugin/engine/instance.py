@@ -74,7 +74,7 @@ assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "head
 assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_TREES
 S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
 #: Section "proximity" (the many-body solve only, else empty), as a plain int for the compiled
-#: check (compute._warn_if_closer): lam0, the largest convergence rate of a pair at qpos0
+#: check (terms._warn_if_closer): lam0, the largest convergence rate of a pair at qpos0
 #: (manybody_degree.reference_rate); the rate that warns (manybody_degree.warning_rate); the
 #: message row of its first pair (manybody_degree.proximity_rows follow GENERIC); 1 once this
 #: mjData has warned, else 0.

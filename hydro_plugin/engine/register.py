@@ -111,9 +111,18 @@ def register() -> int:
         raise RuntimeError(
             "the fluid plugin is compiled with numba; it cannot register with NUMBA_DISABLE_JIT=1"
         )
-    from hydro_plugin.engine import access, capi, compute, instance, layout, lifecycle, pickling
+    from hydro_plugin.engine import (
+        access,
+        capi,
+        compute,
+        instance,
+        layout,
+        lifecycle,
+        pickling,
+        stepping,
+    )  # fmt: skip
 
-    _check_cache(access, compute, lifecycle)
+    _check_cache(access, compute, lifecycle, stepping)
     if "mjpPlugin" in layout.structs.STRUCTS:
         _check_struct()
     model = mujoco.MjModel.from_xml_string(
@@ -139,7 +148,7 @@ def register() -> int:
     plugin.copy = lifecycle.copy.address
     plugin.reset = lifecycle.reset.address
     plugin.compute = compute.compute.address
-    plugin.advance = compute.advance.address
+    plugin.advance = stepping.advance.address
     capi.LIB.mjp_registerPlugin.argtypes = [ctypes.POINTER(_Plugin)]
     capi.LIB.mjp_registerPlugin.restype = ctypes.c_int
     slot = capi.LIB.mjp_registerPlugin(ctypes.byref(plugin))

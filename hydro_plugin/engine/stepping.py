@@ -1,0 +1,171 @@
+"""The step check of the engine plugin: ``advance`` (mjpPlugin.advance, end of each step).
+
+``compute`` keeps a snapshot of the inputs it used (ctrl, qfrc_applied, xfrc_applied) and of the
+state (:func:`save_state`). ``advance`` compares the inputs the step was integrated with against
+that snapshot. They differ when the controls were set between the passive stage and actuation,
+as with ``mj_step1``/``mj_step2`` (dm_control's legacy stepping): the step then restores the
+snapshot state and redoes itself with ``mj_step``, so it is exact. An RK4 model stepped by
+``mj_step2`` (which integrates with Euler) is redone the same way. A mismatch that cannot be
+redone raises (:func:`hydro_plugin.engine.access.fail`). After a failed evaluation it sets the
+state to NaN, so a threaded ``mujoco.rollout`` ends that trajectory.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import carray, cfunc, njit, types
+
+from hydro_plugin.engine import access as x
+from hydro_plugin.engine import capi
+from hydro_plugin.engine import instance as I
+from hydro_plugin.engine.integrator import integrator_matrix
+from hydro_plugin.kernel import cholesky_solve, lu_solve
+
+
+@njit(**x.JIT)
+def _state(m, d, buf, h, save):
+    """Save (or restore) the snapshot state: qpos, qvel, act and time, or mjSTATE_FULLPHYSICS."""
+    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
+    if h[I.H_FULLSNAP]:
+        function = h[x.F_GETSTATE] if save else h[x.F_SETSTATE]
+        capi.call_state(function, m, d, capi.voidptr(state.ctypes.data), np.int32(x.FULLPHYSICS))
+        return
+    da = capi.address_of(d)
+    nq, nv, na = h[I.H_NQ], h[I.H_NV], h[I.H_NA]
+    parts = (
+        (x.f64s(x.i64(da + h[x.D_QPOS]), nq), 0),
+        (x.f64s(x.i64(da + h[x.D_QVEL]), nv), nq),
+        (x.f64s(x.i64(da + h[x.D_ACT]), na), nq + nv),
+    )
+    for live, start in parts:
+        for k in range(live.shape[0]):
+            if save:
+                state[start + k] = live[k]
+            else:
+                live[k] = state[start + k]
+    if not save:
+        x.f64s(da + h[I.H_TIME], 1)[0] = x.section(buf, h, x.S_SNAP_TIME, 1)[0]
+
+
+@njit(**x.JIT)
+def _step_start(m, d, buf, h):
+    """Recover the state an ``mj_step2`` step started from, out of the integrated one, and tell
+    whether it differs from the snapshot (the state was written between the evaluation and the
+    step, as in ``d.qvel[:] = v; mj_step2``). The step made q'+ = q' + h q'' with q'' solving
+    W q'' = qfrc_smooth + qfrc_constraint (Euler's W for an RK4 model, which mj_step2 steps
+    with Euler), then q+ = q (+) h q'+."""
+    da = capi.address_of(d)
+    nq, nv = h[I.H_NQ], h[I.H_NV]
+    M = x.block(buf, h, x.S_M, 0, nv, nv)
+    qacc = x.section(buf, h, x.S_QACC, nv)
+    integrator = x.i32(capi.address_of(m) + h[x.M_INTEGRATOR])
+    symmetric = integrator_matrix(m, d, buf, h, M, x.EULER if integrator == x.RK4 else integrator)
+    smooth = x.f64s(x.i64(da + h[x.D_SMOOTH]), nv)
+    constraint = x.f64s(x.i64(da + h[x.D_CONSTRAINT]), nv)
+    for a in range(nv):
+        qacc[a] = smooth[a] + constraint[a]
+    piv = x.section(buf, h, x.S_PIV, nv)
+    if not (cholesky_solve(M, qacc) if symmetric else lu_solve(M, qacc, piv)):
+        return False
+    step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
+    qpos = x.f64s(x.i64(da + h[x.D_QPOS]), nq)
+    qvel = x.f64s(x.i64(da + h[x.D_QVEL]), nv)
+    start_qpos = x.section(buf, h, x.S_RECON_QPOS, nq)
+    start_qvel = x.section(buf, h, x.S_RECON_QVEL, nv)
+    start_qpos[:] = qpos
+    capi.call_integrate_pos(
+        h[x.F_INTEGRATE_POS], m, capi.voidptr(start_qpos.ctypes.data),
+        capi.voidptr(qvel.ctypes.data), -step,
+    )  # fmt: skip
+    for a in range(nv):
+        start_qvel[a] = qvel[a] - step * qacc[a]
+    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
+    offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
+    # written unless within round-off of the snapshot (a non-finite state counts as written,
+    # so MuJoCo's own guard sees it in the redone step)
+    for k in range(nq):
+        if not abs(start_qpos[k] - state[offset + k]) <= 1e-9 * (1.0 + abs(state[offset + k])):
+            return True
+    for a in range(nv):
+        v = state[offset + nq + a]
+        if not abs(start_qvel[a] - v) <= 1e-9 * (1.0 + abs(v)):
+            return True
+    return False
+
+
+@njit(**x.JIT)
+def save_state(m, d, buf, h):
+    """The snapshot state of this evaluation (:func:`_state`)."""
+    _state(m, d, buf, h, True)
+
+
+@njit(**x.JIT)
+def _differs(now, then):
+    differs = False
+    for k in range(now.shape[0]):  # branch-free: it vectorizes
+        differs |= now[k] != then[k]
+    return differs
+
+
+@njit(**x.JIT)
+def _inputs_changed(d, buf, h):
+    """Whether ctrl, qfrc_applied or xfrc_applied differ from the last evaluation's snapshot."""
+    da = capi.address_of(d)
+    nu, nv, nbody = h[I.H_NU], h[I.H_NV], h[I.H_NBODY]
+    return (
+        _differs(x.f64s(x.i64(da + h[x.D_CTRL]), nu), x.section(buf, h, x.S_SNAP_CTRL, nu))
+        or _differs(x.f64s(x.i64(da + h[x.D_APPLIED]), nv), x.section(buf, h, x.S_SNAP_APPLIED, nv))
+        or _differs(
+            x.f64s(x.i64(da + h[x.D_XFRC]), 6 * nbody),
+            x.section(buf, h, x.S_SNAP_XFRC, 6 * nbody),
+        )
+    )
+
+
+@cfunc(types.void(types.voidptr, types.voidptr, types.int32), **x.JIT)
+def advance(m, d, instance):
+    """mjpPlugin.advance (end of each step): redo the step if its inputs changed after compute."""
+    buf = x.buffer(d, instance)
+    h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
+    if h[I.H_FAILED] != 0:
+        da = capi.address_of(d)
+        x.f64s(x.i64(da + h[x.D_QPOS]), h[I.H_NQ])[:] = np.nan
+        x.f64s(x.i64(da + h[x.D_QVEL]), h[I.H_NV])[:] = np.nan
+        h[I.H_FAILED] = 0
+        h[I.H_SNAP] = 0
+        return
+    if h[I.H_STATUS] >= 0:
+        return
+    if h[I.H_SNAP] == 0:
+        x.fail(d, buf, h, x.generic(h, x.G_NO_PASSIVE))
+        return
+    ma = capi.address_of(m)
+    da = capi.address_of(d)
+    step = x.f64(ma + h[x.M_TIMESTEP])
+    now = x.f64(da + h[I.H_TIME])
+    at_start = x.section(buf, h, x.S_SNAP_TIME, 1)[0] < now - 0.5 * step
+    rk4_by_euler = x.i32(ma + h[x.M_INTEGRATOR]) == x.RK4 and at_start
+    changed = _inputs_changed(d, buf, h)
+    h[I.H_SNAP] = 0
+    if not (changed or rk4_by_euler):
+        return
+    if h[I.H_REDO] != 0 or not at_start:
+        x.fail(d, buf, h, x.generic(h, x.G_INPUTS_CHANGED))
+        return
+    # the step was integrated with a force computed for other inputs: redo it exactly, from the
+    # state it started from (the snapshot, unless the state was written after the evaluation)
+    written = _step_start(m, d, buf, h)
+    _state(m, d, buf, h, False)
+    if written:
+        nq, nv = h[I.H_NQ], h[I.H_NV]
+        x.f64s(x.i64(da + h[x.D_QPOS]), nq)[:] = x.section(buf, h, x.S_RECON_QPOS, nq)
+        x.f64s(x.i64(da + h[x.D_QVEL]), nv)[:] = x.section(buf, h, x.S_RECON_QVEL, nv)
+    h[I.H_REDO] = 1
+    capi.call_generic(h[x.F_STEP], m, d)
+    h[I.H_REDO] = 0
+
+
+@njit(**x.JIT)
+def compiled_layout_key():
+    """access.LAYOUT_KEY as it was when this module's compiled code was made."""
+    return x.LAYOUT_KEY

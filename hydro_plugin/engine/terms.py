@@ -1,0 +1,130 @@
+"""The fluid inertia A and velocity force g of one evaluation, with the instance's scratch.
+
+:func:`free_terms`: no wall, the kernel's pair terms, or its many-body multipole solve at the
+instance's degree L (variant ``exact``, three or more spheres); :func:`wall_terms_of`: the image
+system of the instance's walls (pairwise or many-body). Both turn a kernel failure into the row
+of the message that names it (the pair, the sphere and wall, or the degree), and check the
+many-body solve's proximity warning (:func:`hydro_plugin.manybody_degree.proximity_rows`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hydro_plugin.engine import access as x
+from hydro_plugin.engine import capi
+from hydro_plugin.engine import instance as I
+from hydro_plugin.kernel import deepest_overlap, manybody_terms, pair_terms, wall_terms
+from hydro_plugin.kernel.manybody import SOLVE_TOL
+from hydro_plugin.kernel.walls import real_pair, wall_manybody_terms
+
+
+@njit(**x.JIT)
+def _warn_if_closer(buf, h, radii, P, count):
+    """Warn once per mjData (mju_warning; the run goes on) when the many-body system of `count`
+    spheres (radii, centres P; with walls the 2^k n copies) has a pair whose convergence rate
+    lam = max_i xi_i/R_i (exact.coaxial.limit_ratio, 1 at or inside contact) exceeds the rate
+    stored at init, lam0 x 10^(1/(2L)) (manybody_degree.warning_rate): the error of A, the
+    tolerance at qpos0 growing like (lam/lam0)^(2L), then exceeds 10 x the tolerance. The
+    message names the pair with the largest rate (row manybody_degree.proximity_row)."""
+    near = x.section(buf, h, I.S_PROXIMITY, 4)  # lam0, warning rate, first row, warned
+    if near[3] != 0.0:
+        return
+    worst, wp, wq = 0.0, -1, -1
+    for p in range(count):
+        for q in range(p + 1, count):
+            d2 = 0.0
+            for k in range(3):
+                d2 += (P[3 * q + k] - P[3 * p + k]) ** 2
+            R1, R2 = radii[p], radii[q]
+            lam = 1.0
+            if d2 > (R1 + R2) ** 2:
+                d = np.sqrt(d2)
+                dd = d * d
+                root = np.sqrt((dd - (R1 + R2) ** 2) * (dd - (R1 - R2) ** 2))
+                xi1 = (dd + R1 * R1 - R2 * R2 - root) / (2.0 * d)
+                xi2 = (dd + R2 * R2 - R1 * R1 - root) / (2.0 * d)
+                lam = max(xi1 / R1, xi2 / R2, 0.0)
+            if lam > worst:
+                worst, wp, wq = lam, p, q
+    if not worst > near[1]:
+        return
+    near[3] = 1.0
+    n = h[I.H_N]
+    c, s, t = (wp // n) ^ (wq // n), wp % n, wq % n
+    npair = n * (n - 1) // 2
+    if s == t:  # a sphere and its image in the walls of c
+        row = (npair << h[I.H_WALL]) + (c - 1) * n + s
+    else:  # sphere i and (the image in the walls of c of) sphere j
+        i, j = min(s, t), max(s, t)
+        row = c * npair + i * (n - 1) - i * (i - 1) // 2 + j - i - 1
+    address = buf + 8 * h[x.S_MESSAGES] + I.MSG_WIDTH * (int(near[2]) + row)
+    capi.call_one(h[x.F_WARNING], capi.voidptr(address))
+
+
+@njit(**x.JIT)
+def wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
+    """kernel.wall_terms, or kernel.wall_manybody_terms at the instance's degree L (variant
+    exact, three or more spheres and images), of the image system of the 2^k n copies in the
+    instance's k walls, with its scratch; reports a failure and returns False."""
+    n, nq, nv, nu = h[I.H_N], h[I.H_NQ], h[I.H_NV], h[I.H_NU]
+    total = n << h[I.H_WALL]
+    wall = x.section(buf, h, x.S_WALL, 6 * h[I.H_WALL])
+    radii2 = x.section(buf, h, x.S_RADII2, total)
+    P2 = x.section(buf, h, x.S_P2, 3 * total)
+    V2 = x.section(buf, h, x.S_V2, 3 * total)
+    A2 = x.block(buf, h, x.S_A2, 0, 3 * total, 3 * total)
+    g2 = x.section(buf, h, x.S_G2, 3 * total)
+    converged = True
+    if h[I.H_DEGREE] == 0:
+        status = wall_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table, wall, radii2, P2, V2,
+                            A2, g2)  # fmt: skip
+    else:
+        scratch = x.whole(buf, h, x.S_MANYBODY)
+        scratch[3] = 0.0  # the kernel leaves the sweeps here, -1 when the solve failed
+        status = wall_manybody_terms(rho, radii, P, V, h[I.H_DEGREE], A, g, wall, radii2, P2,
+                                     V2, A2, g2, scratch, SOLVE_TOL)  # fmt: skip
+        converged = scratch[3] >= 0.0
+    npair = n * (n - 1) // 2
+    for kind in range(2):
+        if kind == 1:
+            status = deepest_overlap(radii2, P2)
+        if status >= 0 and (converged or kind == 1):
+            real = real_pair(status, n, total)
+            if real >= 0:
+                x.fail(d, buf, h, nq + nv + nu + kind * npair + real)
+            else:
+                x.fail(d, buf, h, x.generic(h, x.G_WALL_OVERLAP if kind else x.G_WALL_COINCIDENT))
+            return False
+    if not converged:
+        x.fail(d, buf, h, x.generic(h, x.G_MANYBODY_NOT_CONVERGED))
+        return False
+    if h[I.H_DEGREE] != 0:
+        _warn_if_closer(buf, h, radii2, P2, total)
+    return True
+
+
+@njit(**x.JIT)
+def free_terms(buf, h, rho, radii, P, V, A, g, table):
+    """A and g without a wall: kernel.pair_terms, or kernel.manybody_terms at the instance's
+    degree L (variant exact, three or more spheres). The message row of a failure, or -1:
+    coincident centres name their pair; a many-body solve that did not converge names the
+    pair that overlaps too deep if one does, else says the spheres are too close for L."""
+    base = h[I.H_NQ] + h[I.H_NV] + h[I.H_NU]
+    if h[I.H_DEGREE] == 0:
+        status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table)
+        return base + status if status >= 0 else -1
+    scratch = x.whole(buf, h, x.S_MANYBODY)
+    scratch[3] = 0.0  # the kernel leaves the sweeps here, -1 when the solve failed
+    status = manybody_terms(rho, radii, P, V, h[I.H_DEGREE], A, g, scratch, SOLVE_TOL)
+    if status < 0:
+        _warn_if_closer(buf, h, radii, P, h[I.H_N])
+        return -1
+    if scratch[3] >= 0.0:
+        return base + status
+    overlap = deepest_overlap(radii, P)
+    if overlap >= 0:
+        n = h[I.H_N]
+        return base + n * (n - 1) // 2 + overlap
+    return x.generic(h, x.G_MANYBODY_NOT_CONVERGED)
