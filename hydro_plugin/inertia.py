@@ -13,7 +13,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from hydro_plugin import declaration, manybody_degree
+from hydro_plugin import declaration, manybody_degree, support
 from hydro_plugin.declaration import DeclarationError, FluidModel
 from hydro_plugin.kernel import (
     generalized,
@@ -36,7 +36,7 @@ def fluid_of(model: mujoco.MjModel, fluid: FluidModel | None = None) -> FluidMod
 def check(model: mujoco.MjModel) -> FluidModel:
     """The model's fluid, after every check the plugin makes (raises DeclarationError)."""
     fluid = declaration.read(model)
-    problem = declaration.unsupported(model)
+    problem = support.unsupported(model)
     if problem is not None:
         raise DeclarationError(problem)
     data = mujoco.MjData(model)

@@ -30,7 +30,8 @@ import numpy as np
 
 import hydro_plugin
 from comparisons.mujoco_rollout import servo_for_joint
-from hydro_plugin.declaration import SUPPORTED_INTEGRATORS, DeclarationError, FluidModel
+from hydro_plugin.declaration import DeclarationError, FluidModel
+from hydro_plugin.support import SUPPORTED_INTEGRATORS
 
 #: Integrators a sweep may name: every one the fluid plugin supports (line_hold's builder
 #: models take only mjcf.builder.INTEGRATORS; its other points are refused with its reason).

@@ -26,7 +26,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from hydro_plugin import declaration, manybody_degree
+from hydro_plugin import declaration, manybody_degree, support
 from hydro_plugin.engine import capi, layout, pickling, trees
 from hydro_plugin.kernel import MAX_OVERLAP_FRACTION, scratch_size
 
@@ -188,8 +188,8 @@ def _generic_messages(problem: str | None, degree: int = 0, walled: bool = False
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
     )
     for k in range(4):
-        rows[f"integrator_{k}"] = declaration.integrator_message(k)
-    rows["integrator_other"] = declaration.integrator_message(-1)
+        rows[f"integrator_{k}"] = support.integrator_message(k)
+    rows["integrator_other"] = support.integrator_message(-1)
     return [rows[name] for name in GENERIC]
 
 
@@ -199,7 +199,7 @@ def _read(view: declaration.ModelView, instance: int):
     except declaration.DeclarationError as exc:
         return None, str(exc)
     # integrator and sleep are checked at every evaluation (they may change after init)
-    return fluid, declaration.unsupported_structure(view.address)
+    return fluid, support.unsupported_structure(view.address)
 
 
 def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
@@ -287,7 +287,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_CONSTJ] = int(
         fluid is not None
         and all(
-            declaration.constant_centre_jacobian(model_address, s.body, s.geom)
+            support.constant_centre_jacobian(model_address, s.body, s.geom)
             for s in fluid.spheres
         )
     )

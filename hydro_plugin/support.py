@@ -1,0 +1,132 @@
+"""What the fluid plugin supports in a compiled model: integrators, joints, options.
+
+:func:`unsupported` (every check, for the Python API) and :func:`unsupported_structure` (what
+the engine plugin checks once at init; the options it checks at every evaluation) return the
+message that names what is not supported, or None. :func:`constant_centre_jacobian` tells the
+engine when a sphere's centre Jacobian is computed once per mjData.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import mujoco
+import numpy as np
+
+from hydro_plugin.declaration import ModelView
+
+_SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
+SUPPORTED_INTEGRATORS = {
+    int(mujoco.mjtIntegrator.mjINT_EULER): "Euler",
+    int(mujoco.mjtIntegrator.mjINT_RK4): "RK4",
+    int(mujoco.mjtIntegrator.mjINT_IMPLICIT): "implicit",
+    int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST): "implicitfast",
+}
+
+
+def translation_only(model: mujoco.MjModel | int, body: int) -> bool:
+    """Whether every joint between the world and `body` is a slide joint (then the centre
+    Jacobian of a sphere on `body` is constant)."""
+    view = ModelView(model if isinstance(model, int) else model._address)
+    m = view.m
+    parent = view.array("body_parentid", m.nbody)
+    jntadr = view.array("body_jntadr", m.nbody)
+    jntnum = view.array("body_jntnum", m.nbody)
+    jtype = view.array("jnt_type", m.njnt)
+    b = body
+    while b > 0:
+        if any(int(jtype[j]) != _SLIDE for j in range(int(jntadr[b]), int(jntadr[b] + jntnum[b]))):
+            return False
+        b = int(parent[b])
+    return True
+
+
+def constant_centre_jacobian(model: mujoco.MjModel | int, body: int, geom: int) -> bool:
+    """Whether the centre Jacobian of the sphere geom `geom` on `body` is constant: every joint
+    above it is a slide joint (:func:`translation_only`), or the body's only joint is a free
+    joint and the geom's centre is the body's origin (the free joint's translation moves it with
+    the identity, its rotation not at all). Then J' q' = 0 as well."""
+    if translation_only(model, body):
+        return True
+    view = ModelView(model if isinstance(model, int) else model._address)
+    m = view.m
+    jntadr = int(view.array("body_jntadr", m.nbody)[body])
+    if int(view.array("body_jntnum", m.nbody)[body]) != 1 or jntadr < 0:
+        return False
+    if int(view.array("jnt_type", m.njnt)[jntadr]) != int(mujoco.mjtJoint.mjJNT_FREE):
+        return False
+    pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double)[3 * geom : 3 * geom + 3]
+    return bool(np.all(pos == 0.0)) and translation_only(
+        model, int(view.array("body_parentid", m.nbody)[body])
+    )
+
+
+def unsupported(model: mujoco.MjModel | int) -> str | None:
+    """Why the plugin cannot integrate this model exactly as it is now, or None.
+
+    :func:`unsupported_structure`, and the options the plugin checks at every evaluation: a
+    known integrator, no sleeping islands (the fluid couples every sphere), no noslip
+    post-processing and no elliptic friction cones (the constrained solve under the fluid's
+    inertia needs MuJoCo's piecewise-quadratic constraint costs).
+    """
+    view = ModelView(model if isinstance(model, int) else model._address)
+    m = view.m
+    if int(m.opt.integrator) not in SUPPORTED_INTEGRATORS:
+        return integrator_message(int(m.opt.integrator))
+    if m.opt.noslip_iterations > 0:
+        return (
+            "the noslip solver post-processes constraint forces with MuJoCo's inertia alone; "
+            "the fluid plugin needs noslip_iterations = 0"
+        )
+    condim = view.array("geom_condim", m.ngeom)
+    if int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_ELLIPTIC) and np.any(condim > 1):
+        return (
+            "contacts with friction and elliptic cones: the fluid plugin solves constraints "
+            'under the fluid\'s inertia for pyramidal cones (<option cone="pyramidal"/>) and '
+            "frictionless contacts"
+        )
+    if m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
+        return (
+            "the fluid plugin couples every sphere, so sleeping islands (enable 'sleep') are "
+            "not supported"
+        )
+    return unsupported_structure(view.address)
+
+
+def unsupported_structure(model: mujoco.MjModel | int) -> str | None:
+    """What in the model itself the plugin cannot integrate exactly, or None.
+
+    Euler folds joint damping into its implicit step; the coupled solve reproduces linear
+    damping (``dof_damping`` and the damping a joint inherits from its actuator) but not
+    polynomial damping. Tendon armature adds a bias force the solve does not form.
+    """
+    view = ModelView(model if isinstance(model, int) else model._address)
+    m = view.m
+    npoly = mujoco.mjNPOLY
+    checks = {
+        "dof_dampingpoly (polynomial joint damping)": view.array(
+            "dof_dampingpoly", npoly * m.nv, ctypes.c_double
+        ),
+        "actuator_dampingpoly (polynomial actuator damping)": view.array(
+            "actuator_dampingpoly", npoly * m.nu, ctypes.c_double
+        ),
+        "tendon_armature": view.array("tendon_armature", m.ntendon, ctypes.c_double),
+    }
+    for field, values in checks.items():
+        if np.any(values != 0):
+            return (
+                f"model sets {field}; the fluid plugin reproduces MuJoCo's implicit damping only "
+                f"for linear damping (dof_damping, actuator damping)"
+            )
+    return None
+
+
+def integrator_message(integrator: int) -> str:
+    try:
+        name = mujoco.mjtIntegrator(integrator).name.removeprefix("mjINT_")
+    except ValueError:
+        name = f"#{integrator}"
+    return (
+        f"the fluid plugin supports the Euler, RK4, implicit and implicitfast integrators, not "
+        f"{name}: its coupled solve must form the matrix the integrator solves with"
+    )
