@@ -94,19 +94,25 @@ def choose_degree(centres: np.ndarray, radii: np.ndarray, tolerance: float) -> t
     return _CACHE[key]
 
 
+def refuse_overlap(spheres, centres: np.ndarray, label: str) -> None:
+    """ValueError naming the first two fluid spheres (declaration.FluidSphere) that overlap at
+    `centres` (qpos0), where variant 'exact' chooses its degree L."""
+    for i in range(len(spheres)):
+        for j in range(i + 1, len(spheres)):
+            if not np.linalg.norm(centres[j] - centres[i]) > spheres[i].R + spheres[j].R:
+                raise ValueError(
+                    f"{label}: fluid spheres '{spheres[i].name}' and '{spheres[j].name}' "
+                    f"overlap at qpos0, where variant 'exact' chooses its degree L"
+                )
+
+
 def model_degree(view, spheres, tolerance: float, label: str) -> int:
     """L for the model of `view` and its fluid spheres (declaration.FluidSphere): chosen at
     qpos0 (:func:`qpos0_centres`, :func:`choose_degree`); RuntimeWarning when capped, ValueError
     naming the spheres when two overlap at qpos0."""
     centres = qpos0_centres(view, [s.geom for s in spheres])
     radii = np.array([s.R for s in spheres])
-    for i in range(len(spheres)):
-        for j in range(i + 1, len(spheres)):
-            if not np.linalg.norm(centres[j] - centres[i]) > radii[i] + radii[j]:
-                raise ValueError(
-                    f"{label}: fluid spheres '{spheres[i].name}' and '{spheres[j].name}' "
-                    f"overlap at qpos0, where variant 'exact' chooses its degree L"
-                )
+    refuse_overlap(spheres, centres, label)
     L, capped = choose_degree(centres, radii, tolerance)
     if capped:
         warnings.warn(

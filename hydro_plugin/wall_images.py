@@ -26,7 +26,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from hydro_plugin.manybody_degree import choose_degree, qpos0_centres
+from hydro_plugin.manybody_degree import choose_degree, qpos0_centres, refuse_overlap
 
 #: |n_i . n_j| below this: perpendicular walls; above 1 - this: parallel walls.
 PERPENDICULAR = 1e-9
@@ -120,13 +120,7 @@ def model_degree(view, spheres, walls, tolerance: float, label: str) -> int:
                     f"height {(centre - point) @ normal:.6g} <= R = {s.R:.6g}), where variant "
                     f"'exact' chooses its degree L"
                 )
-    for i in range(len(spheres)):
-        for j in range(i + 1, len(spheres)):
-            if not np.linalg.norm(centres[j] - centres[i]) > radii[i] + radii[j]:
-                raise ValueError(
-                    f"{label}: fluid spheres '{spheres[i].name}' and '{spheres[j].name}' "
-                    f"overlap at qpos0, where variant 'exact' chooses its degree L"
-                )
+    refuse_overlap(spheres, centres, label)
     wall = np.concatenate([np.asarray(plane, dtype=float) for _, plane in walls])
     L, capped = choose_degree(*images(centres, radii, wall), tolerance)
     if capped:

@@ -67,3 +67,45 @@ def without_fluid(xml: str) -> str:
 def bare_model(path: Path | str) -> mujoco.MjModel:
     """The model of MJCF file `path` without the fluid."""
     return mujoco.MjModel.from_xml_string(without_fluid(Path(path).read_text()))
+
+
+def assert_coupled_acceleration(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
+    """At random states (RK4, so MuJoCo integrates with its M alone): the acceleration MuJoCo
+    integrates after mj_forward solves (M + A_q) q'' = f + G_q with the A_q, G_q of the Python
+    API (f: every other smooth force), and qfrc_fluid is G_q - A_q q''."""
+    from hydro_plugin.state import generalized_terms
+
+    rng = np.random.default_rng(seed)
+    for _ in range(2):
+        data.qpos[:] = rng.uniform(-0.2, 0.2, model.nv)
+        data.qvel[:] = rng.normal(size=model.nv)
+        data.qfrc_applied[:] = rng.normal(size=model.nv)
+        mujoco.mj_forward(model, data)
+        A_q, G_q = generalized_terms(model, data)
+        M = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, M)
+        expected = np.linalg.solve(M + A_q, data.qfrc_smooth - data.qfrc_fluid + G_q)
+        applied = np.linalg.solve(M, data.qfrc_smooth)
+        np.testing.assert_allclose(
+            applied, expected, rtol=1e-9, atol=1e-11 * np.abs(expected).max()
+        )
+        tau = G_q - A_q @ expected
+        np.testing.assert_allclose(
+            data.qfrc_fluid, tau, rtol=1e-9, atol=1e-11 * np.abs(tau).max()
+        )
+        assert np.abs(G_q).max() > 1e-3  # the velocity terms are doing something
+
+
+def energy_drift(model: mujoco.MjModel, data: mujoco.MjData, steps: int = 200) -> float:
+    """Largest |E - E0| / E0 of the total energy (hydro_plugin.state.total_energy) over `steps`
+    mj_steps from data's state, sampled every tenth step; asserts that the run moved."""
+    from hydro_plugin.state import total_energy
+
+    mujoco.mj_forward(model, data)
+    e0, worst = total_energy(model, data), 0.0
+    for step in range(steps):
+        mujoco.mj_step(model, data)
+        if step % 10 == 9:
+            worst = max(worst, abs(total_energy(model, data) - e0))
+    assert np.abs(data.qvel).max() > 0.1  # it moved
+    return worst / e0

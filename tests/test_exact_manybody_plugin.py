@@ -16,10 +16,11 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from helpers import assert_coupled_acceleration
 
 import hydro_plugin
 from hydro_plugin import exact
-from hydro_plugin.state import generalized_inertia, generalized_terms, total_energy
+from hydro_plugin.state import generalized_inertia, total_energy
 from mjcf.spring_spheres import spring_spheres_xml
 
 RHO = 1.0
@@ -56,24 +57,7 @@ def test_each_evaluation_is_the_exact_coupled_acceleration(centres) -> None:
     m = model(centres, 1e-6, stiffness=3.0)
     fluid = hydro_plugin.check(m)
     assert fluid.degree >= 3  # the many-body solve, not pairwise sums
-    d = mujoco.MjData(m)
-    rng = np.random.default_rng(1)
-    for _ in range(3):
-        d.qpos[:] = rng.uniform(-0.2, 0.2, m.nv)
-        d.qvel[:] = rng.normal(size=m.nv)
-        d.qfrc_applied[:] = rng.normal(size=m.nv)
-        mujoco.mj_forward(m, d)
-        A_q, G_q = generalized_terms(m, d)
-        M = np.zeros((m.nv, m.nv))
-        mujoco.mj_fullM(m, d, M)
-        expected = np.linalg.solve(M + A_q, d.qfrc_smooth - d.qfrc_fluid + G_q)
-        applied = np.linalg.solve(M, d.qfrc_smooth)  # RK4: MuJoCo's M alone
-        np.testing.assert_allclose(
-            applied, expected, rtol=1e-9, atol=1e-11 * np.abs(expected).max()
-        )
-        tau = G_q - A_q @ expected
-        np.testing.assert_allclose(d.qfrc_fluid, tau, rtol=1e-9, atol=1e-11 * np.abs(tau).max())
-        assert np.abs(G_q).max() > 1e-3  # the velocity terms are doing something
+    assert_coupled_acceleration(m, mujoco.MjData(m), seed=1)
 
 
 @pytest.mark.parametrize("centres", [LINE, TRIANGLE], ids=["line", "triangle"])

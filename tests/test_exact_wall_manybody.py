@@ -18,10 +18,11 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from helpers import assert_coupled_acceleration, energy_drift
 
 import hydro_plugin
 from hydro_plugin.exact import multipole
-from hydro_plugin.state import generalized_inertia, generalized_terms, total_energy
+from hydro_plugin.state import generalized_inertia, generalized_terms
 from mjcf.spring_spheres import spring_spheres_xml
 
 RHO = 1.0
@@ -140,21 +141,7 @@ def test_each_evaluation_is_the_exact_coupled_acceleration() -> None:
     """MuJoCo's acceleration after mj_forward solves (M + A_q) q'' = f + G_q with the A_q, G_q
     of the Python API: the plugin runs the same walled many-body solve."""
     m = walled(PAIR, 1e-6, stiffness=3.0, integrator="RK4", timestep=2e-3)
-    d = mujoco.MjData(m)
-    rng = np.random.default_rng(3)
-    for _ in range(2):
-        d.qpos[:] = rng.uniform(-0.2, 0.2, m.nv)
-        d.qvel[:] = rng.normal(size=m.nv)
-        d.qfrc_applied[:] = rng.normal(size=m.nv)
-        mujoco.mj_forward(m, d)
-        A_q, G_q = generalized_terms(m, d)
-        M = np.zeros((m.nv, m.nv))
-        mujoco.mj_fullM(m, d, M)
-        expected = np.linalg.solve(M + A_q, d.qfrc_smooth - d.qfrc_fluid + G_q)
-        applied = np.linalg.solve(M, d.qfrc_smooth)  # RK4: MuJoCo's M alone
-        np.testing.assert_allclose(
-            applied, expected, rtol=1e-9, atol=1e-11 * np.abs(expected).max()
-        )
+    assert_coupled_acceleration(m, mujoco.MjData(m), seed=3)
 
 
 def test_released_spring_run_conserves_energy() -> None:
@@ -166,14 +153,7 @@ def test_released_spring_run_conserves_energy() -> None:
         m = walled(PAIR, 1e-6, variant, stiffness=30.0, integrator="RK4", timestep=2e-3)
         d = mujoco.MjData(m)
         d.qpos[:] = [0.3, 0.1, -0.3, -0.2, 0.1, -0.4]
-        mujoco.mj_forward(m, d)
-        e0, worst = total_energy(m, d), 0.0
-        for step in range(200):
-            mujoco.mj_step(m, d)
-            if step % 10 == 9:
-                worst = max(worst, abs(total_energy(m, d) - e0))
-        assert np.abs(d.qvel).max() > 0.1  # it moved
-        drifts[variant] = worst / e0
+        drifts[variant] = energy_drift(m, d)
     print("energy drift / E0:", drifts)
     assert drifts["exact"] < 1e-9, drifts
     assert drifts["exact"] < 10 * drifts["paper"] + 1e-12, drifts

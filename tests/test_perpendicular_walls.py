@@ -17,10 +17,11 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from helpers import energy_drift
 
 import hydro_plugin
 from hydro_plugin.exact import multipole
-from hydro_plugin.state import generalized_inertia, generalized_terms, total_energy
+from hydro_plugin.state import generalized_inertia, generalized_terms
 from mjcf.spring_spheres import spring_spheres_xml
 
 RHO = 1.0
@@ -140,15 +141,9 @@ def test_released_spring_run_in_a_corner_conserves_energy(variant: str) -> None:
                  stiffness=30.0, integrator="RK4", timestep=2e-3)  # fmt: skip
     d = mujoco.MjData(m)
     d.qpos[:] = [-0.2, 0.1, -0.25, 0.15, -0.2, -0.3]
-    mujoco.mj_forward(m, d)
-    e0, worst = total_energy(m, d), 0.0
-    for step in range(200):
-        mujoco.mj_step(m, d)
-        if step % 10 == 9:
-            worst = max(worst, abs(total_energy(m, d) - e0))
-    print(f"{variant}: energy drift / E0 {worst / e0:.1e}")
-    assert np.abs(d.qvel).max() > 0.1  # it moved
-    assert worst < 1e-9 * e0
+    drift = energy_drift(m, d)
+    print(f"{variant}: energy drift / E0 {drift:.1e}")
+    assert drift < 1e-9
 
 
 def test_exchanging_the_walls_is_a_symmetry() -> None:
