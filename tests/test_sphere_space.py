@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hydro_plugin.engine import instance as I
-from hydro_plugin.engine import sphere_system
+from hydro_plugin.engine import sphere_system as system
 from mjcf import fluid
 from mjcf.swarm import swarm_spec
 
@@ -35,22 +35,27 @@ def test_sphere_space_force_is_the_dense_solve(integrator: str, damping: float) 
     assert_as_dense(model, 0.4)
 
 
-@pytest.mark.parametrize("integrator", ["EULER", "IMPLICITFAST"])
-def test_krylov_solve_of_a_larger_swarm_is_the_dense_solve(integrator: str) -> None:
-    """Twelve spheres: a sphere system too large for the direct LU, solved by preconditioned
-    GMRES (the eight-sphere cases above take the direct path)."""
-    assert 3 * 8 <= sphere_system.DIRECT_MAX < 3 * 12
-    spec = swarm_spec(12)
+@pytest.mark.parametrize(
+    ("count", "integrator"), [(17, "EULER"), (17, "IMPLICITFAST"), (9, "IMPLICIT")]
+)
+def test_krylov_solve_of_a_larger_swarm_is_the_dense_solve(count: int, integrator: str) -> None:
+    """Sphere systems too large for the direct solves, solved by preconditioned GMRES: 17
+    spheres (beyond the inertia form), and 9 with implicit, whose S is not symmetric (beyond the
+    LU of I + A S; the eight-sphere cases above take the inertia form, or that LU)."""
+    assert 3 * 8 <= system.DIRECT_MAX < 3 * 9 and system.INERTIA_FORM_MAX < 3 * 17
+    spec = swarm_spec(count)
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
     model = spec.compile()
     model.dof_damping[:] = 0.7
     assert_as_dense(model, 0.4)
 
 
-def test_trees_of_several_spheres_and_spheres_fixed_to_the_world() -> None:
+@pytest.mark.parametrize("fixed", [True, False], ids=["with a fixed sphere", "all moving"])
+def test_trees_of_several_spheres_and_spheres_fixed_to_the_world(fixed: bool) -> None:
     """A tree holding two spheres (one on a hinge under a free sphere, off its body's origin: a
     rotating chain, so J and J' q' are evaluated each time, and an S block coupling the two)
-    and a sphere welded to the world (in no tree) give the dense solve's force too."""
+    and a sphere welded to the world (in no tree, so S is singular: the LU of I + A S) give the
+    dense solve's force too; without the welded sphere, the inertia form does."""
     spec = swarm_spec(6)
     arm = spec.body("sphere0").add_body(
         name="arm", pos=[0.0, 0.0, 1.6], mass=0.5, inertia=[0.05] * 3
@@ -58,9 +63,10 @@ def test_trees_of_several_spheres_and_spheres_fixed_to_the_world() -> None:
     arm.add_joint(name="swing", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0], damping=0.3)
     arm.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.5, 0, 0], pos=[1.0, 0, 0], condim=1)
     fluid.tag_fluid_sphere(arm)
-    rock = spec.worldbody.add_body(name="rock", pos=[-3.0, 0.0, 0.0])
-    rock.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.8, 0, 0], condim=1)
-    fluid.tag_fluid_sphere(rock)
+    if fixed:
+        rock = spec.worldbody.add_body(name="rock", pos=[-3.0, 0.0, 0.0])
+        rock.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.8, 0, 0], condim=1)
+        fluid.tag_fluid_sphere(rock)
     assert_as_dense(spec.compile(), 0.1)
 
 

@@ -24,9 +24,11 @@ from hydro_plugin.engine import instance as I
 from hydro_plugin.engine import trees as T
 from hydro_plugin.engine.integrator import euler_damping, implicit_derivatives, tree_matrix
 from hydro_plugin.engine.sphere_system import (
+    INERTIA_FORM_MAX,
     V_B,
     dense_product,
     int_section,
+    solve_inertia_form,
     solve_system,
     tree_table,
     vector,
@@ -201,9 +203,12 @@ def sphere_space_solve(m, d, buf, h, integrator, A, G_q, f, tau):
         rhs[a] = f[a] + G_q[a]
     if not _tree_blocks(m, d, buf, h, integrator, rhs, u):
         return False
-    dense_product(A, u, b)
-    if not solve_system(buf, h, A, b, y):
-        return False
+    # W and S are symmetric except for implicit's W = M - h D (D with the Coriolis terms)
+    symmetric = integrator != x.IMPLICIT
+    if not (symmetric and m3 <= INERTIA_FORM_MAX and solve_inertia_form(buf, h, A, u, y)):
+        dense_product(A, u, b)
+        if not solve_system(buf, h, A, b, y):
+            return False
     tau[:] = G_q
     sparse_transpose_product(buf, h, y, -1.0, tau)
     return True

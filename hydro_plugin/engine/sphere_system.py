@@ -2,7 +2,9 @@
 
 A here is the plugin's share of the fluid inertia (the ballast removed), so A S is small. S is
 block diagonal over the kinematic trees (its blocks in the instance's S section). Small systems
-(3n <= ``DIRECT_MAX``) are solved by LU of I + A S formed tree by tree; larger ones by GMRES with
+(3n <= ``DIRECT_MAX``) are solved by LU of I + A S formed tree by tree, or, up to
+``INERTIA_FORM_MAX`` and where S is symmetric and invertible, in the symmetric inertia form
+(:func:`solve_inertia_form`); larger ones by GMRES with
 the trees' own blocks of I + A S as right preconditioner, to a true residual below ``TOLERANCE``
 of the right-hand side, and by that LU where GMRES fails. Each Krylov step costs one product
 with the dense A instead of the O((3n)^3) factorization.
@@ -19,7 +21,14 @@ from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine import trees as T
-from hydro_plugin.kernel import lu_backsolve, lu_factor, lu_solve
+from hydro_plugin.kernel import (
+    cholesky_backsolve,
+    cholesky_factor,
+    cholesky_solve,
+    lu_backsolve,
+    lu_factor,
+    lu_solve,
+)
 
 #: Krylov steps per GMRES cycle (the instance buffer's size), and cycles before the LU fallback.
 KRYLOV = I.KRYLOV
@@ -29,6 +38,9 @@ TOLERANCE = 1e-14
 #: Sphere systems up to this size (3n) are solved by LU of I + A S formed explicitly: faster
 #: than preconditioned GMRES up to about eight spheres (scripts/bench_scale.py's profile).
 DIRECT_MAX = 24
+#: Sphere systems up to this size whose S is symmetric and invertible are solved in inertia form
+#: (:func:`solve_inertia_form`): faster than GMRES up to about sixteen spheres.
+INERTIA_FORM_MAX = 48
 
 
 @njit(**x.JIT)
@@ -277,3 +289,61 @@ def solve_system(buf, h, A, b, y):
     if not _preconditioner(buf, h, A):
         return False
     return _gmres(buf, h, A, b, y) or _direct(buf, h, A, b, y)
+
+
+@njit(**x.JIT)
+def solve_inertia_form(buf, h, A, u, y):
+    """y <- A v with v = J q'' the centres' accelerations, from (S^-1 + A) v = S^-1 u: the
+    sphere system in inertia form (v = u - S y, y = A v), symmetric positive definite (S^-1 is
+    the inertia the mechanism shows at the centres, A the fluid's share), so one
+    square-root-free Cholesky of 3n x 3n and no product A S. Needs a symmetric S (not the
+    implicit integrator's), every sphere in a tree and each tree's S block positive definite
+    (every centre free to move in three directions): returns False, having solved nothing,
+    otherwise or when the factorization fails."""
+    table, nt, spheres = tree_table(buf, h)
+    m3 = u.shape[0]
+    if 3 * sum_tree_spheres(table, nt) != m3:
+        return False  # a sphere fixed to the world
+    sblk = x.whole(buf, h, x.S_SBLK)
+    K = x.block(buf, h, x.S_B, 0, m3, m3)
+    rhs, col = vector(buf, h, V_R), vector(buf, h, V_Z)
+    for r in range(m3):
+        for c in range(m3):
+            K[r, c] = A[r, c]
+    for t in range(nt):
+        base = 1 + T.TREE_WORDS * t
+        first, ns, off = table[base + T.T_SPH], table[base + T.T_NSPH], table[base + T.T_S]
+        mt = 3 * ns
+        F = x.block(buf, h, x.S_PBLK, off, mt, mt)  # the preconditioner's place, unused here
+        for r in range(mt):
+            for c in range(mt):
+                F[r, c] = sblk[off + r * mt + c]
+        if not cholesky_factor(F):
+            return False
+        e = col[:mt]
+        for c in range(mt + 1):  # the columns of S_t^-1 into K, then S_t^-1 u_t into rhs
+            for r in range(mt):
+                if c < mt:
+                    e[r] = 1.0 if r == c else 0.0
+                else:
+                    e[r] = u[3 * spheres[first + r // 3] + r % 3]
+            cholesky_backsolve(F, e)
+            for r in range(mt):
+                row = 3 * spheres[first + r // 3] + r % 3
+                if c < mt:
+                    K[row, 3 * spheres[first + c // 3] + c % 3] += e[r]
+                else:
+                    rhs[row] = e[r]
+    if not cholesky_solve(K, rhs):
+        return False
+    dense_product(A, rhs, y)
+    return True
+
+
+@njit(**x.JIT)
+def sum_tree_spheres(table, nt):
+    """The number of spheres in the fluid trees (the others are fixed to the world)."""
+    total = 0
+    for t in range(nt):
+        total += table[1 + T.TREE_WORDS * t + T.T_NSPH]
+    return total
