@@ -64,9 +64,9 @@ def measure(counts: list[int], repeats: int, budget: float) -> list[dict]:
 def profile(n: int, reps: int) -> dict[str, float]:
     """Microseconds per call of the parts of one fluid evaluation (Euler) of the N-sphere swarm,
     timed inside compiled loops on the instance buffer of a live mjData: the pair terms (A and
-    g), the per-tree blocks (W factorized, S = J W^-1 J^T), and the two solves of the sphere
-    system: the preconditioner and GMRES, and the direct LU (the plugin takes the direct one
-    for 3N <= sphere_system.DIRECT_MAX)."""
+    g), the per-tree blocks (W factorized, S = J W^-1 J^T), and the solves of the sphere
+    system: the preconditioner and GMRES, the direct LU of I + A S, and the inertia form (the
+    one the plugin takes for these free spheres up to 3N = sphere_system.INERTIA_FORM_MAX)."""
     import ctypes
 
     from numba import njit
@@ -123,6 +123,11 @@ def profile(n: int, reps: int) -> dict[str, float]:
         for _ in range(reps):
             system._direct(buf, h, A, b, y)
 
+    @njit
+    def inertia(reps, buf, h, A, u, y):
+        for _ in range(reps):
+            system.solve_inertia_form(buf, h, A, u, y)
+
     pairs(1, radii, P, V, A, g)
     A -= np.diag(np.repeat(section("ballast", n), 3))  # the plugin's share, as compute forms it
     blocks(1, model._address, data._address, buf, h, rhs, u)
@@ -134,6 +139,7 @@ def profile(n: int, reps: int) -> dict[str, float]:
         ("preconditioner", lambda k: precondition(k, buf, h, A)),
         ("GMRES", lambda k: solve(k, buf, h, A, b, y)),
         ("direct LU", lambda k: direct(k, buf, h, A, b, y)),
+        ("inertia form", lambda k: inertia(k, buf, h, A, u.copy(), y)),
     ):
         call(1)
         t0 = time.perf_counter()
@@ -180,10 +186,10 @@ def main() -> None:
         for name in next(iter(parts.values())):
             cells = " | ".join(f"{p[name]:.1f}" for p in parts.values())
             lines.append(f"| {name} | {cells} |")
-        from hydro_plugin.engine.sphere_system import DIRECT_MAX
+        from hydro_plugin.engine.sphere_system import INERTIA_FORM_MAX
 
         taken = ", ".join(
-            f"N = {n}: {'direct LU' if 3 * n <= DIRECT_MAX else 'preconditioner + GMRES'}"
+            f"N = {n}: {'inertia form' if 3 * n <= INERTIA_FORM_MAX else 'preconditioner + GMRES'}"
             for n in parts
         )
         lines += ["", f"The plugin's solve of the sphere system: {taken}."]
