@@ -142,9 +142,12 @@ def profile(n: int, reps: int) -> dict[str, float]:
         ("inertia form", lambda k: inertia(k, buf, h, A, u.copy(), y)),
     ):
         call(1)
-        t0 = time.perf_counter()
-        call(reps)
-        steps[name] = 1e6 * (time.perf_counter() - t0) / reps
+        runs = []
+        for _ in range(3):  # the fastest of three: the parts are timed one after another
+            t0 = time.perf_counter()
+            call(reps)
+            runs.append(1e6 * (time.perf_counter() - t0) / reps)
+        steps[name] = min(runs)
     return steps
 
 
@@ -164,7 +167,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/bench_scale.md"))
     args = parser.parse_args()
     rows = measure(args.counts, args.repeats, args.budget)
-    parts = {n: profile(n, 20000 if n <= 8 else 300) for n in (8, 64) if n in args.counts}
+    parts = {n: profile(n, 10000 if n <= 8 else 150) for n in (8, 64) if n in args.counts}
     lines = [
         "# Sphere-count scaling of the fluid plugin (scripts/bench_scale.py)", "",
         machine_line(), "",
@@ -180,7 +183,8 @@ def main() -> None:
         lines += ["", "Growth exponent of the fluid's own cost (fluid - bare), largest two N:", ""]
         lines += [f"- {i}: {exponent(rows, i):.2f}" for i in INTEGRATORS]
     if parts:
-        lines += ["", "Profile of one fluid evaluation (Euler), us per call of each part:", ""]
+        lines += ["", "Profile of one fluid evaluation (Euler), us per call of each part "
+                  "(fastest of three):", ""]  # fmt: skip
         lines += ["| part | " + " | ".join(f"N = {n}" for n in parts) + " |",
                   "|---|" + "---|" * len(parts)]  # fmt: skip
         for name in next(iter(parts.values())):
