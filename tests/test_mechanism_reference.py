@@ -222,6 +222,25 @@ def test_a_far_gravity_pendulum_has_the_small_oscillation_period() -> None:
     np.testing.assert_allclose(run.joint("swing"), 1e-3 * np.cos(omega * t), rtol=0, atol=1e-8)
 
 
+def test_gravity_compensation_scales_the_weight_in_the_reference_and_in_mujoco() -> None:
+    """body_gravcomp c leaves (1 - c) m g acting: the far pendulum's small-oscillation rate
+    becomes sqrt((k + (1 - c) m g L) / I), in the reference and in MuJoCo's run."""
+    m, R, L, k, g, c = 1.5, 1.0, 3.0, 1.0, 9.81, 0.4
+    model = examples.hinge_bob(shell=m, R=R, L=L, k=k, gravity=(g, 0, 0), gravcomp=c)
+    inertia = (m + 2 / 3 * math.pi * R**3) * L**2 + 2 / 3 * m * R**2
+    omega = math.sqrt((k + (1 - c) * m * g * L) / inertia)
+    t = np.linspace(0.0, 2 * math.pi / omega, 21)
+    run = simulate(Mechanism.from_model(model), [1e-3], [0.0], t)
+    np.testing.assert_allclose(run.joint("swing"), 1e-3 * np.cos(omega * t), rtol=0, atol=1e-8)
+    model.opt.integrator, model.opt.timestep = mujoco.mjtIntegrator.mjINT_RK4, 1e-3
+    data = mujoco.MjData(model)
+    data.qpos[model.joint("swing").qposadr[0]] = 1e-3
+    steps = round(t[-1] / model.opt.timestep)
+    mujoco.mj_step(model, data, steps)
+    swing = data.qpos[model.joint("swing").qposadr[0]]
+    assert abs(swing - 1e-3 * math.cos(omega * steps * model.opt.timestep)) < 1e-8
+
+
 def test_a_sphere_on_a_uniformly_turning_rod_flies_out_as_cosh() -> None:
     """Rheonomic hinge: in the rotating frame the bead's radial equation is (m + m_a) r'' =
     (m + m_a) omega^2 r (centrifugal; Coriolis is taken by the rod), so r = r0 cosh(omega t)."""

@@ -109,7 +109,7 @@ def generalized_forces(
     Qf = Q[free]
     if np.any(mech.gravity):
         for b, body in enumerate(mech.bodies):
-            Qf += body.mass * (fr.point(b, body.com)[3].T @ mech.gravity)
+            Qf += body.weight * body.mass * (fr.point(b, body.com)[3].T @ mech.gravity)
     return Qf
 
 
@@ -158,7 +158,7 @@ def energy(mech: Mechanism, q: np.ndarray, qdot: np.ndarray) -> float:
         w = fr.w[b]
         E += 0.5 * body.mass * float(v @ v)
         E += 0.5 * float(w @ _world_inertia(fr, b, body.inertia) @ w)
-        E -= body.mass * float(mech.gravity @ x)
+        E -= body.weight * body.mass * float(mech.gravity @ x)
     for j, jt in enumerate(mech.joints):
         E += 0.5 * jt.armature * qdot[j] ** 2 + 0.5 * jt.stiffness * (q[j] - jt.springref) ** 2
     return E

@@ -104,13 +104,15 @@ def pendulum_and_sphere(
 
 def hinge_bob(
     rho: float = 1.0, R: float = 1.0, shell: float = 1.5, L: float = 3.0, k: float = 4.0,
-    far: float = 1.0e4, gravity=(0.0, 0.0, 0.0),
+    far: float = 1.0e4, gravity=(0.0, 0.0, 0.0), gravcomp: float = 0.0,
 ) -> mujoco.MjModel:  # fmt: skip
     """One fluid sphere ``bob`` (shell inertia (2/3) m R^2) at distance `L` along x from a
     spring-loaded hinge ``swing`` about z through the world origin; a second, fixed sphere
-    ``far`` lies `far` away along y. ``L = 0`` spins the sphere about its own centre."""
+    ``far`` lies `far` away along y. ``L = 0`` spins the sphere about its own centre.
+    `gravcomp`: the bob's gravity compensation (MuJoCo counts it at compile time)."""
     b = _Builder(rho, "paper", gravity)
     bob = b.sphere(b.spec.worldbody, "bob", (L, 0, 0), R, shell)
+    bob.gravcomp = gravcomp
     b.joint(bob, "swing", _HINGE, (0, 0, 1), pos=(-L, 0, 0), k=k)
     b.sphere(b.spec.worldbody, "far", (0, far, 0), R, 1.0)
     return b.compile()

@@ -56,6 +56,7 @@ class Body:
     mass: float
     com: np.ndarray  # body_ipos
     inertia: np.ndarray  # 3x3 about the com, body frame (from body_inertia, body_iquat)
+    weight: float = 1.0  # the fraction of m g that acts: 1 - body_gravcomp (MuJoCo's gravcomp)
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,6 +151,12 @@ def _check_unsupported(model: mujoco.MjModel) -> None:
         if model.body_mocapid[b] >= 0:
             name = _name(model, mujoco.mjtObj.mjOBJ_BODY, b)
             raise NotImplementedError(f"body '{name}' is a mocap body; not modelled")
+    through_actuators = model.ngravcomp and np.any(model.jnt_actgravcomp)
+    if through_actuators and _disabled(model, _DSBL.mjDSBL_ACTUATION):
+        raise NotImplementedError(
+            "gravity compensation through actuators (actgravcomp) with actuation disabled: "
+            "MuJoCo drops it on those joints only; not modelled"
+        )
     if model.opt.density or model.opt.viscosity or np.any(model.opt.wind):
         raise NotImplementedError("MuJoCo's own fluid model (opt density/viscosity/wind) is set")
 
@@ -278,6 +285,7 @@ def _read(model: mujoco.MjModel, prescribed: dict[str, object]) -> Mechanism:
                 mass=masses.get(b, float(model.body_mass[b])),
                 com=np.array(model.body_ipos[b], dtype=float),
                 inertia=0.0 * inertia if b in ballasts else inertia,
+                weight=1.0 - float(model.body_gravcomp[b]) if model.ngravcomp else 1.0,
             )
         )
     names = [jt.name for jt in joints]
