@@ -9,6 +9,7 @@ engine when a sphere's centre Jacobian is computed once per mjData.
 from __future__ import annotations
 
 import ctypes
+import functools
 
 import mujoco
 import numpy as np
@@ -121,7 +122,10 @@ def unsupported_structure(model: mujoco.MjModel | int) -> str | None:
     return None
 
 
+@functools.cache
 def integrator_message(integrator: int) -> str:
+    """What the plugin says of an integrator it does not support (cached: every mjData's
+    message table holds one row per integrator code)."""
     try:
         name = mujoco.mjtIntegrator(integrator).name.removeprefix("mjINT_")
     except ValueError:

@@ -80,8 +80,10 @@ def structure(name: str) -> type:
     return _compose(structs.STRUCTS[name], name)
 
 
+@functools.cache
 def offset(struct: str, path: str) -> int:
-    """Byte offset of field `path` ("qvel", "opt.timestep") inside MuJoCo struct `struct`."""
+    """Byte offset of field `path` ("qvel", "opt.timestep") inside MuJoCo struct `struct`
+    (cached: the plugin asks for the same few dozen at every mjData it sets up)."""
     cls, total = structure(struct), 0
     for part in path.split("."):
         field = getattr(cls, part)
