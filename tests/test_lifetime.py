@@ -11,6 +11,7 @@ import gc
 import mujoco
 import numpy as np
 import psutil
+import pytest
 from helpers import kick, trajectory
 
 import mjcf
@@ -22,6 +23,7 @@ def rss() -> int:
     return psutil.Process().memory_info().rss
 
 
+@pytest.mark.slow  # ~10 s: run with -m slow
 def test_creating_and_destroying_datas_does_not_grow_memory() -> None:
     """About 4 s here (each MjData reads the declaration in Python)."""
     model = mjcf.load("line")

@@ -267,6 +267,7 @@ def _keys(rows):
     return [tuple(r[n] for n in sweeps.LINE_HOLD_PARAMETERS) for r in rows]
 
 
+@pytest.mark.slow  # ~10 s: run with -m slow
 def test_two_sweeps_into_one_out_and_kill_9_resume(tmp_path) -> None:
     """A second process sweeping into the same --out is refused (exit 2, one line) and the first
     finishes with each point once (today: 40 rows, 20 duplicates). Then kill -9 mid-sweep: the

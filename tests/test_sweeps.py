@@ -234,6 +234,7 @@ def test_ctrl_c_stops_cleanly_keeps_rows_and_plots(tmp_path, monkeypatch, capsys
     assert "6 points (3 computed" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # ~10 s: run with -m slow
 def test_scheduler_command_line_on_worker_processes(tmp_path) -> None:
     """``python -m comparisons.sweeps --scheduler ADDR`` against worker processes: the submitted
     work pickles (nothing of the command line's __main__ goes with it) and matches a local run."""
