@@ -15,7 +15,7 @@ from numba import njit
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
-from hydro_plugin.kernel import deepest_overlap, manybody_terms, pair_terms, wall_terms
+from hydro_plugin.kernel import LAMB, PAPER, deepest_overlap, manybody_terms, pair_terms, wall_terms
 from hydro_plugin.kernel.manybody import SOLVE_TOL
 from hydro_plugin.kernel.walls import real_pair, wall_manybody_terms
 
@@ -113,7 +113,15 @@ def free_terms(buf, h, rho, radii, P, V, A, g, table):
     pair that overlaps too deep if one does, else says the spheres are too close for L."""
     base = h[I.H_NQ] + h[I.H_NV] + h[I.H_NU]
     if h[I.H_DEGREE] == 0:
-        status = pair_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table)
+        # the variant as a constant where it can be: the compiler then drops the others' code
+        # from the loop over pairs (a fifth of its time for the series variants)
+        variant = h[I.H_VARIANT]
+        if variant == PAPER:
+            status = pair_terms(rho, PAPER, radii, P, V, A, g, table)
+        elif variant == LAMB:
+            status = pair_terms(rho, LAMB, radii, P, V, A, g, table)
+        else:
+            status = pair_terms(rho, variant, radii, P, V, A, g, table)
         return base + status if status >= 0 else -1
     scratch = x.whole(buf, h, x.S_MANYBODY)
     scratch[3] = 0.0  # the kernel leaves the sweeps here, -1 when the solve failed
