@@ -262,13 +262,14 @@ def _layout_key() -> int:
     import zlib
 
     here = pathlib.Path(__file__).resolve().parent
-    linked = sorted((here.parent / "kernel").glob("*.py")) + [
+    package = here.parent
+    linked = sorted((package / "kernel").glob("*.py")) + [
         here / name
         for name in (
-            "integrator.py", "constrained.py", "sphere_space.py", "sphere_system.py", "trees.py",
-            "capi.py", "terms.py", "stepping.py",
+            "access.py", "instance.py", "integrator.py", "constrained.py", "sphere_space.py",
+            "sphere_system.py", "trees.py", "capi.py", "terms.py", "stepping.py",
         )  # fmt: skip
-    ]
+    ] + [package / "exact" / "table.py", package.parent / "mjcf" / "schema.py"]
     parts = [
         [p.read_bytes() for p in linked],
         sorted((k, v) for k, v in vars(I).items() if k.startswith("H_") and isinstance(v, int)),

@@ -203,10 +203,11 @@ def sphere_space_solve(m, d, buf, h, integrator, A, G_q, f, tau):
         rhs[a] = f[a] + G_q[a]
     if not _tree_blocks(m, d, buf, h, integrator, rhs, u):
         return False
-    # W and S are symmetric except for implicit's W = M - h D (D with the Coriolis terms)
-    symmetric = integrator != x.IMPLICIT
-    if not (symmetric and m3 <= INERTIA_FORM_MAX and solve_inertia_form(buf, h, A, u, y)):
-        dense_product(A, u, b)
+    dense_product(A, u, b)
+    # S is symmetric where W is (Euler, RK4; not the implicit integrators, whose free-body
+    # blocks carry MuJoCo's non-symmetric gyroscopic derivative)
+    symmetric = integrator == x.EULER or integrator == x.RK4
+    if not (symmetric and m3 <= INERTIA_FORM_MAX and solve_inertia_form(buf, h, A, u, b, y)):
         if not solve_system(buf, h, A, b, y):
             return False
     tau[:] = G_q

@@ -292,14 +292,15 @@ def solve_system(buf, h, A, b, y):
 
 
 @njit(**x.JIT)
-def solve_inertia_form(buf, h, A, u, y):
+def solve_inertia_form(buf, h, A, u, b, y):
     """y <- A v with v = J q'' the centres' accelerations, from (S^-1 + A) v = S^-1 u: the
     sphere system in inertia form (v = u - S y, y = A v), symmetric positive definite (S^-1 is
     the inertia the mechanism shows at the centres, A the fluid's share), so one
-    square-root-free Cholesky of 3n x 3n and no product A S. Needs a symmetric S (not the
-    implicit integrator's), every sphere in a tree and each tree's S block positive definite
-    (every centre free to move in three directions): returns False, having solved nothing,
-    otherwise or when the factorization fails."""
+    square-root-free Cholesky of 3n x 3n and no product A S. Needs a symmetric S (Euler's or
+    RK4's), every sphere in a tree and each tree's S block positive definite (every centre free
+    to move in three directions). A singular or ill-conditioned S can still factor in round-off,
+    so y is accepted only when the residual of (I + A S) y = b (b = A u) is below TOLERANCE |b|.
+    Returns False (y then undefined) otherwise, and the caller solves the system itself."""
     table, nt, spheres = tree_table(buf, h)
     m3 = u.shape[0]
     if 3 * sum_tree_spheres(table, nt) != m3:
@@ -337,7 +338,11 @@ def solve_inertia_form(buf, h, A, u, y):
     if not cholesky_solve(K, rhs):
         return False
     dense_product(A, rhs, y)
-    return True
+    r, work = vector(buf, h, V_W), vector(buf, h, V_WORK)
+    _system_product(buf, h, A, y, r, work)
+    for k in range(m3):
+        r[k] -= b[k]
+    return _norm(r) <= TOLERANCE * _norm(b)
 
 
 @njit(**x.JIT)
