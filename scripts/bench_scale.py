@@ -124,9 +124,9 @@ def profile(n: int, reps: int) -> dict[str, float]:
             system._direct(buf, h, A, b, y)
 
     @njit
-    def inertia(reps, buf, h, A, u, y):
+    def inertia(reps, buf, h, A, u, b, y):
         for _ in range(reps):
-            system.solve_inertia_form(buf, h, A, u, y)
+            system.solve_inertia_form(buf, h, A, u, b, y)
 
     pairs(1, radii, P, V, A, g)
     A -= np.diag(np.repeat(section("ballast", n), 3))  # the plugin's share, as compute forms it
@@ -139,7 +139,7 @@ def profile(n: int, reps: int) -> dict[str, float]:
         ("preconditioner", lambda k: precondition(k, buf, h, A)),
         ("GMRES", lambda k: solve(k, buf, h, A, b, y)),
         ("direct LU", lambda k: direct(k, buf, h, A, b, y)),
-        ("inertia form", lambda k: inertia(k, buf, h, A, u.copy(), y)),
+        ("inertia form", lambda k: inertia(k, buf, h, A, u.copy(), b, y)),
     ):
         call(1)
         runs = []
