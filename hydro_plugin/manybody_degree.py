@@ -130,20 +130,15 @@ PROXIMITY_FACTOR = 10.0
 
 
 def slowest_pair(centres: np.ndarray, radii: np.ndarray) -> tuple[float, int, int]:
-    """(lam, p, q): the largest convergence rate lam = max_i xi_i/R_i over the pairs p < q of
-    spheres at `centres` (n, 3) (:func:`hydro_plugin.exact.coaxial.limit_ratio`, 1 at or
-    inside contact), and that pair (the first of equal ones); (0, -1, -1) for one sphere."""
-    from hydro_plugin.exact.coaxial import limit_ratio
+    """(lam, p, q): the largest convergence rate over the pairs of spheres at `centres` (n, 3),
+    and that pair; the plugin's compiled check runs the same function
+    (:func:`hydro_plugin.kernel.exact.slowest_pair`)."""
+    from hydro_plugin.kernel.exact import slowest_pair as kernel_slowest_pair
 
-    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
-    worst = (0.0, -1, -1)
-    for p in range(len(radii)):
-        for q in range(p + 1, len(radii)):
-            d = float(np.linalg.norm(centres[q] - centres[p]))
-            lam = limit_ratio(float(radii[p]), float(radii[q]), d)
-            if lam > worst[0]:
-                worst = (lam, p, q)
-    return worst
+    radii = np.ascontiguousarray(radii, dtype=float)
+    P = np.ascontiguousarray(centres, dtype=float).ravel()
+    lam, p, q = kernel_slowest_pair(radii, P, len(radii))
+    return float(lam), int(p), int(q)
 
 
 def warning_rate(lam0: float, L: int) -> float:

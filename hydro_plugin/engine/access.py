@@ -263,13 +263,16 @@ def _layout_key() -> int:
 
     here = pathlib.Path(__file__).resolve().parent
     package = here.parent
-    linked = sorted((package / "kernel").glob("*.py")) + [
-        here / name
-        for name in (
-            "access.py", "instance.py", "integrator.py", "constrained.py", "sphere_space.py",
-            "sphere_system.py", "trees.py", "capi.py", "terms.py", "stepping.py",
-        )  # fmt: skip
-    ] + [package / "exact" / "table.py", package.parent / "mjcf" / "schema.py"]
+    engine = (
+        "access.py", "instance.py", "integrator.py", "constrained.py", "sphere_space.py",
+        "sphere_system.py", "trees.py", "capi.py", "terms.py", "stepping.py",
+    )  # fmt: skip
+    linked = (
+        sorted((package / "kernel").glob("*.py"))
+        + [here / name for name in engine]
+        + [package / "exact" / name for name in ("table.py", "coaxial.py")]
+        + [package.parent / "mjcf" / "schema.py"]
+    )
     parts = [
         [p.read_bytes() for p in linked],
         sorted((k, v) for k, v in vars(I).items() if k.startswith("H_") and isinstance(v, int)),

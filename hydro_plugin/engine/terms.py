@@ -9,13 +9,13 @@ many-body solve's proximity warning (:func:`hydro_plugin.manybody_degree.proximi
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.kernel import LAMB, PAPER, deepest_overlap, manybody_terms, pair_terms, wall_terms
+from hydro_plugin.kernel.exact import slowest_pair
 from hydro_plugin.kernel.manybody import SOLVE_TOL
 from hydro_plugin.kernel.walls import real_pair, wall_manybody_terms
 
@@ -24,30 +24,14 @@ from hydro_plugin.kernel.walls import real_pair, wall_manybody_terms
 def _warn_if_closer(buf, h, radii, P, count):
     """Warn once per mjData (mju_warning; the run goes on) when the many-body system of `count`
     spheres (radii, centres P; with walls the 2^k n copies) has a pair whose convergence rate
-    lam = max_i xi_i/R_i (exact.coaxial.limit_ratio, 1 at or inside contact) exceeds the rate
+    lam = max_i xi_i/R_i (kernel.exact.slowest_pair, 1 at or inside contact) exceeds the rate
     stored at init, lam0 x 10^(1/(2L)) (manybody_degree.warning_rate): the error of A, the
     tolerance at qpos0 growing like (lam/lam0)^(2L), then exceeds 10 x the tolerance. The
     message names the pair with the largest rate (row manybody_degree.proximity_row)."""
     near = x.section(buf, h, I.S_PROXIMITY, 4)  # lam0, warning rate, first row, warned
     if near[3] != 0.0:
         return
-    worst, wp, wq = 0.0, -1, -1
-    for p in range(count):
-        for q in range(p + 1, count):
-            d2 = 0.0
-            for k in range(3):
-                d2 += (P[3 * q + k] - P[3 * p + k]) ** 2
-            R1, R2 = radii[p], radii[q]
-            lam = 1.0
-            if d2 > (R1 + R2) ** 2:
-                d = np.sqrt(d2)
-                dd = d * d
-                root = np.sqrt((dd - (R1 + R2) ** 2) * (dd - (R1 - R2) ** 2))
-                xi1 = (dd + R1 * R1 - R2 * R2 - root) / (2.0 * d)
-                xi2 = (dd + R2 * R2 - R1 * R1 - root) / (2.0 * d)
-                lam = max(xi1 / R1, xi2 / R2, 0.0)
-            if lam > worst:
-                worst, wp, wq = lam, p, q
+    worst, wp, wq = slowest_pair(radii, P, count)
     if not worst > near[1]:
         return
     near[3] = 1.0

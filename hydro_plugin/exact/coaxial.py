@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba.extending import register_jitable
 from scipy.special import gammaln
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
@@ -99,13 +100,15 @@ def excess_matrix(m: int, L: int, R_1: float, R_2: float, d: float) -> np.ndarra
     return out
 
 
+@register_jitable
 def limit_ratio(R_1: float, R_2: float, d: float) -> float:
     """lam = max(xi_1 / R_1, xi_2 / R_2) < 1: the geometric convergence ratio per degree.
 
     xi_i is the distance from centre i of the limit point inside sphere i of the coaxal system
     the two spheres belong to (where the images of each in the other accumulate); the exterior
     expansion of sphere i converges down to r_i = xi_i, so its degree-n terms fall like
-    (xi_i/R_i)^n on the surface, and the energy's error like lam^(2L).
+    (xi_i/R_i)^n on the surface, and the energy's error like lam^(2L). Plain floats
+    (``register_jitable``): the engine plugin's proximity check compiles it as it stands.
     """
     if d <= R_1 + R_2:
         return 1.0

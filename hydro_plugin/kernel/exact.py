@@ -14,11 +14,13 @@ serves both orders).
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
 
 from hydro_plugin.exact import table as _table
+from hydro_plugin.exact.coaxial import limit_ratio
 from hydro_plugin.kernel.jit import kernel
 
 _evaluate = kernel(_table.evaluate)
@@ -49,3 +51,21 @@ def exact_blocks(packed, rho, R_i, R_j, d):
         return _evaluate(packed, rho, R_i, R_j, d)
     v = _evaluate(packed, rho, R_j, R_i, d)
     return (v[1], v[0], v[2], v[4], v[3], v[5], v[7], v[6], v[8], v[10], v[9], v[11])
+
+
+@kernel
+def slowest_pair(radii, P, count):
+    """(lam, p, q): the largest multipole convergence rate lam = max_i xi_i/R_i
+    (:func:`hydro_plugin.exact.coaxial.limit_ratio`, 1 at or inside contact) over the pairs
+    p < q of the first `count` spheres (radii, centres P (3 count)), and that pair (the first of
+    equal ones); (0, -1, -1) for one sphere. The many-body solve's error grows like lam^(2L)."""
+    worst, wp, wq = 0.0, -1, -1
+    for p in range(count):
+        for q in range(p + 1, count):
+            d2 = 0.0
+            for k in range(3):
+                d2 += (P[3 * q + k] - P[3 * p + k]) ** 2
+            lam = limit_ratio(radii[p], radii[q], math.sqrt(d2))
+            if lam > worst:
+                worst, wp, wq = lam, p, q
+    return worst, wp, wq
