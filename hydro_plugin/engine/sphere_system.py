@@ -171,6 +171,15 @@ def _norm(v):
 
 
 @njit(**x.JIT)
+def _residual(buf, h, A, b, y, r, work):
+    """r <- b - (I + A S) y; returns |r|."""
+    _system_product(buf, h, A, y, r, work)
+    for k in range(b.shape[0]):
+        r[k] = b[k] - r[k]
+    return _norm(r)
+
+
+@njit(**x.JIT)
 def _gmres(buf, h, A, b, y):
     """y <- (I + A S)^-1 b by right-preconditioned GMRES (module docstring); False when the
     true residual stays above TOLERANCE |b|."""
@@ -186,10 +195,7 @@ def _gmres(buf, h, A, b, y):
     if bnorm == 0.0:
         return True
     for _cycle in range(CYCLES):
-        _system_product(buf, h, A, y, r, work)
-        for k in range(m3):
-            r[k] = b[k] - r[k]
-        beta = _norm(r)
+        beta = _residual(buf, h, A, b, y, r, work)
         if beta <= TOLERANCE * bnorm:
             return True
         for k in range(m3):
@@ -236,10 +242,7 @@ def _gmres(buf, h, A, b, y):
         _tree_apply(buf, h, x.whole(buf, h, x.S_PBLK), w, z, True)
         for k in range(m3):
             y[k] += z[k]
-    _system_product(buf, h, A, y, r, work)
-    for k in range(m3):
-        r[k] = b[k] - r[k]
-    return _norm(r) <= TOLERANCE * bnorm
+    return _residual(buf, h, A, b, y, r, work) <= TOLERANCE * bnorm
 
 
 @njit(**x.JIT)
@@ -339,10 +342,7 @@ def solve_inertia_form(buf, h, A, u, b, y):
         return False
     dense_product(A, rhs, y)
     r, work = vector(buf, h, V_W), vector(buf, h, V_WORK)
-    _system_product(buf, h, A, y, r, work)
-    for k in range(m3):
-        r[k] -= b[k]
-    return _norm(r) <= TOLERANCE * _norm(b)
+    return _residual(buf, h, A, b, y, r, work) <= TOLERANCE * _norm(b)
 
 
 @njit(**x.JIT)
