@@ -86,17 +86,18 @@ def read_walls(view, label: str, text: str | None) -> tuple:
 def images(centres: np.ndarray, radii: np.ndarray, wall: np.ndarray) -> tuple:
     """(centres2 (2^k n, 3), radii2 (2^k n,)) of the image system, in the kernel's order
     (copy c of sphere s at c n + s, reflected in the walls whose bit is set in c); `wall` is
-    (point, unit normal) per wall, 6 k numbers (the walls perpendicular)."""
-    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
-    walls = np.asarray(wall, dtype=float).reshape(-1, 6)
-    copies = []
-    for c in range(1 << len(walls)):
-        x = centres.copy()
-        for b, w in enumerate(walls):
-            if (c >> b) & 1:
-                x -= 2.0 * np.outer((x - w[:3]) @ w[3:], w[3:])
-        copies.append(x)
-    return np.vstack(copies), np.tile(np.asarray(radii, dtype=float), len(copies))
+    (point, unit normal) per wall, 6 k numbers (the walls perpendicular). The kernel's own
+    reflection (:func:`hydro_plugin.kernel.walls.mirror`), so the degree is chosen for the
+    system the plugin solves."""
+    from hydro_plugin.kernel.walls import mirror
+
+    P = np.ascontiguousarray(centres, dtype=float).ravel()
+    radii = np.ascontiguousarray(radii, dtype=float)
+    wall = np.ascontiguousarray(wall, dtype=float).ravel()
+    total = image_count(len(radii), len(wall) // 6)
+    radii2, P2, V2 = np.empty(total), np.empty(3 * total), np.empty(3 * total)
+    mirror(radii, P, np.zeros_like(P), wall, radii2, P2, V2)
+    return P2.reshape(-1, 3), radii2
 
 
 def image_count(n: int, walls: int) -> int:
