@@ -11,3 +11,7 @@ from __future__ import annotations
 import numba
 
 kernel = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+#: The same, inlined into its callers at numba's IR level: for the small per-pair helpers that
+#: the loops over pairs call (LLVM left them as calls, a third of the loop's time).
+inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")

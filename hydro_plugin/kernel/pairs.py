@@ -16,7 +16,7 @@ import numpy as np
 
 from hydro_plugin.kernel.coefficients import EXACT, added_mass, pair_blocks
 from hydro_plugin.kernel.exact import exact_blocks
-from hydro_plugin.kernel.jit import kernel
+from hydro_plugin.kernel.jit import inline, kernel
 from hydro_plugin.kernel.solve import velocity_product
 
 #: Centre distances below this fraction of R_i + R_j are a broken state (no line of centres).
@@ -115,53 +115,86 @@ def pair_terms(rho, variant, radii, P, V, A, g, table):
                 blocks = exact_blocks(table, rho, radii[i], radii[j], d)
             else:
                 blocks = pair_blocks(rho, radii[i], radii[j], d, variant)
-            phi0, phi1, phi2, psi0, psi1, psi2, dphi0, dphi1, dphi2, dpsi0, dpsi1, dpsi2 = blocks
             # S_i, S_j added to the diagonal blocks, C written to (i, j) and (j, i)
-            _add_block(A, bi, bi, phi0, psi0, e0, e1, e2, True)
-            _add_block(A, bj, bj, phi1, psi1, e0, e1, e2, True)
-            _add_block(A, bi, bj, phi2, psi2, e0, e1, e2, False)
-            _add_block(A, bj, bi, phi2, psi2, e0, e1, e2, False)
+            add_blocks(A, bi, bj, blocks, e0, e1, e2, False)
             vj0, vj1, vj2 = V[bj], V[bj + 1], V[bj + 2]
-            rd0, rd1, rd2 = vj0 - vi0, vj1 - vi1, vj2 - vi2  # r'
-            er = e0 * rd0 + e1 * rd1 + e2 * rd2
-            ei = e0 * vi0 + e1 * vi1 + e2 * vi2
-            ej = e0 * vj0 + e1 * vj1 + e2 * vj2
-            vjj = vj0 * vj0 + vj1 * vj1 + vj2 * vj2
-            vij = vi0 * vj0 + vi1 * vj1 + vi2 * vj2
-            ri = rd0 * vi0 + rd1 * vi1 + rd2 * vi2
-            rj = rd0 * vj0 + rd1 * vj1 + rd2 * vj2
-            q0, q1, q2 = psi0 * inv, psi1 * inv, psi2 * inv  # psi / d
-            # dT/dr = c_e e + c_vi vi + c_vj vj:
-            # 1/2 grad(vi, vi; S_i) + 1/2 grad(vj, vj; S_j) + grad(vi, vj; C)
-            c_e = (
-                0.5 * (dphi0 * vii + (dpsi0 - 2.0 * q0) * ei * ei)
-                + 0.5 * (dphi1 * vjj + (dpsi1 - 2.0 * q1) * ej * ej)
-                + dphi2 * vij
-                + (dpsi2 - 2.0 * q2) * ei * ej
+            fi0, fi1, fi2, fj0, fj1, fj2 = pair_force(
+                blocks, e0, e1, e2, inv, vi0, vi1, vi2, vii, vj0, vj1, vj2
             )
-            c_vi = q0 * ei + q2 * ej
-            c_vj = q1 * ej + q2 * ei
-            # (dB/dt) w = a w + b e + c r' for (S_i, vi), (S_j, vj), (C, vj), (C, vi)
-            a_ii, a_jj, a_c = dphi0 * er, dphi1 * er, dphi2 * er
-            b_ii = dpsi0 * er * ei + q0 * (ri - 2.0 * er * ei)
-            b_jj = dpsi1 * er * ej + q1 * (rj - 2.0 * er * ej)
-            b_cj = dpsi2 * er * ej + q2 * (rj - 2.0 * er * ej)
-            b_ci = dpsi2 * er * ei + q2 * (ri - 2.0 * er * ei)
-            c_i = q0 * ei + q2 * ej  # r' coefficient of S_i vi + C vj
-            c_j = q1 * ej + q2 * ei  # r' coefficient of S_j vj + C vi
-            # g_i += -(S_i' vi + C' vj) - dT/dr, g_j += -(S_j' vj + C' vi) + dT/dr
-            e_i = b_ii + b_cj + c_e
-            e_j = b_jj + b_ci - c_e
-            gi0 -= a_ii * vi0 + a_c * vj0 + e_i * e0 + c_i * rd0 + c_vi * vi0 + c_vj * vj0
-            gi1 -= a_ii * vi1 + a_c * vj1 + e_i * e1 + c_i * rd1 + c_vi * vi1 + c_vj * vj1
-            gi2 -= a_ii * vi2 + a_c * vj2 + e_i * e2 + c_i * rd2 + c_vi * vi2 + c_vj * vj2
-            g[bj] += c_vi * vi0 + c_vj * vj0 - (a_jj * vj0 + a_c * vi0 + e_j * e0 + c_j * rd0)
-            g[bj + 1] += c_vi * vi1 + c_vj * vj1 - (a_jj * vj1 + a_c * vi1 + e_j * e1 + c_j * rd1)
-            g[bj + 2] += c_vi * vi2 + c_vj * vj2 - (a_jj * vj2 + a_c * vi2 + e_j * e2 + c_j * rd2)
+            gi0 += fi0
+            gi1 += fi1
+            gi2 += fi2
+            g[bj] += fj0
+            g[bj + 1] += fj1
+            g[bj + 2] += fj2
         g[bi] += gi0
         g[bi + 1] += gi1
         g[bi + 2] += gi2
     return -1
+
+
+@inline
+def pair_force(blocks, e0, e1, e2, inv, vi0, vi1, vi2, vii, vj0, vj1, vj2):
+    """The velocity force -(dB/dt) v + dT/dP of one pair on sphere i and on sphere j (six
+    numbers), from its blocks (the 12 numbers of pair_blocks), the unit vector e from i to j,
+    inv = 1/d, the velocities and vii = |v_i|^2; the formulas of :func:`pair_terms`."""
+    _, _, _, psi0, psi1, psi2, dphi0, dphi1, dphi2, dpsi0, dpsi1, dpsi2 = blocks
+    rd0, rd1, rd2 = vj0 - vi0, vj1 - vi1, vj2 - vi2  # r'
+    er = e0 * rd0 + e1 * rd1 + e2 * rd2
+    ei = e0 * vi0 + e1 * vi1 + e2 * vi2
+    ej = e0 * vj0 + e1 * vj1 + e2 * vj2
+    vjj = vj0 * vj0 + vj1 * vj1 + vj2 * vj2
+    vij = vi0 * vj0 + vi1 * vj1 + vi2 * vj2
+    ri = rd0 * vi0 + rd1 * vi1 + rd2 * vi2
+    rj = rd0 * vj0 + rd1 * vj1 + rd2 * vj2
+    q0, q1, q2 = psi0 * inv, psi1 * inv, psi2 * inv  # psi / d
+    # dT/dr = c_e e + c_vi vi + c_vj vj:
+    # 1/2 grad(vi, vi; S_i) + 1/2 grad(vj, vj; S_j) + grad(vi, vj; C)
+    c_e = (
+        0.5 * (dphi0 * vii + (dpsi0 - 2.0 * q0) * ei * ei)
+        + 0.5 * (dphi1 * vjj + (dpsi1 - 2.0 * q1) * ej * ej)
+        + dphi2 * vij
+        + (dpsi2 - 2.0 * q2) * ei * ej
+    )
+    c_vi = q0 * ei + q2 * ej
+    c_vj = q1 * ej + q2 * ei
+    # (dB/dt) w = a w + b e + c r' for (S_i, vi), (S_j, vj), (C, vj), (C, vi)
+    a_ii, a_jj, a_c = dphi0 * er, dphi1 * er, dphi2 * er
+    b_ii = dpsi0 * er * ei + q0 * (ri - 2.0 * er * ei)
+    b_jj = dpsi1 * er * ej + q1 * (rj - 2.0 * er * ej)
+    b_cj = dpsi2 * er * ej + q2 * (rj - 2.0 * er * ej)
+    b_ci = dpsi2 * er * ei + q2 * (ri - 2.0 * er * ei)
+    c_i = q0 * ei + q2 * ej  # r' coefficient of S_i vi + C vj
+    c_j = q1 * ej + q2 * ei  # r' coefficient of S_j vj + C vi
+    # g_i += -(S_i' vi + C' vj) - dT/dr, g_j += -(S_j' vj + C' vi) + dT/dr
+    e_i = b_ii + b_cj + c_e
+    e_j = b_jj + b_ci - c_e
+    fi0 = -(a_ii * vi0 + a_c * vj0 + e_i * e0 + c_i * rd0 + c_vi * vi0 + c_vj * vj0)
+    fi1 = -(a_ii * vi1 + a_c * vj1 + e_i * e1 + c_i * rd1 + c_vi * vi1 + c_vj * vj1)
+    fi2 = -(a_ii * vi2 + a_c * vj2 + e_i * e2 + c_i * rd2 + c_vi * vi2 + c_vj * vj2)
+    fj0 = c_vi * vi0 + c_vj * vj0 - (a_jj * vj0 + a_c * vi0 + e_j * e0 + c_j * rd0)
+    fj1 = c_vi * vi1 + c_vj * vj1 - (a_jj * vj1 + a_c * vi1 + e_j * e1 + c_j * rd1)
+    fj2 = c_vi * vi2 + c_vj * vj2 - (a_jj * vj2 + a_c * vi2 + e_j * e2 + c_j * rd2)
+    return fi0, fi1, fi2, fj0, fj1, fj2
+
+
+@inline
+def add_blocks(A, bi, bj, blocks, e0, e1, e2, add_coupling):
+    """The pair's blocks (phi I + psi e e^T from the first six of its 12 numbers) into A: S_i
+    and S_j added to the diagonal blocks at bi and bj, C written (or, add_coupling, added) to
+    (bi, bj) and (bj, bi)."""
+    phi0, phi1, phi2, psi0, psi1, psi2 = (
+        blocks[0],
+        blocks[1],
+        blocks[2],
+        blocks[3],
+        blocks[4],
+        blocks[5],
+    )
+    _add_block(A, bi, bi, phi0, psi0, e0, e1, e2, True)
+    _add_block(A, bj, bj, phi1, psi1, e0, e1, e2, True)
+    _add_block(A, bi, bj, phi2, psi2, e0, e1, e2, add_coupling)
+    _add_block(A, bj, bi, phi2, psi2, e0, e1, e2, add_coupling)
 
 
 @kernel
