@@ -64,10 +64,17 @@ class FluidModel:
         return self.degree > 0
 
     def exact_table(self) -> np.ndarray:
-        """The packed table of the ``exact`` variant (its one pair: two spheres, or one sphere
-        and its image in a wall), or an empty array (other variants, the many-body solve)."""
-        if self.variant != "exact" or self.manybody:
+        """The packed tables of the ``exact`` variant: its one pair's (two spheres, or one
+        sphere and its image in a wall), or with the many-body solve the near field of every
+        pair of the spheres (with walls: of their copies) at the degree L
+        (kernel.near_field.pack); an empty array for the other variants."""
+        if self.variant != "exact":
             return np.zeros(0)
+        if self.manybody:
+            from hydro_plugin.kernel.near_field import pack as pack_near
+
+            return pack_near(np.tile(self.radii, 1 << len(self.walls)), self.degree,
+                             self.tolerance)  # fmt: skip
         from hydro_plugin.kernel.exact import pack
 
         other = self.spheres[-1] if not self.walls else self.spheres[0]

@@ -17,14 +17,13 @@ from hydro_plugin import declaration, manybody_degree, support
 from hydro_plugin.declaration import DeclarationError, FluidModel
 from hydro_plugin.kernel import (
     generalized,
-    manybody_scratch,
-    manybody_terms,
     pair_terms,
     plugin_share,
     wall_manybody_terms,
     wall_terms,
 )
 from hydro_plugin.kernel.manybody import SOLVE_TOL
+from hydro_plugin.kernel.near_field import corrected_terms, scratch_size
 from hydro_plugin.kernel.walls import real_pair
 
 
@@ -99,7 +98,7 @@ def fluid_terms(
     fluid's velocity force on the centres, g = -(dA/dt) V + dT/dP - A J' q' (3n), with the
     same A (MuJoCo's bias force already holds the ballast's -m_b J' q'). With the many-body
     solve, a RuntimeWarning when spheres are closer than the degree L chosen at qpos0 allows
-    (the estimated error of A above 10 x the tolerance, as the plugin warns)."""
+    (the bound on A's error above 10 x the tolerance, as the plugin warns)."""
     fluid = fluid_of(model, fluid)
     positions(model, data)
     J = centre_jacobian(model, data, fluid)
@@ -111,7 +110,7 @@ def fluid_terms(
     if fluid.walls:
         status = _wall_terms(fluid, P, V, A, g, table)
     elif fluid.manybody:  # variant exact, three or more spheres: the plugin's many-body solve
-        status = _manybody_terms(fluid, P, V, A, g)
+        status = _manybody_terms(fluid, P, V, A, g, table)
     else:
         status = pair_terms(fluid.rho, fluid.variant_code, fluid.radii, P, V, A, g, table)
     if status >= 0:
@@ -138,7 +137,7 @@ def _cold_scratch(n: int, L: int) -> np.ndarray:
     """The many-body scratch for n spheres at degree L (kept per (n, L)), its warm start
     cleared: the result does not depend on earlier calls."""
     if (n, L) not in _SCRATCH:
-        _SCRATCH[(n, L)] = manybody_scratch(n, L)
+        _SCRATCH[(n, L)] = np.zeros(int(scratch_size(n, L)))
     scratch = _SCRATCH[(n, L)]
     scratch[2] = scratch[3] = 0.0  # no solution kept: start from the isolated spheres
     return scratch
@@ -156,7 +155,7 @@ def _wall_terms(fluid: FluidModel, P, V, A, g, table) -> int:
         scratch = _cold_scratch(total, L)
         status = wall_manybody_terms(
             fluid.rho, fluid.radii, P, V, L, A, g, fluid.wall, radii2, P2, V2, A2, g2, scratch,
-            SOLVE_TOL,
+            SOLVE_TOL, table,
         )  # fmt: skip
         if status >= 0 and scratch[3] < 0:
             raise FloatingPointError(
@@ -177,12 +176,13 @@ def _wall_terms(fluid: FluidModel, P, V, A, g, table) -> int:
     return -1
 
 
-def _manybody_terms(fluid: FluidModel, P, V, A, g) -> int:
-    """kernel.manybody_terms at the fluid's degree L, as the plugin calls it, from a cold start
+def _manybody_terms(fluid: FluidModel, P, V, A, g, near) -> int:
+    """kernel.near_field.corrected_terms at the fluid's degree L with its near field `near`
+    (FluidModel.exact_table), as the plugin calls it, from a cold start
     (:func:`_cold_scratch`); raises FloatingPointError when the solve does not converge."""
     n, L = len(fluid.spheres), fluid.degree
     scratch = _cold_scratch(n, L)
-    status = manybody_terms(fluid.rho, fluid.radii, P, V, L, A, g, scratch, SOLVE_TOL)
+    status = corrected_terms(fluid.rho, fluid.radii, P, V, L, A, g, scratch, SOLVE_TOL, near)
     if status >= 0 and scratch[3] < 0:
         raise FloatingPointError(
             f"the many-body solve (variant 'exact', degree L = {L}) did not converge: spheres "

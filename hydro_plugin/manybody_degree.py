@@ -2,7 +2,7 @@
 
 L is chosen once per model, at its reference configuration qpos0, as the smallest degree at
 which the fluid inertia A changes by at most the declared ``tolerance`` x its largest entry
-from L - 1 (:func:`hydro_plugin.kernel.manybody.degree_for_tolerance`; the convergence is
+from L - 1 (:func:`hydro_plugin.kernel.near_field.degree_for_tolerance`; the convergence is
 geometric, so the error of A at L is then below the tolerance with margin), and at most
 :data:`MAX_DEGREE`.
 
@@ -12,26 +12,27 @@ exact derivatives, so a released run conserves that energy. A degree chosen per 
 make T jump whenever L changes.
 
 What it means when spheres come closer than at qpos0: the tolerance is no longer guaranteed.
-The error of A decays like lam^(2L), lam = max_i xi_i/R_i with xi_i the distance from centre i
-of the pair's limit point (docs/exact.md), and lam grows to 1 at contact, where the squeeze
-motions converge only like L^-2: no affordable L meets 1e-6 there. For 1e-6, three equal
-spheres on a line need L = 9 at spacing 2.5 R, 11 at 2.3 R and 16 at 2.1 R (degree_for_tolerance;
-the cost per step grows like L^4). Choosing L at contact distance is therefore not an option;
-a model that must meet the tolerance at its
-closest approach should be declared with qpos0 at that approach (or a tighter tolerance). When
-the solve itself stops converging (spheres too deep into contact for L) the plugin fails with a
-message saying so.
+The solve carries each pair's converged two-sphere coefficients, down to contact
+(:mod:`hydro_plugin.kernel.near_field`), so what L still truncates is the many-body remainder:
+a close pair's response to the other spheres' non-uniform flow. Its error grows as a pair
+closes, though far more slowly than the plain solve's, which decays like lam^(2L), lam =
+max_i xi_i/R_i with xi_i the distance from centre i of the pair's limit point (docs/exact.md;
+lam grows to 1 at contact, where the squeeze motion converges only like L^-2). No affordable L
+meets 1e-6 for three or more spheres at contact (docs/exact.md gives the measured errors). A
+model that must meet the tolerance at its closest approach should be declared with qpos0 at
+that approach (or a tighter tolerance). When the solve itself stops converging (spheres too
+deep into each other for L) the plugin fails with a message saying so.
 
 Not silently: the plugin warns, once per mjData, through MuJoCo's warning path (mju_warning:
-"WARNING: fluid plugin: ..."; the run goes on), when the estimated error of A exceeds 10 x the
-tolerance, i.e. when a pair of the many-body system (spheres, or a sphere and an image in the
-walls) has lam > lam0 x 10^(1/(2L)) (:func:`warning_rate`), lam0 the largest rate at qpos0
-(:func:`reference_rate`, stored in the instance buffer at init); the message names the pair
-(or the sphere and the wall), L, the tolerance and the remedy (:func:`proximity_rows`). The
-check is compiled (engine/terms.py, ``_warn_if_closer``); ``hydro_plugin.state`` warns the
-same way (warnings.warn, :func:`proximity_warning`). Three spheres on a line 2.5 R apart at
-1e-6 (L = 9), one released to swing to 2.2 R: the numpy solver finds A's error at L there
-8.5e-6, and the run warns once (``pytest -s tests/test_exact_proximity.py``).
+"WARNING: fluid plugin: ..."; the run goes on), when the plain solve's error bound
+tol x (lam/lam0)^(2L) passes 10 x the tolerance, i.e. when a pair of the many-body system
+(spheres, or a sphere and an image in the walls) has lam > lam0 x 10^(1/(2L))
+(:func:`warning_rate`), lam0 the largest rate at qpos0 (:func:`reference_rate`, stored in the
+instance buffer at init). It is a bound: with the near field the error is usually well below it
+(tests/test_exact_proximity.py prints both). The message names the pair (or the sphere and the
+wall), L, the tolerance and the remedy (:func:`proximity_rows`). The check is compiled
+(engine/terms.py, ``_warn_if_closer``); ``hydro_plugin.state`` warns the same way
+(warnings.warn, :func:`proximity_warning`).
 """
 
 from __future__ import annotations
@@ -85,7 +86,7 @@ def choose_degree(centres: np.ndarray, radii: np.ndarray, tolerance: float) -> t
     radii = np.ascontiguousarray(radii, dtype=float)
     key = (radii.tobytes(), centres.tobytes(), float(tolerance))
     if key not in _CACHE:
-        from hydro_plugin.kernel.manybody import degree_for_tolerance
+        from hydro_plugin.kernel.near_field import degree_for_tolerance
 
         try:
             _CACHE[key] = (degree_for_tolerance(centres, radii, tolerance, MAX_DEGREE), False)
@@ -125,7 +126,7 @@ def model_degree(view, spheres, tolerance: float, label: str) -> int:
     return L
 
 
-#: The proximity warning's threshold on the estimated error of A, in units of the tolerance.
+#: The proximity warning's threshold on the bound of A's error, in units of the tolerance.
 PROXIMITY_FACTOR = 10.0
 
 
@@ -195,8 +196,8 @@ def _proximity_message(fluid, who: str) -> str:
     """Short enough for a message row (engine.instance.MSG_WIDTH) with names of a few words."""
     return (
         f"{who} are closer than at qpos0, where variant 'exact' chose L = {fluid.degree} for "
-        f"tolerance {fluid.tolerance:g}: the estimated error of A now exceeds "
-        f"{PROXIMITY_FACTOR:g} x the tolerance; declare qpos0 at the closest approach"
+        f"tolerance {fluid.tolerance:g}: A's error may now exceed {PROXIMITY_FACTOR:g} x the "
+        f"tolerance (a bound from their convergence rate); declare qpos0 at the closest approach"
     )
 
 

@@ -9,7 +9,7 @@ the scratch; dt = 1e-3, entries of V ~ 0.1), the median over repeats; the Gauss-
 per call; and
 the error of A, max |A_L - A_ref| / max |A_ref|, against the kernel at L_ref = 20 (itself checked
 against hydro_plugin.exact.multipole in tests/test_manybody_kernel.py). The last columns give the
-degree that :func:`kernel.manybody.degree_for_tolerance` picks for 1e-6 and 1e-8.
+degree that :func:`kernel.near_field.degree_for_tolerance` picks for 1e-6 and 1e-8.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
-from hydro_plugin.kernel import manybody
+from hydro_plugin.kernel import manybody, near_field
 
 L_REF = 20
 
@@ -105,7 +105,7 @@ def main() -> None:
                              f"{sweeps:.1f} | {err:.1e} |")  # fmt: skip
                 print(lines[-1], flush=True)
             tols = (1e-6, 1e-8)
-            picks.append((n, spacing, [manybody.degree_for_tolerance(centres, np.ones(n), t)
+            picks.append((n, spacing, [near_field.degree_for_tolerance(centres, np.ones(n), t)
                                        for t in tols]))  # fmt: skip
     lines += ["", "Degree picked by `degree_for_tolerance` at the configuration:", "",
               "| N | spacing / R | tol 1e-6 | tol 1e-8 |", "|---|---|---|---|"]  # fmt: skip

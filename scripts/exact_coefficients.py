@@ -70,8 +70,8 @@ def main() -> None:
               "|---:|---:|" + "---:|" * len(CONV_L)]  # fmt: skip
     for q in (1.0, 0.5):
         for s in (1.25, 1.01, 1.0):
-            ref = exact.coaxial._excess_at(400, 1.0, q, s * (1 + q))
-            errs = [np.max(np.abs(exact.coaxial._excess_at(L, 1.0, q, s * (1 + q)) / ref - 1))
+            ref = exact.coaxial.excess_at(400, 1.0, q, s * (1 + q))
+            errs = [np.max(np.abs(exact.coaxial.excess_at(L, 1.0, q, s * (1 + q)) / ref - 1))
                     for L in CONV_L]  # fmt: skip
             lines.append(f"| {q} | {s} | " + " | ".join(f"{e:.1e}" for e in errs) + " |")
     lines.append("")

@@ -18,3 +18,13 @@ def _no_passive_callback_left_set():  # noqa: ANN202
     left = mujoco.get_mjcb_passive()
     mujoco.set_mjcb_passive(None)
     assert left is None, f"this test module left a passive callback set: {left!r}"
+
+
+@pytest.fixture
+def mujoco_warnings():  # noqa: ANN201
+    """The messages MuJoCo warns with (mju_warning) while the test runs."""
+    got: list[str] = []
+    old = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(got.append)
+    yield got
+    mujoco.set_mju_user_warning(old)

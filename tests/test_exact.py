@@ -211,8 +211,8 @@ def test_convergence_in_L_is_geometric_at_the_limit_point_rate() -> None:
     """Separated spheres: the error of A falls like lam^(2L), lam from the limit points."""
     Ra, Rb, d = 1.0, 0.5, 1.65
     lam = coaxial.limit_ratio(Ra, Rb, d)
-    ref = coaxial._excess_at(200, Ra, Rb, d)
-    err = {L: np.abs(coaxial._excess_at(L, Ra, Rb, d) - ref).max() for L in (20, 30)}
+    ref = coaxial.excess_at(200, Ra, Rb, d)
+    err = {L: np.abs(coaxial.excess_at(L, Ra, Rb, d) - ref).max() for L in (20, 30)}
     observed = (err[30] / err[20]) ** (1 / 10)
     assert abs(observed / lam**2 - 1) < 0.1
 
@@ -224,7 +224,7 @@ def test_convergence_at_contact_is_algebraic() -> None:
     unit = _volume(1.0)
     err = {}
     for L in (50, 100, 200):
-        ex = coaxial._excess_at(L, 1.0, 1.0, 2.0) / unit
+        ex = coaxial.excess_at(L, 1.0, 1.0, 2.0) / unit
         err[L] = (0.5 + ex[0] - ex[2] - (1.5 * z3 - 1), 0.5 + ex[0] + ex[2] - (9 / 8 * z3 - 1))
     for lo, hi in ((50, 100), (100, 200)):
         assert 3.3 < err[lo][0] / err[hi][0] < 4.3

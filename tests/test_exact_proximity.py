@@ -24,7 +24,7 @@ import pytest
 
 import hydro_plugin
 from hydro_plugin import exact
-from hydro_plugin.exact import multipole
+from hydro_plugin.exact.near_field import corrected_added_mass
 from hydro_plugin.state import generalized_inertia
 from mjcf.spring_spheres import spring_spheres_xml
 
@@ -32,16 +32,6 @@ TOLERANCE = 1e-6
 SPACING = 2.5  # qpos0: three unit spheres on a line, 2.5 R apart
 LINE = ((0.0, 0.0), (SPACING, 0.0), (2 * SPACING, 0.0))
 STIFFNESS = 120.0  # sphere 0's spring: about two closest approaches in 400 steps of 5 ms
-
-
-@pytest.fixture
-def mujoco_warnings():
-    """The messages MuJoCo warns with (mju_warning) while the test runs."""
-    got: list[str] = []
-    old = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(got.append)
-    yield got
-    mujoco.set_mju_user_warning(old)
 
 
 def line_model() -> mujoco.MjModel:
@@ -66,18 +56,21 @@ def release(m: mujoco.MjModel, d: mujoco.MjData, start: float, steps: int) -> fl
 
 def error_at_degree(gap: float, L: int) -> float:
     """The error of A at degree L, in units of its largest entry, with sphere 0 at centre
-    distance `gap` from sphere 1 (the numpy solver against itself converged to 1e-9, a thousandth
-    of the tolerance)."""
+    distance `gap` from sphere 1: the numpy reference of the plugin's solve (the multipole
+    solution with the pairs' converged near field, exact.near_field) against the numpy solver
+    converged to 1e-9, a thousandth of the tolerance."""
     centres = np.array([[SPACING - gap, 0.0, 0.0], [SPACING, 0.0, 0.0], [2 * SPACING, 0.0, 0.0]])
     converged = exact.added_mass(centres, np.ones(3), tol=1e-9).A
-    truncated = multipole.added_mass_at(centres, np.ones(3), L)
+    truncated = corrected_added_mass(centres, np.ones(3), L)
     return float(np.abs(truncated - converged).max() / np.abs(converged).max())
 
 
 def test_close_approach_warns_once_naming_the_pair(mujoco_warnings) -> None:
-    """Released 0.3 R farther out, sphere 0 swings to 2.2 R from sphere 1 (twice), where A at
-    the model's L errs by more than the tolerance: one warning (per mjData) naming 's0' and
-    's1', the degree and the tolerance; the run goes on (MuJoCo's warning, not an error)."""
+    """Released 0.3 R farther out, sphere 0 swings to 2.2 R from sphere 1 (twice), where the
+    plain solve's error bound passes 10 x the tolerance: one warning (per mjData) naming 's0'
+    and 's1', the degree and the tolerance; the run goes on (MuJoCo's warning, not an error).
+    The bound holds: the error of the plugin's A there (with the pairs' near field) is below
+    10 x the tolerance."""
     m = line_model()
     fluid = hydro_plugin.check(m)
     L = fluid.degree
@@ -88,7 +81,7 @@ def test_close_approach_warns_once_naming_the_pair(mujoco_warnings) -> None:
     assert np.isfinite(d.qpos).all()
     lost = error_at_degree(closest, L)
     print(f"L = {L}: closest {closest:.4f} R, error of A there {lost:.1e}")
-    assert lost > TOLERANCE  # the tolerance is really lost there
+    assert lost < 10 * TOLERANCE
     assert len(mujoco_warnings) == 1, mujoco_warnings
     message = mujoco_warnings[0]
     assert message.startswith("fluid plugin: fluid spheres 's0' and 's1' are closer than")
@@ -115,7 +108,7 @@ def test_run_near_qpos0_does_not_warn(mujoco_warnings) -> None:
 
 def test_sphere_near_a_wall_names_the_wall(mujoco_warnings) -> None:
     """Two unit spheres at height 2 above the floor, 5 apart (the slowest rate at qpos0: each
-    sphere with its image, 4 apart); sphere 0 swings on a vertical spring down to about 1.6:
+    sphere with its image, 4 apart); sphere 0 swings on a vertical spring down to about 1.5:
     one warning naming sphere 's0' and wall 'floor'."""
     xml = spring_spheres_xml(
         ((0.0, 0.0, 2.0), (5.0, 0.0, 2.0)), "exact", TOLERANCE, axes="z", stiffness=STIFFNESS,
@@ -130,12 +123,12 @@ def test_sphere_near_a_wall_names_the_wall(mujoco_warnings) -> None:
     m = mujoco.MjModel.from_xml_string(xml)
     assert hydro_plugin.check(m).manybody
     d = mujoco.MjData(m)
-    d.qpos[0] = 0.4
+    d.qpos[0] = 0.5
     lowest = np.inf
     for _ in range(150):
         mujoco.mj_step(m, d)
         lowest = min(lowest, float(d.geom_xpos[1, 2]))  # geom 0 is the floor
-    assert lowest < 1.65, lowest
+    assert lowest < 1.55, lowest
     assert len(mujoco_warnings) == 1, mujoco_warnings
     assert mujoco_warnings[0].startswith("fluid plugin: fluid sphere 's0' and wall 'floor' are")
 

@@ -76,12 +76,14 @@ def test_free_motion_conserves_energy_with_exact_coefficients() -> None:
 
 
 def test_exact_takes_the_many_body_solve_for_three_spheres_and_refuses_a_bad_tolerance() -> None:
-    """Three spheres: no pair table, the many-body solve at a degree L chosen at qpos0
-    (tests/test_exact_manybody_plugin.py checks its physics)."""
+    """Three spheres: the many-body solve at a degree L chosen at qpos0, with the near field
+    of its three pairs (tests/test_exact_manybody_plugin.py and tests/test_near_field.py check
+    its physics)."""
     spec = builder.build_spec(builder.planar(variant="exact"))
     builder.add_fluid_sphere(spec, "sphere3", R=1.0, position=(0.0, 7.0), m=1.0)
     fluid = hydro_plugin.check(spec.compile())
-    assert fluid.degree > 1 and fluid.exact_table().size == 0
+    near = fluid.exact_table()
+    assert fluid.degree > 1 and tuple(near[:3]) == (fluid.degree, 3, 3)
     spec = builder.build_spec(builder.planar(variant="exact"))
     spec.plugins[0].config = {**spec.plugins[0].config, "tolerance": "0.5"}
     with pytest.raises(ValueError, match="'tolerance' must be"):

@@ -21,7 +21,7 @@ import pytest
 from helpers import assert_coupled_acceleration, energy_drift
 
 import hydro_plugin
-from hydro_plugin.exact import multipole
+from hydro_plugin.exact.near_field import corrected_added_mass
 from hydro_plugin.state import generalized_inertia, generalized_terms
 from mjcf.spring_spheres import spring_spheres_xml
 
@@ -58,10 +58,11 @@ def fluid_block(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
 
 def doubled_reference(centres: np.ndarray, L: int) -> np.ndarray:
     """1/2 Jm^T A2 Jm: A2 of the spheres and their images in z = 0 (the numpy solver at degree
-    L), Jm = (I; R), R = diag(1, 1, -1) per sphere."""
+    L with the pairs' converged near field, exact.near_field), Jm = (I; R), R = diag(1, 1, -1)
+    per sphere."""
     n = len(centres)
     images = centres * np.array([1.0, 1.0, -1.0])
-    A2 = multipole.added_mass_at(np.vstack([centres, images]), np.ones(2 * n), L, rho=RHO)
+    A2 = corrected_added_mass(np.vstack([centres, images]), np.ones(2 * n), L, rho=RHO)
     Jm = np.vstack([np.eye(3 * n), np.kron(np.eye(n), np.diag([1.0, 1.0, -1.0]))])
     return 0.5 * Jm.T @ A2 @ Jm
 
@@ -199,11 +200,18 @@ def test_a_sphere_reaching_the_wall_at_qpos0_is_refused_by_name() -> None:
     [(0.9, "did not converge: .*or a sphere near a wall"), (0.8, "passed into the wall")],
 )
 def test_a_sphere_pushed_into_the_wall_fails_with_a_message(height: float, message: str) -> None:
-    """L is fixed at qpos0 (tolerance 1e-4, both spheres at height 1.25: L = 6); a sphere pushed
+    """L is fixed at qpos0 (tolerance 1e-5, both spheres at height 1.25: L = 6); a sphere pushed
     to height 0.9 (its image 1.8 R away, within the allowed overlap) leaves the solve at that
-    degree unconverged, and at 0.8 it has passed into the wall: each step says so."""
-    m = walled(((0.0, 0.0, 1.25), (2.5, 0.0, 1.25)), 1e-4)
+    degree unconverged, and at 0.8 it has passed into the wall: each step says so. At 0.97 (a
+    soft contact's overlap) the step runs: the pair of sphere and image keeps its table's
+    contact values."""
+    m = walled(((0.0, 0.0, 1.25), (2.5, 0.0, 1.25)), 1e-5)
+    assert hydro_plugin.check(m).degree == 6
     d = mujoco.MjData(m)
+    d.qpos[2] = 0.97 - 1.25
+    d.qvel[:] = 0.1
+    mujoco.mj_forward(m, d)
+    assert np.all(np.isfinite(d.qacc)) and np.all(d.qfrc_fluid != 0.0)
     d.qpos[2] = height - 1.25
     with pytest.raises(mujoco.FatalError, match=message):
         mujoco.mj_forward(m, d)

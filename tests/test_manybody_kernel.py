@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hydro_plugin.exact import coaxial, multipole
-from hydro_plugin.kernel import manybody
+from hydro_plugin.kernel import manybody, near_field
 
 RHO = 1.3
 S = 2.5  # spacing in radii (issue 11)
@@ -66,11 +66,12 @@ def test_unequal_radii_match_the_numpy_solver_and_its_gradient() -> None:
 
 @pytest.mark.parametrize("name", list(TRIPLES))
 def test_three_spheres_converge_to_the_issue_tolerance(name: str) -> None:
-    """Issue 11: the full 9 x 9 A to 1e-6 of its largest entry, at the degree the kernel picks
-    for that tolerance, against the numpy solver 10 degrees higher."""
+    """Issue 11: the full 9 x 9 A to 1e-6 of its largest entry, at the degree the plugin picks
+    for that tolerance (the solve with the pairs' near field, kernel.near_field), against the
+    plain numpy solver 10 degrees higher."""
     centres = np.array(TRIPLES[name])
-    L = manybody.degree_for_tolerance(centres, np.ones(3), 1e-6)
-    A = manybody.evaluate(RHO, np.ones(3), centres, np.zeros(9), L)[0]
+    L = near_field.degree_for_tolerance(centres, np.ones(3), 1e-6)
+    A = near_field.evaluate(RHO, np.ones(3), centres, np.zeros(9), L, 1e-6)[0]
     ref = multipole.added_mass_at(centres, np.ones(3), L + 10, rho=RHO)
     assert np.abs(A - ref).max() < 1e-6 * np.abs(ref).max()
     assert np.abs(A - ref).max() > 1e-13 * np.abs(ref).max()  # L is not far beyond the need
@@ -125,7 +126,7 @@ def test_two_spheres_agree_with_the_coaxial_solver(ratio: float) -> None:
         C = cy * eye + (cx - cy) * Pe
         return isolated + RHO * np.block([[S1, C], [C, S2]])
 
-    same_L = blocks(*coaxial._excess_at(L, Ra, Rb, d))
+    same_L = blocks(*coaxial.excess_at(L, Ra, Rb, d))
     converged = coaxial.pair_excess(Ra, Rb, d, rho=1.0, tol=1e-12)
     exact = blocks(*converged.values())
     assert np.abs(A - same_L).max() < 1e-10 * np.abs(same_L).max()
@@ -189,7 +190,7 @@ def test_coincident_centres_name_the_pair() -> None:
 _PLAIN = """
 import numpy as np
 from hydro_plugin.exact import multipole
-from hydro_plugin.kernel import manybody
+from hydro_plugin.kernel import manybody, near_field
 assert type(manybody.manybody_terms).__name__ == "function"
 c = np.array([[0.0, 0, 0], [2.5, 0, 0], [0.0, 2.5, 0.3]])
 V = np.arange(9.0) / 9

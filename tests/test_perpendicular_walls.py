@@ -20,7 +20,7 @@ import pytest
 from helpers import energy_drift
 
 import hydro_plugin
-from hydro_plugin.exact import multipole
+from hydro_plugin.exact.near_field import corrected_added_mass
 from hydro_plugin.state import generalized_inertia, generalized_terms
 from mjcf.spring_spheres import spring_spheres_xml
 
@@ -62,14 +62,14 @@ def fluid_block(m: mujoco.MjModel, d: mujoco.MjData | None = None) -> np.ndarray
 def copies_reference(centre: np.ndarray, axes: tuple[int, ...], L: int) -> np.ndarray:
     """2^-k sum_{a, b} R_a A2_ab R_b for one sphere and its images in the coordinate planes
     normal to `axes` through the origin (R_a = the diagonal sign flips of copy a), A2 of the
-    numpy solver at degree L."""
+    numpy solver at degree L with the pairs' converged near field (exact.near_field)."""
     signs = []
     for flips in itertools.product((1.0, -1.0), repeat=len(axes)):
         s = np.ones(3)
         for axis, f in zip(axes, flips, strict=True):
             s[axis] = f
         signs.append(s)
-    A2 = multipole.added_mass_at(np.array([centre * s for s in signs]), np.ones(len(signs)), L)
+    A2 = corrected_added_mass(np.array([centre * s for s in signs]), np.ones(len(signs)), L)
     J = np.vstack([np.diag(s) for s in signs])  # W = J V: each copy's velocity
     return J.T @ A2 @ J / len(signs)
 

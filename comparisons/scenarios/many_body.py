@@ -15,8 +15,9 @@ terms, the order of the self terms the paper keeps. The metrics check the solver
 leading terms far apart (s = 20 R).
 
 The plugin's ``exact`` variant runs three or more spheres with the many-body solve
-(kernel.manybody, degree L chosen at qpos0); the scenario builds such a model and reports the
-degree, and tests/test_exact_manybody_plugin.py measures this screening in MuJoCo's dynamics.
+(kernel.manybody with each pair's near field, kernel.near_field; degree L chosen at qpos0); the
+scenario builds such a model and reports the degree, and tests/test_exact_manybody_plugin.py
+measures this screening in MuJoCo's dynamics.
 """
 
 from __future__ import annotations

@@ -28,7 +28,8 @@ import numpy as np
 
 from hydro_plugin import declaration, manybody_degree, support
 from hydro_plugin.engine import capi, layout, pickling, trees
-from hydro_plugin.kernel import MAX_OVERLAP_FRACTION, scratch_size
+from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
+from hydro_plugin.kernel.near_field import scratch_size
 
 MAGIC = 0x43535046  # "CSPF"
 #: Models with at least this many dofs solve in sphere space (engine/sphere_space.py) while no

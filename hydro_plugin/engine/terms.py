@@ -1,7 +1,8 @@
 """The fluid inertia A and velocity force g of one evaluation, with the instance's scratch.
 
 :func:`free_terms`: no wall, the kernel's pair terms, or its many-body multipole solve at the
-instance's degree L (variant ``exact``, three or more spheres); :func:`wall_terms_of`: the image
+instance's degree L with the pairs' exact near field (variant ``exact``, three or more spheres;
+``table`` is then the packed near field, kernel.near_field.pack); :func:`wall_terms_of`: the image
 system of the instance's walls (pairwise or many-body). Both turn a kernel failure into the row
 of the message that names it (the pair, the sphere and wall, or the degree), and check the
 many-body solve's proximity warning (:func:`hydro_plugin.manybody_degree.proximity_rows`).
@@ -14,9 +15,10 @@ from numba import njit
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
-from hydro_plugin.kernel import LAMB, PAPER, deepest_overlap, manybody_terms, pair_terms, wall_terms
+from hydro_plugin.kernel import LAMB, PAPER, deepest_overlap, pair_terms, wall_terms
 from hydro_plugin.kernel.exact import slowest_pair
 from hydro_plugin.kernel.manybody import SOLVE_TOL
+from hydro_plugin.kernel.near_field import corrected_terms
 from hydro_plugin.kernel.walls import real_pair, wall_manybody_terms
 
 
@@ -68,7 +70,7 @@ def wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
         scratch = x.whole(buf, h, x.S_MANYBODY)
         scratch[3] = 0.0  # the kernel leaves the sweeps here, -1 when the solve failed
         status = wall_manybody_terms(rho, radii, P, V, h[I.H_DEGREE], A, g, wall, radii2, P2,
-                                     V2, A2, g2, scratch, SOLVE_TOL)  # fmt: skip
+                                     V2, A2, g2, scratch, SOLVE_TOL, table)  # fmt: skip
         converged = scratch[3] >= 0.0
     npair = n * (n - 1) // 2
     for kind in range(2):
@@ -91,8 +93,8 @@ def wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
 
 @njit(**x.JIT)
 def free_terms(buf, h, rho, radii, P, V, A, g, table):
-    """A and g without a wall: kernel.pair_terms, or kernel.manybody_terms at the instance's
-    degree L (variant exact, three or more spheres). The message row of a failure, or -1:
+    """A and g without a wall: kernel.pair_terms, or kernel.near_field.corrected_terms at the
+    instance's degree L (variant exact, three or more spheres). The message row of a failure, or -1:
     coincident centres name their pair; a many-body solve that did not converge names the
     pair that overlaps too deep if one does, else says the spheres are too close for L."""
     base = h[I.H_NQ] + h[I.H_NV] + h[I.H_NU]
@@ -109,7 +111,7 @@ def free_terms(buf, h, rho, radii, P, V, A, g, table):
         return base + status if status >= 0 else -1
     scratch = x.whole(buf, h, x.S_MANYBODY)
     scratch[3] = 0.0  # the kernel leaves the sweeps here, -1 when the solve failed
-    status = manybody_terms(rho, radii, P, V, h[I.H_DEGREE], A, g, scratch, SOLVE_TOL)
+    status = corrected_terms(rho, radii, P, V, h[I.H_DEGREE], A, g, scratch, SOLVE_TOL, table)
     if status < 0:
         _warn_if_closer(buf, h, radii, P, h[I.H_N])
         return -1

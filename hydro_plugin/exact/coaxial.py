@@ -141,7 +141,10 @@ class PairExcess:
         return np.array([self.alpha_1, self.alpha_2, self.C_x, self.beta_1, self.beta_2, self.C_y])
 
 
-def _excess_at(L: int, R_1: float, R_2: float, d: float) -> np.ndarray:
+def excess_at(L: int, R_1: float, R_2: float, d: float) -> np.ndarray:
+    """(alpha_1, alpha_2, C_x, beta_1, beta_2, C_y) at the fixed degree L (rho = 1), any d > 0:
+    the truncated system is evaluated as it is, at contact too (the converged values need
+    :func:`pair_excess` or :func:`contact_excess`)."""
     ax = excess_matrix(0, L, R_1, R_2, d)
     tr = excess_matrix(1, L, R_1, R_2, d)
     c_x = 0.5 * (ax[0, 1] + ax[1, 0])
@@ -186,10 +189,10 @@ def pair_excess(
     L = max(4, int(math.ceil(0.5 * math.log(tol / 10.0) / math.log(lam))) + 2) if lam > 0 else 4
     L = min(L, L_MAX)
     scale = _scales(R_1, R_2, d)
-    prev = _excess_at(L, R_1, R_2, d)
+    prev = excess_at(L, R_1, R_2, d)
     while True:
         L_next = min(L_MAX, L + max(2, L // 4))
-        cur = _excess_at(L_next, R_1, R_2, d)
+        cur = excess_at(L_next, R_1, R_2, d)
         err = float(np.max(np.abs(cur - prev) / scale))
         L = L_next
         if err <= tol:
@@ -224,7 +227,7 @@ def contact_excess(R_1: float, R_2: float, rho: float = 1.0, L_max: int = 400) -
     """
     d = R_1 + R_2
     Ls = np.unique(np.round(np.geomspace(L_max / 4, L_max, 10)).astype(int))
-    vals = np.array([_excess_at(int(L), R_1, R_2, d) for L in Ls])
+    vals = np.array([excess_at(int(L), R_1, R_2, d) for L in Ls])
     B = _extrapolation_basis(Ls.astype(float))
     hi = np.linalg.lstsq(B, vals, rcond=None)[0][0]
     lo = np.linalg.lstsq(B[:-2], vals[:-2], rcond=None)[0][0]

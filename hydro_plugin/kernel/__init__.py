@@ -21,11 +21,11 @@ from hydro_plugin.kernel.coefficients import (
     transverse_excess,
 )
 from hydro_plugin.kernel.manybody import (
-    degree_for_tolerance,
     manybody_scratch,
     manybody_terms,
     scratch_size,
 )
+from hydro_plugin.kernel.near_field import corrected_terms, degree_for_tolerance
 from hydro_plugin.kernel.pairs import (
     MAX_OVERLAP_FRACTION,
     MIN_SEPARATION_FRACTION,
@@ -64,6 +64,7 @@ __all__ = [
     "cholesky_solve",
     "deepest_overlap",
     "degree_for_tolerance",
+    "corrected_terms",
     "coupled_solve",
     "effective_mass",
     "generalized",

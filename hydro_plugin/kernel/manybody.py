@@ -382,20 +382,3 @@ def evaluate(rho: float, radii, P, V, L: int, scratch: np.ndarray | None = None)
             f"degree L={L})"
         )
     return A, g, int(scratch[3])
-
-
-def degree_for_tolerance(centres, radii, tol: float, L_max: int = 40) -> int:
-    """The smallest L at which A differs from A at L - 1 by at most tol x its largest entry
-    (the convergence is geometric, lam^(2L) of multipole.initial_degree, so the error of A at
-    L is then below tol with margin), at the given configuration: the caller picks L once.
-    Raises if L_max does not suffice."""
-    centres = np.asarray(centres, dtype=float)
-    P = centres.ravel()
-    V = np.zeros_like(P)
-    prev = evaluate(1.0, radii, P, V, 1)[0]
-    for L in range(2, L_max + 1):
-        cur = evaluate(1.0, radii, P, V, L)[0]
-        if np.max(np.abs(cur - prev)) <= tol * np.max(np.abs(cur)):
-            return L
-        prev = cur
-    raise RuntimeError(f"degree_for_tolerance: tol={tol} not reached by L={L_max}")

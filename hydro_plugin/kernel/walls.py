@@ -23,7 +23,7 @@ these without the GIL.
 from __future__ import annotations
 
 from hydro_plugin.kernel.jit import kernel
-from hydro_plugin.kernel.manybody import manybody_terms
+from hydro_plugin.kernel.near_field import corrected_terms
 from hydro_plugin.kernel.pairs import pair_terms
 
 
@@ -123,15 +123,17 @@ def wall_terms(rho, variant, radii, P, V, A, g, table, wall, radii2, P2, V2, A2,
 
 
 @kernel
-def wall_manybody_terms(rho, radii, P, V, L, A, g, wall, radii2, P2, V2, A2, g2, scratch, tol):
+def wall_manybody_terms(rho, radii, P, V, L, A, g, wall, radii2, P2, V2, A2, g2, scratch, tol,
+                        near):  # fmt: skip
     """:func:`wall_terms` with the many-body multipole solve of the copies at degree L
     (variant ``exact``): T(P) = 2^-k T2 of the image system, its forces folded back like A.
 
-    scratch: :func:`hydro_plugin.kernel.manybody.scratch_size` (2^k n, L) numbers (it carries
-    the warm start); tol: the solve's tolerance. Returns manybody_terms' status for the image
+    scratch: :func:`hydro_plugin.kernel.near_field.scratch_size` (2^k n, L) numbers (it carries
+    the warm start); tol: the solve's tolerance; near: the copies' near field
+    (:func:`hydro_plugin.kernel.near_field.pack`). Returns corrected_terms' status for the image
     system; scratch[3] < 0 when the solve did not converge."""
     mirror(radii, P, V, wall, radii2, P2, V2)
-    status = manybody_terms(rho, radii2, P2, V2, L, A2, g2, scratch, tol)
+    status = corrected_terms(rho, radii2, P2, V2, L, A2, g2, scratch, tol, near)
     if status >= 0:
         return status
     fold(wall, A2, g2, A, g)

@@ -1,0 +1,192 @@
+"""The pairs' exact near field in the many-body solve (hydro_plugin.kernel.near_field, issue 11):
+three or more spheres down to contact.
+
+Specified as physics: a pair alone at degree L is the same truncation as the general N-sphere
+solver's (so the correction cancels exactly what the solve truncates for two spheres, at any L
+and at contact); near contact the corrected solve converges to the independent converged
+multipole solution far faster in L than the plain one; its forces are the derivatives of its
+energy; and a run in which spheres come to near contact conserves energy and warns once.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from helpers import energy_drift
+
+import hydro_plugin
+from hydro_plugin.exact import coaxial, multipole
+from hydro_plugin.exact.near_field import corrected_added_mass
+from hydro_plugin.kernel import EXACT, near_field, pair_terms
+from hydro_plugin.kernel.exact import pack
+from mjcf.spring_spheres import spring_spheres_xml
+
+RHO = 1.3
+
+
+def _close_triple(gap: float, shape: str) -> np.ndarray:
+    """Spheres 0 and 1 (unit radius) at surface gap `gap`; sphere 2 on their line 2.5 R beyond
+    sphere 1, or off it near the gap."""
+    d = 2.0 + gap
+    third = [d + 2.5, 0.0, 0.0] if shape == "line" else [d / 2, 2.3, 0.4]
+    return np.array([[0.0, 0.0, 0.0], [d, 0.0, 0.0], third])
+
+
+@pytest.mark.parametrize(("R_i", "R_j"), [(1.0, 1.0), (1.0, 0.5), (0.5, 1.0)])
+def test_a_pair_alone_at_degree_L_is_the_general_solvers_truncation(R_i, R_j) -> None:
+    """truncated_blocks (compiled, coaxial) against the general numpy N-sphere solver on the two
+    spheres at the same L (to 1e-12 of the largest entry), and its d-derivatives against central
+    differences of the numpy coaxial system (to 1e-6 of the largest derivative)."""
+    for L in (3, 8):
+        near = near_field.pack([R_i, R_j], L, 1e-8)
+        work = np.zeros(int(near_field.work_size(L)))
+        for d in (R_i + R_j + 1e-3, 1.1 * (R_i + R_j), 3.0):
+            b = np.array(near_field.truncated_blocks(near, RHO, R_i, R_j, d, work))
+            e = np.array([0.6, 0.0, 0.8])
+            A = multipole.added_mass_at(np.array([[0.0, 0, 0], d * e]), [R_i, R_j], L, rho=RHO)
+            A -= np.diag(np.repeat(RHO * 2 / 3 * math.pi * np.array([R_i, R_j]) ** 3, 3))
+            mine = np.zeros((6, 6))
+            for k, (r, c) in enumerate(((0, 0), (3, 3), (0, 3))):
+                block = b[k] * np.eye(3) + b[3 + k] * np.outer(e, e)
+                mine[r : r + 3, c : c + 3] = block
+                mine[c : c + 3, r : r + 3] = block
+            assert np.abs(mine - A).max() < 1e-12 * np.abs(A).max(), (L, d)
+            h = 1e-5 * d
+            fd = (coaxial.excess_at(L, R_i, R_j, d + h) - coaxial.excess_at(L, R_i, R_j, d - h))
+            fd = RHO * fd / (2 * h)  # (alpha_i, alpha_j, C_x, beta_i, beta_j, C_y)'
+            ref = np.array([fd[3], fd[4], fd[5], fd[0] - fd[3], fd[1] - fd[4], fd[2] - fd[5]])
+            assert np.abs(b[6:] - ref).max() < 1e-6 * np.abs(ref).max(), (L, d)
+
+
+@pytest.mark.parametrize(("R_i", "R_j"), [(1.0, 1.0), (1.0, 0.5)])
+def test_two_spheres_are_the_converged_table_at_any_degree_down_to_contact(R_i, R_j) -> None:
+    """The corrected many-body solve of two spheres is the two-sphere exact variant (its table,
+    held at contact) to round-off, A and the velocity force g, at L = 3 and 7: at a soft
+    contact's overlap, at contact, near and far."""
+    V = np.random.default_rng(1).normal(size=6)
+    for s in (0.98, 1.0, 1.005, 1.2, 2.5):
+        d = s * (R_i + R_j)
+        P = np.array([0.0, 0.0, 0.0, 0.6 * d, 0.8 * d, 0.0])
+        A_ref, g_ref = np.zeros((6, 6)), np.zeros(6)
+        pair_terms(RHO, EXACT, np.array([R_i, R_j]), P, V, A_ref, g_ref, pack(R_i, R_j, 1e-8))
+        for L in (3, 7):
+            A, g, _ = near_field.evaluate(RHO, [R_i, R_j], P, V, L, 1e-8)
+            assert np.abs(A - A_ref).max() < 1e-12 * np.abs(A_ref).max(), (s, L)
+            assert np.abs(g - g_ref).max() < 1e-11 * np.abs(g_ref).max(), (s, L)
+
+
+@pytest.mark.parametrize("shape", ["line", "off-line"])
+def test_near_contact_the_corrected_solve_converges_far_faster(shape: str) -> None:
+    """Gap 0.1 R between spheres 0 and 1: against the plain numpy solver at L = 30 (converged
+    there to about 1e-9), the corrected kernel at L = 12 is within 3e-6 of the largest entry of
+    A, ten times closer than the plain solve at that degree; and the kernel is the numpy
+    reference of the corrected sum (exact.near_field) at the same L to 1e-8."""
+    centres = _close_triple(0.1, shape)
+    radii = np.ones(3)
+    P, V = centres.ravel(), np.zeros(9)
+    converged = multipole.added_mass_at(centres, radii, 30, rho=RHO)
+    scale = np.abs(converged).max()
+    A = near_field.evaluate(RHO, radii, P, V, 12, 1e-10)[0]
+    plain = multipole.added_mass_at(centres, radii, 12, rho=RHO)
+    error, plain_error = (np.abs(X - converged).max() / scale for X in (A, plain))
+    print(f"{shape}: L = 12, corrected {error:.1e}, plain {plain_error:.1e}")
+    assert error < 3e-6 and plain_error > 10 * error
+    reference = corrected_added_mass(centres, radii, 12, rho=RHO)
+    assert np.abs(A - reference).max() < 1e-8 * scale
+
+
+@pytest.mark.parametrize("shape", ["line", "off-line"])
+def test_at_contact_the_solve_runs_and_settles_in_L(shape: str) -> None:
+    """Spheres 0 and 1 touching, and overlapping by 0.01 R as in a soft contact: A is symmetric
+    positive definite, and going from L = 8 to 16 changes the corrected A by less than 1e-3 of
+    its largest entry where the plain solve changes by more than 5e-3 (its pair converges only
+    like L^-2 there)."""
+    radii = np.ones(3)
+    for gap in (0.0, -0.01):
+        P, V = _close_triple(gap, shape).ravel(), np.zeros(9)
+        A8, A16 = (near_field.evaluate(RHO, radii, P, V, L, 1e-8)[0] for L in (8, 16))
+        plain8, plain16 = (
+            hydro_plugin.kernel.manybody.evaluate(RHO, radii, P, V, L)[0] for L in (8, 16)
+        )
+        scale = np.abs(A16).max()
+        change = np.abs(A16 - A8).max() / scale
+        plain_change = np.abs(plain16 - plain8).max() / scale
+        print(f"{shape}, gap {gap}: change from L = 8 to 16 {change:.1e}, plain {plain_change:.1e}")
+        assert np.array_equal(A16, A16.T) and np.linalg.eigvalsh(A16).min() > 0
+        assert change < 1e-3 and plain_change > 5e-3, (gap, change, plain_change)
+
+
+def test_forces_are_the_derivatives_of_the_energy_near_contact() -> None:
+    """Gap 0.02 R, off the line: g = -(dA/dt) V + dT/dP against central differences of
+    T = 1/2 V.A(P) V and of A along P + t V, to 1e-8 of the largest term."""
+    radii = np.array([1.0, 1.0, 0.7])
+    P = _close_triple(0.02, "off-line").ravel()
+    V = np.random.default_rng(4).normal(size=9)
+    L, h = 7, 1e-6
+
+    def A_at(Q):
+        return near_field.evaluate(RHO, radii, Q, V, L, 1e-8)[0]
+
+    A, g, _ = near_field.evaluate(RHO, radii, P, V, L, 1e-8)
+    dT = np.zeros(9)
+    for k in range(9):
+        step = np.zeros(9)
+        step[k] = h
+        dT[k] = 0.5 * V @ (A_at(P + step) - A_at(P - step)) @ V / (2 * h)
+    dA_dt = (A_at(P + h * V) - A_at(P - h * V)) / (2 * h)
+    expected = -dA_dt @ V + dT
+    error = np.abs(g - expected).max() / np.abs(expected).max()
+    print(f"force against finite differences of the energy: {error:.1e}")
+    assert error < 1e-8
+
+
+def test_a_run_to_near_contact_conserves_energy_and_warns_once(mujoco_warnings) -> None:
+    """Three unit spheres on a line 2.5 R apart on springs; sphere 0 released at rest 0.45 R
+    towards sphere 1 (gap 0.05 R): the total energy stays constant to 1e-9 (RK4, 200 steps)
+    and the plugin warns once that the pair is closer than qpos0 allows for the tolerance."""
+    xml = spring_spheres_xml(
+        ((0.0, 0.0), (2.5, 0.0), (5.0, 0.0)), "exact", 1e-6, rho=1.0, axes="x", stiffness=3.0,
+        integrator="RK4", timestep=2e-3,
+    )  # fmt: skip
+    m = mujoco.MjModel.from_xml_string(xml)
+    assert hydro_plugin.check(m).manybody
+    d = mujoco.MjData(m)
+    d.qpos[0] = 0.45
+    with pytest.warns(RuntimeWarning, match="closer than at qpos0"):
+        drift = energy_drift(m, d, 200)
+    print(f"energy drift / E0 {drift:.1e}")
+    assert drift < 1e-9
+    assert len(mujoco_warnings) == 1 and "'s0' and 's1'" in mujoco_warnings[0]
+
+
+_PLAIN = """
+import numpy as np
+from hydro_plugin.kernel import EXACT, near_field, pair_terms
+from hydro_plugin.kernel.exact import pack
+P, V = np.array([0.0, 0, 0, 1.2, 1.6, 0]), np.arange(6.0) / 6
+A, g, _ = near_field.evaluate(1.3, [1.0, 1.0], P, V, 2, 1e-6)
+A_ref, g_ref = np.zeros((6, 6)), np.zeros(6)
+pair_terms(1.3, EXACT, np.ones(2), P, V, A_ref, g_ref, pack(1.0, 1.0, 1e-6))
+print(np.abs(A - A_ref).max() / np.abs(A_ref).max(), np.abs(g - g_ref).max() / np.abs(g_ref).max())
+"""
+
+
+def test_the_same_source_runs_as_plain_python() -> None:
+    """NUMBA_DISABLE_JIT=1 (tests/test_jit_disabled.py's rule): two spheres at contact, the
+    corrected solve against the table, in a fresh process."""
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        pytest.skip("already running without the JIT")
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run([sys.executable, "-c", _PLAIN], cwd=root, env=env,
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    err_A, err_g = (float(x) for x in proc.stdout.split()[-2:])
+    assert err_A < 1e-12 and err_g < 1e-12
