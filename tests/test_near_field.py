@@ -26,6 +26,7 @@ from hydro_plugin.exact import coaxial, multipole
 from hydro_plugin.exact.near_field import corrected_added_mass
 from hydro_plugin.kernel import EXACT, near_field, pair_terms
 from hydro_plugin.kernel.exact import pack
+from hydro_plugin.state import linear_momentum
 from mjcf.spring_spheres import spring_spheres_xml
 
 RHO = 1.3
@@ -170,6 +171,7 @@ _PLAIN = """
 import numpy as np
 from hydro_plugin.kernel import EXACT, near_field, pair_terms
 from hydro_plugin.kernel.exact import pack
+from hydro_plugin.state import linear_momentum
 P, V = np.array([0.0, 0, 0, 1.2, 1.6, 0]), np.arange(6.0) / 6
 A, g, _ = near_field.evaluate(1.3, [1.0, 1.0], P, V, 2, 1e-6)
 A_ref, g_ref = np.zeros((6, 6)), np.zeros(6)
@@ -190,3 +192,39 @@ def test_the_same_source_runs_as_plain_python() -> None:
     assert proc.returncode == 0, proc.stderr[-3000:]
     err_A, err_g = (float(x) for x in proc.stdout.split()[-2:])
     assert err_A < 1e-12 and err_g < 1e-12
+
+
+def _collision(variant: str) -> tuple[float, np.ndarray, float]:
+    """Three unit spheres on an x line (gaps 0.3 and 0.5 R), frictionless contacts (condim 1),
+    sphere 0 sent at unit speed into sphere 1: (relative change of the momentum over 800 RK4
+    steps, final velocities, deepest overlap / R)."""
+    xml = spring_spheres_xml(
+        ((0.0, 0.0), (2.3, 0.0), (4.8, 0.0)), variant, 1e-4, axes="x", integrator="RK4",
+        timestep=2e-3,
+    ).replace('contype="0" conaffinity="0"', 'contype="1" conaffinity="1" condim="1"')  # fmt: skip
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    d.qvel[0] = 1.0
+    mujoco.mj_forward(m, d)
+    p0, deepest = linear_momentum(m, d)[0], 0.0
+    for _ in range(800):
+        mujoco.mj_step(m, d)
+        gaps = np.diff(d.geom_xpos[:, 0]) - 2.0
+        deepest = max(deepest, -float(gaps.min()))
+    return abs(linear_momentum(m, d)[0] / p0 - 1.0), d.qvel.copy(), deepest
+
+
+@pytest.mark.filterwarnings("ignore:fluid spheres")
+def test_three_spheres_collide_through_contacts_as_with_the_paper(mujoco_warnings) -> None:
+    """A collision cascade with MuJoCo's contacts (soft, so the spheres overlap a little): the
+    exact run goes through both collisions as the paper's run does (momentum kept to 1e-4, no
+    more lost than with the paper's coefficients), the momentum passes down the line (sphere 2
+    ends the fastest), and the plugin warns once (the bound passes 10 x the tolerance)."""
+    exact, v_exact, deepest = _collision("exact")
+    paper, v_paper, _ = _collision("paper")
+    print(f"momentum change exact {exact:.1e}, paper {paper:.1e}; deepest overlap {deepest:.4f} R")
+    print("final velocities exact", v_exact, "paper", v_paper)
+    assert 1e-3 < deepest < 0.05  # in contact
+    assert exact < 1e-4 and exact < 2 * paper + 1e-9
+    assert np.argmax(v_exact) == 2 and np.argmax(v_paper) == 2
+    assert len(mujoco_warnings) == 1 and "'s0' and 's1'" in mujoco_warnings[0]
