@@ -29,9 +29,9 @@ tol x (lam/lam0)^(2L) passes 10 x the tolerance, i.e. when a pair of the many-bo
 (spheres, or a sphere and an image in the walls) has lam > lam0 x 10^(1/(2L))
 (:func:`warning_rate`), lam0 the largest rate at qpos0 (:func:`reference_rate`, stored in the
 instance buffer at init). It is a bound: with the near field the error is usually well below it
-(tests/test_exact_proximity.py prints both). The message names the pair (or the sphere and the
-wall), L, the tolerance and the remedy (:func:`proximity_rows`). The check is compiled
-(engine/terms.py, ``_warn_if_closer``); ``hydro_plugin.state`` warns the same way
+(tests/test_exact_proximity.py prints the error where it fires). The message names the pair (or
+the sphere and the wall), L, the tolerance and the remedy (:func:`proximity_rows`). The check
+is compiled (engine/terms.py, ``_warn_if_closer``); ``hydro_plugin.state`` warns the same way
 (warnings.warn, :func:`proximity_warning`).
 """
 

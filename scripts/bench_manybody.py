@@ -107,7 +107,9 @@ def main() -> None:
             tols = (1e-6, 1e-8)
             picks.append((n, spacing, [near_field.degree_for_tolerance(centres, np.ones(n), t)
                                        for t in tols]))  # fmt: skip
-    lines += ["", "Degree picked by `degree_for_tolerance` at the configuration:", "",
+    lines += ["", "Degree the plugin picks at the configuration (`kernel.near_field."
+              "degree_for_tolerance`: the solve above plus each pair's near field, which adds a "
+              "few per cent to its cost):", "",
               "| N | spacing / R | tol 1e-6 | tol 1e-8 |", "|---|---|---|---|"]  # fmt: skip
     lines += [f"| {n} | {s:g} | {a} | {b} |" for n, s, (a, b) in picks]
     publish(lines, args.out)

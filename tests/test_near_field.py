@@ -228,3 +228,65 @@ def test_three_spheres_collide_through_contacts_as_with_the_paper(mujoco_warning
     assert exact < 1e-4 and exact < 2 * paper + 1e-9
     assert np.argmax(v_exact) == 2 and np.argmax(v_paper) == 2
     assert len(mujoco_warnings) == 1 and "'s0' and 's1'" in mujoco_warnings[0]
+
+
+def test_a_far_third_sphere_leaves_the_touching_pairs_table() -> None:
+    """Spheres 0 and 1 touching, sphere 2 at distance D: the 6 x 6 block of the touching pair
+    differs from the two-sphere table at contact (the zeta(3)-checked values, tests/test_exact.py)
+    by the third sphere's own effect, which falls like D^-6 (the order of its self terms and its
+    three-body terms), the same at L = 6 and 10: the pair's near field does not depend on L."""
+    table, g = np.zeros((6, 6)), np.zeros(6)
+    P2 = np.array([0.0, 0, 0, 2.0, 0, 0])
+    pair_terms(RHO, EXACT, np.ones(2), P2, np.zeros(6), table, g, pack(1.0, 1.0, 1e-8))
+    scale = np.abs(table).max()
+    diffs = {}
+    for D in (8.0, 16.0):
+        P = np.concatenate([P2, [1.0, D, 0.3]])
+        for L in (6, 10):
+            A = near_field.evaluate(RHO, np.ones(3), P, np.zeros(9), L, 1e-8)[0]
+            diffs[D, L] = np.abs(A[:6, :6] - table).max() / scale
+    print("touching pair against the table, (D, L):", diffs)
+    assert 40 < diffs[8.0, 6] / diffs[16.0, 6] < 100  # D^-6: 64
+    assert diffs[16.0, 6] < 3e-7
+    for D in (8.0, 16.0):
+        assert abs(diffs[D, 6] - diffs[D, 10]) < 0.05 * diffs[D, 10]
+
+
+@pytest.mark.parametrize("walls", [0, 2])
+def test_unequal_radii_are_the_numpy_reference(walls: int) -> None:
+    """Radii 0.5, 1.0, 0.7 (both orders of an unequal pair, so each table's swap is used), and
+    radii 0.5, 1.0 beside a floor and a side wall (eight copies): the kernel's corrected A
+    against exact.near_field.corrected_added_mass (direct solves, no table) at L = 4 and 7, to
+    1e-9 of the largest entry (the tables' interpolation at tolerance 1e-10)."""
+    from hydro_plugin.kernel.manybody import SOLVE_TOL
+    from hydro_plugin.kernel.walls import wall_manybody_terms
+    from hydro_plugin.wall_images import images
+
+    for L in (4, 7):
+        if not walls:
+            radii = np.array([0.5, 1.0, 0.7])
+            centres = np.array([[0.0, 0, 0], [1.6, 0, 0], [0.8, 1.9, 0.3]])
+            A = near_field.evaluate(RHO, radii, centres.ravel(), np.zeros(9), L, 1e-10)[0]
+            reference = corrected_added_mass(centres, radii, L, rho=RHO)
+        else:
+            wall = np.array([0, 0, 0, 0, 0, 1.0, -1.5, 0, 0, 1.0, 0, 0])
+            radii = np.array([0.5, 1.0])
+            centres = np.array([[-0.8, 0.2, 0.75], [0.9, 0.1, 1.3]])
+            copies, radii_c = images(centres, radii, wall)
+            n, total = 2, 8
+            A, g = np.zeros((6, 6)), np.zeros(6)
+            radii2, P2, V2, g2 = (np.zeros(k * total) for k in (1, 3, 3, 3))
+            A2 = np.zeros((3 * total, 3 * total))
+            scratch = np.zeros(int(near_field.scratch_size(total, L)))
+            near = near_field.pack(np.tile(radii, 4), L, 1e-10)
+            status = wall_manybody_terms(
+                RHO, radii, centres.ravel(), np.zeros(6), L, A, g, wall, radii2, P2, V2, A2, g2,
+                scratch, SOLVE_TOL, near,
+            )  # fmt: skip
+            assert status == -1
+            A2_ref = corrected_added_mass(copies, radii_c, L, rho=RHO)
+            signs = [np.diag([1.0 - 2 * (c >> 1 & 1), 1.0, 1.0 - 2 * (c & 1)]) for c in range(4)]
+            J = np.vstack([np.kron(np.eye(n), s) for s in signs])
+            reference = J.T @ A2_ref @ J / 4
+            assert np.abs(A2 - A2_ref).max() < 1e-9 * np.abs(A2_ref).max()
+        assert np.abs(A - reference).max() < 1e-9 * np.abs(reference).max(), L

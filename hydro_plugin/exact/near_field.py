@@ -4,8 +4,8 @@ The engine plugin's many-body solve (:mod:`hydro_plugin.kernel.near_field`) adds
 N-sphere multipole solution at degree L, for every pair, the pair's converged coefficients less
 the same pair alone at degree L. This is that sum from this package's independent pieces: the
 dense multipole solve (:func:`hydro_plugin.exact.multipole.added_mass_at`), the numpy coaxial
-system at degree L and the converged pair by direct solve (or at contact by L-extrapolation,
-:func:`hydro_plugin.exact.pair_coefficients`), with no table and no compiled code.
+system at degree L and the converged pair by direct solve (:func:`hydro_plugin.exact.pair_excess`),
+with no table and no compiled code; for separated spheres only, as the multipole solve is.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ serves both orders).
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -26,12 +26,12 @@ from hydro_plugin.kernel.jit import kernel
 _evaluate = kernel(_table.evaluate)
 
 
-@lru_cache(maxsize=32)
+@cache  # one per radius ratio and tolerance a process meets: never rebuilt
 def _built(a_key: float, tol: float) -> _table.PairTable:
     return _table.build_table(a_key, tol=tol)
 
 
-@lru_cache(maxsize=32)
+@cache
 def pack(R_i: float, R_j: float, tol: float) -> np.ndarray:
     """The packed table of the pair (R_i, R_j) at relative tolerance `tol`, read-only (built on
     first use in this process: about a second per radius ratio; then shared, since the Python

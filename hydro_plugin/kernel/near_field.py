@@ -61,20 +61,19 @@ def _packed(radii_key: tuple, L: int, tol: float) -> np.ndarray:
     radii = np.array(radii_key)
     n = len(radii)
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    tables: dict[tuple, int] = {}
+    tables: dict[tuple, tuple[int, int]] = {}  # (R_i, R_j): (start, length) in the pack
     body: list[np.ndarray] = []
-    head = 3 + 2 * len(pairs) + 2 * L * L
+    offset = 3 + 2 * len(pairs) + 2 * L * L
     starts, lengths = [], []
-    offset = head
     for i, j in pairs:
         key = (radii[i], radii[j])
         if key not in tables:
             t = pack_table(radii[i], radii[j], tol)
-            tables[key] = offset
+            tables[key] = (offset, t.size)
             body.append(t)
             offset += t.size
-        starts.append(tables[key])
-        lengths.append(pack_table(radii[i], radii[j], tol).size)
+        starts.append(tables[key][0])
+        lengths.append(tables[key][1])
     parts = [np.array([L, n, len(pairs)], dtype=float), np.array(starts, dtype=float),
              np.array(lengths, dtype=float), _translation_coefficients(0, L).ravel(),
              _translation_coefficients(1, L).ravel(), *body]  # fmt: skip
@@ -85,8 +84,9 @@ def _packed(radii_key: tuple, L: int, tol: float) -> np.ndarray:
 
 def pack(radii, L: int, tol: float) -> np.ndarray:
     """The packed near-field data (module docstring) of spheres of `radii` (in the order the
-    many-body kernel gets them) at degree L, tables at relative tolerance `tol` (built on first
-    use in this process, about a second per radius ratio, then shared)."""
+    many-body kernel gets them) at degree L, tables at relative tolerance `tol`: one table per
+    distinct radius ratio of a pair, built on first use in this process (one to three seconds
+    each, so a model of many different radii takes that long to load) and then kept."""
     if L < 1:
         raise ValueError(f"degree L must be at least 1, got {L}")
     return _packed(tuple(float(R) for R in np.asarray(radii, dtype=float)), int(L), float(tol))
@@ -222,8 +222,13 @@ def corrected_terms(rho, radii, P, V, L, A, g, scratch, tol, near):
     """:func:`hydro_plugin.kernel.manybody.manybody_terms` (same arguments, status and scratch
     header) with the pairs' near field of `near` (:func:`pack` at degree L) added; an empty
     `near` leaves the solve as it is. A singular truncated pair is reported like a solve that
-    did not converge (scratch[3] = -1, the pair's index returned)."""
-    base = manybody_size(radii.shape[0], L)
+    did not converge (scratch[3] = -1, the pair's index returned); so is a `near` packed for
+    another degree or number of spheres (pair 0), which would read the wrong tables."""
+    n = radii.shape[0]
+    base = manybody_size(n, L)
+    if near.shape[0] != 0 and (int(near[0]) != L or int(near[1]) != n):
+        scratch[3] = -1.0
+        return 0
     status = manybody_terms(rho, radii, P, V, L, A, g, scratch[:base], tol)
     if status >= 0 or near.shape[0] == 0:
         return status

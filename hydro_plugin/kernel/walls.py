@@ -11,7 +11,8 @@ is set in c (c = 0: the sphere itself), R_c = I - 2 sum_{b in c} n_b n_b^T, and 
 fluid's: A = 2^-k sum_{c, c'} R_c A2_{cc'} R_c', g = 2^-k sum_c R_c g2_c (R_c symmetric).
 A2 and g2 of the copies come from :func:`hydro_plugin.kernel.pairs.pair_terms` (pairwise
 variants and the two-sphere ``exact`` table) or
-:func:`hydro_plugin.kernel.manybody.manybody_terms` (``exact``, three or more copies). The
+:func:`hydro_plugin.kernel.near_field.corrected_terms` (``exact``, three or more copies: the
+many-body solve with each pair's near field). The
 restriction of the copies' Lagrangian to the symmetric submanifold gives the reduced forces
 exactly (a holonomic, linear constraint).
 
