@@ -43,7 +43,8 @@ def position_error(run: Rollout, sol: reference.ReferenceSolution) -> float:
     return float(np.abs(run.centres[:, :, :dim] - sol.p).max())
 
 
-@pytest.fixture(scope="module", params=["euler", "rk4"])
+# rk4: 14 s, slow-selected; Euler stays default, and the main job runs Fig. 2 (test_scenarios)
+@pytest.fixture(scope="module", params=["euler", pytest.param("rk4", marks=pytest.mark.slow)])
 def fig2(request):
     config = builder.line(integrator=request.param)
     assert config.timestep == builder.DEFAULT_TIMESTEP
@@ -83,7 +84,10 @@ def test_total_momentum_is_conserved(fig2) -> None:
     "integrator, omega, steps, order",
     [
         # Euler with the default servo (500 rad/s, omega h = 0.5 .. 0.0625)
-        ("euler", builder.DEFAULT_SERVO_OMEGA, (1e-3, 5e-4, 2.5e-4, 1.25e-4), 1),
+        pytest.param(  # 9 s, slow-selected: RK4's order below stays default
+            "euler", builder.DEFAULT_SERVO_OMEGA, (1e-3, 5e-4, 2.5e-4, 1.25e-4), 1,
+            marks=pytest.mark.slow,
+        ),
         # RK4 from coarse steps, with a softer servo (100 rad/s, omega h = 0.4 .. 0.05): at
         # 500 rad/s, h = 4e-3 is past the servo's stability (omega h = 2 > 1.82,
         # mjcf.config.max_servo_omega_h) and RK4's order shows from omega h ~ 0.5 down

@@ -74,6 +74,7 @@ def test_an_active_equality_constraint_sees_the_fluid_inertia(integrator: int) -
     assert abs(data.qacc[2] - data.qacc[0]) < 1e-3 * np.abs(data.qacc).max()
 
 
+@pytest.mark.slow  # 7 s; tests/test_mechanism_scenarios.py checks the rod scenario by default
 def test_a_rigid_rod_between_unequal_spheres_conserves_momentum() -> None:
     """Issue 10 (a): no larger drift than the same pair without the rod (RK4, 4 s)."""
     free = momentum_drift(rod_spec(rod=False).compile(), 4.0)
@@ -104,7 +105,10 @@ def test_a_compliant_mass_on_its_joint_limit_conserves_momentum() -> None:
     assert drifts[True][0] <= max(drifts[False][0], 1e-9), drifts
 
 
-@pytest.mark.parametrize("integrator", [IMPLICITFAST, mujoco.mjtIntegrator.mjINT_IMPLICIT])
+@pytest.mark.parametrize(
+    "integrator",
+    [IMPLICITFAST, pytest.param(mujoco.mjtIntegrator.mjINT_IMPLICIT, marks=pytest.mark.slow)],
+)
 def test_implicit_integrators_conserve_momentum_like_euler(integrator: int) -> None:
     """The implicit integrators fold the servo's velocity derivative into W; the coupled solve
     uses the same W, so momentum drifts no more than under Euler (which has no such term)."""
