@@ -82,14 +82,21 @@ def _packed(radii_key: tuple, L: int, tol: float) -> np.ndarray:
     return out
 
 
+#: The tables' tolerance for any declared tolerance above it: one table per radius ratio then
+#: serves every model in a process (their interpolation error, about 1e-9, is the same).
+TABLE_TOL = 1e-10
+
+
 def pack(radii, L: int, tol: float) -> np.ndarray:
     """The packed near-field data (module docstring) of spheres of `radii` (in the order the
-    many-body kernel gets them) at degree L, tables at relative tolerance `tol`: one table per
-    distinct radius ratio of a pair, built on first use in this process (one to three seconds
-    each, so a model of many different radii takes that long to load) and then kept."""
+    many-body kernel gets them) at degree L, tables at relative tolerance min(`tol`,
+    TABLE_TOL): one table per distinct radius ratio of a pair, built on first use in this
+    process (one to three seconds each, so a model of many different radii takes that long to
+    load) and then kept."""
     if L < 1:
         raise ValueError(f"degree L must be at least 1, got {L}")
-    return _packed(tuple(float(R) for R in np.asarray(radii, dtype=float)), int(L), float(tol))
+    radii_key = tuple(float(R) for R in np.asarray(radii, dtype=float))
+    return _packed(radii_key, int(L), min(float(tol), TABLE_TOL))
 
 
 @kernel
