@@ -109,3 +109,24 @@ def energy_drift(model: mujoco.MjModel, data: mujoco.MjData, steps: int = 200) -
             worst = max(worst, abs(total_energy(model, data) - e0))
     assert np.abs(data.qvel).max() > 0.1  # it moved
     return worst / e0
+
+
+def plain_python_errors(code: str) -> tuple[float, float]:
+    """Run `code` with NUMBA_DISABLE_JIT=1 (tests/test_jit_disabled.py's rule) in a fresh
+    process from the repository root; the two numbers it prints last (the errors of A and g of
+    a small case). Skips when this process already runs without the JIT."""
+    import os
+    import subprocess
+    import sys
+
+    import pytest
+
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        pytest.skip("already running without the JIT")
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run([sys.executable, "-c", code], cwd=root, env=env,
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    err_A, err_g = (float(x) for x in proc.stdout.split()[-2:])
+    return err_A, err_g

@@ -5,13 +5,10 @@ symmetries of the ideal-flow problem (issue 11: N >= 3 spheres, forces consisten
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import plain_python_errors
 
 from hydro_plugin.exact import coaxial, multipole
 from hydro_plugin.kernel import manybody, near_field
@@ -203,12 +200,5 @@ print(np.abs(A - A_ref).max() / np.abs(A_ref).max(), np.abs(g - g_ref).max() / n
 
 def test_the_same_source_runs_as_plain_python() -> None:
     """NUMBA_DISABLE_JIT=1 (tests/test_jit_disabled.py's rule): one small case, fresh process."""
-    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
-        pytest.skip("already running without the JIT")
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    root = Path(__file__).resolve().parent.parent
-    proc = subprocess.run([sys.executable, "-c", _PLAIN], cwd=root, env=env,
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    err_A, err_g = (float(x) for x in proc.stdout.split()[-2:])
+    err_A, err_g = plain_python_errors(_PLAIN)
     assert err_A < 1e-12 and err_g < 1e-12

@@ -11,15 +11,11 @@ energy; and a run in which spheres come to near contact conserves energy and war
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
-from helpers import energy_drift
+from helpers import energy_drift, plain_python_errors
 
 import hydro_plugin
 from hydro_plugin.exact import coaxial, multipole
@@ -183,14 +179,7 @@ print(np.abs(A - A_ref).max() / np.abs(A_ref).max(), np.abs(g - g_ref).max() / n
 def test_the_same_source_runs_as_plain_python() -> None:
     """NUMBA_DISABLE_JIT=1 (tests/test_jit_disabled.py's rule): two spheres at contact, the
     corrected solve against the table, in a fresh process."""
-    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
-        pytest.skip("already running without the JIT")
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    root = Path(__file__).resolve().parent.parent
-    proc = subprocess.run([sys.executable, "-c", _PLAIN], cwd=root, env=env,
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    err_A, err_g = (float(x) for x in proc.stdout.split()[-2:])
+    err_A, err_g = plain_python_errors(_PLAIN)
     assert err_A < 1e-12 and err_g < 1e-12
 
 

@@ -220,13 +220,24 @@ def evaluate(T, rho, R_i, R_j, d):
     b_j, db_j = _entry(T, 4, 6.0, inv6, where)
     c_y, dc_y = _entry(T, 5, 3.0, inv3, where)
     scale = rho * D**3
-    ds = scale / D  # d/dd = (1/D) d/ds
-    # blocks: S_i = beta_i I + (alpha_i - beta_i) e e^T, C = C_y I + (C_x - C_y) e e^T
+    values = (a_i, a_j, c_x, b_i, b_j, c_y)
+    return pair_blocks_of(values, (da_i, da_j, dc_x, db_i, db_j, dc_y), scale, scale / D)
+
+
+@register_jitable
+def pair_blocks_of(values, derivatives, scale, dscale):
+    """The 12 numbers of :func:`hydro_plugin.kernel.coefficients.pair_blocks` from a pair's
+    (alpha_i, alpha_j, C_x, beta_i, beta_j, C_y) (:class:`hydro_plugin.exact.coaxial.PairExcess`
+    order) and their derivatives in some variable, times `scale` and `dscale` (the factor that
+    turns those derivatives into d/dd): S_i = beta_i I + (alpha_i - beta_i) e e^T, S_j alike,
+    C = C_y I + (C_x - C_y) e e^T."""
+    a_i, a_j, c_x, b_i, b_j, c_y = values
+    da_i, da_j, dc_x, db_i, db_j, dc_y = derivatives
     return (
         scale * b_i, scale * b_j, scale * c_y,
         scale * (a_i - b_i), scale * (a_j - b_j), scale * (c_x - c_y),
-        ds * db_i, ds * db_j, ds * dc_y,
-        ds * (da_i - db_i), ds * (da_j - db_j), ds * (dc_x - dc_y),
+        dscale * db_i, dscale * db_j, dscale * dc_y,
+        dscale * (da_i - db_i), dscale * (da_j - db_j), dscale * (dc_x - dc_y),
     )  # fmt: skip
 
 

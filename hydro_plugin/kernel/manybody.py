@@ -362,9 +362,11 @@ def manybody_scratch(n: int, L: int) -> np.ndarray:
     return np.zeros(int(scratch_size(n, L)))
 
 
-def evaluate(rho: float, radii, P, V, L: int, scratch: np.ndarray | None = None) -> tuple:
-    """(A, g, sweeps) of :func:`manybody_terms` with fresh arrays (Python API, tests, scripts);
-    raises ValueError naming the pair if the kernel refuses the configuration."""
+def evaluate_with(terms, rho: float, radii, P, V, L: int, scratch, *args) -> tuple:
+    """(A, g, sweeps) of the many-body kernel `terms` (the arguments of :func:`manybody_terms`,
+    then `args`) with fresh A and g (Python API, tests, scripts); scratch None: a fresh one of
+    :func:`scratch_size`. Raises ValueError naming the pair if the kernel refuses the
+    configuration."""
     radii = np.ascontiguousarray(radii, dtype=float)
     P = np.ascontiguousarray(P, dtype=float).ravel()
     V = np.ascontiguousarray(V, dtype=float).ravel()
@@ -373,12 +375,17 @@ def evaluate(rho: float, radii, P, V, L: int, scratch: np.ndarray | None = None)
         raise ValueError(f"P and V must have 3n = {3 * n} entries, got {P.shape}, {V.shape}")
     A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
     scratch = manybody_scratch(n, L) if scratch is None else scratch
-    status = manybody_terms(rho, radii, P, V, L, A, g, scratch)
+    status = terms(rho, radii, P, V, L, A, g, scratch, *args)
     if status >= 0:
         pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         i, j = pairs[status]
         raise ValueError(
-            f"manybody_terms refused spheres {i} and {j} (coincident centres, or too close for "
-            f"degree L={L})"
+            f"the many-body solve refused spheres {i} and {j} (coincident centres, or too close "
+            f"for degree L={L})"
         )
     return A, g, int(scratch[3])
+
+
+def evaluate(rho: float, radii, P, V, L: int, scratch: np.ndarray | None = None) -> tuple:
+    """(A, g, sweeps) of :func:`manybody_terms` (:func:`evaluate_with`)."""
+    return evaluate_with(manybody_terms, rho, radii, P, V, L, scratch, SOLVE_TOL)

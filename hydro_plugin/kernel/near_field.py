@@ -38,10 +38,11 @@ from functools import lru_cache
 
 import numpy as np
 
+from hydro_plugin.exact.table import pair_blocks_of
 from hydro_plugin.kernel.exact import exact_blocks
 from hydro_plugin.kernel.exact import pack as pack_table
 from hydro_plugin.kernel.jit import kernel
-from hydro_plugin.kernel.manybody import SOLVE_TOL, manybody_scratch, manybody_terms
+from hydro_plugin.kernel.manybody import SOLVE_TOL, evaluate_with, manybody_terms
 from hydro_plugin.kernel.manybody import scratch_size as manybody_size
 from hydro_plugin.kernel.pairs import add_blocks, pair_force, separation
 from hydro_plugin.kernel.solve import lu_backsolve, lu_factor
@@ -171,12 +172,8 @@ def truncated_blocks(near, rho, R_i, R_j, d, work):
     a_i, a_j, c_x, da_i, da_j, dc_x = _mode(near[c0 : c0 + L * L], L, R_i, R_j, d, work)
     b_i, b_j, c_y, db_i, db_j, dc_y = _mode(near[c0 + L * L : c0 + 2 * L * L], L, R_i, R_j, d,
                                             work)  # fmt: skip
-    return (
-        rho * b_i, rho * b_j, rho * c_y,
-        rho * (a_i - b_i), rho * (a_j - b_j), rho * (c_x - c_y),
-        rho * db_i, rho * db_j, rho * dc_y,
-        rho * (da_i - db_i), rho * (da_j - db_j), rho * (dc_x - dc_y),
-    )  # fmt: skip
+    values = (a_i, a_j, c_x, b_i, b_j, c_y)
+    return pair_blocks_of(values, (da_i, da_j, dc_x, db_i, db_j, dc_y), rho, rho)
 
 
 @kernel
@@ -248,24 +245,10 @@ def corrected_terms(rho, radii, P, V, L, A, g, scratch, tol, near):
 def evaluate(rho: float, radii, P, V, L: int, tol: float = 1e-10) -> tuple:
     """(A, g, sweeps) of :func:`corrected_terms` from a cold start, with tables at relative
     tolerance `tol` (Python API, tests, scripts); raises ValueError naming the pair if the
-    kernel refuses the configuration."""
-    radii = np.ascontiguousarray(radii, dtype=float)
-    P = np.ascontiguousarray(P, dtype=float).ravel()
-    V = np.ascontiguousarray(V, dtype=float).ravel()
-    n = radii.shape[0]
-    if P.shape != (3 * n,) or V.shape != (3 * n,):
-        raise ValueError(f"P and V must have 3n = {3 * n} entries, got {P.shape}, {V.shape}")
-    A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
-    scratch = np.concatenate([manybody_scratch(n, L), np.zeros(int(work_size(L)))])
-    status = corrected_terms(rho, radii, P, V, L, A, g, scratch, SOLVE_TOL, pack(radii, L, tol))
-    if status >= 0:
-        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-        i, j = pairs[status]
-        raise ValueError(
-            f"the many-body solve refused spheres {i} and {j} (coincident centres, or too close "
-            f"for degree L={L})"
-        )
-    return A, g, int(scratch[3])
+    kernel refuses the configuration (manybody.evaluate_with)."""
+    scratch = np.zeros(int(scratch_size(len(radii), L)))
+    near = pack(radii, L, tol)
+    return evaluate_with(corrected_terms, rho, radii, P, V, L, scratch, SOLVE_TOL, near)
 
 
 def degree_for_tolerance(centres, radii, tol: float, L_max: int = 40) -> int:
