@@ -6,6 +6,7 @@ A trajectory here is the (nstep, 1 + nq + nv) array of [time, qpos, qvel] after 
 
 from __future__ import annotations
 
+import ctypes
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -15,6 +16,14 @@ import numpy as np
 from mjcf import schema
 
 FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def plugin_header(data: mujoco.MjData) -> np.ndarray:
+    """The plugin instance buffer's header words of `data` (one fluid instance), writable."""
+    from hydro_plugin.engine import instance
+
+    words = ctypes.c_int64 * instance.H_SIZE
+    return np.ctypeslib.as_array(words.from_address(int(data.plugin_data[0])))
 
 
 def controls(model: mujoco.MjModel, nstep: int) -> np.ndarray:

@@ -5,21 +5,15 @@ against MuJoCo's own matrices in tests/test_fluid_forces.py and tests/test_const
 
 from __future__ import annotations
 
-import ctypes
-
 import mujoco
 import numpy as np
 import pytest
+from helpers import plugin_header as header
 
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine import sphere_system as system
 from mjcf import fluid
 from mjcf.swarm import swarm_spec
-
-
-def header(data: mujoco.MjData) -> np.ndarray:
-    """The plugin instance buffer's header words of `data` (one fluid instance)."""
-    return np.ctypeslib.as_array((ctypes.c_int64 * I.H_SIZE).from_address(int(data.plugin_data[0])))
 
 
 @pytest.mark.parametrize(

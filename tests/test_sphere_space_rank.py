@@ -8,21 +8,15 @@ gyroscopic derivative (with the sphere off the body's origin, S is not symmetric
 
 from __future__ import annotations
 
-import ctypes
-
 import mujoco
 import numpy as np
 import pytest
+from helpers import plugin_header as header
 
 from hydro_plugin.engine import instance as I
 from mjcf import fluid
 
 AXES = np.eye(3)
-
-
-def header(data: mujoco.MjData) -> np.ndarray:
-    """The plugin instance buffer's header words of `data` (one fluid instance)."""
-    return np.ctypeslib.as_array((ctypes.c_int64 * I.H_SIZE).from_address(int(data.plugin_data[0])))
 
 
 def pendulum_spheres(count: int, integrator: str) -> mujoco.MjModel:

@@ -265,7 +265,7 @@ def _layout_key() -> int:
     package = here.parent
     engine = (
         "access.py", "instance.py", "integrator.py", "constrained.py", "sphere_space.py",
-        "sphere_system.py", "trees.py", "capi.py", "terms.py", "stepping.py",
+        "sphere_system.py", "trees.py", "capi.py", "terms.py", "stepping.py", "actuation.py",
     )  # fmt: skip
     linked = (
         sorted((package / "kernel").glob("*.py"))
@@ -277,7 +277,7 @@ def _layout_key() -> int:
         [p.read_bytes() for p in linked],
         sorted((k, v) for k, v in vars(I).items() if k.startswith("H_") and isinstance(v, int)),
         I.SECTIONS, I.GENERIC, layout.DATA_ARRAYS, layout.MODEL_ARRAYS, layout.MODEL_VALUES,
-        capi.FUNCTIONS, I.MSG_WIDTH,
+        I.ACTUATION_FIELDS, capi.FUNCTIONS, I.MSG_WIDTH,
     ]  # fmt: skip
     return zlib.crc32(repr(parts).encode())
 

@@ -7,9 +7,9 @@ controls are turned into actuator forces. It does the exact coupled solve of doc
    and, on rotating chains, the centres' velocity-product acceleration c = J' q' (``mj_jacDot``);
 2. the kernel's fluid inertia A = A_0 + A(P) and velocity force g - A c, less the ballast that
    MuJoCo already carries (mjcf.schema), then A_q = J^T A J and G_q = J^T (g - A c);
-3. every other smooth force f as MuJoCo is about to sum it: the control callback,
-   ``mj_fwdActuation``, ``mj_rne`` (bias), the passive forces summed so far, ``qfrc_applied``
-   and ``xfrc_applied``;
+3. every other smooth force f as MuJoCo is about to sum it: the control callback, the actuator
+   forces (:mod:`hydro_plugin.engine.actuation`), ``mj_rne`` (bias), the passive forces summed
+   so far, ``qfrc_applied`` and ``xfrc_applied``;
 4. W, the matrix the integrator solves with (:mod:`hydro_plugin.engine.integrator`: M for RK4,
    M + h diag(B) for Euler, M - h D for the implicit ones), the solve (W + A_q) q''* = f + G_q
    and tau = G_q - A_q q''*, added to ``qfrc_passive`` and to ``qfrc_fluid`` (where users can
@@ -35,6 +35,7 @@ from numba import carray, cfunc, njit, types
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
+from hydro_plugin.engine.actuation import actuator_forces
 from hydro_plugin.engine.constrained import constrained_solve
 from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.engine.sphere_space import (
@@ -44,7 +45,15 @@ from hydro_plugin.engine.sphere_space import (
 )
 from hydro_plugin.engine.stepping import save_state
 from hydro_plugin.engine.terms import free_terms, wall_terms_of
-from hydro_plugin.kernel import coupled_solve, deepest_overlap, generalized, plugin_share
+from hydro_plugin.kernel import (
+    coupled_solve,
+    deepest_overlap,
+    generalized_of,
+    jacobian_nonzeros,
+    plugin_share,
+)
+
+S_JNZ = I.S["jnz"]
 
 
 @njit(**x.JIT)
@@ -69,8 +78,8 @@ def _any_nonzero(a):
 
 @njit(**x.JIT)
 def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
-    """The centre Jacobian J (3n, nv) (once per mjData where it is constant), V = J q' and, on
-    rotating chains, c = J' q' (``mj_jac``, ``mj_jacDot``)."""
+    """The centre Jacobian J (3n, nv) and its nonzeros (once per mjData where it is constant),
+    V = J q' and, on rotating chains, c = J' q' (``mj_jac``, ``mj_jacDot``)."""
     da = capi.address_of(d)
     n, nv = h[I.H_N], h[I.H_NV]
     geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), n, np.int64)
@@ -83,12 +92,12 @@ def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
                 h[x.F_JAC], m, d, capi.voidptr(row.ctypes.data), capi.voidptr(0),
                 capi.voidptr(geom_xpos_address + 24 * geoms[s]), np.int32(bodies[s]),
             )  # fmt: skip
+        h[I.H_JNZ] = jacobian_nonzeros(J, x.whole(buf, h, S_JNZ))
     h[I.H_JREADY] = 1
-    for r in range(3 * n):
-        acc = 0.0
-        for a in range(nv):
-            acc += J[r, a] * qvel[a]
-        V[r] = acc
+    nz = x.whole(buf, h, S_JNZ)
+    V[:] = 0.0
+    for p in range(h[I.H_JNZ]):
+        V[int(nz[3 * p])] += nz[3 * p + 2] * qvel[int(nz[3 * p + 1])]
     if h[I.H_CONSTJ] == 0:  # a rotating chain: the centres' velocity-product acceleration
         Jdot = x.block(buf, h, x.S_JDOT, 0, 3, nv)
         for s in range(n):
@@ -183,7 +192,7 @@ def _evaluate(m, d, buf, h):
         G_q[:] = 0.0
         sparse_transpose_product(buf, h, g, 1.0, G_q)
     else:
-        generalized(J, A, g, A_q, G_q)
+        generalized_of(x.whole(buf, h, S_JNZ), h[I.H_JNZ], A, g, A_q, G_q)
 
     # 3. every other smooth force
     control = x.i64(h[I.H_CONTROL])
@@ -194,13 +203,12 @@ def _evaluate(m, d, buf, h):
     if bad >= 0:
         x.fail(d, buf, h, nq + nv + bad)
         return
-    capi.call_generic(h[x.F_ACT], m, d)
+    actuator = actuator_forces(m, d, buf, h)
     if _bias_is_zero(ma, h):
         bias[:] = 0.0
     else:
         capi.call_rne(h[x.F_RNE], m, d, np.int32(0), capi.voidptr(bias.ctypes.data))
     passive = x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)
-    actuator = x.f64s(x.i64(da + h[x.D_ACTUATOR]), nv)
     applied = x.f64s(x.i64(da + h[x.D_APPLIED]), nv)
     bad = x.first_nonfinite(applied)
     if bad >= 0:

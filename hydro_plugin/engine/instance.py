@@ -61,14 +61,23 @@ H_MODEL = 80  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
 # H_TREES: the sphere-space solve applies (tables of engine/trees.py in the buffer);
 # H_TREES_IMPLICIT: also for the implicit integrators; H_JSREADY: its sparse J is computed
 H_TREES, H_TREES_IMPLICIT, H_JSREADY = 97, 98, 99
-H_SECTION = 100  # word offsets of the sections below, in SECTIONS order
+# engine/actuation.py: H_ACTSLOW, this mjData takes its actuator forces from mj_fwdActuation for
+# good; H_ACTDIRECT, the last evaluation computed them itself (section "actf"); H_ACTCHECKED,
+# its first evaluation compared the two; H_NACTUATOR, mjModel.nactuator
+H_ACTSLOW, H_ACTDIRECT, H_ACTCHECKED, H_NACTUATOR = 100, 101, 102, 103
+H_JNZ = 104  # the number of nonzeros of the centre Jacobian (section "jnz"), while it is computed
+H_ACTUATION = 105  # offsets of layout.ACTUATION_MODEL_ARRAYS, _MODEL_VALUES, _DATA_ARRAYS
+ACTUATION_FIELDS = (
+    layout.ACTUATION_MODEL_ARRAYS + layout.ACTUATION_MODEL_VALUES + layout.ACTUATION_DATA_ARRAYS
+)
+H_SECTION = H_ACTUATION + len(ACTUATION_FIELDS)  # word offsets of the sections below, in order
 SECTIONS = (
     "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
     "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
     "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
-    "svec", "krylov", "hess", "givens", "manybody", "proximity", "messages",
+    "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -100,6 +109,7 @@ GENERIC = (
     "wall_coincident",
     "wall_overlap",
     "manybody_not_converged",
+    "actuation_differs",
 )
 G = {name: k for k, name in enumerate(GENERIC)}
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -185,6 +195,12 @@ def _generic_messages(problem: str | None, degree: int = 0, walled: bool = False
         f"contact{', or a sphere near a wall' if walled else ''}); a tighter tolerance at a "
         f"closer qpos0 raises L"
     )
+    rows["actuation_differs"] = (
+        "MuJoCo's actuator forces of this step differ from those the plugin computed for its "
+        "coupled solve (engine/actuation.py), and the step could not be redone: the fluid force "
+        "of this step used the plugin's. From now on this simulation takes them from "
+        "mj_fwdActuation. Please report the actuator's settings"
+    )
     rows["constraint_not_converged"] = (
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
     )
@@ -255,7 +271,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "svec": 18 * n * spaced, "krylov": (KRYLOV + 1) * 3 * n * spaced,
         "hess": (KRYLOV + 1) * KRYLOV * spaced, "givens": (3 * KRYLOV + 1) * spaced,
         "manybody": int(scratch_size(copies, degree)) if degree else 0,
-        "proximity": 4 if degree else 0,
+        "proximity": 4 if degree else 0, "actf": nv, "jnz": 9 * n * nv,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -302,6 +318,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         ints[word] = layout.offset("mjData", field)
     fields = layout.MODEL_ARRAYS + layout.MODEL_VALUES
     ints[H_MODEL : H_MODEL + len(fields)] = [layout.offset("mjModel", f) for f in fields]
+    ints[H_NACTUATOR] = int(m.nactuator)
+    ints[H_ACTUATION : H_SECTION] = [
+        layout.offset("mjData" if f in layout.ACTUATION_DATA_ARRAYS else "mjModel", f)
+        for f in ACTUATION_FIELDS
+    ]
     if fluid is not None:
         ints[ints[S["geoms"]] : ints[S["geoms"]] + n] = fluid.geoms
         ints[ints[S["bodies"]] : ints[S["bodies"]] + n] = fluid.bodies

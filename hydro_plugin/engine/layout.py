@@ -111,6 +111,20 @@ MODEL_ARRAYS = (
     "dof_damping", "geom_size", "dof_jntid", "jnt_actuatorid", "M_rownnz", "M_rowadr", "M_colind",
     "D_rownnz", "D_rowadr", "D_colind", "jnt_type",
 )  # fmt: skip
+#: mjModel and mjData fields of the actuator forces the plugin computes itself
+#: (:mod:`hydro_plugin.engine.actuation`).
+ACTUATION_MODEL_ARRAYS = (
+    "actuator_trntype", "actuator_dyntype", "actuator_gaintype", "actuator_biastype",
+    "actuator_trnid", "actuator_gainprm", "actuator_biasprm", "actuator_ctrllimited",
+    "actuator_forcelimited", "actuator_ctrlrange", "actuator_forcerange", "actuator_delay",
+    "actuator_ctrlnum", "actuator_outnum", "actuator_ctrladr", "actuator_outadr",
+    "actuator_plugin", "jnt_actfrclimited", "jnt_actgravcomp",
+)  # fmt: skip
+ACTUATION_MODEL_VALUES = ("flg_gravcomp", "opt.disableactuator")
+ACTUATION_DATA_ARRAYS = (
+    "actuator_length", "actuator_velocity", "actuator_moment", "moment_rownnz", "moment_rowadr",
+    "moment_colind",
+)  # fmt: skip
 #: mjModel option fields the plugin reads (values, not pointers).
 MODEL_VALUES = (
     "opt.timestep", "opt.integrator", "opt.disableflags", "opt.enableflags",
@@ -124,21 +138,23 @@ def check(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     d = view("mjData", data._address)
     m = view("mjModel", model._address)
     problems = []
-    for name in DATA_ARRAYS:
+    for name in DATA_ARRAYS + ACTUATION_DATA_ARRAYS:
         array = getattr(data, name, None)
         if array is None:
             problems.append(f"mjData.{name} is missing")
         elif array.size and getattr(d, name) != array.ctypes.data:
             problems.append(f"mjData.{name}")
-    for name in MODEL_ARRAYS:
+    for name in MODEL_ARRAYS + ACTUATION_MODEL_ARRAYS:
         array = getattr(model, name)
         if array.size and getattr(m, name) != array.ctypes.data:
             problems.append(f"mjModel.{name}")
-    for path in MODEL_VALUES:
-        field = path.split(".")[1]
-        if getattr(m.opt, field) != getattr(model.opt, field):
+    for path in MODEL_VALUES + ACTUATION_MODEL_VALUES:
+        field = path.split(".")[-1]
+        ours, theirs = (m.opt, model.opt) if path.startswith("opt.") else (m, model)
+        if getattr(ours, field) != getattr(theirs, field):
             problems.append(f"mjModel.{path}")
-    for name in ("nq", "nv", "nu", "nbody", "ngeom", "njnt", "nplugin", "nnames"):
+    sizes = ("nq", "nv", "nu", "nbody", "ngeom", "njnt", "nplugin", "nnames", "nactuator", "nout")
+    for name in sizes:
         if getattr(m, name) != getattr(model, name):
             problems.append(f"mjModel.{name}")
     if d.time != data.time:

@@ -5,8 +5,11 @@ state (:func:`save_state`). ``advance`` compares the inputs the step was integra
 that snapshot. They differ when the controls were set between the passive stage and actuation,
 as with ``mj_step1``/``mj_step2`` (dm_control's legacy stepping): the step then restores the
 snapshot state and redoes itself with ``mj_step``, so it is exact. An RK4 model stepped by
-``mj_step2`` (which integrates with Euler) is redone the same way. A mismatch that cannot be
-redone raises (:func:`hydro_plugin.engine.access.fail`). After a failed evaluation it sets the
+``mj_step2`` (which integrates with Euler) is redone the same way. So is a step whose actuator
+forces, as MuJoCo computed them, differ from those the plugin computed itself for its solve
+(:mod:`hydro_plugin.engine.actuation`; that mjData then takes MuJoCo's for good, and an RK4 step,
+which cannot be redone, warns). A mismatch of inputs that cannot be redone raises
+(:func:`hydro_plugin.engine.access.fail`). After a failed evaluation it sets the
 state to NaN, so a threaded ``mujoco.rollout`` ends that trajectory.
 """
 
@@ -18,8 +21,11 @@ from numba import carray, cfunc, njit, types
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
+from hydro_plugin.engine.actuation import S_ACTF, differs
 from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.kernel import cholesky_solve, lu_solve
+
+G_ACTUATION_DIFFERS = I.G["actuation_differs"]
 
 
 @njit(**x.JIT)
@@ -122,6 +128,19 @@ def _inputs_changed(d, buf, h):
     )
 
 
+@njit(**x.JIT)
+def _actuation_differs(d, buf, h):
+    """Whether the actuator forces MuJoCo computed for this step differ from those the plugin
+    computed itself for its solve (engine/actuation.py); if so, this mjData takes MuJoCo's from
+    now on."""
+    nv = h[I.H_NV]
+    actual = x.f64s(x.i64(capi.address_of(d) + h[x.D_ACTUATOR]), nv)
+    if not differs(x.section(buf, h, S_ACTF, nv), actual):
+        return False
+    h[I.H_ACTSLOW] = 1
+    return True
+
+
 @cfunc(types.void(types.voidptr, types.voidptr, types.int32), **x.JIT)
 def advance(m, d, instance):
     """mjpPlugin.advance (end of each step): redo the step if its inputs changed after compute."""
@@ -147,9 +166,14 @@ def advance(m, d, instance):
     rk4_by_euler = x.i32(ma + h[x.M_INTEGRATOR]) == x.RK4 and at_start
     changed = _inputs_changed(d, buf, h)
     h[I.H_SNAP] = 0
-    if not (changed or rk4_by_euler):
+    differed = not changed and h[I.H_ACTDIRECT] != 0 and _actuation_differs(d, buf, h)
+    if not (changed or rk4_by_euler or differed):
         return
     if h[I.H_REDO] != 0 or not at_start:
+        if differed and not rk4_by_euler:  # an RK4 step: integrated from stages, not redone
+            row = buf + 8 * h[x.S_MESSAGES] + I.MSG_WIDTH * x.generic(h, G_ACTUATION_DIFFERS)
+            capi.call_one(h[x.F_WARNING], capi.voidptr(row))
+            return
         x.fail(d, buf, h, x.generic(h, x.G_INPUTS_CHANGED))
         return
     # the step was integrated with a force computed for other inputs: redo it exactly, from the

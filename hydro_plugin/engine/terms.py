@@ -19,6 +19,7 @@ from hydro_plugin.kernel import LAMB, PAPER, deepest_overlap, pair_terms, wall_t
 from hydro_plugin.kernel.exact import slowest_pair
 from hydro_plugin.kernel.manybody import SOLVE_TOL
 from hydro_plugin.kernel.near_field import corrected_terms
+from hydro_plugin.kernel.pairs import lamb_pair_terms, paper_pair_terms
 from hydro_plugin.kernel.walls import real_pair, wall_manybody_terms
 
 
@@ -100,12 +101,12 @@ def free_terms(buf, h, rho, radii, P, V, A, g, table):
     base = h[I.H_NQ] + h[I.H_NV] + h[I.H_NU]
     if h[I.H_DEGREE] == 0:
         # the variant as a constant where it can be: the compiler then drops the others' code
-        # from the loop over pairs (a fifth of its time for the series variants)
+        # from the loop over pairs
         variant = h[I.H_VARIANT]
         if variant == PAPER:
-            status = pair_terms(rho, PAPER, radii, P, V, A, g, table)
+            status = paper_pair_terms(rho, radii, P, V, A, g, table)
         elif variant == LAMB:
-            status = pair_terms(rho, LAMB, radii, P, V, A, g, table)
+            status = lamb_pair_terms(rho, radii, P, V, A, g, table)
         else:
             status = pair_terms(rho, variant, radii, P, V, A, g, table)
         return base + status if status >= 0 else -1

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydro_plugin.kernel.coefficients import EXACT, added_mass, pair_blocks
+from hydro_plugin.kernel.coefficients import EXACT, LAMB, PAPER, added_mass, pair_blocks
 from hydro_plugin.kernel.exact import exact_blocks
 from hydro_plugin.kernel.jit import inline, kernel
 from hydro_plugin.kernel.solve import velocity_product
@@ -73,19 +73,10 @@ def plugin_share(ballast, rotating, c, A, g):
         velocity_product(A, c, g)
 
 
-@kernel
-def pair_terms(rho, variant, radii, P, V, A, g, table):
-    """Fill A (3n, 3n) with the fluid inertia A_0 + A(P) and g (3n,) with -(dA/dt) V + dT/dP.
-
-    `table` is the packed exact table of the (one) pair for variant EXACT
-    (:func:`hydro_plugin.kernel.exact.pack`), unused otherwise (pass an empty array).
-
-    Returns -1, or the index (pairs (i, j), i < j, in order) of the first pair whose centres
-    coincide. For each block B = phi I + psi e e^T and r' = v_j - v_i:
-      d/dr (a.B b) = phi' (a.b) e + psi' (e.a)(e.b) e + psi/d (a (e.b) + b (e.a) - 2 e (e.a)(e.b))
-      (dB/dt) w    = phi' (e.r') w + psi' (e.r')(e.w) e
-                     + psi/d (r' (e.w) + e (r'.w) - 2 e (e.r')(e.w))
-    """
+@inline
+def pair_terms_inline(rho, variant, radii, P, V, A, g, table):
+    """:func:`pair_terms`, inlined into its caller, so that a constant variant drops the others'
+    code from the loop over pairs (the engine plugin's :func:`paper_pair_terms`)."""
     n = radii.shape[0]
     for s in range(n):  # every block of A is written: the diagonal ones here, the others once
         isolated = added_mass(rho, radii[s])
@@ -131,6 +122,34 @@ def pair_terms(rho, variant, radii, P, V, A, g, table):
         g[bi + 1] += gi1
         g[bi + 2] += gi2
     return -1
+
+
+@kernel
+def paper_pair_terms(rho, radii, P, V, A, g, table):
+    """:func:`pair_terms` of variant PAPER."""
+    return pair_terms_inline(rho, PAPER, radii, P, V, A, g, table)
+
+
+@kernel
+def lamb_pair_terms(rho, radii, P, V, A, g, table):
+    """:func:`pair_terms` of variant LAMB."""
+    return pair_terms_inline(rho, LAMB, radii, P, V, A, g, table)
+
+
+@kernel
+def pair_terms(rho, variant, radii, P, V, A, g, table):
+    """Fill A (3n, 3n) with the fluid inertia A_0 + A(P) and g (3n,) with -(dA/dt) V + dT/dP.
+
+    `table` is the packed exact table of the (one) pair for variant EXACT
+    (:func:`hydro_plugin.kernel.exact.pack`), unused otherwise (pass an empty array).
+
+    Returns -1, or the index (pairs (i, j), i < j, in order) of the first pair whose centres
+    coincide. For each block B = phi I + psi e e^T and r' = v_j - v_i:
+      d/dr (a.B b) = phi' (a.b) e + psi' (e.a)(e.b) e + psi/d (a (e.b) + b (e.a) - 2 e (e.a)(e.b))
+      (dB/dt) w    = phi' (e.r') w + psi' (e.r')(e.w) e
+                     + psi/d (r' (e.w) + e (r'.w) - 2 e (e.r')(e.w))
+    """
+    return pair_terms_inline(rho, variant, radii, P, V, A, g, table)
 
 
 @inline

@@ -15,29 +15,46 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from hydro_plugin.kernel.jit import kernel
 
 
 @kernel
-def generalized(J, A, g, A_q, G_q):
-    """A_q = J^T A J (nv, nv) and G_q = J^T g (nv,), skipping the zero entries of J (a dof
-    moves a few centre coordinates at most)."""
+def jacobian_nonzeros(J, nz):
+    """The nonzero entries of J (3n, nv) as triples (row, column, value) into nz (3 per entry,
+    at most 3 J.size); returns their count. A dof moves a few centre coordinates at most, so
+    J^T A J over them costs a few products (the plugin keeps them while J is constant)."""
     m3, nv = J.shape
+    count = 0
+    for r in range(m3):
+        for a in range(nv):
+            if J[r, a] != 0.0:
+                nz[3 * count] = r
+                nz[3 * count + 1] = a
+                nz[3 * count + 2] = J[r, a]
+                count += 1
+    return count
+
+
+@kernel
+def generalized_of(nz, count, A, g, A_q, G_q):
+    """A_q = J^T A J and G_q = J^T g from J's nonzeros (:func:`jacobian_nonzeros`)."""
     A_q[:, :] = 0.0
     G_q[:] = 0.0
-    for a in range(nv):
-        for r in range(m3):
-            Jra = J[r, a]
-            if Jra == 0.0:
-                continue
-            G_q[a] += Jra * g[r]
-            # row a of J^T A J: sum_r J[r, a] sum_s A[r, s] J[s, b]
-            for s in range(m3):
-                w = Jra * A[r, s]
-                if w == 0.0:
-                    continue
-                for b in range(nv):
-                    A_q[a, b] += w * J[s, b]
+    for p in range(count):
+        r, a, v = int(nz[3 * p]), int(nz[3 * p + 1]), nz[3 * p + 2]
+        G_q[a] += v * g[r]
+        for q in range(count):
+            s, b = int(nz[3 * q]), int(nz[3 * q + 1])
+            A_q[a, b] += v * A[r, s] * nz[3 * q + 2]
+
+
+@kernel
+def generalized(J, A, g, A_q, G_q):
+    """A_q = J^T A J (nv, nv) and G_q = J^T g (nv,)."""
+    nz = np.empty(3 * J.size)
+    generalized_of(nz, jacobian_nonzeros(J, nz), A, g, A_q, G_q)
 
 
 @kernel
@@ -102,30 +119,32 @@ def cholesky_backsolve(L, x):
 @kernel
 def cholesky_solve(H, x):
     """Solve H y = x in place (x <- y) for symmetric positive definite H, overwritten by its
-    square-root-free Cholesky factors H = L D L^T (unit L below the diagonal, D on it: no
-    square roots on the dependency chain of a small factorization, which the plugin does at
-    every evaluation). Returns False (x undefined) when H is not positive definite."""
+    square-root-free Cholesky factors H = L D L^T: unit L below the diagonal, 1/D on it, and
+    L D above it (H's upper triangle is not read). No square roots and no divisions but the n
+    reciprocals lie on the dependency chain of a small factorization, which the plugin does at
+    every evaluation. Returns False (x undefined) when H is not positive definite."""
     n = H.shape[0]
     for j in range(n):
         dj = H[j, j]
         for k in range(j):
-            dj -= H[j, k] * H[j, k] * H[k, k]
+            dj -= H[j, k] * H[k, j]  # L_jk (L_jk D_k)
         if not dj > 0.0:
             return False
         inv = 1.0 / dj
         for i in range(j + 1, n):
             s = H[i, j]
             for k in range(j):
-                s -= H[i, k] * H[j, k] * H[k, k]
+                s -= H[i, k] * H[k, j]
+            H[j, i] = s  # L_ij D_j
             H[i, j] = s * inv
-        H[j, j] = dj
+        H[j, j] = inv
     for i in range(n):  # L z = x
         s = x[i]
         for k in range(i):
             s -= H[i, k] * x[k]
         x[i] = s
     for i in range(n - 1, -1, -1):  # L^T y = D^-1 z
-        s = x[i] / H[i, i]
+        s = x[i] * H[i, i]
         for k in range(i + 1, n):
             s -= H[k, i] * x[k]
         x[i] = s
