@@ -16,8 +16,8 @@ import pytest
 from helpers import controls, kick, plugin_header, row
 
 import mjcf
-from mjcf import swimmer3
 from hydro_plugin.engine import instance as I
+from mjcf import swimmer3
 from mjcf.fluid import declare_fluid, tag_fluid_sphere
 
 _SLIDE, _HINGE = mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE

@@ -177,6 +177,15 @@ def buffer(d, instance):
 
 
 @njit(**JIT)
+def copy(target, source):
+    """target[:] = source for arrays of one size, as a plain loop (numba's slice assignment
+    checks shapes and overlap, and costs more than the copy on the few words the plugin
+    copies at every evaluation)."""
+    for k in range(source.shape[0]):
+        target[k] = source[k]
+
+
+@njit(**JIT)
 def section(buf, h, name_index, n):
     return f64s(buf + 8 * h[name_index], n)
 

@@ -265,9 +265,9 @@ def _evaluate(m, d, buf, h):
         fluid[a] += tau[a]
 
     # snapshot of the inputs and the state this evaluation used
-    x.section(buf, h, x.S_SNAP_CTRL, nu)[:] = ctrl
-    x.section(buf, h, x.S_SNAP_APPLIED, nv)[:] = applied
-    x.section(buf, h, x.S_SNAP_XFRC, 6 * nbody)[:] = xfrc_applied
+    x.copy(x.section(buf, h, x.S_SNAP_CTRL, nu), ctrl)
+    x.copy(x.section(buf, h, x.S_SNAP_APPLIED, nv), applied)
+    x.copy(x.section(buf, h, x.S_SNAP_XFRC, 6 * nbody), xfrc_applied)
     x.section(buf, h, x.S_SNAP_TIME, 1)[0] = x.f64(da + h[I.H_TIME])
     save_state(m, d, buf, h)
     h[I.H_SNAP] = 1
