@@ -32,6 +32,7 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(PY) scripts/bench_step.py --out results/bench_step.md
 	$(PY) scripts/bench_scale.py --out results/bench_scale.md
+	$(PY) scripts/profile_compute.py --out results/profile_compute.md
 
 mjcf: $(STAMP)
 	$(PY) scripts/generate_mjcf.py

@@ -16,8 +16,10 @@ timed the same interleaved way, in microseconds. Target (issue 12): fluid/bare >
 
 Then MuJoCo's own stage timers (``mjData.timer``, always on) split one physics step of each
 task, bare and with the fluid, in microseconds: the fluid plugin's ``compute`` runs in the
-velocity stage (``mj_passive``), once per evaluation (four per RK4 step), and calls
-``mj_fwdActuation`` itself (counted in the actuation timer); its step check runs in ``advance``.
+velocity stage (``mj_passive``), once per evaluation (four per RK4 step), and computes the
+actuator forces itself (``hydro_plugin.engine.actuation``; for other actuators it calls
+``mj_fwdActuation``, which the actuation timer then counts twice); its step check runs in
+``advance``.
 
 ``--profile`` adds a cProfile of the fluid environment's ``env.step`` of each task (the top
 functions by own time), which says where a control step's time goes.

@@ -279,7 +279,7 @@ def stage_rows(r: Rollouts, repeats: int, steps: int = 5000) -> list[str]:
         "",
         f"MuJoCo's stage timers on one sweep model, us per mj_step (median of {repeats} runs of "
         f"{steps} steps), bare / fluid; the fluid plugin's compute runs in the velocity stage "
-        "and calls mj_fwdActuation itself (counted under actuation):",
+        "and computes the actuator forces itself (engine/actuation.py):",
         "",
         f"| {head} |",
         "|" + "---|" * len(STAGES),

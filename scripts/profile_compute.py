@@ -1,0 +1,174 @@
+"""Where one fluid evaluation's time goes: the plugin's compute, step by step, in nanoseconds.
+
+    .venv/bin/python scripts/profile_compute.py [--model line] [--calls 200000] [--out FILE.md]
+
+MuJoCo's stage timers see the plugin's ``compute`` only as part of the velocity stage. This
+profile compiles a copy of ``hydro_plugin.engine.compute._evaluate`` (made from its source at
+run time) with the CPU's cycle counter (``llvm.readcyclecounter``) read at the steps of its
+docstring and between the statements below, runs it `--calls` times on one state of a shipped
+model, and reports the mean time of each part. The counter reads themselves cost about 12 ns
+each (a part that does nothing shows that much), so the parts sum to more than the
+uninstrumented evaluation. The copy calls the same compiled functions as the plugin.
+A missing anchor (the source of compute.py changed) is an error, not a silent gap.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import inspect
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from report import machine_line, publish  # scripts/ is on sys.path when a script runs
+
+import mjcf
+from hydro_plugin.engine import compute
+
+#: (text, where the counter is read: "before" or "after" it, label of the part that ends
+#: there), in source order.
+ANCHORS = (
+    ("    # 1. centres, Jacobian, sphere velocities\n", "before", "entry checks"),
+    ("    # 2. kernel: A(P), g, and their generalized forms\n", "before", "centres, J, V"),
+    ("    plugin_share(", "before", "pair terms A, g (kernel)"),
+    ("    # 3. every other smooth force\n", "before", "ballast share, J^T A J, J^T g"),
+    ("    actuator = actuator_forces(m, d, buf, h)\n", "after", "callback, actuators"),
+    ("    # 4. the integrator's matrix W", "before", "bias, passive, applied forces"),
+    ("        symmetric = integrator_matrix(m, d, buf, h, M, integrator)\n", "after", "W"),
+    ("    if x.first_nonfinite(tau) >= 0:", "before", "coupled solve (L D L^T)"),
+    ("    # snapshot of the inputs", "before", "fluid force out"),
+    ("    save_state(m, d, buf, h)\n", "before", "snapshot of inputs"),
+    ("    h[I.H_SNAP] = 1\n", "after", "snapshot of state"),
+)  # fmt: skip
+
+COUNTER = '''
+from llvmlite import ir as _ir
+from numba.extending import intrinsic as _intrinsic
+
+
+@_intrinsic
+def _cycles(typingctx):
+    def codegen(context, builder, signature, args):
+        fnty = _ir.FunctionType(_ir.IntType(64), [])
+        fn = builder.module.declare_intrinsic("llvm.readcyclecounter", fnty=fnty)
+        return builder.call(fn, [])
+
+    return types.int64(), codegen
+
+
+@njit
+def _tick(ticks, k):
+    now = _cycles()
+    ticks[k] += now - ticks[-1]
+    ticks[-1] = now
+'''
+
+
+def instrumented_source() -> str:
+    """compute.py's imports and _evaluate, renamed _profiled, with a counter read at each
+    anchor (the part that ends there is its index) and at entry."""
+    source = inspect.getsource(compute)
+    head = source[: source.index("@njit(**x.JIT)\ndef _bias_is_zero")]
+    start = source.index("@njit(**x.JIT)\ndef _evaluate(")
+    body = source[start : source.index("@cfunc(", start)]
+    body = body.replace("def _evaluate(m, d, buf, h):", "def _profiled(m, d, buf, h, ticks):", 1)
+    position = 0
+    for k, (anchor, where, _) in enumerate(ANCHORS):
+        at = body.find(anchor, position)
+        if at < 0:
+            raise SystemExit(f"profile_compute: {anchor.strip()!r} is not in compute.py")
+        indent = anchor[: len(anchor) - len(anchor.lstrip())]
+        insert = f"{indent}_tick(ticks, {k})\n"
+        at = at if where == "before" else at + len(anchor)
+        body = body[:at] + insert + body[at:]
+        position = at + len(insert) + (len(anchor) if where == "before" else 0)
+    body = body.replace("@njit(**x.JIT)", "@njit", 1)
+    helpers = source[source.index("@njit(**x.JIT)\ndef _bias_is_zero") : start]
+    return head + COUNTER + helpers.replace("@njit(**x.JIT)", "@njit") + body
+
+
+def load_profiled():
+    """The instrumented module, compiled (not cached) from a temporary file."""
+    folder = Path(tempfile.mkdtemp(prefix="profile_compute_"))
+    path = folder / "profiled_compute.py"
+    path.write_text(instrumented_source())
+    spec = importlib.util.spec_from_file_location("profiled_compute", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["profiled_compute"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def profile(model_name: str, calls: int) -> list[str]:
+    from numba import carray, njit
+
+    from hydro_plugin.engine import access as x
+    from hydro_plugin.engine import capi
+    from hydro_plugin.engine import instance as I
+
+    module = load_profiled()
+    profiled, cycles = module._profiled, module._cycles
+
+    @njit
+    def run(m, d, count, ticks):
+        buf = x.buffer(d, 0)
+        h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
+        da = capi.address_of(d)
+        nv = h[I.H_NV]
+        for _ in range(count):
+            ticks[-1] = cycles()
+            profiled(m, d, buf, h, ticks)
+            for a in range(nv):  # compute adds to these: keep them from growing
+                x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)[a] = 0.0
+                x.f64s(x.i64(da + h[x.D_FLUID]), nv)[a] = 0.0
+
+    model = mujoco.MjModel.from_xml_path(str(mjcf.path(model_name)))
+    data = mujoco.MjData(model)
+    data.qvel[:] = np.linspace(-0.4, 0.5, model.nv)
+    data.ctrl[:] = 0.2
+    mujoco.mj_step(model, data, 100)
+    ticks = np.zeros(len(ANCHORS) + 1, dtype=np.int64)
+    run(model._address, data._address, 10, ticks)
+    best = None
+    for _ in range(3):
+        ticks[:] = 0
+        t0 = time.perf_counter()
+        run(model._address, data._address, calls, ticks)
+        seconds = time.perf_counter() - t0
+        if best is None or seconds < best[0]:
+            best = (seconds, ticks[:-1].copy())
+    seconds, parts = best
+    per_tick = seconds / parts.sum()  # seconds per counter unit, from the wall clock
+    rows = [
+        f"## {model_name} (nv = {model.nv}): one instrumented evaluation "
+        f"{1e9 * seconds / calls:.0f} ns (best of 3 x {calls} calls)",
+        "",
+        "| part of compute | ns |",
+        "|---|---|",
+    ]
+    rows += [
+        f"| {label} | {1e9 * per_tick * parts[k] / calls:.0f} |"
+        for k, (_, _, label) in enumerate(ANCHORS)
+    ]
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--model", action="append", choices=mjcf.MODEL_NAMES)
+    parser.add_argument("--calls", type=int, default=200_000)
+    parser.add_argument("--out", type=Path, default=Path("results/profile_compute.md"))
+    args = parser.parse_args()
+    rows = ["# Where a fluid evaluation's time goes (scripts/profile_compute.py)", "",
+            machine_line(), ""]  # fmt: skip
+    for name in args.model or ["line", "planar"]:
+        rows += profile(name, args.calls) + [""]
+    publish(rows, args.out)
+
+
+if __name__ == "__main__":
+    main()
