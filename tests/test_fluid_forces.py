@@ -34,8 +34,18 @@ def three_spheres(integrator: str = "euler") -> mujoco.MjModel:
     return spec.compile()
 
 
+def actuator_damped(integrator: str) -> mujoco.MjModel:
+    """The line model whose first servo adds damping 3 to its joint through a gear of 2 (Euler
+    integrates 3 x 2^2 implicitly, as joint damping)."""
+    spec = builder.build_spec(builder.line(integrator=integrator))
+    spec.actuators[0].damping = [3.0, 0.0, 0.0]
+    spec.actuators[0].gear[0] = 2.0
+    return spec.compile()
+
+
 MODELS = {
     "line": lambda i: builder.build_model(builder.line(integrator=i)),
+    "line_actuator_damped": actuator_damped,
     "line_compliant_damped": lambda i: builder.build_model(
         builder.line_compliant(damping=0.7, integrator=i)
     ),
