@@ -26,8 +26,9 @@ _SLIDE, _HINGE = mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
 def _mechanism(integrator: str = "EULER", kind: str = "covered") -> mujoco.MjModel:
     """Sphere ``a`` on a slide and sphere ``b`` on a hinge arm, each holding a mass on a slide,
     driven by actuators of `kind`: "covered" (a limited position servo with a gear, a motor with
-    a force range, a velocity servo on the hinge), or "filtered" (a servo with first-order
-    activation dynamics, which the plugin leaves to MuJoCo)."""
+    a force range through a joint-in-parent transmission, a position servo on the hinge, whose
+    bias follows the hinge angle), or "filtered" (a servo with first-order activation dynamics,
+    which the plugin leaves to MuJoCo)."""
     spec = mujoco.MjSpec()
     spec.option.timestep = 2e-4
     spec.option.gravity = [0.0, 0.0, 0.0]
@@ -55,9 +56,10 @@ def _mechanism(integrator: str = "EULER", kind: str = "covered") -> mujoco.MjMod
         servo.ctrllimited, servo.ctrlrange = 1, [-0.3, 0.3]
         servo.gear[0] = 1.7
         motor.set_to_motor()
+        motor.trntype = mujoco.mjtTrn.mjTRN_JOINTINPARENT
         motor.gear[0] = 2.5
         motor.forcelimited, motor.forcerange = 1, [-0.9, 0.6]
-        swing.set_to_velocity(kv=3.0)
+        swing.set_to_position(kp=2.0, kv=3.0)
     else:
         servo.set_to_position(kp=400.0, kv=12.0, timeconst=0.01)
         motor.set_to_motor()
@@ -81,9 +83,14 @@ def _run(model: mujoco.MjModel, nstep: int, from_mujoco: bool) -> tuple[np.ndarr
     return out, header[[I.H_ACTSLOW, I.H_ACTDIRECT]].copy()
 
 
-@pytest.mark.parametrize("integrator", ["EULER", "RK4", "IMPLICITFAST"])
-def test_the_plugins_actuator_forces_are_mujocos(integrator: str) -> None:
+@pytest.mark.parametrize(
+    ("integrator", "clamp"),
+    [("EULER", True), ("RK4", True), ("IMPLICITFAST", True), ("IMPLICIT", True), ("EULER", False)],
+)
+def test_the_plugins_actuator_forces_are_mujocos(integrator: str, clamp: bool) -> None:
     model = _mechanism(integrator)
+    if not clamp:
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL
     ours, flags = _run(model, 400, from_mujoco=False)
     theirs, _ = _run(model, 400, from_mujoco=True)
     assert list(flags) == [0, 1]  # computed by the plugin throughout, never found different
@@ -105,6 +112,24 @@ def test_shipped_models_compute_their_actuator_forces(name: str) -> None:
 def test_actuators_with_dynamics_are_left_to_mujoco() -> None:
     _, flags = _run(_mechanism(kind="filtered"), 5, from_mujoco=False)
     assert list(flags) == [0, 0]
+
+
+def test_a_control_beyond_mujocos_bound_is_left_to_mujoco(mujoco_warnings) -> None:
+    """mj_fwdActuation zeroes every control when one exceeds mjMAXVAL (and warns); the plugin
+    then takes MuJoCo's forces, so its solve sees the same zero controls."""
+    model = _mechanism()
+    forces = []
+    for from_mujoco in (False, True):
+        data = kick(model, mujoco.MjData(model))
+        header = plugin_header(data)
+        header[I.H_ACTSLOW] = int(from_mujoco)
+        mujoco.mj_forward(model, data)  # the first evaluation, which computes both ways
+        data.ctrl[:] = [0.1, 2e10, 0.2]  # the motor's control: unlimited
+        mujoco.mj_forward(model, data)
+        assert header[I.H_ACTDIRECT] == 0 and np.all(np.isfinite(data.qfrc_fluid))
+        forces.append(data.qfrc_fluid.copy())
+    np.testing.assert_array_equal(forces[0], forces[1])
+    assert mujoco_warnings  # MuJoCo's own warning about the control
 
 
 class _GainChange:
@@ -159,8 +184,24 @@ def test_a_difference_is_redone_or_warned(integrator: str, mujoco_warnings) -> N
         assert header[I.H_NCALLS] == nstep + 1
         assert not mujoco_warnings
         np.testing.assert_allclose(rows, expected, rtol=1e-12, atol=1e-12)
-    else:  # RK4 cannot be redone: that step used the plugin's forces, and said so once
+    else:  # RK4 cannot be redone: said so once, then MuJoCo's forces (as before this check)
         assert header[I.H_NCALLS] == 4 * nstep
+        assert header[I.H_ACTDIRECT] == 0
         assert len([w for w in mujoco_warnings if "actuator forces" in w]) == 1
-        assert np.abs(rows[1:] - expected[1:]).max() > 1e-9
-        np.testing.assert_array_equal(rows[0], expected[0])
+        # the same run with the plugin taking MuJoCo's forces throughout: its solve saw the old
+        # gain in that stage too (a change between its evaluation and MuJoCo's actuation)
+        model.actuator_gainprm[0, 0], model.actuator_biasprm[0, 1] = 400.0, -400.0
+        slow = kick(model, mujoco.MjData(model))
+        plugin_header(slow)[I.H_ACTSLOW] = 1
+        change = _GainChange(when=2 * stages * 2, gain=gain)
+        mujoco.set_mjcb_control(change)
+        try:
+            before = []
+            for k in range(nstep):
+                slow.ctrl[:] = u[k]
+                mujoco.mj_step(model, slow)
+                before.append(row(slow))
+        finally:
+            mujoco.set_mjcb_control(None)
+        np.testing.assert_allclose(rows, np.array(before), rtol=1e-12, atol=1e-12)
+        assert np.abs(rows[1:] - expected[1:]).max() > 1e-9  # that stage was not the clean run

@@ -13,8 +13,9 @@ activation, delay or plugin, the force is
 from what MuJoCo has already computed at that point: the actuator lengths and moments (position
 stage) and velocities (``mj_fwdVelocity``, before ``mj_passive``). :func:`direct_forces`
 computes it, reading the model's parameters at every evaluation (a user may change a gain between
-steps). Any other actuator, disabled actuator groups, actuator-level gravity compensation or joint
-actuator-force limits make :func:`actuator_forces` call ``mj_fwdActuation`` as before.
+steps). Any other actuator, disabled actuator groups, actuator-level gravity compensation, joint
+actuator-force limits or a control beyond ``mjMAXVAL`` (which MuJoCo zeroes with every other
+control) make :func:`actuator_forces` call ``mj_fwdActuation`` as before.
 
 Checks that the two agree: the first evaluation of each mjData computes both and keeps to
 ``mj_fwdActuation`` for good if they differ, and every step's ``advance``
@@ -32,10 +33,24 @@ from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 
-(TRNTYPE, DYNTYPE, GAINTYPE, BIASTYPE, TRNID, GAINPRM, BIASPRM, CTRLLIMITED, FORCELIMITED,
- CTRLRANGE, FORCERANGE, DELAY, CTRLNUM, OUTNUM, CTRLADR, OUTADR, PLUGIN, JNT_ACTFRCLIMITED,
- JNT_ACTGRAVCOMP, FLG_GRAVCOMP, DISABLEACTUATOR, LENGTH, VELOCITY, MOMENT, MOMENT_ROWNNZ,
- MOMENT_ROWADR, MOMENT_COLIND) = range(I.H_ACTUATION, I.H_SECTION)  # fmt: skip
+_FIELD = {name: I.H_ACTUATION + k for k, name in enumerate(I.ACTUATION_FIELDS)}
+TRNTYPE, DYNTYPE, GAINTYPE, BIASTYPE, TRNID, GAINPRM, BIASPRM, ACTNUM = (
+    _FIELD[f"actuator_{name}"]
+    for name in ("trntype", "dyntype", "gaintype", "biastype", "trnid", "gainprm", "biasprm",
+                 "actnum")
+)  # fmt: skip
+CTRLLIMITED, FORCELIMITED, CTRLRANGE, FORCERANGE, DELAY, CTRLNUM, OUTNUM, CTRLADR, OUTADR = (
+    _FIELD[f"actuator_{name}"]
+    for name in ("ctrllimited", "forcelimited", "ctrlrange", "forcerange", "delay", "ctrlnum",
+                 "outnum", "ctrladr", "outadr")
+)  # fmt: skip
+PLUGIN = _FIELD["actuator_plugin"]
+JNT_ACTFRCLIMITED, JNT_ACTGRAVCOMP = _FIELD["jnt_actfrclimited"], _FIELD["jnt_actgravcomp"]
+FLG_GRAVCOMP, DISABLEACTUATOR = _FIELD["flg_gravcomp"], _FIELD["opt.disableactuator"]
+LENGTH, VELOCITY, MOMENT = (_FIELD[f"actuator_{n}"] for n in ("length", "velocity", "moment"))
+MOMENT_ROWNNZ, MOMENT_ROWADR, MOMENT_COLIND = (
+    _FIELD[f"moment_{n}"] for n in ("rownnz", "rowadr", "colind")
+)
 S_ACTF = I.S["actf"]
 NGAIN, NBIAS = mujoco.mjNGAIN, mujoco.mjNBIAS
 TRN_JOINT = int(mujoco.mjtTrn.mjTRN_JOINT)
@@ -48,8 +63,11 @@ BIAS_NONE = int(mujoco.mjtBias.mjBIAS_NONE)
 BIAS_AFFINE = int(mujoco.mjtBias.mjBIAS_AFFINE)
 DSBL_ACTUATION = int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
 DSBL_CLAMPCTRL = int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
-#: Relative difference (of the largest |qfrc_actuator|) beyond which the two computations differ:
-#: they are the same sums, so they agree to a few units of round-off.
+#: MuJoCo's bound on a sane control (mju_isBad): beyond it mj_fwdActuation zeroes every control.
+MAXVAL = mujoco.mjMAXVAL
+#: Relative difference beyond which the two computations differ, of the sum of the magnitudes of
+#: the terms of each dof's force (gain u, bias terms, times the moments): they are the same sums,
+#: so they agree to a few units of round-off, even where the terms cancel (a servo at its target).
 AGREEMENT = 1e-12
 
 
@@ -86,6 +104,7 @@ def _covered(ma, h):
     ctrlnum = _ints(x.i64(ma + h[CTRLNUM]), nact)
     outnum = _ints(x.i64(ma + h[OUTNUM]), nact)
     plugin = _ints(x.i64(ma + h[PLUGIN]), nact)
+    actnum = _ints(x.i64(ma + h[ACTNUM]), nact)
     jnt_type = _ints(x.i64(ma + h[x.M_JNT_TYPE]), njnt)
     for i in range(nact):
         trn = trntype[i]
@@ -100,13 +119,17 @@ def _covered(ma, h):
             return False
         if delay[i] != 0.0 or ctrlnum[i] != 1 or outnum[i] != 1 or plugin[i] >= 0:
             return False
+        if actnum[i] != 0:  # an activation, which a force without dynamics would still use
+            return False
     return True
 
 
 @njit(**x.JIT)
-def direct_forces(m, d, h, out):
+def direct_forces(m, d, h, out, size):
     """out (nv) <- qfrc_actuator as mj_fwdActuation will compute it, for the actuators that
-    :func:`_covered` accepts (module docstring). Returns False, out undefined, for others."""
+    :func:`_covered` accepts (module docstring), and size (nv) <- the sum of the magnitudes of
+    its terms per dof (the scale of its round-off). Returns False, out undefined, for others,
+    and where a control is beyond MAXVAL (MuJoCo then zeroes every control and warns)."""
     ma = capi.address_of(m)
     da = capi.address_of(d)
     if not _covered(ma, h):
@@ -116,9 +139,9 @@ def direct_forces(m, d, h, out):
     gainprm = x.f64s(x.i64(ma + h[GAINPRM]), NGAIN * nact)
     biasprm = x.f64s(x.i64(ma + h[BIASPRM]), NBIAS * nact)
     biastype = _ints(x.i64(ma + h[BIASTYPE]), nact)
-    ctrllimited = _bytes(x.i64(ma + h[CTRLLIMITED]), nact)
+    ctrllimited = _bytes(x.i64(ma + h[CTRLLIMITED]), nu)  # per control, as MuJoCo clamps
     forcelimited = _bytes(x.i64(ma + h[FORCELIMITED]), nact)
-    ctrlrange = x.f64s(x.i64(ma + h[CTRLRANGE]), 2 * nact)
+    ctrlrange = x.f64s(x.i64(ma + h[CTRLRANGE]), 2 * nu)
     forcerange = x.f64s(x.i64(ma + h[FORCERANGE]), 2 * nact)
     ctrladr = _ints(x.i64(ma + h[CTRLADR]), nact)
     outadr = _ints(x.i64(ma + h[OUTADR]), nact)
@@ -130,35 +153,51 @@ def direct_forces(m, d, h, out):
     colind = x.i64(da + h[MOMENT_COLIND])
     moment = x.i64(da + h[MOMENT])
     clamp = not x.i32(ma + h[x.M_DISABLE]) & DSBL_CLAMPCTRL
-    out[:] = 0.0
+    for a in range(out.shape[0]):
+        out[a] = 0.0
+        size[a] = 0.0
     for i in range(nact):
-        u = ctrl[ctrladr[i]]
-        if clamp and ctrllimited[i] != 0:
-            u = min(max(u, ctrlrange[2 * i]), ctrlrange[2 * i + 1])
+        c = ctrladr[i]
+        u = ctrl[c]
+        if clamp and ctrllimited[c] != 0:
+            u = min(max(u, ctrlrange[2 * c]), ctrlrange[2 * c + 1])
+        if not abs(u) <= MAXVAL:
+            return False
         o = outadr[i]
         force = gainprm[NGAIN * i] * u
+        terms = abs(force)
         if biastype[i] == BIAS_AFFINE:
             b = NBIAS * i
-            force += biasprm[b] + biasprm[b + 1] * length[o] + biasprm[b + 2] * velocity[o]
+            b0, b1, b2 = biasprm[b], biasprm[b + 1] * length[o], biasprm[b + 2] * velocity[o]
+            force += b0 + b1 + b2
+            terms += abs(b0) + abs(b1) + abs(b2)
         if forcelimited[i] != 0:
             force = min(max(force, forcerange[2 * i]), forcerange[2 * i + 1])
         start = rowadr[o]
         for k in range(rownnz[o]):
             dof = x.i32(colind + 4 * (start + k))
-            out[dof] += x.f64(moment + 8 * (start + k)) * force
+            arm = x.f64(moment + 8 * (start + k))
+            out[dof] += arm * force
+            size[dof] += abs(arm) * terms
     return True
 
 
 @njit(**x.JIT)
-def differs(predicted, actual):
-    """Whether the plugin's actuator forces and MuJoCo's differ beyond round-off."""
-    scale = 0.0
+def differs(predicted, size, actual):
+    """Whether the plugin's actuator forces and MuJoCo's differ beyond round-off: by more than
+    AGREEMENT of the magnitude of the terms summed in some dof (`size`)."""
     for a in range(actual.shape[0]):
-        scale = max(scale, abs(actual[a]))
-    for a in range(actual.shape[0]):
-        if not abs(predicted[a] - actual[a]) <= AGREEMENT * scale:
+        if not abs(predicted[a] - actual[a]) <= AGREEMENT * size[a]:
             return True
     return False
+
+
+@njit(**x.JIT)
+def prediction(buf, h):
+    """The instance's actuator forces as the plugin computed them (nv), and their scale (nv)."""
+    nv = h[I.H_NV]
+    both = x.section(buf, h, S_ACTF, 2 * nv)
+    return both[:nv], both[nv:]
 
 
 @njit(**x.JIT)
@@ -168,16 +207,16 @@ def actuator_forces(m, d, buf, h):
     each mjData computes both and compares them."""
     da = capi.address_of(d)
     nv = h[I.H_NV]
-    predicted = x.section(buf, h, S_ACTF, nv)
+    predicted, size = prediction(buf, h)
     h[I.H_ACTDIRECT] = 0
-    if h[I.H_ACTSLOW] == 0 and direct_forces(m, d, h, predicted):
+    if h[I.H_ACTSLOW] == 0 and direct_forces(m, d, h, predicted, size):
         if h[I.H_ACTCHECKED] != 0:
             h[I.H_ACTDIRECT] = 1
             return predicted
         h[I.H_ACTCHECKED] = 1
         capi.call_generic(h[x.F_ACT], m, d)
         actual = x.f64s(x.i64(da + h[x.D_ACTUATOR]), nv)
-        if differs(predicted, actual):
+        if differs(predicted, size, actual):
             h[I.H_ACTSLOW] = 1
         return actual
     capi.call_generic(h[x.F_ACT], m, d)

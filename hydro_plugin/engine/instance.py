@@ -271,7 +271,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "svec": 18 * n * spaced, "krylov": (KRYLOV + 1) * 3 * n * spaced,
         "hess": (KRYLOV + 1) * KRYLOV * spaced, "givens": (3 * KRYLOV + 1) * spaced,
         "manybody": int(scratch_size(copies, degree)) if degree else 0,
-        "proximity": 4 if degree else 0, "actf": nv, "jnz": 9 * n * nv,
+        "proximity": 4 if degree else 0, "actf": 2 * nv, "jnz": 9 * n * nv,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())

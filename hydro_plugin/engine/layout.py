@@ -118,7 +118,7 @@ ACTUATION_MODEL_ARRAYS = (
     "actuator_trnid", "actuator_gainprm", "actuator_biasprm", "actuator_ctrllimited",
     "actuator_forcelimited", "actuator_ctrlrange", "actuator_forcerange", "actuator_delay",
     "actuator_ctrlnum", "actuator_outnum", "actuator_ctrladr", "actuator_outadr",
-    "actuator_plugin", "jnt_actfrclimited", "jnt_actgravcomp",
+    "actuator_plugin", "jnt_actfrclimited", "jnt_actgravcomp", "actuator_actnum",
 )  # fmt: skip
 ACTUATION_MODEL_VALUES = ("flg_gravcomp", "opt.disableactuator")
 ACTUATION_DATA_ARRAYS = (

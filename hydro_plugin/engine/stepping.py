@@ -21,7 +21,7 @@ from numba import carray, cfunc, njit, types
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
-from hydro_plugin.engine.actuation import S_ACTF, differs
+from hydro_plugin.engine.actuation import differs, prediction
 from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.kernel import cholesky_solve, lu_solve
 
@@ -133,9 +133,9 @@ def _actuation_differs(d, buf, h):
     """Whether the actuator forces MuJoCo computed for this step differ from those the plugin
     computed itself for its solve (engine/actuation.py); if so, this mjData takes MuJoCo's from
     now on."""
-    nv = h[I.H_NV]
-    actual = x.f64s(x.i64(capi.address_of(d) + h[x.D_ACTUATOR]), nv)
-    if not differs(x.section(buf, h, S_ACTF, nv), actual):
+    predicted, size = prediction(buf, h)
+    actual = x.f64s(x.i64(capi.address_of(d) + h[x.D_ACTUATOR]), h[I.H_NV])
+    if not differs(predicted, size, actual):
         return False
     h[I.H_ACTSLOW] = 1
     return True
