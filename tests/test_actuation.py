@@ -148,6 +148,20 @@ class _GainChange:
             model.actuator_biasprm[0, 1] = -self.gain
 
 
+def _steps_with(callback, model, data, u) -> np.ndarray:
+    """Rows [time, qpos, qvel] of mj_steps with controls u, the control callback set."""
+    rows = []
+    mujoco.set_mjcb_control(callback)
+    try:
+        for k in range(u.shape[0]):
+            data.ctrl[:] = u[k]
+            mujoco.mj_step(model, data)
+            rows.append(row(data))
+    finally:
+        mujoco.set_mjcb_control(None)
+    return np.array(rows)
+
+
 @pytest.mark.parametrize("integrator", ["EULER", "RK4"])
 def test_a_difference_is_redone_or_warned(integrator: str, mujoco_warnings) -> None:
     nstep, gain = 30, 900.0
@@ -158,15 +172,7 @@ def test_a_difference_is_redone_or_warned(integrator: str, mujoco_warnings) -> N
     change = _GainChange(when=2 * stages * 2, gain=gain)
     data = kick(model, mujoco.MjData(model))
     u = 2.5 * controls(model, nstep)
-    rows = []
-    mujoco.set_mjcb_control(change)
-    try:
-        for k in range(nstep):
-            data.ctrl[:] = u[k]
-            mujoco.mj_step(model, data)
-            rows.append(row(data))
-    finally:
-        mujoco.set_mjcb_control(None)
+    rows = _steps_with(change, model, data, u)
     header = plugin_header(data)
     assert header[I.H_ACTSLOW] == 1
     # the same run with the new gain set before the second step (the Euler step's evaluation)
@@ -179,7 +185,7 @@ def test_a_difference_is_redone_or_warned(integrator: str, mujoco_warnings) -> N
         clean.ctrl[:] = u[k]
         mujoco.mj_step(clean_model, clean)
         expected.append(row(clean))
-    rows, expected = np.array(rows), np.array(expected)
+    expected = np.array(expected)
     if integrator == "EULER":  # the second step redone with MuJoCo's forces: the clean run
         assert header[I.H_NCALLS] == nstep + 1
         assert not mujoco_warnings
@@ -193,15 +199,6 @@ def test_a_difference_is_redone_or_warned(integrator: str, mujoco_warnings) -> N
         model.actuator_gainprm[0, 0], model.actuator_biasprm[0, 1] = 400.0, -400.0
         slow = kick(model, mujoco.MjData(model))
         plugin_header(slow)[I.H_ACTSLOW] = 1
-        change = _GainChange(when=2 * stages * 2, gain=gain)
-        mujoco.set_mjcb_control(change)
-        try:
-            before = []
-            for k in range(nstep):
-                slow.ctrl[:] = u[k]
-                mujoco.mj_step(model, slow)
-                before.append(row(slow))
-        finally:
-            mujoco.set_mjcb_control(None)
-        np.testing.assert_allclose(rows, np.array(before), rtol=1e-12, atol=1e-12)
+        before = _steps_with(_GainChange(when=2 * stages * 2, gain=gain), model, slow, u)
+        np.testing.assert_allclose(rows, before, rtol=1e-12, atol=1e-12)
         assert np.abs(rows[1:] - expected[1:]).max() > 1e-9  # that stage was not the clean run

@@ -165,6 +165,11 @@ def f64(address):
 
 
 @njit(**JIT)
+def i32s(address, n):
+    return carray(capi.voidptr(address), n, np.int32)
+
+
+@njit(**JIT)
 def f64s(address, n):
     return carray(capi.voidptr(address), n, np.float64)
 

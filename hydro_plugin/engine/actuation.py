@@ -72,11 +72,6 @@ AGREEMENT = 1e-12
 
 
 @njit(**x.JIT)
-def _ints(address, n):
-    return carray(capi.voidptr(address), n, np.int32)
-
-
-@njit(**x.JIT)
 def _bytes(address, n):
     return carray(capi.voidptr(address), n, np.uint8)
 
@@ -95,17 +90,17 @@ def _covered(ma, h):
     for j in range(njnt):
         if actfrclimited[j] != 0 or (gravcomp and actgravcomp[j] != 0):
             return False
-    trntype = _ints(x.i64(ma + h[TRNTYPE]), nact)
-    dyntype = _ints(x.i64(ma + h[DYNTYPE]), nact)
-    gaintype = _ints(x.i64(ma + h[GAINTYPE]), nact)
-    biastype = _ints(x.i64(ma + h[BIASTYPE]), nact)
-    trnid = _ints(x.i64(ma + h[TRNID]), 2 * nact)
+    trntype = x.i32s(x.i64(ma + h[TRNTYPE]), nact)
+    dyntype = x.i32s(x.i64(ma + h[DYNTYPE]), nact)
+    gaintype = x.i32s(x.i64(ma + h[GAINTYPE]), nact)
+    biastype = x.i32s(x.i64(ma + h[BIASTYPE]), nact)
+    trnid = x.i32s(x.i64(ma + h[TRNID]), 2 * nact)
     delay = x.f64s(x.i64(ma + h[DELAY]), nact)
-    ctrlnum = _ints(x.i64(ma + h[CTRLNUM]), nact)
-    outnum = _ints(x.i64(ma + h[OUTNUM]), nact)
-    plugin = _ints(x.i64(ma + h[PLUGIN]), nact)
-    actnum = _ints(x.i64(ma + h[ACTNUM]), nact)
-    jnt_type = _ints(x.i64(ma + h[x.M_JNT_TYPE]), njnt)
+    ctrlnum = x.i32s(x.i64(ma + h[CTRLNUM]), nact)
+    outnum = x.i32s(x.i64(ma + h[OUTNUM]), nact)
+    plugin = x.i32s(x.i64(ma + h[PLUGIN]), nact)
+    actnum = x.i32s(x.i64(ma + h[ACTNUM]), nact)
+    jnt_type = x.i32s(x.i64(ma + h[x.M_JNT_TYPE]), njnt)
     for i in range(nact):
         trn = trntype[i]
         if not (trn == TRN_JOINT or trn == TRN_JOINTINPARENT):
@@ -138,18 +133,18 @@ def direct_forces(m, d, h, out, size):
     ctrl = x.f64s(x.i64(da + h[x.D_CTRL]), nu)
     gainprm = x.f64s(x.i64(ma + h[GAINPRM]), NGAIN * nact)
     biasprm = x.f64s(x.i64(ma + h[BIASPRM]), NBIAS * nact)
-    biastype = _ints(x.i64(ma + h[BIASTYPE]), nact)
+    biastype = x.i32s(x.i64(ma + h[BIASTYPE]), nact)
     ctrllimited = _bytes(x.i64(ma + h[CTRLLIMITED]), nu)  # per control, as MuJoCo clamps
     forcelimited = _bytes(x.i64(ma + h[FORCELIMITED]), nact)
     ctrlrange = x.f64s(x.i64(ma + h[CTRLRANGE]), 2 * nu)
     forcerange = x.f64s(x.i64(ma + h[FORCERANGE]), 2 * nact)
-    ctrladr = _ints(x.i64(ma + h[CTRLADR]), nact)
-    outadr = _ints(x.i64(ma + h[OUTADR]), nact)
+    ctrladr = x.i32s(x.i64(ma + h[CTRLADR]), nact)
+    outadr = x.i32s(x.i64(ma + h[OUTADR]), nact)
     # covered actuators have one output each: the output rows are the actuators
     length = x.f64s(x.i64(da + h[LENGTH]), nact)
     velocity = x.f64s(x.i64(da + h[VELOCITY]), nact)
-    rownnz = _ints(x.i64(da + h[MOMENT_ROWNNZ]), nact)
-    rowadr = _ints(x.i64(da + h[MOMENT_ROWADR]), nact)
+    rownnz = x.i32s(x.i64(da + h[MOMENT_ROWNNZ]), nact)
+    rowadr = x.i32s(x.i64(da + h[MOMENT_ROWADR]), nact)
     colind = x.i64(da + h[MOMENT_COLIND])
     moment = x.i64(da + h[MOMENT])
     clamp = not x.i32(ma + h[x.M_DISABLE]) & DSBL_CLAMPCTRL

@@ -60,11 +60,6 @@ def euler_damping(m, buf, h, B):
 
 
 @njit(**x.JIT)
-def _ints(address, n):
-    return carray(capi.voidptr(address), n, np.int32)
-
-
-@njit(**x.JIT)
 def implicit_derivatives(m, d, h, integrator):
     """qDeriv <- D for the implicit integrators (``mjd_smooth_vel``; once per evaluation)."""
     if integrator == x.IMPLICITFAST or integrator == x.IMPLICIT:
@@ -80,8 +75,8 @@ def _implicit_terms(m, d, buf, h, W, fast, a0, k, j0, nj):
     da = capi.address_of(d)
     nv = h[I.H_NV]
     step = x.f64(ma + h[x.M_TIMESTEP])
-    d_rownnz = _ints(x.i64(ma + h[x.M_D_ROWNNZ]), nv)
-    d_rowadr = _ints(x.i64(ma + h[x.M_D_ROWADR]), nv)
+    d_rownnz = x.i32s(x.i64(ma + h[x.M_D_ROWNNZ]), nv)
+    d_rowadr = x.i32s(x.i64(ma + h[x.M_D_ROWADR]), nv)
     d_colind = x.i64(ma + h[x.M_D_COLIND])
     qderiv = x.i64(da + h[x.D_QDERIV])
     if not fast:
@@ -90,8 +85,8 @@ def _implicit_terms(m, d, buf, h, W, fast, a0, k, j0, nj):
                 j = x.i32(d_colind + 4 * (d_rowadr[i] + kd))
                 W[i - a0, j - a0] -= step * x.f64(qderiv + 8 * (d_rowadr[i] + kd))
         return
-    m_rownnz = _ints(x.i64(ma + h[x.M_M_ROWNNZ]), nv)
-    m_rowadr = _ints(x.i64(ma + h[x.M_M_ROWADR]), nv)
+    m_rownnz = x.i32s(x.i64(ma + h[x.M_M_ROWNNZ]), nv)
+    m_rowadr = x.i32s(x.i64(ma + h[x.M_M_ROWADR]), nv)
     m_colind = x.i64(ma + h[x.M_M_COLIND])
     for i in range(a0, a0 + k):
         for km in range(m_rownnz[i]):
@@ -106,7 +101,7 @@ def _implicit_terms(m, d, buf, h, W, fast, a0, k, j0, nj):
                         W[j - a0, i - a0] -= value
                     break
     block = x.section(buf, h, x.S_WORK, 36)
-    jnt_type = _ints(x.i64(ma + h[x.M_JNT_TYPE]), h[I.H_NJNT])
+    jnt_type = x.i32s(x.i64(ma + h[x.M_JNT_TYPE]), h[I.H_NJNT])
     dof = a0
     for jnt in range(j0, j0 + nj):
         if jnt_type[jnt] == x.JNT_FREE:
@@ -152,8 +147,8 @@ def tree_matrix(m, d, buf, h, W, integrator, a0, k, j0, nj, damped):
     :func:`implicit_derivatives` (implicit integrators)."""
     ma = capi.address_of(m)
     nv = h[I.H_NV]
-    m_rownnz = _ints(x.i64(ma + h[x.M_M_ROWNNZ]), nv)
-    m_rowadr = _ints(x.i64(ma + h[x.M_M_ROWADR]), nv)
+    m_rownnz = x.i32s(x.i64(ma + h[x.M_M_ROWNNZ]), nv)
+    m_rowadr = x.i32s(x.i64(ma + h[x.M_M_ROWADR]), nv)
     m_colind = x.i64(ma + h[x.M_M_COLIND])
     M = x.i64(capi.address_of(d) + h[x.D_M])
     W[:, :] = 0.0
