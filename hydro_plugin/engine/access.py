@@ -170,6 +170,11 @@ def i32s(address, n):
 
 
 @njit(**JIT)
+def u8s(address, n):
+    return carray(capi.voidptr(address), n, np.uint8)
+
+
+@njit(**JIT)
 def f64s(address, n):
     return carray(capi.voidptr(address), n, np.float64)
 
@@ -241,6 +246,18 @@ def intercepted(h):
 
 
 @njit(**JIT)
+def message(buf, h, row):
+    """Address of message row `row` of the instance buffer (a NUL-terminated string)."""
+    return buf + 8 * h[S_MESSAGES] + I.MSG_WIDTH * row
+
+
+@njit(**JIT)
+def warn(buf, h, row):
+    """Warn with message row `row` (mju_warning: the run goes on)."""
+    capi.call_one(h[F_WARNING], capi.voidptr(message(buf, h, row)))
+
+
+@njit(**JIT)
 def fail(d, buf, h, row):
     """Report message row `row` as this simulation's failure.
 
@@ -250,11 +267,10 @@ def fail(d, buf, h, row):
     with ``mju_warning``, counted as MuJoCo's bad-acceleration warning (which ends that rollout's
     trajectory), and ``advance`` sets the state to NaN: the other simulations go on, and this
     one's rows cannot be mistaken for physics."""
-    address = buf + 8 * h[S_MESSAGES] + I.MSG_WIDTH * row
     if intercepted(h):
-        capi.call_one(h[F_ERROR], capi.voidptr(address))
+        capi.call_one(h[F_ERROR], capi.voidptr(message(buf, h, row)))
         return
-    capi.call_one(h[F_WARNING], capi.voidptr(address))
+    warn(buf, h, row)
     h[I.H_FAILED] = row + 1
     warning = capi.address_of(d) + h[I.H_WARNING] + 8 * BADQACC  # mjWarningStat: lastinfo, number
     stat = carray(capi.voidptr(warning), 2, np.int32)

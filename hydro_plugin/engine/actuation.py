@@ -26,8 +26,7 @@ Checks that the two agree: the first evaluation of each mjData computes both and
 from __future__ import annotations
 
 import mujoco
-import numpy as np
-from numba import carray, njit
+from numba import njit
 
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
@@ -72,11 +71,6 @@ AGREEMENT = 1e-12
 
 
 @njit(**x.JIT)
-def _bytes(address, n):
-    return carray(capi.voidptr(address), n, np.uint8)
-
-
-@njit(**x.JIT)
 def _covered(ma, h):
     """Whether every actuator of the model is of the kind :func:`direct_forces` computes, and
     nothing MuJoCo adds after the actuator forces applies (module docstring)."""
@@ -84,9 +78,9 @@ def _covered(ma, h):
     disable = x.i32(ma + h[x.M_DISABLE])
     if disable & DSBL_ACTUATION or x.i32(ma + h[DISABLEACTUATOR]) != 0:
         return False
-    actfrclimited = _bytes(x.i64(ma + h[JNT_ACTFRCLIMITED]), njnt)
-    actgravcomp = _bytes(x.i64(ma + h[JNT_ACTGRAVCOMP]), njnt)
-    gravcomp = _bytes(ma + h[FLG_GRAVCOMP], 1)[0] != 0 and not disable & x.DSBL_GRAVITY
+    actfrclimited = x.u8s(x.i64(ma + h[JNT_ACTFRCLIMITED]), njnt)
+    actgravcomp = x.u8s(x.i64(ma + h[JNT_ACTGRAVCOMP]), njnt)
+    gravcomp = x.u8s(ma + h[FLG_GRAVCOMP], 1)[0] != 0 and not disable & x.DSBL_GRAVITY
     for j in range(njnt):
         if actfrclimited[j] != 0 or (gravcomp and actgravcomp[j] != 0):
             return False
@@ -134,8 +128,8 @@ def direct_forces(m, d, h, out, size):
     gainprm = x.f64s(x.i64(ma + h[GAINPRM]), NGAIN * nact)
     biasprm = x.f64s(x.i64(ma + h[BIASPRM]), NBIAS * nact)
     biastype = x.i32s(x.i64(ma + h[BIASTYPE]), nact)
-    ctrllimited = _bytes(x.i64(ma + h[CTRLLIMITED]), nu)  # per control, as MuJoCo clamps
-    forcelimited = _bytes(x.i64(ma + h[FORCELIMITED]), nact)
+    ctrllimited = x.u8s(x.i64(ma + h[CTRLLIMITED]), nu)  # per control, as MuJoCo clamps
+    forcelimited = x.u8s(x.i64(ma + h[FORCELIMITED]), nact)
     ctrlrange = x.f64s(x.i64(ma + h[CTRLRANGE]), 2 * nu)
     forcerange = x.f64s(x.i64(ma + h[FORCERANGE]), 2 * nact)
     ctrladr = x.i32s(x.i64(ma + h[CTRLADR]), nact)

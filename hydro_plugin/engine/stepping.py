@@ -171,8 +171,7 @@ def advance(m, d, instance):
         return
     if h[I.H_REDO] != 0 or not at_start:
         if differed and not rk4_by_euler:  # an RK4 step: integrated from stages, not redone
-            row = buf + 8 * h[x.S_MESSAGES] + I.MSG_WIDTH * x.generic(h, G_ACTUATION_DIFFERS)
-            capi.call_one(h[x.F_WARNING], capi.voidptr(row))
+            x.warn(buf, h, x.generic(h, G_ACTUATION_DIFFERS))
             return
         x.fail(d, buf, h, x.generic(h, x.G_INPUTS_CHANGED))
         return

@@ -13,7 +13,6 @@ from __future__ import annotations
 from numba import njit
 
 from hydro_plugin.engine import access as x
-from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.kernel import LAMB, PAPER, deepest_overlap, pair_terms, wall_terms
 from hydro_plugin.kernel.exact import slowest_pair
@@ -46,8 +45,7 @@ def _warn_if_closer(buf, h, radii, P, count):
     else:  # sphere i and (the image in the walls of c of) sphere j
         i, j = min(s, t), max(s, t)
         row = c * npair + i * (n - 1) - i * (i - 1) // 2 + j - i - 1
-    address = buf + 8 * h[x.S_MESSAGES] + I.MSG_WIDTH * (int(near[2]) + row)
-    capi.call_one(h[x.F_WARNING], capi.voidptr(address))
+    x.warn(buf, h, int(near[2]) + row)
 
 
 @njit(**x.JIT)
