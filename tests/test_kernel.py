@@ -311,3 +311,20 @@ def test_coupled_solve_gives_the_acceleration_mujoco_reproduces() -> None:
     np.testing.assert_allclose(np.linalg.solve(W, f + tau), qacc, rtol=1e-9)
     assert not kernel.coupled_solve(np.zeros((nv, nv)), np.zeros((nv, nv)), f, G_q, qacc, tau,
                                     False, piv)  # fmt: skip
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6])
+def test_small_solve_matches_numpy_and_pivots(n: int) -> None:
+    rng = np.random.default_rng(10 + n)
+    H, x = rng.normal(size=(n, n)), rng.normal(size=n)
+    if n > 1:
+        H[0, 0] = 0.0  # a zero leading pivot: elimination must swap rows
+    y = x.copy()
+    assert kernel.small_solve(H.copy(), y)
+    np.testing.assert_allclose(y, np.linalg.solve(H, x), rtol=1e-10, atol=1e-12)
+
+
+def test_small_solve_refuses_a_singular_matrix() -> None:
+    for n in (2, 3):
+        H = np.ones((n, n))
+        assert not kernel.small_solve(H, np.ones(n))

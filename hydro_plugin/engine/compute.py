@@ -15,7 +15,8 @@ controls are turned into actuator forces. It does the exact coupled solve of doc
    and tau = G_q - A_q q''*, added to ``qfrc_passive`` and to ``qfrc_fluid`` (where users can
    read the fluid's force). While constraint rows exist (contacts, limits, equalities) the
    solve is the constrained one of :mod:`hydro_plugin.engine.constrained`, which makes MuJoCo's
-   constraint solver act with the fluid's inertia too.
+   constraint solver act with the fluid's inertia too. On slide-only models under Euler or RK4,
+   W is fixed and the solve goes through J's nonzero rows (:mod:`hydro_plugin.engine.fixed_solve`).
 
 It also keeps a snapshot of the inputs it used (ctrl, qfrc_applied, xfrc_applied) and of the
 state, for the step check of :mod:`hydro_plugin.engine.stepping` (``advance``).
@@ -37,6 +38,7 @@ from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.actuation import actuator_forces
 from hydro_plugin.engine.constrained import constrained_solve
+from hydro_plugin.engine.fixed_solve import applies, fixed_solve
 from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.engine.sphere_space import (
     sparse_jacobian,
@@ -93,6 +95,7 @@ def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
                 capi.voidptr(geom_xpos_address + 24 * geoms[s]), np.int32(bodies[s]),
             )  # fmt: skip
         h[I.H_JNZ] = jacobian_nonzeros(J, x.whole(buf, h, S_JNZ))
+        h[I.H_WREADY] = 0  # engine/fixed_solve.py builds from these nonzeros
     h[I.H_JREADY] = 1
     nz = x.whole(buf, h, S_JNZ)
     V[:] = 0.0
@@ -188,10 +191,11 @@ def _evaluate(m, d, buf, h):
             x.fail(d, buf, h, nq + nv + nu + npair + status)
             return
     plugin_share(x.section(buf, h, x.S_BALLAST, n), h[I.H_CONSTJ] == 0, c, A, g)
+    fixed = not sphere_space and applies(h, integrator, nefc)
     if sphere_space:
         G_q[:] = 0.0
         sparse_transpose_product(buf, h, g, 1.0, G_q)
-    else:
+    elif not fixed:  # (the fixed-W solve forms J^T g itself, and no J^T A J)
         generalized_of(x.whole(buf, h, S_JNZ), h[I.H_JNZ], A, g, A_q, G_q)
 
     # 3. every other smooth force
@@ -239,7 +243,11 @@ def _evaluate(m, d, buf, h):
                 f[a] += xfrc[a]
 
     # 4. the integrator's matrix W, the coupled (and constrained) solve, the fluid force
-    if sphere_space:
+    if fixed:
+        if not fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
+            x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
+            return
+    elif sphere_space:
         if not sphere_space_solve(m, d, buf, h, integrator, A, G_q, f, tau):
             x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
             return

@@ -70,14 +70,20 @@ H_ACTUATION = 105  # offsets of layout.ACTUATION_MODEL_ARRAYS, _MODEL_VALUES, _D
 ACTUATION_FIELDS = (
     layout.ACTUATION_MODEL_ARRAYS + layout.ACTUATION_MODEL_VALUES + layout.ACTUATION_DATA_ARRAYS
 )
-H_SECTION = H_ACTUATION + len(ACTUATION_FIELDS)  # word offsets of the sections below, in order
+# engine/fixed_solve.py: H_WFIXED, its solve applies to this model (slide joints only);
+# H_WREADY, its P and S are built; H_WK, the number k of J's nonzero rows; H_WNC, the size of
+# MuJoCo's sparse M; H_WBUILDS, how many times they were built
+H_WFIXED = H_ACTUATION + len(ACTUATION_FIELDS)
+H_WREADY, H_WK, H_WNC, H_WBUILDS = H_WFIXED + 1, H_WFIXED + 2, H_WFIXED + 3, H_WFIXED + 4
+H_SECTION = H_WFIXED + 5  # word offsets of the sections below, in order
 SECTIONS = (
     "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
     "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
     "rhs", "work", "piv", "recon_qpos", "recon_qvel", "snap_ctrl", "snap_applied", "snap_xfrc",
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
-    "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "messages",
+    "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
+    "wpos", "wp", "ws", "wk", "wa", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -250,6 +256,12 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         plan = trees.plan(view, list(fluid.bodies))
     blocks = plan.sizes if plan is not None else dict.fromkeys(trees.BLOCK_SECTIONS, 0)
     spaced = plan is not None
+    jnt_type = view.array("jnt_type", m.njnt)
+    slide = int(mujoco.mjtJoint.mjJNT_SLIDE)
+    slide_only = bool(np.all(jnt_type == slide)) and m.nflex == 0 and m.ntendon == 0
+    # engine/fixed_solve.py: W is fixed with slide joints alone (J then is constant too)
+    fixed = int(slide_only and n > 0 and not spaced)
+    nc = int(m.nC)
     degree = fluid.degree if fluid is not None and problem is None else 0
     near = manybody_degree.proximity_rows(fluid) if degree else []
     generic = _generic_messages(problem, degree, bool(walled))
@@ -272,6 +284,9 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "hess": (KRYLOV + 1) * KRYLOV * spaced, "givens": (3 * KRYLOV + 1) * spaced,
         "manybody": int(scratch_size(copies, degree)) if degree else 0,
         "proximity": 4 if degree else 0, "actf": 2 * nv, "jnz": 9 * n * nv,
+        "wkey": (1 + nc + nv) * fixed, "wrows": 3 * n * fixed, "wpos": 3 * n * nv * fixed,
+        "wp": 3 * n * nv * fixed, "ws": 9 * n * n * fixed, "wk": 9 * n * n * fixed,
+        "wa": 9 * n * n * fixed,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -292,9 +307,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_NSTATE] = nstate
     ints[H_NA] = na
     ints[H_FULLSNAP] = int(full)
-    jnt_type = view.array("jnt_type", m.njnt)
-    slide = int(mujoco.mjtJoint.mjJNT_SLIDE)
-    ints[H_SLIDEONLY] = int(bool(np.all(jnt_type == slide)) and m.nflex == 0 and m.ntendon == 0)
+    ints[H_SLIDEONLY] = int(slide_only)
+    ints[H_WNC] = nc
     ints[H_GRAVITY] = layout.offset("mjModel", "opt.gravity")
     ints[H_NJNT] = int(m.njnt)
     ints[H_TREES] = int(spaced)
@@ -308,6 +322,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
             for s in fluid.spheres
         )
     )
+    ints[H_WFIXED] = fixed * ints[H_CONSTJ]
     ints[H_NMSG_ENTITY] = len(entity)
     ints[H_FUNC:H_CONTROL] = [capi.address(f) for f in capi.FUNCTIONS]
     ints[H_CONTROL] = capi.global_address("mjcb_control")
@@ -319,7 +334,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     fields = layout.MODEL_ARRAYS + layout.MODEL_VALUES
     ints[H_MODEL : H_MODEL + len(fields)] = [layout.offset("mjModel", f) for f in fields]
     ints[H_NACTUATOR] = int(m.nactuator)
-    ints[H_ACTUATION : H_SECTION] = [
+    ints[H_ACTUATION:H_WFIXED] = [
         layout.offset("mjData" if f in layout.ACTUATION_DATA_ARRAYS else "mjModel", f)
         for f in ACTUATION_FIELDS
     ]

@@ -46,6 +46,7 @@ from hydro_plugin.kernel.solve import (
     lu_backsolve,
     lu_factor,
     lu_solve,
+    small_solve,
     velocity_product,
 )
 from hydro_plugin.kernel.walls import wall_manybody_terms, wall_terms
@@ -76,6 +77,7 @@ __all__ = [
     "lu_backsolve",
     "lu_factor",
     "lu_solve",
+    "small_solve",
     "manybody_scratch",
     "manybody_terms",
     "mean_force_x",

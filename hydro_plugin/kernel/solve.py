@@ -211,6 +211,46 @@ def lu_solve(H, x, piv):
 
 
 @kernel
+def small_solve(H, x):
+    """Solve H y = x in place (x <- y; H overwritten) by Gaussian elimination with partial
+    pivoting, swapping the rows of H and x as it goes (no pivot record), for systems of a few
+    unknowns; two unknowns by Cramer's rule, one division. Returns False when H is singular."""
+    n = x.shape[0]
+    if n == 2:
+        det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
+        if not abs(det) > 0.0:
+            return False
+        inv = 1.0 / det
+        x0 = (H[1, 1] * x[0] - H[0, 1] * x[1]) * inv
+        x[1] = (H[0, 0] * x[1] - H[1, 0] * x[0]) * inv
+        x[0] = x0
+        return True
+    for j in range(n):
+        p, big = j, abs(H[j, j])
+        for i in range(j + 1, n):
+            if abs(H[i, j]) > big:
+                p, big = i, abs(H[i, j])
+        if not big > 0.0:
+            return False
+        if p != j:
+            for k in range(j, n):
+                H[j, k], H[p, k] = H[p, k], H[j, k]
+            x[j], x[p] = x[p], x[j]
+        inv = 1.0 / H[j, j]
+        for i in range(j + 1, n):
+            w = H[i, j] * inv
+            for k in range(j + 1, n):
+                H[i, k] -= w * H[j, k]
+            x[i] -= w * x[j]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= H[i, k] * x[k]
+        x[i] = s / H[i, i]
+    return True
+
+
+@kernel
 def coupled_solve(M_eff, A_q, f, G_q, qacc, tau, symmetric, piv):
     """qacc <- (M_eff + A_q)^-1 (f + G_q) and tau <- G_q - A_q qacc. M_eff is overwritten.
 

@@ -1,0 +1,93 @@
+"""The fixed-W solve (engine/fixed_solve.py) is the dense coupled solve, computed another way.
+
+On slide-only models under Euler or RK4 the plugin solves through J's nonzero rows with P and S
+built once from the integrator's matrix W. Specified here: it gives the dense solve's trajectory
+to round-off, it is built once while W stays the same, and an edit of what W is made of (masses,
+damping, timestep) or a reset rebuilds it, so the physics follows the edit.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from helpers import controls, kick, plugin_header, row
+
+import mjcf
+from hydro_plugin.engine import instance as I
+
+
+def _run(model: mujoco.MjModel, nstep: int, dense: bool, data: mujoco.MjData | None = None):
+    """Rows [time, qpos, qvel] of `nstep` steps with changing controls, by the fixed-W solve or
+    (dense) by the dense one; and the number of fixed-W builds."""
+    data = data if data is not None else kick(model, mujoco.MjData(model))
+    header = plugin_header(data)
+    if dense:
+        header[I.H_WFIXED] = 0
+    u = controls(model, nstep)
+    out = np.empty((nstep, 1 + model.nq + model.nv))
+    for k in range(nstep):
+        data.ctrl[:] = u[k]
+        mujoco.mj_step(model, data)
+        out[k] = row(data)
+    return out, int(header[I.H_WBUILDS])
+
+
+@pytest.mark.parametrize("name", mjcf.MODEL_NAMES)
+@pytest.mark.parametrize("integrator", ["EULER", "RK4"])
+def test_the_fixed_solve_is_the_dense_solve(name: str, integrator: str) -> None:
+    model = mujoco.MjModel.from_xml_path(str(mjcf.path(name)))
+    model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
+    model.dof_damping[:] = 0.3  # Euler's W then carries h diag(B)
+    header = plugin_header(mujoco.MjData(model))
+    assert header[I.H_WFIXED] == 1, "the shipped models are slide-only"
+    fixed, builds = _run(model, 400, dense=False)
+    dense, none = _run(model, 400, dense=True)
+    assert builds == 1 and none == 0
+    scale = np.abs(dense).max()
+    assert np.abs(fixed - dense).max() <= 1e-12 * scale
+
+
+def test_an_edit_of_w_rebuilds_and_the_physics_follows_it() -> None:
+    """Masses, damping and the timestep edited between steps: the run equals the dense solve's,
+    which forms W afresh at every evaluation, and each edit rebuilds P and S once."""
+    model = mujoco.MjModel.from_xml_path(str(mjcf.path("line_compliant")))
+    runs = {}
+    for dense in (False, True):
+        m = mujoco.MjModel.from_xml_path(str(mjcf.path("line_compliant")))
+        data = kick(m, mujoco.MjData(m))
+        parts = [_run(m, 100, dense, data)[0]]
+        m.body_mass[1] *= 1.5
+        parts.append(_run(m, 100, dense, data)[0])
+        m.dof_damping[:] = 0.8
+        parts.append(_run(m, 100, dense, data)[0])
+        m.opt.timestep *= 0.5
+        out, builds = _run(m, 100, dense, data)
+        runs[dense] = (np.concatenate(parts + [out]), builds)
+    (fixed, builds), (dense, _) = runs[False], runs[True]
+    assert builds == 4
+    np.testing.assert_allclose(fixed, dense, rtol=0, atol=1e-12 * np.abs(dense).max())
+    # and the edits change the physics (the comparison above is not between equal runs)
+    unedited, _ = _run(model, 400, dense=False)
+    assert np.abs(unedited[-1] - fixed[-1]).max() > 1e-3
+
+
+def test_a_reset_rebuilds() -> None:
+    model = mujoco.MjModel.from_xml_path(str(mjcf.path("line")))
+    data = kick(model, mujoco.MjData(model))
+    first, builds = _run(model, 50, dense=False, data=data)
+    assert builds == 1
+    mujoco.mj_resetData(model, data)
+    again, builds = _run(model, 50, dense=False, data=kick(model, data))
+    assert builds == 2
+    np.testing.assert_array_equal(first, again)
+
+
+def test_contacts_take_the_constrained_solve() -> None:
+    """With constraint rows the fixed-W solve does not apply (the constrained one does)."""
+    model = mujoco.MjModel.from_xml_path(str(mjcf.path("line")))
+    model.jnt_limited[:] = 1
+    model.jnt_range[:] = [-0.01, 0.01]  # every joint at a limit from the first step
+    data = mujoco.MjData(model)
+    _, builds = _run(model, 20, dense=False, data=data)
+    assert data.nefc > 0 and builds == 0
