@@ -91,3 +91,22 @@ def test_contacts_take_the_constrained_solve() -> None:
     data = mujoco.MjData(model)
     _, builds = _run(model, 20, dense=False, data=data)
     assert data.nefc > 0 and builds == 0
+
+
+def test_dependent_rows_of_j_are_solved_too() -> None:
+    """A sphere on a diagonal slide moves two centre coordinates together: J's nonzero rows are
+    linearly dependent and S is singular, which the k x k system I + A_RR S does not mind."""
+    spec = mujoco.MjSpec.from_file(str(mjcf.path("line")))
+    for joint in spec.joints:
+        if joint.type == mujoco.mjtJoint.mjJNT_SLIDE and joint.parent.parent.name == "world":
+            joint.axis = [1.0, 1.0, 0.0]
+            break
+    model = spec.compile()
+    header = plugin_header(mujoco.MjData(model))
+    assert header[I.H_WFIXED] == 1
+    fixed, _ = _run(model, 300, dense=False)
+    dense, _ = _run(model, 300, dense=True)
+    data = mujoco.MjData(model)
+    _run(model, 1, dense=False, data=data)
+    assert plugin_header(data)[I.H_WK] == 3  # x and y of the tilted sphere, x of the other
+    np.testing.assert_allclose(fixed, dense, rtol=0, atol=1e-12 * np.abs(dense).max())
