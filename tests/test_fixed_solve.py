@@ -41,7 +41,8 @@ def test_the_fixed_solve_is_the_dense_solve(name: str, integrator: str) -> None:
     model.dof_damping[:] = 0.3  # Euler's W then carries h diag(B)
     header = plugin_header(mujoco.MjData(model))
     assert header[I.H_WFIXED] == 1, "the shipped models are slide-only"
-    fixed, builds = _run(model, 400, dense=False)
+    data = kick(model, mujoco.MjData(model))
+    fixed, builds = _run(model, 400, dense=False, data=data)
     dense, none = _run(model, 400, dense=True)
     assert builds == 1 and none == 0
     scale = np.abs(dense).max()
@@ -110,3 +111,28 @@ def test_dependent_rows_of_j_are_solved_too() -> None:
     _run(model, 1, dense=False, data=data)
     assert plugin_header(data)[I.H_WK] == 3  # x and y of the tilted sphere, x of the other
     np.testing.assert_allclose(fixed, dense, rtol=0, atol=1e-12 * np.abs(dense).max())
+
+
+def test_a_failed_build_keeps_nothing() -> None:
+    """A W that is not positive definite fails every evaluation, as the dense solve does: the
+    P and S of the last good W are not used again."""
+    model = mujoco.MjModel.from_xml_path(str(mjcf.path("line")))
+    data = kick(model, mujoco.MjData(model))
+    _run(model, 5, dense=False, data=data)
+    inner = [b for b in range(model.nbody) if model.body_parentid[b] != 0][0]
+    model.body_mass[inner] = 0.0  # W singular on that mass's slide
+    for _ in range(3):
+        with pytest.raises(mujoco.FatalError, match="positive definite"):
+            mujoco.mj_forward(model, data)
+
+
+def test_an_ill_conditioned_w_is_left_to_the_dense_solve() -> None:
+    """An internal mass 1e-8 of the others': P = J_R W^-1 would carry W's condition."""
+    spec = mujoco.MjSpec.from_file(str(mjcf.path("line")))
+    inner = next(b for b in spec.bodies if b.parent is not None and b.parent.name != "world")
+    inner.mass *= 1e-8
+    inner.inertia = [v * 1e-8 for v in inner.inertia]
+    model = spec.compile()
+    data = kick(model, mujoco.MjData(model))
+    mujoco.mj_forward(model, data)
+    assert plugin_header(data)[I.H_WK] == 0 and plugin_header(data)[I.H_WBUILDS] == 1

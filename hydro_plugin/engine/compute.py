@@ -38,7 +38,7 @@ from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.actuation import actuator_forces
 from hydro_plugin.engine.constrained import constrained_solve
-from hydro_plugin.engine.fixed_solve import applies, fixed_solve
+from hydro_plugin.engine.fixed_solve import fixed_solve, prepare
 from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.engine.sphere_space import (
     sparse_jacobian,
@@ -191,7 +191,7 @@ def _evaluate(m, d, buf, h):
             x.fail(d, buf, h, nq + nv + nu + npair + status)
             return
     plugin_share(x.section(buf, h, x.S_BALLAST, n), h[I.H_CONSTJ] == 0, c, A, g)
-    fixed = not sphere_space and applies(h, integrator, nefc)
+    fixed = not sphere_space and prepare(m, d, buf, h, integrator, nefc)
     if sphere_space:
         G_q[:] = 0.0
         sparse_transpose_product(buf, h, g, 1.0, G_q)

@@ -11,18 +11,24 @@ and S = J_R W^-1 J_R^T (k, k), both kept while W is,
     J_R q'' = P r - S y,   y = A_RR J_R q''   =>   (I + A_RR S) y = A_RR P r,
     tau = G_q - J_R^T y,
 
-because J's other rows are zero, so J^T reads no other row of A J q''. An evaluation then costs a
-k x nv product and a k x k solve (k = 2 on a line, 4 in a plane) instead of J^T A J, W
-(``mj_fullM``) and an nv x nv factorization. I + A_RR S is similar to I + S^1/2 A_RR S^1/2,
-symmetric with eigenvalues of at least 1, so it is never singular.
+because J's other rows are zero, so J^T reads no other row of A J q''. With G_q = J_R^T g_R and
+P J_R^T = S, P r = P f + S g_R and tau = J_R^T (g_R - y): G_q is never formed. An evaluation
+then costs a k x nv product and a k x k solve (k = 2 on a line, 4 in a plane) instead of
+J^T A J, W (``mj_fullM``) and an nv x nv factorization. det(W + J^T A J) = det W det(I + A_RR S), so the
+k x k system is singular only where the total inertia is (A, the fluid's inertia less the ballast
+MuJoCo carries, need not be positive definite itself).
 
 Each evaluation compares W's inputs with the key that P and S were built from: the integrator,
 MuJoCo's sparse M (``d.M``, which ``mj_makeM`` recomputes at every step) and h B. An edit of
 masses, armature, damping or the timestep thus rebuilds them at the next evaluation, and so does a
-recomputed J (after ``mj_resetData``). H_WBUILDS counts the builds.
+recomputed J (after ``mj_resetData``; J itself, on every path of the plugin, is computed once per
+mjData while it is constant). P is W^-1 formed explicitly, so a W whose pivots spread beyond
+W_PIVOT_RATIO is left to the dense solve. H_WBUILDS counts the builds.
 """
 
 from __future__ import annotations
+
+import math
 
 from numba import njit
 
@@ -35,12 +41,22 @@ from hydro_plugin.kernel import cholesky_backsolve, cholesky_factor, small_solve
 S_JNZ = I.S["jnz"]
 S_WKEY, S_WROWS, S_WPOS = I.S["wkey"], I.S["wrows"], I.S["wpos"]
 S_WP, S_WS, S_WK, S_WA = I.S["wp"], I.S["ws"], I.S["wk"], I.S["wa"]
+#: P = J_R W^-1 is formed explicitly, so its round-off grows with W's condition: a W whose
+#: Cholesky pivots spread wider than this is left to the dense solve (H_WK = 0).
+W_PIVOT_RATIO = 1e-6
 
 
 @njit(**x.JIT)
-def applies(h, integrator, nefc):
-    """Whether this evaluation takes the fixed-W solve."""
-    return h[I.H_WFIXED] != 0 and nefc == 0 and (integrator == x.EULER or integrator == x.RK4)
+def prepare(m, d, buf, h, integrator, nefc):
+    """Whether this evaluation takes the fixed-W solve: a slide-only model under Euler or RK4
+    without constraint rows, whose P and S are current or are built now, for a W that is
+    positive definite and well conditioned (W_PIVOT_RATIO). Otherwise the dense solve runs (and
+    reports a W that is not positive definite)."""
+    if h[I.H_WFIXED] == 0 or nefc != 0 or not (integrator == x.EULER or integrator == x.RK4):
+        return False
+    if not _current(m, d, buf, h, integrator) and not _build(m, d, buf, h, integrator):
+        return False
+    return h[I.H_WK] > 0
 
 
 @njit(**x.JIT)
@@ -70,7 +86,9 @@ def _current(m, d, buf, h, integrator):
 
 @njit(**x.JIT)
 def _build(m, d, buf, h, integrator):
-    """R, P, S and the key, for the W of this evaluation. False if W is not positive definite."""
+    """R, P, S and the key, for the W of this evaluation (H_WK = 0: W too ill-conditioned, left
+    to the dense solve). False if W is not positive definite (and nothing is kept)."""
+    h[I.H_WREADY] = 0
     nv, nc, n3 = h[I.H_NV], h[I.H_WNC], 3 * h[I.H_N]
     nz, count = x.whole(buf, h, S_JNZ), h[I.H_JNZ]
     W = x.block(buf, h, x.S_M, 0, nv, nv)
@@ -87,6 +105,11 @@ def _build(m, d, buf, h, integrator):
             key[1 + nc + a] = step * B[a]
     if not cholesky_factor(W):
         return False
+    if not _spread_within(W, nv, W_PIVOT_RATIO):
+        h[I.H_WK] = 0
+        h[I.H_WREADY] = 1
+        h[I.H_WBUILDS] += 1
+        return True
     rows = x.section(buf, h, S_WROWS, n3)  # R, in order of first appearance in J's nonzeros
     pos = x.section(buf, h, S_WPOS, count)
     k = 0
@@ -118,11 +141,22 @@ def _build(m, d, buf, h, integrator):
 
 
 @njit(**x.JIT)
+def _spread_within(L, n, ratio):
+    """Whether the pivots L_ii^2 of a factor from kernel.cholesky_factor (its diagonal holds
+    1 / L_ii) lie within `ratio` of each other."""
+    small, large = math.inf, 0.0
+    for i in range(n):
+        pivot = 1.0 / L[i, i] ** 2
+        small, large = min(small, pivot), max(large, pivot)
+    return small > ratio * large
+
+
+@njit(**x.JIT)
 def fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
-    """tau <- G_q - J_R^T y (module docstring), from A and g (3n centre terms) and f (every
-    other smooth force). Returns False when W is not positive definite."""
-    if not _current(m, d, buf, h, integrator) and not _build(m, d, buf, h, integrator):
-        return False
+    """tau <- G_q - J_R^T y = J_R^T (g_R - y) (module docstring), from A and g (3n centre
+    terms) and f (every other smooth force), once :func:`prepare` has accepted the evaluation.
+    Returns False when the k x k system is singular (the total inertia is not positive
+    definite)."""
     nv, k = h[I.H_NV], h[I.H_WK]
     nz, count = x.whole(buf, h, S_JNZ), h[I.H_JNZ]
     rows = x.section(buf, h, S_WROWS, k)
@@ -133,18 +167,17 @@ def fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
     A_RR = x.block(buf, h, S_WA, 0, k, k)
     z = x.section(buf, h, x.S_U, k)
     y = x.section(buf, h, x.S_Y, k)
-    for a in range(nv):
-        tau[a] = 0.0
-    for p in range(count):  # G_q = J^T g
-        tau[int(nz[3 * p + 1])] += nz[3 * p + 2] * g[int(nz[3 * p])]
+    # z = P r with r = f + J_R^T g_R: P J_R^T = S, so z = P f + S g_R
     for i in range(k):
         acc = 0.0
         for a in range(nv):
-            acc += P[i, a] * (f[a] + tau[a])
+            acc += P[i, a] * f[a]
+        for j in range(k):
+            acc += S[i, j] * g[int(rows[j])]
         z[i] = acc
         for j in range(k):
             A_RR[i, j] = A[int(rows[i]), int(rows[j])]
-    for i in range(k):
+    for i in range(k):  # (I + A_RR S) y = A_RR z
         acc = 0.0
         for j in range(k):
             acc += A_RR[i, j] * z[j]
@@ -155,6 +188,10 @@ def fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
         y[i] = acc
     if not small_solve(K, y):
         return False
+    for i in range(k):  # the centres' fluid force g_R - y, then tau = J_R^T (g_R - y)
+        y[i] = g[int(rows[i])] - y[i]
+    for a in range(nv):
+        tau[a] = 0.0
     for p in range(count):
-        tau[int(nz[3 * p + 1])] -= nz[3 * p + 2] * y[int(pos[p])]
+        tau[int(nz[3 * p + 1])] += nz[3 * p + 2] * y[int(pos[p])]
     return True
