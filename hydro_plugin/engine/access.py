@@ -37,7 +37,7 @@ DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 (D_QPOS, D_QVEL, D_ACT, D_CTRL, D_APPLIED, D_XFRC, D_XIPOS, D_GEOM_XPOS, D_PASSIVE, D_FLUID,
  D_ACTUATOR, D_PLUGIN_DATA, D_SMOOTH, D_CONSTRAINT, D_EFC_J, D_EFC_ROWNNZ, D_EFC_ROWADR,
  D_EFC_COLIND, D_EFC_D, D_EFC_R, D_EFC_FLOSS, D_EFC_AREF, D_EFC_TYPE, D_QDERIV,
- D_WARMSTART, D_M) = range(
+ D_WARMSTART, D_M, D_CDOF) = range(
     I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
 (M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_M_ROWNNZ, M_M_ROWADR, M_M_COLIND,
  M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_TIMESTEP, M_INTEGRATOR, M_DISABLE, M_ENABLE,
@@ -46,6 +46,7 @@ IMPLICIT = int(mujoco.mjtIntegrator.mjINT_IMPLICIT)
 IMPLICITFAST = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
 JNT_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 JNT_BALL = int(mujoco.mjtJoint.mjJNT_BALL)
+JNT_SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
 CONTACT_ELLIPTIC = int(mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC)
 
 # section and message indices as plain ints (numba freezes ints, not dicts)
@@ -108,6 +109,7 @@ S_RECON_QPOS = I.S["recon_qpos"]
 S_RECON_QVEL = I.S["recon_qvel"]
 S_XFRC = I.S["xfrc"]
 S_W = I.S["W"]
+S_JAXES = I.S["jaxes"]
 S_MP = I.S["Mp"]
 S_H = I.S["H"]
 S_ACC = I.S["a"]
@@ -216,6 +218,48 @@ def whole(buf, h, name_index):
 def words(buf, h, name_index, offset, n):
     """The n float64 words at word `offset` of a section."""
     return f64s(buf + 8 * (h[name_index] + offset), n)
+
+
+@njit(**JIT)
+def axes_keep(m, d, buf, h, dof):
+    """Keep the world axis of dof `dof` (the linear part of MuJoCo's cdof, from this step's
+    position stage) if it is a slide joint's, when a constant centre Jacobian is computed
+    (dof < 0: forget those kept). A constant J's nonzero columns are translations' axes, and
+    only a slide's can change (an edit of jnt_axis or body_quat without mj_resetData; a free
+    joint's translations are the world's axes): :func:`axes_moved` then tells J to be computed
+    again. Section "jaxes": the count, nv dofs, then 3 words per kept dof."""
+    nv = h[I.H_NV]
+    kept = f64s(buf + 8 * h[S_JAXES], 1 + 4 * nv)
+    if dof < 0:
+        kept[0] = 0.0
+        return
+    ma = capi.address_of(m)
+    jnt = i32(i64(ma + h[M_DOF_JNTID]) + 4 * dof)
+    if i32(i64(ma + h[M_JNT_TYPE]) + 4 * jnt) != JNT_SLIDE:
+        return
+    count = int(kept[0])
+    for c in range(count):
+        if kept[1 + c] == dof:
+            return
+    live = f64s(i64(capi.address_of(d) + h[D_CDOF]) + 48 * dof + 24, 3)
+    kept[1 + count] = dof
+    for k in range(3):
+        kept[1 + nv + 3 * count + k] = live[k]
+    kept[0] = count + 1
+
+
+@njit(**JIT)
+def axes_moved(d, buf, h):
+    """Whether a slide axis kept by :func:`axes_keep` has moved since."""
+    nv = h[I.H_NV]
+    kept = f64s(buf + 8 * h[S_JAXES], 1 + 4 * nv)
+    cdof = i64(capi.address_of(d) + h[D_CDOF])
+    moved = False
+    for c in range(int(kept[0])):
+        live = f64s(cdof + 48 * int(kept[1 + c]) + 24, 3)
+        for k in range(3):
+            moved |= live[k] != kept[1 + nv + 3 * c + k]
+    return moved
 
 
 @njit(**JIT)

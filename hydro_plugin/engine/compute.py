@@ -87,17 +87,21 @@ def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
     geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), n, np.int64)
     bodies = carray(capi.voidptr(buf + 8 * h[x.S_BODIES]), n, np.int64)
     geom_xpos_address = x.i64(da + h[x.D_GEOM_XPOS])
-    if h[I.H_JREADY] == 0 or h[I.H_CONSTJ] == 0:
+    nz = x.whole(buf, h, S_JNZ)
+    kept = h[I.H_JREADY] != 0 and h[I.H_CONSTJ] != 0
+    if not kept or x.axes_moved(d, buf, h):  # (a kept J: have its slide axes moved?)
         for s in range(n):
             row = J[3 * s : 3 * s + 3]
             capi.call_jac(
                 h[x.F_JAC], m, d, capi.voidptr(row.ctypes.data), capi.voidptr(0),
                 capi.voidptr(geom_xpos_address + 24 * geoms[s]), np.int32(bodies[s]),
             )  # fmt: skip
-        h[I.H_JNZ] = jacobian_nonzeros(J, x.whole(buf, h, S_JNZ))
+        h[I.H_JNZ] = jacobian_nonzeros(J, nz)
         h[I.H_WREADY] = 0  # engine/fixed_solve.py builds from these nonzeros
+        x.axes_keep(m, d, buf, h, -1)
+        for p in range(h[I.H_JNZ] if h[I.H_CONSTJ] != 0 else 0):
+            x.axes_keep(m, d, buf, h, int(nz[3 * p + 1]))
     h[I.H_JREADY] = 1
-    nz = x.whole(buf, h, S_JNZ)
     V[:] = 0.0
     for p in range(h[I.H_JNZ]):
         V[int(nz[3 * p])] += nz[3 * p + 2] * qvel[int(nz[3 * p + 1])]

@@ -14,9 +14,9 @@ and S = J_R W^-1 J_R^T (k, k), both kept while W is,
 because J's other rows are zero, so J^T reads no other row of A J q''. With G_q = J_R^T g_R and
 P J_R^T = S, P r = P f + S g_R and tau = J_R^T (g_R - y): G_q is never formed. An evaluation
 then costs a k x nv product and a k x k solve (k = 2 on a line, 4 in a plane) instead of
-J^T A J, W (``mj_fullM``) and an nv x nv factorization. det(W + J^T A J) = det W det(I + A_RR S), so the
-k x k system is singular only where the total inertia is (A, the fluid's inertia less the ballast
-MuJoCo carries, need not be positive definite itself).
+J^T A J, W (``mj_fullM``) and an nv x nv factorization. As det(W + J^T A J) =
+det W det(I + A_RR S), the k x k system is singular only where the total inertia is (A, the
+fluid's inertia less the ballast MuJoCo carries, need not be positive definite itself).
 
 Each evaluation compares W's inputs with the key that P and S were built from: the integrator,
 MuJoCo's sparse M (``d.M``, which ``mj_makeM`` recomputes at every step) and h B. An edit of

@@ -83,7 +83,7 @@ SECTIONS = (
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
     "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
-    "wpos", "wp", "ws", "wk", "wa", "messages",
+    "wpos", "wp", "ws", "wk", "wa", "jaxes", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -286,7 +286,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "proximity": 4 if degree else 0, "actf": 2 * nv, "jnz": 9 * n * nv,
         "wkey": (1 + nc + nv) * fixed, "wrows": 3 * n * fixed, "wpos": 3 * n * nv * fixed,
         "wp": 3 * n * nv * fixed, "ws": 9 * n * n * fixed, "wk": 9 * n * n * fixed,
-        "wa": 9 * n * n * fixed,
+        "wa": 9 * n * n * fixed, "jaxes": 1 + 4 * nv,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())

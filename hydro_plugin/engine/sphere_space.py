@@ -67,6 +67,8 @@ def sparse_jacobian(m, d, buf, h, rotating):
     c = x.section(buf, h, x.S_C, 3 * n)
     geom_xpos = x.i64(da + h[x.D_GEOM_XPOS])
     fresh = h[I.H_JSREADY] == 0 or h[I.H_CONSTJ] == 0
+    if not fresh:  # a kept J: have its slide axes moved (access.axes_keep)?
+        fresh = x.axes_moved(d, buf, h)
     for s in range(n):
         start, length = chain[s], chain[s + 1] - chain[s]
         centre = capi.voidptr(geom_xpos + 24 * geoms[s])
@@ -94,6 +96,10 @@ def sparse_jacobian(m, d, buf, h, rotating):
                 for t in range(length):
                     acc += rows[k, dofs[start + t]] * qvel[dofs[start + t]]
                 c[3 * s + k] = acc
+    if fresh and h[I.H_CONSTJ] != 0:
+        x.axes_keep(m, d, buf, h, -1)
+        for t in range(chain[n]):
+            x.axes_keep(m, d, buf, h, dofs[t])
     h[I.H_JSREADY] = 1
 
 
