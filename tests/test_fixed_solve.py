@@ -11,7 +11,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from helpers import controls, kick, plugin_header, row
+from helpers import kick, plugin_header, trajectory
 
 import mjcf
 from hydro_plugin.engine import instance as I
@@ -24,13 +24,7 @@ def _run(model: mujoco.MjModel, nstep: int, dense: bool, data: mujoco.MjData | N
     header = plugin_header(data)
     if dense:
         header[I.H_WFIXED] = 0
-    u = controls(model, nstep)
-    out = np.empty((nstep, 1 + model.nq + model.nv))
-    for k in range(nstep):
-        data.ctrl[:] = u[k]
-        mujoco.mj_step(model, data)
-        out[k] = row(data)
-    return out, int(header[I.H_WBUILDS])
+    return trajectory(model, nstep, data), int(header[I.H_WBUILDS])
 
 
 @pytest.mark.parametrize("name", mjcf.MODEL_NAMES)

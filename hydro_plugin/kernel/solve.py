@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from hydro_plugin.kernel.jit import kernel
+from hydro_plugin.kernel.jit import inline, kernel
 
 
 @kernel
@@ -151,6 +151,16 @@ def cholesky_solve(H, x):
     return True
 
 
+@inline
+def _pivot(H, j):
+    """Partial pivoting's row p >= j, the largest |H[p, j]|, and that magnitude."""
+    p, big = j, abs(H[j, j])
+    for i in range(j + 1, H.shape[0]):
+        if abs(H[i, j]) > big:
+            p, big = i, abs(H[i, j])
+    return p, big
+
+
 @kernel
 def lu_factor(H, piv):
     """H <- its LU factors with partial pivoting (unit lower L below the diagonal, U on and
@@ -159,10 +169,7 @@ def lu_factor(H, piv):
     n = H.shape[0]
     for j in range(n):
         piv[j] = j
-        p, big = j, abs(H[j, j])
-        for i in range(j + 1, n):
-            if abs(H[i, j]) > big:
-                p, big = i, abs(H[i, j])
+        p, big = _pivot(H, j)
         if not big > 0.0:
             return False
         if p != j:
@@ -226,10 +233,7 @@ def small_solve(H, x):
         x[0] = x0
         return True
     for j in range(n):
-        p, big = j, abs(H[j, j])
-        for i in range(j + 1, n):
-            if abs(H[i, j]) > big:
-                p, big = i, abs(H[i, j])
+        p, big = _pivot(H, j)
         if not big > 0.0:
             return False
         if p != j:
