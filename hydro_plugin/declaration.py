@@ -41,6 +41,8 @@ class FluidSphere:
     R: float
     shell_mass: float
     ballast: float = 0.0
+    #: the ballast bodies (their body_mass sums to `ballast`)
+    ballast_bodies: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -343,4 +345,6 @@ def _add_ballast(view: ModelView, body: int, spheres: list[FluidSphere]) -> None
             f'inertia has no weight; set gravcomp="1" on it or run `python -m '
             f"hydro_plugin.upgrade FILE`"
         )
-    spheres[owner[0]] = replace(sphere, ballast=sphere.ballast + mass)
+    spheres[owner[0]] = replace(
+        sphere, ballast=sphere.ballast + mass, ballast_bodies=sphere.ballast_bodies + (body,)
+    )

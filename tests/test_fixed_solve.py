@@ -113,7 +113,9 @@ def test_a_failed_build_keeps_nothing() -> None:
     model = mujoco.MjModel.from_xml_path(str(mjcf.path("line")))
     data = kick(model, mujoco.MjData(model))
     _run(model, 5, dense=False, data=data)
-    inner = [b for b in range(model.nbody) if model.body_parentid[b] != 0][0]
+    inner = next(  # an internal mass: a sphere's child on a slide of its own
+        b for b in range(model.nbody) if model.body_parentid[b] != 0 and model.body_jntnum[b]
+    )
     model.body_mass[inner] = 0.0  # W singular on that mass's slide
     for _ in range(3):
         with pytest.raises(mujoco.FatalError, match="positive definite"):
@@ -123,7 +125,7 @@ def test_a_failed_build_keeps_nothing() -> None:
 def test_an_ill_conditioned_w_is_left_to_the_dense_solve() -> None:
     """An internal mass 1e-8 of the others': P = J_R W^-1 would carry W's condition."""
     spec = mujoco.MjSpec.from_file(str(mjcf.path("line")))
-    inner = next(b for b in spec.bodies if b.parent is not None and b.parent.name != "world")
+    inner = next(b for b in spec.bodies if b.parent and b.parent.name != "world" and b.joints)
     inner.mass *= 1e-8
     inner.inertia = [v * 1e-8 for v in inner.inertia]
     model = spec.compile()

@@ -40,8 +40,8 @@ DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
  D_WARMSTART, D_M, D_CDOF) = range(
     I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
 (M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_M_ROWNNZ, M_M_ROWADR, M_M_COLIND,
- M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_TIMESTEP, M_INTEGRATOR, M_DISABLE, M_ENABLE,
- M_NOSLIP) = range(I.H_MODEL, I.H_MODEL + 16)  # fmt: skip
+ M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_BODY_MASS, M_TIMESTEP, M_INTEGRATOR, M_DISABLE,
+ M_ENABLE, M_NOSLIP) = range(I.H_MODEL, I.H_MODEL + 17)  # fmt: skip
 IMPLICIT = int(mujoco.mjtIntegrator.mjINT_IMPLICIT)
 IMPLICITFAST = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
 JNT_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
@@ -61,6 +61,7 @@ S_P = I.S["P"]
 S_V = I.S["V"]
 S_BIAS = I.S["bias"]
 S_BALLAST = I.S["ballast"]
+S_BALLAST_BODIES = I.S["ballast_bodies"]
 S_BODIES = I.S["bodies"]
 S_F = I.S["f"]
 S_G = I.S["g"]

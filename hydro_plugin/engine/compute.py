@@ -71,6 +71,24 @@ def _bias_is_zero(ma, h):
 
 
 @njit(**x.JIT)
+def _ballast(ma, buf, h):
+    """The ballast MuJoCo carries per sphere: its ballast bodies' body_mass as the model has it
+    now (an edit of it between steps moves inertia between MuJoCo and the plugin, and leaves
+    the total, and so the motion, as it was)."""
+    ballast = x.section(buf, h, x.S_BALLAST, h[I.H_N])
+    pairs = carray(capi.voidptr(buf + 8 * h[x.S_BALLAST_BODIES]), 1, np.int64)
+    count = pairs[0]
+    if count == 0:
+        return ballast
+    pairs = carray(capi.voidptr(buf + 8 * h[x.S_BALLAST_BODIES]), 1 + 2 * count, np.int64)
+    mass = x.i64(ma + h[x.M_BODY_MASS])
+    ballast[:] = 0.0
+    for k in range(count):
+        ballast[pairs[2 + 2 * k]] += x.f64(mass + 8 * pairs[1 + 2 * k])
+    return ballast
+
+
+@njit(**x.JIT)
 def _any_nonzero(a):
     nonzero = False
     for k in range(a.shape[0]):  # branch-free: it vectorizes
@@ -194,7 +212,7 @@ def _evaluate(m, d, buf, h):
         if status >= 0:
             x.fail(d, buf, h, nq + nv + nu + npair + status)
             return
-    plugin_share(x.section(buf, h, x.S_BALLAST, n), h[I.H_CONSTJ] == 0, c, A, g)
+    plugin_share(_ballast(ma, buf, h), h[I.H_CONSTJ] == 0, c, A, g)
     fixed = not sphere_space and prepare(m, d, buf, h, integrator, nefc)
     if sphere_space:
         G_q[:] = 0.0

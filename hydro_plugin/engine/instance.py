@@ -83,7 +83,7 @@ SECTIONS = (
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
     "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
-    "wpos", "wp", "ws", "wk", "wa", "jaxes", "messages",
+    "wpos", "wp", "ws", "wk", "wa", "jaxes", "ballast_bodies", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -262,6 +262,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     # engine/fixed_solve.py: W is fixed with slide joints alone (J then is constant too)
     fixed = int(slide_only and n > 0 and not spaced)
     nc = int(m.nC)
+    # (ballast body, its sphere): the plugin reads their body_mass at every evaluation
+    ballast_bodies = [
+        (b, k) for k, sph in enumerate(fluid.spheres if fluid is not None else ())
+        for b in sph.ballast_bodies
+    ]  # fmt: skip
     degree = fluid.degree if fluid is not None and problem is None else 0
     near = manybody_degree.proximity_rows(fluid) if degree else []
     generic = _generic_messages(problem, degree, bool(walled))
@@ -287,6 +292,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "wkey": (1 + nc + nv) * fixed, "wrows": 3 * n * fixed, "wpos": 3 * n * nv * fixed,
         "wp": 3 * n * nv * fixed, "ws": 9 * n * n * fixed, "wk": 9 * n * n * fixed,
         "wa": 9 * n * n * fixed, "jaxes": 1 + 4 * nv,
+        "ballast_bodies": 1 + 2 * len(ballast_bodies),
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -343,6 +349,9 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         ints[ints[S["bodies"]] : ints[S["bodies"]] + n] = fluid.bodies
         floats[ints[S["rho"]]] = fluid.rho
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
+        start = ints[S["ballast_bodies"]]
+        ints[start] = len(ballast_bodies)
+        ints[start + 1 : start + 1 + 2 * len(ballast_bodies)] = np.ravel(ballast_bodies)
         floats[ints[S["exact"]] : ints[S["exact"]] + table.size] = table
         floats[ints[S["wall"]] : ints[S["wall"]] + 6 * nwalls] = fluid.wall
         if degree:
