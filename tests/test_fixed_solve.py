@@ -15,6 +15,7 @@ from helpers import kick, plugin_header, trajectory
 
 import mjcf
 from hydro_plugin.engine import instance as I
+from mjcf.fluid import tag_fluid_sphere
 
 
 def _run(model: mujoco.MjModel, nstep: int, dense: bool, data: mujoco.MjData | None = None):
@@ -132,3 +133,19 @@ def test_an_ill_conditioned_w_is_left_to_the_dense_solve() -> None:
     data = kick(model, mujoco.MjData(model))
     mujoco.mj_forward(model, data)
     assert plugin_header(data)[I.H_WK] == 0 and plugin_header(data)[I.H_WBUILDS] == 1
+
+
+def test_many_rows_take_the_dense_solve() -> None:
+    """Three spheres in the plane: J has k = 6 nonzero rows, beyond MAX_ROWS."""
+    spec = mujoco.MjSpec.from_file(str(mjcf.path("planar")))
+    third = spec.worldbody.add_body(name="third", pos=[0.0, 7.0, 0.0], mass=5.0,
+                                    inertia=[2.0] * 3)  # fmt: skip
+    for axis in ([1, 0, 0], [0, 1, 0]):
+        third.add_joint(type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
+    third.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.0, 0, 0], contype=0, conaffinity=0)
+    tag_fluid_sphere(third)
+    model = spec.compile()
+    data = kick(model, mujoco.MjData(model))
+    assert plugin_header(data)[I.H_WFIXED] == 1
+    mujoco.mj_step(model, data)
+    assert plugin_header(data)[I.H_WFIXED] == 0  # for good: the dense solve from here on

@@ -328,6 +328,16 @@ def generic(h, name_index):
     return h[I.H_NMSG_ENTITY] + name_index
 
 
+#: The engine modules whose compiled functions the cfuncs (compute.py, stepping.py,
+#: lifecycle.py) link in: a change of any of them must change LAYOUT_KEY
+#: (tests/test_engine_cache.py).
+LINKED_ENGINE_FILES = (
+    "access.py", "instance.py", "integrator.py", "constrained.py", "sphere_space.py",
+    "sphere_system.py", "trees.py", "capi.py", "terms.py", "stepping.py", "actuation.py",
+    "fixed_solve.py",
+)  # fmt: skip
+
+
 def _layout_key() -> int:
     """A number that changes whenever the buffer layout or the constants compiled into the
     plugin's functions change (header words, sections, messages, fields, C functions), or the
@@ -338,13 +348,9 @@ def _layout_key() -> int:
 
     here = pathlib.Path(__file__).resolve().parent
     package = here.parent
-    engine = (
-        "access.py", "instance.py", "integrator.py", "constrained.py", "sphere_space.py",
-        "sphere_system.py", "trees.py", "capi.py", "terms.py", "stepping.py", "actuation.py",
-    )  # fmt: skip
     linked = (
         sorted((package / "kernel").glob("*.py"))
-        + [here / name for name in engine]
+        + [here / name for name in LINKED_ENGINE_FILES]
         + [package / "exact" / name for name in ("table.py", "coaxial.py")]
         + [package.parent / "mjcf" / "schema.py"]
     )

@@ -44,6 +44,10 @@ S_WP, S_WS, S_WK, S_WA = I.S["wp"], I.S["ws"], I.S["wk"], I.S["wa"]
 #: P = J_R W^-1 is formed explicitly, so its round-off grows with W's condition: a W whose
 #: Cholesky pivots spread wider than this is left to the dense solve (H_WK = 0).
 W_PIVOT_RATIO = 1e-6
+#: With more nonzero rows than this, the k x k system (k^3 products to form) measured no faster
+#: than the dense solve (scripts/bench_step.py: three spheres in the plane, k = 6), so such a
+#: model takes the dense solve for good (H_WFIXED cleared).
+MAX_ROWS = 4
 
 
 @njit(**x.JIT)
@@ -122,6 +126,10 @@ def _build(m, d, buf, h, integrator):
             rows[k] = r
             k += 1
         pos[p] = i
+    if k > MAX_ROWS:
+        h[I.H_WFIXED] = 0
+        h[I.H_WK] = 0
+        return True
     P = x.block(buf, h, S_WP, 0, k, nv)
     for i in range(k):  # P's rows: W^-1 J_R_i^T (W is symmetric)
         P[i, :] = 0.0
