@@ -222,18 +222,21 @@ def words(buf, h, name_index, offset, n):
 
 
 @njit(**JIT)
+def axes_forget(buf, h):
+    """Forget the axes kept by :func:`axes_keep` (before a constant J is computed again)."""
+    f64s(buf + 8 * h[S_JAXES], 1)[0] = 0.0
+
+
+@njit(**JIT)
 def axes_keep(m, d, buf, h, dof):
     """Keep the world axis of dof `dof` (the linear part of MuJoCo's cdof, from this step's
-    position stage) if it is a slide joint's, when a constant centre Jacobian is computed
-    (dof < 0: forget those kept). A constant J's nonzero columns are translations' axes, and
-    only a slide's can change (an edit of jnt_axis or body_quat without mj_resetData; a free
-    joint's translations are the world's axes): :func:`axes_moved` then tells J to be computed
-    again. Section "jaxes": the count, nv dofs, then 3 words per kept dof."""
+    position stage) if it is a slide joint's, when a constant centre Jacobian is computed. A
+    constant J's nonzero columns are translations' axes, and only a slide's can change (an edit
+    of jnt_axis or body_quat without mj_resetData; a free joint's translations are the world's
+    axes): :func:`axes_moved` then tells J to be computed again. Section "jaxes": the count, nv
+    dofs, then 3 words per kept dof."""
     nv = h[I.H_NV]
     kept = f64s(buf + 8 * h[S_JAXES], 1 + 4 * nv)
-    if dof < 0:
-        kept[0] = 0.0
-        return
     ma = capi.address_of(m)
     jnt = i32(i64(ma + h[M_DOF_JNTID]) + 4 * dof)
     if i32(i64(ma + h[M_JNT_TYPE]) + 4 * jnt) != JNT_SLIDE:

@@ -76,14 +76,11 @@ def _ballast(ma, buf, h):
     now (an edit of it between steps moves inertia between MuJoCo and the plugin, and leaves
     the total, and so the motion, as it was)."""
     ballast = x.section(buf, h, x.S_BALLAST, h[I.H_N])
-    pairs = carray(capi.voidptr(buf + 8 * h[x.S_BALLAST_BODIES]), 1, np.int64)
-    count = pairs[0]
-    if count == 0:
-        return ballast
-    pairs = carray(capi.voidptr(buf + 8 * h[x.S_BALLAST_BODIES]), 1 + 2 * count, np.int64)
+    start = h[x.S_BALLAST_BODIES]
+    pairs = carray(capi.voidptr(buf + 8 * start), h[x.S_BALLAST_BODIES + 1] - start, np.int64)
     mass = x.i64(ma + h[x.M_BODY_MASS])
     ballast[:] = 0.0
-    for k in range(count):
+    for k in range(pairs[0]):
         ballast[pairs[2 + 2 * k]] += x.f64(mass + 8 * pairs[1 + 2 * k])
     return ballast
 
@@ -116,7 +113,7 @@ def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
             )  # fmt: skip
         h[I.H_JNZ] = jacobian_nonzeros(J, nz)
         h[I.H_WREADY] = 0  # engine/fixed_solve.py builds from these nonzeros
-        x.axes_keep(m, d, buf, h, -1)
+        x.axes_forget(buf, h)
         for p in range(h[I.H_JNZ] if h[I.H_CONSTJ] != 0 else 0):
             x.axes_keep(m, d, buf, h, int(nz[3 * p + 1]))
     h[I.H_JREADY] = 1

@@ -64,28 +64,34 @@ def prepare(m, d, buf, h, integrator, nefc):
 
 
 @njit(**x.JIT)
-def _current(m, d, buf, h, integrator):
-    """Whether P and S were built for this W (the module docstring's key)."""
-    if h[I.H_WREADY] == 0:
-        return False
+def _key(m, d, buf, h, integrator, store):
+    """Whether W's inputs now (the integrator, MuJoCo's d.M, h B) equal the key that P and S
+    were built from; with `store`, they become the key."""
     nv, nc = h[I.H_NV], h[I.H_WNC]
     key = x.section(buf, h, S_WKEY, 1 + nc + nv)
-    if key[0] != integrator:
-        return False
     M = x.f64s(x.i64(capi.address_of(d) + h[x.D_M]), nc)
-    same = True
+    same = key[0] == integrator
     for i in range(nc):  # branch-free: it vectorizes
         same &= key[1 + i] == M[i]
-    if not same:
-        return False
-    if integrator != x.EULER:
-        return True
+    euler = integrator == x.EULER
     B = x.section(buf, h, x.S_DAMP, nv)
-    euler_damping(m, buf, h, B)
+    if euler and (same or store):
+        euler_damping(m, buf, h, B)
     step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
     for a in range(nv):
-        same &= key[1 + nc + a] == step * B[a]
+        same &= key[1 + nc + a] == (step * B[a] if euler else 0.0)
+    if store:
+        key[0] = integrator
+        key[1 : 1 + nc] = M
+        for a in range(nv):
+            key[1 + nc + a] = step * B[a] if euler else 0.0
     return same
+
+
+@njit(**x.JIT)
+def _current(m, d, buf, h, integrator):
+    """Whether P and S were built for this W (the module docstring's key)."""
+    return h[I.H_WREADY] != 0 and _key(m, d, buf, h, integrator, False)
 
 
 @njit(**x.JIT)
@@ -93,27 +99,8 @@ def _build(m, d, buf, h, integrator):
     """R, P, S and the key, for the W of this evaluation (H_WK = 0: W too ill-conditioned, left
     to the dense solve). False if W is not positive definite (and nothing is kept)."""
     h[I.H_WREADY] = 0
-    nv, nc, n3 = h[I.H_NV], h[I.H_WNC], 3 * h[I.H_N]
+    nv, n3 = h[I.H_NV], 3 * h[I.H_N]
     nz, count = x.whole(buf, h, S_JNZ), h[I.H_JNZ]
-    W = x.block(buf, h, x.S_M, 0, nv, nv)
-    integrator_matrix(m, d, buf, h, W, integrator)  # symmetric for Euler and RK4
-    key = x.section(buf, h, S_WKEY, 1 + nc + nv)
-    key[0] = integrator
-    key[1 : 1 + nc] = x.f64s(x.i64(capi.address_of(d) + h[x.D_M]), nc)
-    key[1 + nc :] = 0.0
-    if integrator == x.EULER:
-        B = x.section(buf, h, x.S_DAMP, nv)
-        euler_damping(m, buf, h, B)
-        step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
-        for a in range(nv):
-            key[1 + nc + a] = step * B[a]
-    if not cholesky_factor(W):
-        return False
-    if not _spread_within(W, nv, W_PIVOT_RATIO):
-        h[I.H_WK] = 0
-        h[I.H_WREADY] = 1
-        h[I.H_WBUILDS] += 1
-        return True
     rows = x.section(buf, h, S_WROWS, n3)  # R, in order of first appearance in J's nonzeros
     pos = x.section(buf, h, S_WPOS, count)
     k = 0
@@ -129,6 +116,16 @@ def _build(m, d, buf, h, integrator):
     if k > MAX_ROWS:
         h[I.H_WFIXED] = 0
         h[I.H_WK] = 0
+        return True
+    W = x.block(buf, h, x.S_M, 0, nv, nv)
+    integrator_matrix(m, d, buf, h, W, integrator)  # symmetric for Euler and RK4
+    _key(m, d, buf, h, integrator, True)
+    if not cholesky_factor(W):
+        return False
+    if not _spread_within(W, nv, W_PIVOT_RATIO):
+        h[I.H_WK] = 0
+        h[I.H_WREADY] = 1
+        h[I.H_WBUILDS] += 1
         return True
     P = x.block(buf, h, S_WP, 0, k, nv)
     for i in range(k):  # P's rows: W^-1 J_R_i^T (W is symmetric)

@@ -97,7 +97,7 @@ def sparse_jacobian(m, d, buf, h, rotating):
                     acc += rows[k, dofs[start + t]] * qvel[dofs[start + t]]
                 c[3 * s + k] = acc
     if fresh and h[I.H_CONSTJ] != 0:
-        x.axes_keep(m, d, buf, h, -1)
+        x.axes_forget(buf, h)
         for t in range(chain[n]):
             x.axes_keep(m, d, buf, h, dofs[t])
     h[I.H_JSREADY] = 1
