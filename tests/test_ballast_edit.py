@@ -47,3 +47,49 @@ def test_a_ballast_edited_between_steps_leaves_the_motion(case: str) -> None:
     assert np.abs(inertia[0] - inertia[1]).max() > 0.1  # MuJoCo carries less after the edit
     scale = np.abs(runs[0]).max()
     np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-11 * scale)
+
+
+def _edit_fails(model: mujoco.MjModel, edit, match: str) -> None:
+    """Step, make `edit(model, ballast)` of the first ballast, and expect the next step to fail
+    with a message that names that ballast and matches `match`."""
+    ballast = _ballasts(model)[0]
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, ballast)
+    data = kick(model, mujoco.MjData(model))
+    trajectory(model, 5, data)
+    edit(model, ballast)
+    with pytest.raises(mujoco.FatalError, match=rf"fluid ballast '{name}' {match}"):
+        mujoco.mj_step(model, data)
+
+
+@pytest.mark.parametrize("case", ["euler", "swarm"])
+def test_a_ballast_made_heavy_between_steps_is_refused_by_name(case: str) -> None:
+    """Init requires gravcomp = 1 of a ballast with mass (fluid inertia has no weight); an edit
+    of it between steps must not let MuJoCo weigh the ballast silently."""
+
+    def weigh(model: mujoco.MjModel, ballast: int) -> None:
+        model.body_gravcomp[ballast] = 0.0
+
+    _edit_fails(_spec(case).compile(), weigh, "has mass and a gravcomp other than 1")
+
+
+def test_a_ballast_moved_off_its_sphere_between_steps_is_refused_by_name() -> None:
+    """Init requires a ballast at its sphere's centre; on a free sphere, a ballast moved off it
+    would add rotational inertia that the fluid does not have."""
+
+    def move(model: mujoco.MjModel, ballast: int) -> None:
+        model.body_pos[ballast] = [0.2, 0.0, 0.0]
+
+    _edit_fails(swarm_spec(2).compile(), move, "is no longer at the centre of sphere")
+
+
+def test_an_edit_that_keeps_the_ballast_weightless_is_accepted() -> None:
+    """gravcomp may differ from 1 on a massless ballast, and a ballast's mass may change while
+    its gravcomp is 1: neither is refused."""
+    model = _spec("euler").compile()
+    ballast = _ballasts(model)[0]
+    data = kick(model, mujoco.MjData(model))
+    trajectory(model, 5, data)
+    model.body_mass[ballast] = 0.0
+    model.body_gravcomp[ballast] = 0.0
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+    assert np.isfinite(trajectory(model, 20, data)).all()

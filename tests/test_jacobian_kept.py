@@ -68,3 +68,40 @@ def test_an_axis_edited_between_steps_is_followed_in_sphere_space() -> None:
     scale = np.abs(fresh).max()
     assert np.abs(unedited - fresh).max() > 1e-6 * scale
     np.testing.assert_allclose(kept, fresh, rtol=0, atol=1e-12 * scale)
+
+
+def _without_ballast(n: int) -> mujoco.MjModel:
+    """The swarm of n free spheres, without ballasts (so a sphere may leave its body's origin)."""
+    spec = swarm_spec(n)
+    for body in list(spec.bodies):
+        if body.name.endswith("_added_mass"):
+            spec.delete(body)
+    return spec.compile()
+
+
+@pytest.mark.parametrize("n", [2, 4], ids=["dense", "sphere-space"])
+def test_a_free_sphere_moved_off_its_origin_between_steps_is_followed(n: int) -> None:
+    """A free sphere whose centre is its body's origin has a constant centre Jacobian, decided
+    at init. After an edit of geom_pos (with geom_sameframe, without which MuJoCo keeps the geom
+    at the body frame) its centre turns with the body: the run must equal one whose mjData was
+    made after the edit."""
+    model = _without_ballast(n)
+    geom, spin = model.body_geomadr[model.jnt_bodyid[0]], [3.0, -2.0, 1.0]
+    runs = []
+    for edit, remake in ((True, False), (True, True), (False, False)):
+        model.geom_pos[geom], model.geom_sameframe[geom] = 0.0, 1
+        data = kick(model, mujoco.MjData(model))
+        data.qvel[3:6] = spin  # the first free joint's angular velocity
+        trajectory(model, 20, data)
+        if edit:
+            model.geom_pos[geom], model.geom_sameframe[geom] = [0.3, 0.0, 0.0], 0
+        if remake:  # a new mjData: its plugin instance sees the offset at init
+            fresh = mujoco.MjData(model)
+            fresh.time, fresh.qpos[:], fresh.qvel[:] = data.time, data.qpos, data.qvel
+            fresh.act[:] = data.act
+            data = fresh
+        runs.append(trajectory(model, 100, data))
+    kept, fresh, unedited = runs
+    scale = np.abs(fresh).max()
+    assert np.abs(unedited - fresh).max() > 1e-2 * scale  # the edit matters
+    np.testing.assert_allclose(kept, fresh, rtol=0, atol=1e-12 * scale)

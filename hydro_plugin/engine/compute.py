@@ -71,18 +71,51 @@ def _bias_is_zero(ma, h):
 
 
 @njit(**x.JIT)
-def _ballast(ma, buf, h):
-    """The ballast MuJoCo carries per sphere: its ballast bodies' body_mass as the model has it
-    now (an edit of it between steps moves inertia between MuJoCo and the plugin, and leaves
-    the total, and so the motion, as it was)."""
+def _ballast(ma, da, buf, h, radii):
+    """Section "ballast", the ballast MuJoCo carries per sphere: its ballast bodies' body_mass as
+    the model has it now (an edit of it between steps moves inertia between MuJoCo and the
+    plugin, and leaves the total, and so the motion, as it was). Returns -1, or the message row
+    of a ballast body that is no longer what init checked (hydro_plugin.declaration): at its
+    sphere's centre (``xipos`` against ``geom_xpos``) and, with mass, weightless (gravcomp 1).
+    Section "ballast_bodies": their count, their first message row, then (body, sphere) pairs."""
     ballast = x.section(buf, h, x.S_BALLAST, h[I.H_N])
     start = h[x.S_BALLAST_BODIES]
-    pairs = carray(capi.voidptr(buf + 8 * start), h[x.S_BALLAST_BODIES + 1] - start, np.int64)
-    mass = x.i64(ma + h[x.M_BODY_MASS])
+    entries = carray(capi.voidptr(buf + 8 * start), h[x.S_BALLAST_BODIES + 1] - start, np.int64)
+    geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), h[I.H_N], np.int64)
+    mass, gravcomp = x.i64(ma + h[x.M_BODY_MASS]), x.i64(ma + h[x.M_BODY_GRAVCOMP])
+    xipos, geom_xpos = x.i64(da + h[x.D_XIPOS]), x.i64(da + h[x.D_GEOM_XPOS])
     ballast[:] = 0.0
-    for k in range(pairs[0]):
-        ballast[pairs[2 + 2 * k]] += x.f64(mass + 8 * pairs[1 + 2 * k])
-    return ballast
+    for k in range(entries[0]):
+        body, s = entries[2 + 2 * k], entries[3 + 2 * k]
+        for c in range(3):
+            centre = x.f64(geom_xpos + 24 * geoms[s] + 8 * c)
+            tolerance = 1e-9 * radii[s] + 1e-14 * abs(centre)  # (init's, and rounding)
+            if not abs(x.f64(xipos + 24 * body + 8 * c) - centre) <= tolerance:
+                return entries[1] + 2 * k
+        body_mass = x.f64(mass + 8 * body)
+        if body_mass != 0.0 and x.f64(gravcomp + 8 * body) != 1.0:
+            return entries[1] + 2 * k + 1
+        ballast[s] += body_mass
+    return -1
+
+
+@njit(**x.JIT)
+def _free_centre_moved(d, buf, h):
+    """Whether a sphere whose centre Jacobian is constant because its centre is its free body's
+    origin (hydro_plugin.support.constant_centre_jacobian, decided at init) has left that origin
+    (``geom_xpos`` against ``xpos``), after an edit of geom_pos or geom_sameframe. Section
+    "free_centres": their count, then (sphere, body) pairs."""
+    da = capi.address_of(d)
+    start = h[x.S_FREE_CENTRES]
+    entries = carray(capi.voidptr(buf + 8 * start), h[x.S_FREE_CENTRES + 1] - start, np.int64)
+    geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), h[I.H_N], np.int64)
+    geom_xpos, xpos = x.i64(da + h[x.D_GEOM_XPOS]), x.i64(da + h[x.D_XPOS])
+    moved = False
+    for k in range(entries[0]):
+        geom, body = geoms[entries[1 + 2 * k]], entries[2 + 2 * k]
+        for c in range(3):
+            moved |= x.f64(geom_xpos + 24 * geom + 8 * c) != x.f64(xpos + 24 * body + 8 * c)
+    return moved
 
 
 @njit(**x.JIT)
@@ -183,6 +216,10 @@ def _evaluate(m, d, buf, h):
         for k in range(3):
             P[3 * s + k] = x.f64(centre + 8 * k)
         radii[s] = x.f64(geom_size + 24 * geoms[s])
+    if h[I.H_CONSTJ] != 0 and _free_centre_moved(d, buf, h):
+        h[I.H_CONSTJ] = 0  # for good, on this mjData: J, and J' q', at every evaluation
+        h[I.H_JREADY] = 0
+        h[I.H_JSREADY] = 0
     nefc = x.i32(da + h[I.H_NEFC])
     sphere_space = (
         h[I.H_TREES] != 0
@@ -209,7 +246,11 @@ def _evaluate(m, d, buf, h):
         if status >= 0:
             x.fail(d, buf, h, nq + nv + nu + npair + status)
             return
-    plugin_share(_ballast(ma, buf, h), h[I.H_CONSTJ] == 0, c, A, g)
+    row = _ballast(ma, da, buf, h, radii)
+    if row >= 0:
+        x.fail(d, buf, h, row)
+        return
+    plugin_share(x.section(buf, h, x.S_BALLAST, n), h[I.H_CONSTJ] == 0, c, A, g)
     fixed = not sphere_space and prepare(m, d, buf, h, integrator, nefc)
     if sphere_space:
         G_q[:] = 0.0

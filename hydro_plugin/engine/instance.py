@@ -28,7 +28,15 @@ import numpy as np
 
 from hydro_plugin import declaration, manybody_degree, support
 from hydro_plugin.engine import capi, layout, pickling, trees
-from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
+from hydro_plugin.engine.messages import (  # noqa: F401 (G, GENERIC, MSG_WIDTH: the layout)
+    GENERIC,
+    MSG_WIDTH,
+    PREFIX,
+    G,
+    encode,
+    entity_messages,
+    generic_messages,
+)
 from hydro_plugin.kernel.near_field import scratch_size
 
 MAGIC = 0x43535046  # "CSPF"
@@ -38,7 +46,6 @@ MAGIC = 0x43535046  # "CSPF"
 SPHERE_SPACE_MIN_NV = 24
 #: Krylov steps per GMRES cycle of the sphere-space solve (engine/sphere_system.py: KRYLOV).
 KRYLOV = 40
-MSG_WIDTH = 256  # bytes per message row (32 words)
 
 # header words (int64)
 H_MAGIC, H_STATUS, H_N, H_NV, H_NQ, H_NU, H_NBODY, H_VARIANT = range(8)
@@ -57,16 +64,17 @@ H_CONTROL = H_FUNC + len(capi.FUNCTIONS)
 H_DATA = 48  # offsets of layout.DATA_ARRAYS, then of layout.DATA_VALUES
 H_TIME = H_DATA + len(layout.DATA_ARRAYS)
 H_WARNING, H_NE, H_NF, H_NEFC = H_TIME + 1, H_TIME + 2, H_TIME + 3, H_TIME + 4
-H_MODEL = 80  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
+H_MODEL = H_NEFC + 1  # offsets of layout.MODEL_ARRAYS, then of layout.MODEL_VALUES
 # H_TREES: the sphere-space solve applies (tables of engine/trees.py in the buffer);
 # H_TREES_IMPLICIT: also for the implicit integrators; H_JSREADY: its sparse J is computed
-H_TREES, H_TREES_IMPLICIT, H_JSREADY = 97, 98, 99
+H_TREES = H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES)
+H_TREES_IMPLICIT, H_JSREADY = H_TREES + 1, H_TREES + 2
 # engine/actuation.py: H_ACTSLOW, this mjData takes its actuator forces from mj_fwdActuation for
 # good; H_ACTDIRECT, the last evaluation computed them itself (section "actf"); H_ACTCHECKED,
 # its first evaluation compared the two; H_NACTUATOR, mjModel.nactuator
-H_ACTSLOW, H_ACTDIRECT, H_ACTCHECKED, H_NACTUATOR = 100, 101, 102, 103
-H_JNZ = 104  # the number of nonzeros of the centre Jacobian (section "jnz"), while it is computed
-H_ACTUATION = 105  # offsets of layout.ACTUATION_MODEL_ARRAYS, _MODEL_VALUES, _DATA_ARRAYS
+H_ACTSLOW, H_ACTDIRECT, H_ACTCHECKED, H_NACTUATOR = range(H_TREES + 3, H_TREES + 7)
+H_JNZ = H_TREES + 7  # the number of nonzeros of the centre Jacobian (section "jnz") while computed
+H_ACTUATION = H_JNZ + 1  # offsets of layout.ACTUATION_MODEL_ARRAYS, _MODEL_VALUES, _DATA_ARRAYS
 ACTUATION_FIELDS = (
     layout.ACTUATION_MODEL_ARRAYS + layout.ACTUATION_MODEL_VALUES + layout.ACTUATION_DATA_ARRAYS
 )
@@ -83,11 +91,10 @@ SECTIONS = (
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
     "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
-    "wpos", "wp", "ws", "wk", "wa", "jaxes", "ballast_bodies", "messages",
+    "wpos", "wp", "ws", "wk", "wa", "jaxes", "ballast_bodies", "free_centres", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
-assert H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES) <= H_TREES
 S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
 #: Section "proximity" (the many-body solve only, else empty), as a plain int for the compiled
 #: check (terms._warn_if_closer): lam0, the largest convergence rate of a pair at qpos0
@@ -95,125 +102,7 @@ S = {name: H_SECTION + k for k, name in enumerate(SECTIONS)}
 #: message row of its first pair (manybody_degree.proximity_rows follow GENERIC); 1 once this
 #: mjData has warned, else 0.
 S_PROXIMITY = S["proximity"]
-
-#: Messages after the per-entity ones (qpos entries, dofs, actuators, sphere pairs), in order.
-GENERIC = (
-    "nonfinite",
-    "not_pd",
-    "inputs_changed",
-    "declaration",
-    "sleep",
-    "no_passive",
-    "integrator_0",
-    "integrator_1",
-    "integrator_2",
-    "integrator_3",
-    "integrator_other",
-    "elliptic",
-    "noslip",
-    "constraint_not_converged",
-    "wall_coincident",
-    "wall_overlap",
-    "manybody_not_converged",
-    "actuation_differs",
-)
-G = {name: k for k, name in enumerate(GENERIC)}
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
-
-_PREFIX = "fluid plugin: "
-
-
-def encode(message: str) -> np.ndarray:
-    """A NUL-terminated row of MSG_WIDTH bytes; '%' doubled (mju_error formats like printf).
-    Longer messages are cut (only names of the user's objects make a message long)."""
-    raw = (_PREFIX + message).replace("%", "%%").encode("utf-8", "replace")[: MSG_WIDTH - 1]
-    if (len(raw) - len(raw.rstrip(b"%"))) % 2:
-        raw = raw[:-1]
-    row = np.zeros(MSG_WIDTH, dtype=np.uint8)
-    row[: len(raw)] = np.frombuffer(raw, dtype=np.uint8)
-    return row
-
-
-def _entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel | None) -> list:
-    m = view.m
-
-    def joint_of(field: str, entry: int) -> str:
-        addresses = view.array(field, m.njnt)
-        return view.name("jnt", int(np.searchsorted(addresses, entry, side="right") - 1))
-
-    rows = [f"non-finite qpos of joint '{joint_of('jnt_qposadr', q)}'" for q in range(m.nq)]
-    rows += [f"non-finite qvel of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
-    rows += [f"non-finite ctrl of actuator '{view.name('actuator', a)}'" for a in range(m.nu)]
-    pairs = fluid.pairs if fluid is not None else ()
-    names = [s.name for s in fluid.spheres] if fluid is not None else []
-    rows += [
-        f"fluid spheres '{names[i]}' and '{names[j]}' have coincident centres; the line of "
-        f"centres is undefined"
-        for i, j in pairs
-    ]
-    rows += [
-        f"fluid spheres '{names[i]}' and '{names[j]}' overlap by more than "
-        f"{MAX_OVERLAP_FRACTION:g} of the smaller radius: they passed into each other (a step "
-        f"too large for their closing speed?); the state is no longer physical"
-        for i, j in pairs
-    ]
-    rows += [f"non-finite qfrc_applied of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
-    rows += [f"non-finite xfrc_applied of body '{view.name('body', b)}'" for b in range(m.nbody)]
-    return rows
-
-
-def _generic_messages(problem: str | None, degree: int = 0, walled: bool = False) -> list[str]:
-    rows = {
-        "nonfinite": "the fluid force became non-finite",
-        "not_pd": "the inertia of bodies and fluid (M + A_q) is not positive definite",
-        "inputs_changed": (
-            "the controls or applied forces changed between the force evaluation and the "
-            "integration of this step (a control callback that returns different controls on "
-            "each call?); the exact coupled solve needs them fixed within a step"
-        ),
-        "declaration": problem or "",
-        "sleep": (
-            "the fluid couples every sphere, so sleeping islands (enable 'sleep') are not supported"
-        ),
-        "no_passive": (
-            "a step ran without the fluid's force evaluation (mj_stepSkip past the passive "
-            "stage, as mjd_transitionFD does for controls, or springs and dampers disabled): its "
-            "fluid force is stale. Use full mj_step steps"
-        ),
-    }
-    rows["elliptic"] = (
-        "a contact with an elliptic friction cone is active: the fluid plugin solves the "
-        "constraints under the fluid's inertia for pyramidal cones and frictionless contacts "
-        "only (set <option cone=\"pyramidal\"/> or condim 1)"
-    )
-    rows["noslip"] = (
-        "the noslip solver post-processes constraint forces with MuJoCo's inertia alone; the "
-        "fluid plugin needs noslip_iterations = 0"
-    )
-    rows["wall_coincident"] = "a fluid sphere's centre reached the wall plane"
-    rows["wall_overlap"] = (
-        f"a fluid sphere passed into the wall by more than {MAX_OVERLAP_FRACTION / 2:g} of its "
-        f"radius (a step too large for its speed?); the state is no longer physical"
-    )
-    rows["manybody_not_converged"] = (
-        f"the many-body multipole solve of variant 'exact' (degree L = {degree}, chosen at "
-        f"qpos0) did not converge: two spheres are too close for that degree (near or in "
-        f"contact{', or a sphere near a wall' if walled else ''}); a tighter tolerance at a "
-        f"closer qpos0 raises L"
-    )
-    rows["actuation_differs"] = (
-        "MuJoCo's actuator forces of this step differ from those the plugin computed for its "
-        "coupled solve (engine/actuation.py), and the step could not be redone: the fluid force "
-        "of this step used the plugin's. From now on this simulation takes them from "
-        "mj_fwdActuation. Please report the actuator's settings"
-    )
-    rows["constraint_not_converged"] = (
-        "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
-    )
-    for k in range(4):
-        rows[f"integrator_{k}"] = support.integrator_message(k)
-    rows["integrator_other"] = support.integrator_message(-1)
-    return [rows[name] for name in GENERIC]
 
 
 def _read(view: declaration.ModelView, instance: int):
@@ -230,7 +119,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
 
     Message rows, in the order the compiled code indexes them: qpos entries, dofs (qvel),
     actuators, sphere pairs (coincident), sphere pairs (overlapping), dofs (qfrc_applied),
-    bodies (xfrc_applied), then GENERIC, then (many-body solve) the proximity warnings."""
+    bodies (xfrc_applied), ballast bodies (off centre, weighed), then GENERIC, then (many-body
+    solve) the proximity warnings."""
     view = declaration.ModelView(model_address)
     m = view.m
     fluid, problem = _read(view, instance)
@@ -250,7 +140,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     nwalls = len(fluid.walls) if fluid is not None else 0
     walled = int(nwalls > 0)
     copies = n << nwalls  # spheres of the image system (kernel.walls)
-    entity = _entity_messages(view, fluid)
+    entity = entity_messages(view, fluid)
     plan = None
     if fluid is not None and n and SPHERE_SPACE_MIN_NV <= nv:
         plan = trees.plan(view, list(fluid.bodies))
@@ -267,9 +157,15 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         (b, k) for k, sph in enumerate(fluid.spheres if fluid is not None else ())
         for b in sph.ballast_bodies
     ]  # fmt: skip
+    # spheres whose centre Jacobian is constant by a free joint's origin (engine/compute.py
+    # checks at every evaluation that their centres are still there)
+    free_centres = [
+        (k, sph.body) for k, sph in enumerate(fluid.spheres if fluid is not None else ())
+        if not support.translation_only(model_address, sph.body)
+    ]  # fmt: skip
     degree = fluid.degree if fluid is not None and problem is None else 0
     near = manybody_degree.proximity_rows(fluid) if degree else []
-    generic = _generic_messages(problem, degree, bool(walled))
+    generic = generic_messages(problem, degree, bool(walled))
     messages = [encode(row) for row in entity + generic + near]
     sizes = {
         "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n,
@@ -292,7 +188,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "wkey": (1 + nc + nv) * fixed, "wrows": 3 * n * fixed, "wpos": 3 * n * nv * fixed,
         "wp": 3 * n * nv * fixed, "ws": 9 * n * n * fixed, "wk": 9 * n * n * fixed,
         "wa": 9 * n * n * fixed, "jaxes": 1 + 4 * nv,
-        "ballast_bodies": 1 + 2 * len(ballast_bodies),
+        "ballast_bodies": 2 + 2 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -324,8 +220,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[H_CONSTJ] = int(
         fluid is not None
         and all(
-            support.constant_centre_jacobian(model_address, s.body, s.geom)
-            for s in fluid.spheres
+            support.constant_centre_jacobian(model_address, s.body, s.geom) for s in fluid.spheres
         )
     )
     ints[H_WFIXED] = fixed * ints[H_CONSTJ]
@@ -350,8 +245,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         floats[ints[S["rho"]]] = fluid.rho
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
         start = ints[S["ballast_bodies"]]
-        ints[start] = len(ballast_bodies)
-        ints[start + 1 : start + 1 + 2 * len(ballast_bodies)] = np.ravel(ballast_bodies)
+        ints[start : start + 2] = len(ballast_bodies), len(entity) - 2 * len(ballast_bodies)
+        ints[start + 2 : start + 2 + 2 * len(ballast_bodies)] = np.ravel(ballast_bodies)
+        start = ints[S["free_centres"]]
+        ints[start] = len(free_centres)
+        ints[start + 1 : start + 1 + 2 * len(free_centres)] = np.ravel(free_centres)
         floats[ints[S["exact"]] : ints[S["exact"]] + table.size] = table
         floats[ints[S["wall"]] : ints[S["wall"]] + 6 * nwalls] = fluid.wall
         if degree:
@@ -374,7 +272,7 @@ def _init(model_address: int, data_address: int, instance: int) -> int:
         ctypes.c_uint64.from_address(plugin_data + 8 * instance).value = address
         pickling.remember(data_address, instance, address)
         if problem is not None:
-            warnings.warn(_PREFIX + problem, RuntimeWarning, stacklevel=1)
+            warnings.warn(PREFIX + problem, RuntimeWarning, stacklevel=1)
         return 0
     except Exception:  # noqa: BLE001 - MuJoCo can only be told "failed"; say why on stderr
         traceback.print_exc()

@@ -102,14 +102,14 @@ DATA_ARRAYS = (
     "qpos", "qvel", "act", "ctrl", "qfrc_applied", "xfrc_applied", "xipos", "geom_xpos",
     "qfrc_passive", "qfrc_fluid", "qfrc_actuator", "plugin_data", "qfrc_smooth",
     "qfrc_constraint", "efc_J", "efc_J_rownnz", "efc_J_rowadr", "efc_J_colind", "efc_D", "efc_R",
-    "efc_frictionloss", "efc_aref", "efc_type", "qDeriv", "qacc_warmstart", "M", "cdof",
+    "efc_frictionloss", "efc_aref", "efc_type", "qDeriv", "qacc_warmstart", "M", "cdof", "xpos",
 )  # fmt: skip
 #: mjData value fields the plugin reads or writes (not pointers).
 DATA_VALUES = ("time", "warning", "ne", "nf", "nefc")
 #: mjModel pointer fields the plugin reads.
 MODEL_ARRAYS = (
     "dof_damping", "geom_size", "dof_jntid", "jnt_actuatorid", "M_rownnz", "M_rowadr", "M_colind",
-    "D_rownnz", "D_rowadr", "D_colind", "jnt_type", "body_mass",
+    "D_rownnz", "D_rowadr", "D_colind", "jnt_type", "body_mass", "body_gravcomp",
 )  # fmt: skip
 #: mjModel and mjData fields of the actuator forces the plugin computes itself
 #: (:mod:`hydro_plugin.engine.actuation`).

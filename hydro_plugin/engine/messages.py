@@ -1,0 +1,148 @@
+"""The message rows of the plugin's instance buffer, in the order its compiled code indexes them.
+
+A compiled function reports a failure by the index of a row (engine/access.py: ``fail``): the
+per-entity rows name the user's joints, actuators, bodies and spheres (:func:`entity_messages`),
+the generic ones follow (:data:`GENERIC`, :func:`generic_messages`), then the many-body solve's
+proximity warnings (hydro_plugin.manybody_degree.proximity_rows). Each row is :data:`MSG_WIDTH`
+bytes, NUL-terminated (:func:`encode`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hydro_plugin import declaration, support
+from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
+
+MSG_WIDTH = 256  # bytes per message row (32 words)
+
+#: Messages after the per-entity ones (qpos entries, dofs, actuators, sphere pairs), in order.
+GENERIC = (
+    "nonfinite",
+    "not_pd",
+    "inputs_changed",
+    "declaration",
+    "sleep",
+    "no_passive",
+    "integrator_0",
+    "integrator_1",
+    "integrator_2",
+    "integrator_3",
+    "integrator_other",
+    "elliptic",
+    "noslip",
+    "constraint_not_converged",
+    "wall_coincident",
+    "wall_overlap",
+    "manybody_not_converged",
+    "actuation_differs",
+)
+G = {name: k for k, name in enumerate(GENERIC)}
+
+PREFIX = "fluid plugin: "
+
+
+def encode(message: str) -> np.ndarray:
+    """A NUL-terminated row of MSG_WIDTH bytes; '%' doubled (mju_error formats like printf).
+    Longer messages are cut (only names of the user's objects make a message long)."""
+    raw = (PREFIX + message).replace("%", "%%").encode("utf-8", "replace")[: MSG_WIDTH - 1]
+    if (len(raw) - len(raw.rstrip(b"%"))) % 2:
+        raw = raw[:-1]
+    row = np.zeros(MSG_WIDTH, dtype=np.uint8)
+    row[: len(raw)] = np.frombuffer(raw, dtype=np.uint8)
+    return row
+
+
+def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel | None) -> list:
+    m = view.m
+
+    def joint_of(field: str, entry: int) -> str:
+        addresses = view.array(field, m.njnt)
+        return view.name("jnt", int(np.searchsorted(addresses, entry, side="right") - 1))
+
+    rows = [f"non-finite qpos of joint '{joint_of('jnt_qposadr', q)}'" for q in range(m.nq)]
+    rows += [f"non-finite qvel of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
+    rows += [f"non-finite ctrl of actuator '{view.name('actuator', a)}'" for a in range(m.nu)]
+    pairs = fluid.pairs if fluid is not None else ()
+    names = [s.name for s in fluid.spheres] if fluid is not None else []
+    rows += [
+        f"fluid spheres '{names[i]}' and '{names[j]}' have coincident centres; the line of "
+        f"centres is undefined"
+        for i, j in pairs
+    ]
+    rows += [
+        f"fluid spheres '{names[i]}' and '{names[j]}' overlap by more than "
+        f"{MAX_OVERLAP_FRACTION:g} of the smaller radius: they passed into each other (a step "
+        f"too large for their closing speed?); the state is no longer physical"
+        for i, j in pairs
+    ]
+    rows += [f"non-finite qfrc_applied of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
+    rows += [f"non-finite xfrc_applied of body '{view.name('body', b)}'" for b in range(m.nbody)]
+    for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order
+        for b in sphere.ballast_bodies:
+            rows.append(
+                f"fluid ballast '{view.name('body', b)}' is no longer at the centre of sphere "
+                f"'{sphere.name}' (geom_pos, geom_sameframe, body_pos or body_ipos edited after "
+                f"the plugin's init): it must sit there; restore it, or move both and make a new "
+                f"MjData"
+            )
+            rows.append(
+                f"fluid ballast '{view.name('body', b)}' has mass and a gravcomp other than 1 "
+                f"(edited after the plugin's init): MuJoCo weighs it, but fluid inertia has no "
+                f"weight; set its gravcomp to 1"
+            )
+    return rows
+
+
+def generic_messages(problem: str | None, degree: int = 0, walled: bool = False) -> list[str]:
+    rows = {
+        "nonfinite": "the fluid force became non-finite",
+        "not_pd": "the inertia of bodies and fluid (M + A_q) is not positive definite",
+        "inputs_changed": (
+            "the controls or applied forces changed between the force evaluation and the "
+            "integration of this step (a control callback that returns different controls on "
+            "each call?); the exact coupled solve needs them fixed within a step"
+        ),
+        "declaration": problem or "",
+        "sleep": (
+            "the fluid couples every sphere, so sleeping islands (enable 'sleep') are not supported"
+        ),
+        "no_passive": (
+            "a step ran without the fluid's force evaluation (mj_stepSkip past the passive "
+            "stage, as mjd_transitionFD does for controls, or springs and dampers disabled): its "
+            "fluid force is stale. Use full mj_step steps"
+        ),
+    }
+    rows["elliptic"] = (
+        "a contact with an elliptic friction cone is active: the fluid plugin solves the "
+        "constraints under the fluid's inertia for pyramidal cones and frictionless contacts "
+        'only (set <option cone="pyramidal"/> or condim 1)'
+    )
+    rows["noslip"] = (
+        "the noslip solver post-processes constraint forces with MuJoCo's inertia alone; the "
+        "fluid plugin needs noslip_iterations = 0"
+    )
+    rows["wall_coincident"] = "a fluid sphere's centre reached the wall plane"
+    rows["wall_overlap"] = (
+        f"a fluid sphere passed into the wall by more than {MAX_OVERLAP_FRACTION / 2:g} of its "
+        f"radius (a step too large for its speed?); the state is no longer physical"
+    )
+    rows["manybody_not_converged"] = (
+        f"the many-body multipole solve of variant 'exact' (degree L = {degree}, chosen at "
+        f"qpos0) did not converge: two spheres are too close for that degree (near or in "
+        f"contact{', or a sphere near a wall' if walled else ''}); a tighter tolerance at a "
+        f"closer qpos0 raises L"
+    )
+    rows["actuation_differs"] = (
+        "MuJoCo's actuator forces of this step differ from those the plugin computed for its "
+        "coupled solve (engine/actuation.py), and the step could not be redone: the fluid force "
+        "of this step used the plugin's. From now on this simulation takes them from "
+        "mj_fwdActuation. Please report the actuator's settings"
+    )
+    rows["constraint_not_converged"] = (
+        "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
+    )
+    for k in range(4):
+        rows[f"integrator_{k}"] = support.integrator_message(k)
+    rows["integrator_other"] = support.integrator_message(-1)
+    return [rows[name] for name in GENERIC]
