@@ -62,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=1.0,
         help="fraction of the paper's simulated time to run (default 1.0; e.g. 0.25 for a "
-        "quick look); tolerances do not change",
+        "quick look); tolerances do not change; fig5 runs at least 60 s, which its turn from "
+        "attraction to repulsion needs",
     )
     parser.add_argument("--list", action="store_true", help="list the scenarios and exit")
     args = parser.parse_args(argv)

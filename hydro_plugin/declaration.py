@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import warnings
 from dataclasses import dataclass, replace
 
 import mujoco
@@ -253,10 +254,43 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
                 degree = manybody_degree.model_degree(view, spheres, tolerance, label)
         except ValueError as exc:
             raise DeclarationError(str(exc)) from None
+    _warn_light_shells(view, spheres, rho)
     return FluidModel(
         instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance,
         walls=walls, degree=degree,
     )  # fmt: skip
+
+
+#: A sphere that moves, without a ballast, whose shell mass is this many times below its
+#: isolated added mass gets a RuntimeWarning (:func:`_warn_light_shells`).
+LIGHT_SHELL_RATIO = 1e6
+
+
+def _warn_light_shells(view: ModelView, spheres: tuple[FluidSphere, ...], rho: float) -> None:
+    """RuntimeWarning for each moving sphere without a ballast whose shell is light against the
+    fluid. In exact arithmetic the motion does not depend on the ballast; in floating point,
+    MuJoCo divides the fluid's force (which carries the fluid's inertia) by the shell's mass, so
+    rounding grows by the ratio of added to shell mass, and a run drifts from the exact one."""
+    m = view.m
+    parent = view.array("body_parentid", m.nbody)
+    jntnum = view.array("body_jntnum", m.nbody)
+    for sphere in spheres:
+        b = sphere.body
+        while b > 0 and jntnum[b] == 0:
+            b = int(parent[b])
+        added = (2.0 / 3.0) * math.pi * rho * sphere.R**3
+        if b == 0 or sphere.ballast_bodies or not sphere.shell_mass * LIGHT_SHELL_RATIO < added:
+            continue
+        shell = sphere.shell_mass
+        ratio = added / shell if shell > 0 else math.inf
+        warnings.warn(
+            f"fluid sphere '{sphere.name}' has no ballast, and its shell mass {shell:g} is "
+            f"{ratio:.1e} times below its added mass {added:g}: MuJoCo divides the fluid's force "
+            f"by the shell's mass, which amplifies rounding by about that ratio; give it a "
+            f"ballast (mjcf.builder.add_ballast; README, 'The fluid declaration in MJCF')",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
 
 def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:
@@ -278,9 +312,14 @@ def _read_sphere(view: ModelView, body: int) -> FluidSphere:
     types = view.array("geom_type", m.ngeom)
     geoms = [g for g in range(geomadr, geomadr + geomnum) if types[g] == _SPHERE]
     if len(geoms) != 1:
+        others = [
+            mujoco.mjtGeom(int(types[g])).name.removeprefix("mjGEOM_").lower()
+            for g in range(geomadr, geomadr + geomnum) if types[g] != _SPHERE
+        ]  # fmt: skip
+        besides = f" (and {', '.join(others)} geoms)" if others else ""
         raise DeclarationError(
             f"fluid sphere '{name}' must hold exactly one sphere geom (its size is the radius "
-            f"R); found {len(geoms)}"
+            f"R); found {len(geoms)}{besides}"
         )
     geom = geoms[0]
     size = view.array("geom_size", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)

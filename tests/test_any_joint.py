@@ -382,7 +382,7 @@ _TAG = '<plugin instance="fluid"/>'
 _BAD_BODIES = {
     "box-geom": ('<body name="crate" pos="5 0 0"><freejoint/>{tag}'
                  '<geom type="box" size="0.5 0.5 0.5"/></body>',
-                 ("'crate'", "sphere geom")),
+                 ("'crate'", "sphere geom", "found 0 (and box geoms)")),
     "no-geom": ('<body name="ghost" pos="5 0 0"><freejoint/>{tag}'
                 '<inertial pos="0 0 0" mass="1" diaginertia="0.1 0.1 0.1"/></body>',
                 ("'ghost'", "without a sphere geom")),

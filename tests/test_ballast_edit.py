@@ -5,11 +5,14 @@ motion as it was (the plugin reads the ballast's mass at every evaluation)."""
 
 from __future__ import annotations
 
+import warnings
+
 import mujoco
 import numpy as np
 import pytest
 from helpers import kick, trajectory
 
+import mjcf
 from mjcf import builder
 from mjcf.swarm import swarm_spec
 
@@ -93,3 +96,43 @@ def test_an_edit_that_keeps_the_ballast_weightless_is_accepted() -> None:
     model.body_gravcomp[ballast] = 0.0
     mujoco.mj_setConst(model, mujoco.MjData(model))
     assert np.isfinite(trajectory(model, 20, data)).all()
+
+
+def test_a_ballast_moved_on_a_sphere_that_only_translates_leaves_the_motion() -> None:
+    """On a sphere whose joints are slides, a welded point mass has the same inertia wherever
+    on the body it sits: moving its ballast between steps changes nothing."""
+    model = _spec("euler").compile()
+    runs = []
+    for edit in (False, True):
+        data = kick(model, mujoco.MjData(model))
+        first = trajectory(model, 20, data)
+        if edit:
+            model.body_pos[_ballasts(model)[0]] = [0.0, 0.2, 0.1]
+        runs.append(np.concatenate([first, trajectory(model, 100, data)]))
+    np.testing.assert_array_equal(runs[1], runs[0])
+
+
+def _line(ballast: bool) -> mujoco.MjModel:
+    """The paper's line model (shells of 1e-9), with or without its ballasts."""
+    spec = mujoco.MjSpec.from_file(str(mjcf.path("line")))
+    for body in list(spec.bodies) if not ballast else ():
+        if body.name.endswith(builder.BALLAST_SUFFIX):
+            spec.delete(body)
+    return spec.compile()
+
+
+def test_a_light_shell_without_a_ballast_warns_naming_it() -> None:
+    """Without a ballast MuJoCo divides the fluid's force by the shell's own mass, so rounding
+    grows by added mass / shell mass (1e10 for the paper's shells): the run drifts from the
+    one with ballasts (which carry that inertia in MuJoCo's M) by far more than rounding, and
+    the plugin says so when the model is made, naming each sphere."""
+    with pytest.warns(RuntimeWarning, match="fluid sphere 'sphere1' has no ballast") as record:
+        bare = _line(ballast=False)
+    assert any("'sphere2'" in str(w.message) for w in record)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        ballasted = _line(ballast=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # (each MjData of `bare` warns again)
+        runs = [trajectory(model, 1000) for model in (bare, ballasted)]
+    assert np.abs(runs[0] - runs[1]).max() > 1e-8  # what the warning is about

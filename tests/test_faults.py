@@ -192,3 +192,36 @@ def test_clearing_mujocos_passive_callback_leaves_the_fluid_in_place() -> None:
     mujoco.mj_step(m, second, NSTEP)
     np.testing.assert_array_equal(first.qpos, second.qpos)
     assert np.abs(second.qfrc_fluid).max() > 0
+
+
+def test_an_unsupported_integrator_is_named() -> None:
+    """Every MuJoCo integrator the coupled solve does not support is refused by its name."""
+    supported = {"EULER", "RK4", "IMPLICIT", "IMPLICITFAST"}
+    unsupported = [k for k in mujoco.mjtIntegrator.__members__ if k[6:] not in supported]
+    assert unsupported, "mujoco 4.1 has mjINT_DISCRETE"
+    for name in unsupported:
+        m = model()
+        m.opt.integrator = getattr(mujoco.mjtIntegrator, name)
+        with pytest.raises(mujoco.FatalError, match=rf"integrators, not {name[6:]}:"):
+            mujoco.mj_step(m, started(m))
+
+
+@pytest.mark.parametrize(
+    "case", ["EULER", "IMPLICITFAST", "swarm"], ids=["fixed-W", "dense", "sphere-space"]
+)
+def test_an_inertia_that_is_not_positive_definite_names_the_joint(case: str) -> None:
+    """A body whose mass is set to 0 between steps leaves its joint without inertia: the coupled
+    solve cannot go on, and the error names that joint."""
+    from mjcf.swarm import swarm_spec
+
+    m = swarm_spec(4).compile() if case == "swarm" else model()
+    if case != "swarm":
+        m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{case}")
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d)
+    joint = "xi1" if case == "swarm" else "xi2"
+    m.body_mass[m.joint(joint).bodyid[0]] = 0.0
+    if case == "IMPLICITFAST":  # its W = M - h D would hold the servo's damping kv
+        m.actuator_biasprm[m.actuator(f"servo_{joint}").id, 2] = 0.0
+    with pytest.raises(mujoco.FatalError, match=rf"not positive definite: joint '{joint}' has no"):
+        mujoco.mj_step(m, d)

@@ -309,7 +309,8 @@ def _figure(out: Path, run: CollisionRun, fixed: CollisionRun, ref, predicted) -
                              (fixed, "fixed steps", "tab:grey")):  # fmt: skip
         ax.semilogy(r.t, np.abs(r.p - r.p[0]) / abs(r.p[0]) + floor, color=colour, lw=0.8,
                     label=label)  # fmt: skip
-    ax.axhline(MOMENTUM_TOLERANCE, color="tab:red", ls="-.", lw=0.6, label="tolerance")
+    ax.axhline(MOMENTUM_TOLERANCE, color="tab:red", ls="-.", lw=0.6,
+               label="tolerance (of the run with steps landed on contact)")  # fmt: skip
     ax.set_xlabel("t")
     ax.set_ylabel("|p - p(0)| / |p|")
     ax.legend(fontsize=7)

@@ -264,14 +264,16 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     ax.axvline(FIG5_SWITCH, color="grey", lw=0.6)
     ax.set_title("Fig. 5: attraction at 3.2 rad/s, repulsion at 2 rad/s")
     ref_xi2 = tr.reference.s[:, 1]
-    ax2.plot(tr.mujoco.t, tr.mujoco.joint("xi1"), color="k", lw=0.8, label=r"$\xi_1$")
+    ax2.plot(tr.mujoco.t, tr.mujoco.joint("xi1"), color="k", lw=0.8,
+             label=r"$\xi_1$ MuJoCo (commanded)")  # fmt: skip
     ax2.plot(tr.mujoco.t, xi2, color="tab:green", lw=0.8, label=r"$\xi_2$ MuJoCo")
     ax2.plot(tr.reference.t, ref_xi2, "--", color="tab:olive", lw=0.7, label=r"$\xi_2$ reference")
     for sign in (-1, 1):
-        ax2.axhline(sign * reach, color="tab:red", lw=0.6, ls="-.")
+        ax2.axhline(sign * reach, color="tab:red", lw=0.6, ls="-.",
+                    label=r"$\xi_2$ joint range" if sign > 0 else None)  # fmt: skip
     ax2.set_xlim(FIG5_SWITCH - 10, FIG5_SWITCH + 10)
     ax2.set_xlabel("t")
-    ax2.set_ylabel("internal masses")
+    ax2.set_ylabel(r"internal-mass position $\xi$")
     ax2.legend(fontsize=7, loc="upper right")
     d = tr.mujoco.separation
     d_switch = float(np.interp(FIG5_SWITCH, tr.mujoco.t, d))

@@ -154,6 +154,7 @@ def _draw_band(ax, base, fixed, xname, yname, xs, ys, scenario) -> None:  # noqa
     if scenario != "line_hold":
         return
     base = {**base, **fixed}
+    # the band of the linear response; rollouts add the distance-dependent mean force (README)
     label = "analytic attraction band (transfer.attraction_band)"
     if "omega" in (xname, yname):
         other, values = (yname, ys) if xname == "omega" else (xname, xs)
@@ -162,10 +163,10 @@ def _draw_band(ax, base, fixed, xname, yname, xs, ys, scenario) -> None:  # noqa
         else:
             fine = np.linspace(values.min(), values.max(), 200)
         edges = np.array([_band_at(base, {other: float(v)}) for v in fine])
-        for i, style in enumerate(("-", "--")):
+        for i, (style, edge) in enumerate((("-", "lower"), ("--", "upper"))):
             w = edges[:, i]
             x, y = (w, fine) if xname == "omega" else (fine, w)
-            ax.plot(x, y, style, color="k", lw=1.2, label=label if i == 0 else None)
+            ax.plot(x, y, style, color="k", lw=1.2, label=f"{label}, {edge} edge")
         ax.legend(fontsize=7, loc="upper left")
         return
     fx, fy = np.linspace(xs.min(), xs.max(), 80), np.linspace(ys.min(), ys.max(), 80)

@@ -126,6 +126,8 @@ G_NOSLIP = I.G["noslip"]
 G_NOT_CONVERGED = I.G["constraint_not_converged"]
 G_INPUTS_CHANGED = I.G["inputs_changed"]
 G_INTEGRATOR_0 = I.G["integrator_0"]
+G_INTEGRATOR_OTHER = I.G["integrator_other"]
+NINTEGRATOR = len(mujoco.mjtIntegrator.__members__)
 G_NO_PASSIVE = I.G["no_passive"]
 G_NONFINITE = I.G["nonfinite"]
 G_NOT_PD = I.G["not_pd"]
@@ -339,7 +341,7 @@ def generic(h, name_index):
 LINKED_ENGINE_FILES = (
     "access.py", "instance.py", "integrator.py", "constrained.py", "sphere_space.py",
     "sphere_system.py", "trees.py", "capi.py", "terms.py", "stepping.py", "actuation.py",
-    "fixed_solve.py",
+    "fixed_solve.py", "model_checks.py",
 )  # fmt: skip
 
 

@@ -40,6 +40,7 @@ from hydro_plugin.engine.actuation import actuator_forces
 from hydro_plugin.engine.constrained import constrained_solve
 from hydro_plugin.engine.fixed_solve import fixed_solve, prepare
 from hydro_plugin.engine.integrator import integrator_matrix
+from hydro_plugin.engine.model_checks import ballast, free_centre_moved, not_pd_row
 from hydro_plugin.engine.sphere_space import (
     sparse_jacobian,
     sparse_transpose_product,
@@ -68,54 +69,6 @@ def _bias_is_zero(ma, h):
         return True
     gravity = x.f64s(ma + h[I.H_GRAVITY], 3)
     return gravity[0] == 0.0 and gravity[1] == 0.0 and gravity[2] == 0.0
-
-
-@njit(**x.JIT)
-def _ballast(ma, da, buf, h, radii):
-    """Section "ballast", the ballast MuJoCo carries per sphere: its ballast bodies' body_mass as
-    the model has it now (an edit of it between steps moves inertia between MuJoCo and the
-    plugin, and leaves the total, and so the motion, as it was). Returns -1, or the message row
-    of a ballast body that is no longer what init checked (hydro_plugin.declaration): at its
-    sphere's centre (``xipos`` against ``geom_xpos``) and, with mass, weightless (gravcomp 1).
-    Section "ballast_bodies": their count, their first message row, then (body, sphere) pairs."""
-    ballast = x.section(buf, h, x.S_BALLAST, h[I.H_N])
-    start = h[x.S_BALLAST_BODIES]
-    entries = carray(capi.voidptr(buf + 8 * start), h[x.S_BALLAST_BODIES + 1] - start, np.int64)
-    geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), h[I.H_N], np.int64)
-    mass, gravcomp = x.i64(ma + h[x.M_BODY_MASS]), x.i64(ma + h[x.M_BODY_GRAVCOMP])
-    xipos, geom_xpos = x.i64(da + h[x.D_XIPOS]), x.i64(da + h[x.D_GEOM_XPOS])
-    ballast[:] = 0.0
-    for k in range(entries[0]):
-        body, s = entries[2 + 2 * k], entries[3 + 2 * k]
-        for c in range(3):
-            centre = x.f64(geom_xpos + 24 * geoms[s] + 8 * c)
-            tolerance = 1e-9 * radii[s] + 1e-14 * abs(centre)  # (init's, and rounding)
-            if not abs(x.f64(xipos + 24 * body + 8 * c) - centre) <= tolerance:
-                return entries[1] + 2 * k
-        body_mass = x.f64(mass + 8 * body)
-        if body_mass != 0.0 and x.f64(gravcomp + 8 * body) != 1.0:
-            return entries[1] + 2 * k + 1
-        ballast[s] += body_mass
-    return -1
-
-
-@njit(**x.JIT)
-def _free_centre_moved(d, buf, h):
-    """Whether a sphere whose centre Jacobian is constant because its centre is its free body's
-    origin (hydro_plugin.support.constant_centre_jacobian, decided at init) has left that origin
-    (``geom_xpos`` against ``xpos``), after an edit of geom_pos or geom_sameframe. Section
-    "free_centres": their count, then (sphere, body) pairs."""
-    da = capi.address_of(d)
-    start = h[x.S_FREE_CENTRES]
-    entries = carray(capi.voidptr(buf + 8 * start), h[x.S_FREE_CENTRES + 1] - start, np.int64)
-    geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), h[I.H_N], np.int64)
-    geom_xpos, xpos = x.i64(da + h[x.D_GEOM_XPOS]), x.i64(da + h[x.D_XPOS])
-    moved = False
-    for k in range(entries[0]):
-        geom, body = geoms[entries[1 + 2 * k]], entries[2 + 2 * k]
-        for c in range(3):
-            moved |= x.f64(geom_xpos + 24 * geom + 8 * c) != x.f64(xpos + 24 * body + 8 * c)
-    return moved
 
 
 @njit(**x.JIT)
@@ -174,8 +127,14 @@ def _evaluate(m, d, buf, h):
     da = capi.address_of(d)
     n, nv, nq, nu, nbody = h[I.H_N], h[I.H_NV], h[I.H_NQ], h[I.H_NU], h[I.H_NBODY]
     integrator = x.i32(ma + h[x.M_INTEGRATOR])
-    if not 0 <= integrator < 4:
-        x.fail(d, buf, h, x.generic(h, x.G_INTEGRATOR_0 + 4))
+    if not 0 <= integrator < 4:  # Euler, RK4, implicit, implicitfast
+        known = 0 <= integrator < x.NINTEGRATOR
+        x.fail(
+            d,
+            buf,
+            h,
+            x.generic(h, x.G_INTEGRATOR_0 + integrator if known else x.G_INTEGRATOR_OTHER),
+        )
         return
     if x.i32(ma + h[x.M_ENABLE]) & x.ENBL_SLEEP:
         x.fail(d, buf, h, x.generic(h, x.G_SLEEP))
@@ -216,7 +175,8 @@ def _evaluate(m, d, buf, h):
         for k in range(3):
             P[3 * s + k] = x.f64(centre + 8 * k)
         radii[s] = x.f64(geom_size + 24 * geoms[s])
-    if h[I.H_CONSTJ] != 0 and _free_centre_moved(d, buf, h):
+    free_centres = x.i64(buf + 8 * h[x.S_FREE_CENTRES])  # (their count)
+    if h[I.H_CONSTJ] != 0 and free_centres > 0 and free_centre_moved(d, buf, h):
         h[I.H_CONSTJ] = 0  # for good, on this mjData: J, and J' q', at every evaluation
         h[I.H_JREADY] = 0
         h[I.H_JSREADY] = 0
@@ -246,7 +206,7 @@ def _evaluate(m, d, buf, h):
         if status >= 0:
             x.fail(d, buf, h, nq + nv + nu + npair + status)
             return
-    row = _ballast(ma, da, buf, h, radii)
+    row = ballast(ma, da, buf, h, radii)
     if row >= 0:
         x.fail(d, buf, h, row)
         return
@@ -305,24 +265,29 @@ def _evaluate(m, d, buf, h):
     # 4. the integrator's matrix W, the coupled (and constrained) solve, the fluid force
     if fixed:
         if not fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
-            x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
+            x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     elif sphere_space:
         if not sphere_space_solve(m, d, buf, h, integrator, A, G_q, f, tau):
-            x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
+            x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     elif nefc == 0:
         symmetric = integrator_matrix(m, d, buf, h, M, integrator)
         piv = x.section(buf, h, x.S_PIV, nv)
         if not coupled_solve(M, A_q, f, G_q, qacc, tau, symmetric, piv):
-            x.fail(d, buf, h, x.generic(h, x.G_NOT_PD))
+            x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     else:
         W = x.block(buf, h, x.S_W, 0, nv, nv)
         symmetric = integrator_matrix(m, d, buf, h, W, integrator)
         status = constrained_solve(m, d, buf, h, W, symmetric, A_q, f, G_q, tau)
         if status >= 0:
-            x.fail(d, buf, h, x.generic(h, status))
+            x.fail(
+                d,
+                buf,
+                h,
+                not_pd_row(m, d, buf, h) if status == x.G_NOT_PD else x.generic(h, status),
+            )
             return
     if x.first_nonfinite(tau) >= 0:
         x.fail(d, buf, h, x.generic(h, x.G_NONFINITE))

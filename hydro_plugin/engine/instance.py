@@ -119,8 +119,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
 
     Message rows, in the order the compiled code indexes them: qpos entries, dofs (qvel),
     actuators, sphere pairs (coincident), sphere pairs (overlapping), dofs (qfrc_applied),
-    bodies (xfrc_applied), ballast bodies (off centre, weighed), then GENERIC, then (many-body
-    solve) the proximity warnings."""
+    bodies (xfrc_applied), joints (without inertia), ballast bodies (off centre, weighed), then
+    GENERIC, then (many-body solve) the proximity warnings."""
     view = declaration.ModelView(model_address)
     m = view.m
     fluid, problem = _read(view, instance)
@@ -152,9 +152,10 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     # engine/fixed_solve.py: W is fixed with slide joints alone (J then is constant too)
     fixed = int(slide_only and n > 0 and not spaced)
     nc = int(m.nC)
-    # (ballast body, its sphere): the plugin reads their body_mass at every evaluation
+    # (ballast body, its sphere, whether it turns): their body_mass is read at every evaluation
     ballast_bodies = [
-        (b, k) for k, sph in enumerate(fluid.spheres if fluid is not None else ())
+        (b, k, int(not support.translation_only(model_address, sph.body)))
+        for k, sph in enumerate(fluid.spheres if fluid is not None else ())
         for b in sph.ballast_bodies
     ]  # fmt: skip
     # spheres whose centre Jacobian is constant by a free joint's origin (engine/compute.py
@@ -188,7 +189,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "wkey": (1 + nc + nv) * fixed, "wrows": 3 * n * fixed, "wpos": 3 * n * nv * fixed,
         "wp": 3 * n * nv * fixed, "ws": 9 * n * n * fixed, "wk": 9 * n * n * fixed,
         "wa": 9 * n * n * fixed, "jaxes": 1 + 4 * nv,
-        "ballast_bodies": 2 + 2 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
+        "ballast_bodies": 2 + 3 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -246,7 +247,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
         start = ints[S["ballast_bodies"]]
         ints[start : start + 2] = len(ballast_bodies), len(entity) - 2 * len(ballast_bodies)
-        ints[start + 2 : start + 2 + 2 * len(ballast_bodies)] = np.ravel(ballast_bodies)
+        ints[start + 2 : start + 2 + 3 * len(ballast_bodies)] = np.ravel(ballast_bodies)
         start = ints[S["free_centres"]]
         ints[start] = len(free_centres)
         ints[start + 1 : start + 1 + 2 * len(free_centres)] = np.ravel(free_centres)

@@ -9,6 +9,7 @@ bytes, NUL-terminated (:func:`encode`).
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from hydro_plugin import declaration, support
@@ -24,10 +25,7 @@ GENERIC = (
     "declaration",
     "sleep",
     "no_passive",
-    "integrator_0",
-    "integrator_1",
-    "integrator_2",
-    "integrator_3",
+    *(f"integrator_{k}" for k in range(len(mujoco.mjtIntegrator.__members__))),
     "integrator_other",
     "elliptic",
     "noslip",
@@ -72,12 +70,19 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
     ]
     rows += [
         f"fluid spheres '{names[i]}' and '{names[j]}' overlap by more than "
-        f"{MAX_OVERLAP_FRACTION:g} of the smaller radius: they passed into each other (a step "
-        f"too large for their closing speed?); the state is no longer physical"
+        f"{MAX_OVERLAP_FRACTION:g} of the smaller radius: the state was set so, or they passed "
+        f"into each other (a step too large for their closing speed, or an unstable actuator?); "
+        f"the state is not physical"
         for i, j in pairs
     ]
     rows += [f"non-finite qfrc_applied of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
     rows += [f"non-finite xfrc_applied of body '{view.name('body', b)}'" for b in range(m.nbody)]
+    rows += [
+        f"the inertia of bodies and fluid (M + A_q) is not positive definite: joint "
+        f"'{view.name('jnt', j)}' has no inertia of its own in MuJoCo's M (a body_mass, "
+        f"body_inertia or dof_armature set to 0?)"
+        for j in range(m.njnt)
+    ]
     for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order
         for b in sphere.ballast_bodies:
             rows.append(
@@ -125,7 +130,8 @@ def generic_messages(problem: str | None, degree: int = 0, walled: bool = False)
     rows["wall_coincident"] = "a fluid sphere's centre reached the wall plane"
     rows["wall_overlap"] = (
         f"a fluid sphere passed into the wall by more than {MAX_OVERLAP_FRACTION / 2:g} of its "
-        f"radius (a step too large for its speed?); the state is no longer physical"
+        f"radius (a state set so, a step too large for its speed, or an unstable actuator?); "
+        f"the state is not physical"
     )
     rows["manybody_not_converged"] = (
         f"the many-body multipole solve of variant 'exact' (degree L = {degree}, chosen at "
@@ -142,7 +148,7 @@ def generic_messages(problem: str | None, degree: int = 0, walled: bool = False)
     rows["constraint_not_converged"] = (
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
     )
-    for k in range(4):
+    for k in range(len(mujoco.mjtIntegrator.__members__)):  # (one row per MuJoCo integrator)
         rows[f"integrator_{k}"] = support.integrator_message(k)
     rows["integrator_other"] = support.integrator_message(-1)
     return [rows[name] for name in GENERIC]

@@ -1,0 +1,89 @@
+"""What the plugin checks again at every evaluation of what init read from the model, and the
+diagnosis of an inertia that is not positive definite.
+
+An edit of the model between steps (what ``mujoco.rollout`` and ``mujoco.batch`` do over models
+that differ) reaches the plugin only through these reads: the ballasts' masses (read, and
+refused by name when one gains weight or, on a sphere that can turn, leaves its centre), the
+free spheres whose constant centre Jacobian rests on their centres at their bodies' origins,
+and the joint to name when M + A_q is not positive definite.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import carray, njit
+
+from hydro_plugin.engine import access as x
+from hydro_plugin.engine import capi
+from hydro_plugin.engine import instance as I
+
+
+@njit(**x.JIT)
+def ballast(ma, da, buf, h, radii):
+    """Section "ballast", the ballast MuJoCo carries per sphere: its ballast bodies' body_mass as
+    the model has it now (an edit of it between steps moves inertia between MuJoCo and the
+    plugin, and leaves the total, and so the motion, as it was). Returns -1, or the message row
+    of a ballast body that is no longer what init checked (hydro_plugin.declaration): with mass,
+    weightless (gravcomp 1) and, on a sphere that can turn, at its centre (``xipos`` against
+    ``geom_xpos``; on a sphere that only translates, where on it the ballast sits does not
+    change the motion). Section "ballast_bodies": their count, their first message row, then
+    (body, sphere, whether the sphere can turn) for each."""
+    ballast = x.section(buf, h, x.S_BALLAST, h[I.H_N])
+    start = h[x.S_BALLAST_BODIES]
+    entries = carray(capi.voidptr(buf + 8 * start), h[x.S_BALLAST_BODIES + 1] - start, np.int64)
+    geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), h[I.H_N], np.int64)
+    mass, gravcomp = x.i64(ma + h[x.M_BODY_MASS]), x.i64(ma + h[x.M_BODY_GRAVCOMP])
+    xipos, geom_xpos = x.i64(da + h[x.D_XIPOS]), x.i64(da + h[x.D_GEOM_XPOS])
+    ballast[:] = 0.0
+    for k in range(entries[0]):
+        body, s = entries[2 + 3 * k], entries[3 + 3 * k]
+        for c in range(3 if entries[4 + 3 * k] != 0 else 0):
+            centre = x.f64(geom_xpos + 24 * geoms[s] + 8 * c)
+            tolerance = 1e-9 * radii[s] + 1e-14 * abs(centre)  # (init's, and rounding)
+            if not abs(x.f64(xipos + 24 * body + 8 * c) - centre) <= tolerance:
+                return entries[1] + 2 * k
+        body_mass = x.f64(mass + 8 * body)
+        if body_mass != 0.0 and x.f64(gravcomp + 8 * body) != 1.0:
+            return entries[1] + 2 * k + 1
+        ballast[s] += body_mass
+    return -1
+
+
+@njit(**x.JIT)
+def free_centre_moved(d, buf, h):
+    """Whether a sphere whose centre Jacobian is constant because its centre is its free body's
+    origin (hydro_plugin.support.constant_centre_jacobian, decided at init) has left that origin
+    (``geom_xpos`` against ``xpos``), after an edit of geom_pos or geom_sameframe. Section
+    "free_centres": their count, then (sphere, body) pairs."""
+    da = capi.address_of(d)
+    start = h[x.S_FREE_CENTRES]
+    entries = carray(capi.voidptr(buf + 8 * start), h[x.S_FREE_CENTRES + 1] - start, np.int64)
+    geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), h[I.H_N], np.int64)
+    geom_xpos, xpos = x.i64(da + h[x.D_GEOM_XPOS]), x.i64(da + h[x.D_XPOS])
+    moved = False
+    for k in range(entries[0]):
+        geom, body = geoms[entries[1 + 2 * k]], entries[2 + 2 * k]
+        for c in range(3):
+            moved |= x.f64(geom_xpos + 24 * geom + 8 * c) != x.f64(xpos + 24 * body + 8 * c)
+    return moved
+
+
+@njit(**x.JIT)
+def not_pd_row(m, d, buf, h):
+    """The message row of an inertia that is not positive definite: the first joint with a dof
+    that has no inertia of its own in MuJoCo's M (its diagonal entry, in d.M, not above 0), or
+    the generic row."""
+    ma = capi.address_of(m)
+    nv = h[I.H_NV]
+    rownnz = x.i32s(x.i64(ma + h[x.M_M_ROWNNZ]), nv)
+    rowadr = x.i32s(x.i64(ma + h[x.M_M_ROWADR]), nv)
+    colind = x.i64(ma + h[x.M_M_COLIND])
+    dof_jntid = x.i32s(x.i64(ma + h[x.M_DOF_JNTID]), nv)
+    M = x.i64(capi.address_of(d) + h[x.D_M])
+    n = h[I.H_N]
+    first = h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY]  # (messages.py)
+    for a in range(nv):
+        for k in range(rowadr[a], rowadr[a] + rownnz[a]):
+            if x.i32(colind + 4 * k) == a and not x.f64(M + 8 * k) > 0.0:
+                return first + dof_jntid[a]
+    return x.generic(h, x.G_NOT_PD)
