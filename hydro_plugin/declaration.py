@@ -261,33 +261,38 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
     )  # fmt: skip
 
 
-#: A sphere that moves, without a ballast, whose shell mass is this many times below its
-#: isolated added mass gets a RuntimeWarning (:func:`_warn_light_shells`).
+#: A sphere that moves, without a ballast, on a rigid body (the sphere's body and what is welded
+#: to it) of mass this many times below its isolated added mass gets a RuntimeWarning
+#: (:func:`_warn_light_shells`).
 LIGHT_SHELL_RATIO = 1e6
 
 
 def _warn_light_shells(view: ModelView, spheres: tuple[FluidSphere, ...], rho: float) -> None:
-    """RuntimeWarning for each moving sphere without a ballast whose shell is light against the
-    fluid. In exact arithmetic the motion does not depend on the ballast; in floating point,
-    MuJoCo divides the fluid's force (which carries the fluid's inertia) by the shell's mass, so
-    rounding grows by the ratio of added to shell mass, and a run drifts from the exact one."""
+    """RuntimeWarning for each moving sphere without a ballast whose rigid body is light against
+    the fluid. In exact arithmetic the motion does not depend on the ballast; in floating point,
+    MuJoCo divides the fluid's force (which carries the fluid's inertia) by that body's mass, so
+    rounding grows by the ratio of added mass to it, and a run drifts from the exact one."""
     m = view.m
     parent = view.array("body_parentid", m.nbody)
     jntnum = view.array("body_jntnum", m.nbody)
+    mass = view.array("body_mass", m.nbody, ctypes.c_double)
+    roots = []  # the body whose joints move each body (0: fixed to the world)
+    for b in range(m.nbody):  # MuJoCo orders parents before their children
+        roots.append(b if b == 0 or jntnum[b] > 0 else roots[int(parent[b])])
     for sphere in spheres:
-        b = sphere.body
-        while b > 0 and jntnum[b] == 0:
-            b = int(parent[b])
-        added = (2.0 / 3.0) * math.pi * rho * sphere.R**3
-        if b == 0 or sphere.ballast_bodies or not sphere.shell_mass * LIGHT_SHELL_RATIO < added:
+        root = roots[sphere.body]
+        if root == 0 or sphere.ballast_bodies:
             continue
-        shell = sphere.shell_mass
-        ratio = added / shell if shell > 0 else math.inf
+        carried = float(sum(mass[b] for b in range(m.nbody) if roots[b] == root))
+        added = (2.0 / 3.0) * math.pi * rho * sphere.R**3
+        if not carried * LIGHT_SHELL_RATIO < added:
+            continue
+        ratio = added / carried if carried > 0 else math.inf
         warnings.warn(
-            f"fluid sphere '{sphere.name}' has no ballast, and its shell mass {shell:g} is "
-            f"{ratio:.1e} times below its added mass {added:g}: MuJoCo divides the fluid's force "
-            f"by the shell's mass, which amplifies rounding by about that ratio; give it a "
-            f"ballast (mjcf.builder.add_ballast; README, 'The fluid declaration in MJCF')",
+            f"fluid sphere '{sphere.name}' has no ballast, and the rigid body that carries it has "
+            f"mass {carried:g}, {ratio:.1e} times below its added mass {added:g}: MuJoCo divides "
+            f"the fluid's force by that mass, which amplifies rounding by about that ratio; give "
+            f"it a ballast (mjcf.builder.add_ballast; README, 'The fluid declaration in MJCF')",
             RuntimeWarning,
             stacklevel=2,
         )

@@ -129,8 +129,8 @@ def integrator_message(integrator: int) -> str:
     try:
         name = mujoco.mjtIntegrator(integrator).name.removeprefix("mjINT_")
     except ValueError:
-        name = f"#{integrator}"
+        name = "an integrator code unknown to this MuJoCo"
     return (
-        f"the fluid plugin supports the Euler, RK4, implicit and implicitfast integrators, not "
-        f"{name}: its coupled solve must form the matrix the integrator solves with"
+        f"the fluid's coupled solve supports the Euler, RK4, implicit and implicitfast "
+        f"integrators, not {name}: it must form the matrix the integrator solves with"
     )

@@ -82,7 +82,7 @@ def test_a_ballast_moved_off_its_sphere_between_steps_is_refused_by_name() -> No
     def move(model: mujoco.MjModel, ballast: int) -> None:
         model.body_pos[ballast] = [0.2, 0.0, 0.0]
 
-    _edit_fails(swarm_spec(2).compile(), move, "is no longer at the centre of sphere")
+    _edit_fails(swarm_spec(2).compile(), move, "left the centre of sphere")
 
 
 def test_an_edit_that_keeps_the_ballast_weightless_is_accepted() -> None:
@@ -136,3 +136,21 @@ def test_a_light_shell_without_a_ballast_warns_naming_it() -> None:
         warnings.simplefilter("ignore", RuntimeWarning)  # (each MjData of `bare` warns again)
         runs = [trajectory(model, 1000) for model in (bare, ballasted)]
     assert np.abs(runs[0] - runs[1]).max() > 1e-8  # what the warning is about
+
+
+def test_a_light_sphere_welded_to_a_heavy_body_does_not_warn() -> None:
+    """What MuJoCo divides by is the mass of the rigid body that carries the sphere: a light
+    sphere welded to a heavy carrier needs no ballast."""
+    xml = """<mujoco><extension><plugin plugin="coupled_spheres.fluid"><instance name="fluid">
+      <config key="density" value="1.0"/></instance></plugin></extension><worldbody>
+      <body name="carrier"><joint name="x" type="slide" axis="1 0 0"/>
+        <geom type="box" size="0.2 0.2 0.2" mass="10"/>
+        <body name="ball" pos="0 0 2"><plugin instance="fluid"/>
+          <geom type="sphere" size="1" mass="1e-9"/></body></body>
+      <body name="other" pos="4 0 0"><joint type="slide" axis="1 0 0"/><plugin instance="fluid"/>
+        <geom type="sphere" size="1" mass="5"/></body>
+    </worldbody></mujoco>"""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        model = mujoco.MjModel.from_xml_string(xml)
+        assert np.isfinite(trajectory(model, 10)).all()

@@ -158,8 +158,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         for k, sph in enumerate(fluid.spheres if fluid is not None else ())
         for b in sph.ballast_bodies
     ]  # fmt: skip
-    # spheres whose centre Jacobian is constant by a free joint's origin (engine/compute.py
-    # checks at every evaluation that their centres are still there)
+    # spheres that can turn: while the centre Jacobian is constant (each on a free joint, its
+    # centre at the body's origin) engine/model_checks.py checks that their centres stay there
     free_centres = [
         (k, sph.body) for k, sph in enumerate(fluid.spheres if fluid is not None else ())
         if not support.translation_only(model_address, sph.body)

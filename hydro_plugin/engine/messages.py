@@ -86,15 +86,14 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
     for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order
         for b in sphere.ballast_bodies:
             rows.append(
-                f"fluid ballast '{view.name('body', b)}' is no longer at the centre of sphere "
-                f"'{sphere.name}' (geom_pos, geom_sameframe, body_pos or body_ipos edited after "
-                f"the plugin's init): it must sit there; restore it, or move both and make a new "
-                f"MjData"
+                f"fluid ballast '{view.name('body', b)}' left the centre of sphere "
+                f"'{sphere.name}', where it must sit (geom_pos, body_pos or body_ipos edited "
+                f"after init?): restore it, or move both and make a new MjData"
             )
             rows.append(
                 f"fluid ballast '{view.name('body', b)}' has mass and a gravcomp other than 1 "
-                f"(edited after the plugin's init): MuJoCo weighs it, but fluid inertia has no "
-                f"weight; set its gravcomp to 1"
+                f"(edited after init?): MuJoCo weighs it, but fluid inertia has no weight; set "
+                f"its gravcomp to 1"
             )
     return rows
 

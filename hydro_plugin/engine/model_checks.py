@@ -37,10 +37,14 @@ def ballast(ma, da, buf, h, radii):
     ballast[:] = 0.0
     for k in range(entries[0]):
         body, s = entries[2 + 3 * k], entries[3 + 3 * k]
-        for c in range(3 if entries[4 + 3 * k] != 0 else 0):
-            centre = x.f64(geom_xpos + 24 * geoms[s] + 8 * c)
-            tolerance = 1e-9 * radii[s] + 1e-14 * abs(centre)  # (init's, and rounding)
-            if not abs(x.f64(xipos + 24 * body + 8 * c) - centre) <= tolerance:
+        if entries[4 + 3 * k] != 0:  # (a sphere that can turn)
+            off, size = 0.0, 0.0
+            for c in range(3):
+                centre = x.f64(geom_xpos + 24 * geoms[s] + 8 * c)
+                off += (x.f64(xipos + 24 * body + 8 * c) - centre) ** 2
+                size += centre * centre
+            # init's bound (1e-9 R on each body axis) as a length, and rounding
+            if not np.sqrt(off) <= 2e-9 * radii[s] + 1e-14 * np.sqrt(size):
                 return entries[1] + 2 * k
         body_mass = x.f64(mass + 8 * body)
         if body_mass != 0.0 and x.f64(gravcomp + 8 * body) != 1.0:
