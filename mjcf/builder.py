@@ -176,6 +176,16 @@ def add_ballast(body: mujoco.MjsBody, rho: float, R: float) -> mujoco.MjsBody:
     return ballast
 
 
+def remove_ballasts(spec: mujoco.MjSpec) -> mujoco.MjSpec:
+    """`spec` without the ballasts :func:`add_ballast` wrote (bodies named ``*_added_mass``): the
+    same motion in exact arithmetic, but a light shell then loses accuracy in floating point
+    (hydro_plugin.declaration warns; scripts/ballast_rounding.py)."""
+    for body in list(spec.bodies):
+        if body.name.endswith(BALLAST_SUFFIX):
+            spec.delete(body)
+    return spec
+
+
 def add_rod(spec: mujoco.MjSpec, joint1: str, joint2: str, name: str = "rod") -> mujoco.MjsEquality:
     """Hold the distance between two spheres on parallel slide joints fixed: a rigid rod, as a
     fixed tendon q2 - q1 and a tendon equality at its initial length. MuJoCo's impedance 0.9999
@@ -309,6 +319,7 @@ __all__: Sequence[str] = (
     "build_spec",
     "build_model",
     "add_ballast",
+    "remove_ballasts",
     "add_fluid_sphere",
     "add_rod",
     "declare_fluid",

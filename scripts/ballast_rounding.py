@@ -24,10 +24,7 @@ TIMES = (1.0, 20.0)
 
 def line(ballast: bool) -> mujoco.MjModel:
     spec = mujoco.MjSpec.from_file(str(mjcf.path("line")))
-    for body in list(spec.bodies) if not ballast else ():
-        if body.name.endswith(builder.BALLAST_SUFFIX):
-            spec.delete(body)
-    return spec.compile()
+    return (spec if ballast else builder.remove_ballasts(spec)).compile()
 
 
 def positions(model: mujoco.MjModel) -> list[np.ndarray]:

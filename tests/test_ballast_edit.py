@@ -115,10 +115,7 @@ def test_a_ballast_moved_on_a_sphere_that_only_translates_leaves_the_motion() ->
 def _line(ballast: bool) -> mujoco.MjModel:
     """The paper's line model (shells of 1e-9), with or without its ballasts."""
     spec = mujoco.MjSpec.from_file(str(mjcf.path("line")))
-    for body in list(spec.bodies) if not ballast else ():
-        if body.name.endswith(builder.BALLAST_SUFFIX):
-            spec.delete(body)
-    return spec.compile()
+    return (spec if ballast else builder.remove_ballasts(spec)).compile()
 
 
 def test_a_light_shell_without_a_ballast_warns_naming_it() -> None:

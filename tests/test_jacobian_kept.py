@@ -13,7 +13,7 @@ from helpers import kick, plugin_header, trajectory
 
 import mjcf
 from hydro_plugin.engine import instance as I
-from mjcf import fluid
+from mjcf import builder, fluid
 from mjcf.swarm import swarm_spec
 
 
@@ -72,11 +72,7 @@ def test_an_axis_edited_between_steps_is_followed_in_sphere_space() -> None:
 
 def _without_ballast(n: int) -> mujoco.MjModel:
     """The swarm of n free spheres, without ballasts (so a sphere may leave its body's origin)."""
-    spec = swarm_spec(n)
-    for body in list(spec.bodies):
-        if body.name.endswith("_added_mass"):
-            spec.delete(body)
-    return spec.compile()
+    return builder.remove_ballasts(swarm_spec(n)).compile()
 
 
 @pytest.mark.parametrize("n", [2, 4], ids=["dense", "sphere-space"])
