@@ -129,12 +129,8 @@ def _evaluate(m, d, buf, h):
     integrator = x.i32(ma + h[x.M_INTEGRATOR])
     if not 0 <= integrator < 4:  # Euler, RK4, implicit, implicitfast
         known = 0 <= integrator < x.NINTEGRATOR
-        x.fail(
-            d,
-            buf,
-            h,
-            x.generic(h, x.G_INTEGRATOR_0 + integrator if known else x.G_INTEGRATOR_OTHER),
-        )
+        row = x.G_INTEGRATOR_0 + integrator if known else x.G_INTEGRATOR_OTHER
+        x.fail(d, buf, h, x.generic(h, row))
         return
     if x.i32(ma + h[x.M_ENABLE]) & x.ENBL_SLEEP:
         x.fail(d, buf, h, x.generic(h, x.G_SLEEP))
@@ -282,12 +278,8 @@ def _evaluate(m, d, buf, h):
         symmetric = integrator_matrix(m, d, buf, h, W, integrator)
         status = constrained_solve(m, d, buf, h, W, symmetric, A_q, f, G_q, tau)
         if status >= 0:
-            x.fail(
-                d,
-                buf,
-                h,
-                not_pd_row(m, d, buf, h) if status == x.G_NOT_PD else x.generic(h, status),
-            )
+            row = not_pd_row(m, d, buf, h) if status == x.G_NOT_PD else x.generic(h, status)
+            x.fail(d, buf, h, row)
             return
     if x.first_nonfinite(tau) >= 0:
         x.fail(d, buf, h, x.generic(h, x.G_NONFINITE))
