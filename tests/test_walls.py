@@ -106,3 +106,21 @@ def test_walls_are_refused_when_unsupported() -> None:
         with pytest.raises(ValueError, match=f"wall geom '{walls}'.*{message}"):
             spec.compile()
     hydro_plugin.check(walled(3.0))
+
+
+@pytest.mark.parametrize("variant", ["paper", "exact"])
+def test_a_wall_moved_between_steps_is_refused_naming_it(variant: str) -> None:
+    """The image system is made from the walls at init: a wall moved between steps (as a run over
+    models with other wall heights in mujoco.rollout would move it) is refused by name, not
+    left where it was; the same model stepped on unmoved runs on."""
+    model = walled(1.6, variant)
+    data = mujoco.MjData(model)
+    data.qvel[:] = [0.3, 0.0, -0.2]
+    mujoco.mj_step(model, data, 5)
+    model.geom_pos[model.geom("floor").id] = [0.0, 0.0, -0.4]
+    with pytest.raises(mujoco.FatalError, match="wall geom 'floor' of the fluid moved"):
+        mujoco.mj_step(model, data)
+    model.geom_pos[model.geom("floor").id] = [0.0, 0.0, 0.0]
+    mujoco.mj_resetData(model, data)
+    mujoco.mj_step(model, data, 5)
+    assert np.isfinite(data.qpos).all()

@@ -40,8 +40,8 @@ DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
  D_WARMSTART, D_M, D_CDOF, D_XPOS) = range(
     I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
 (M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_M_ROWNNZ, M_M_ROWADR, M_M_COLIND,
- M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_BODY_MASS, M_BODY_GRAVCOMP, M_TIMESTEP,
- M_INTEGRATOR, M_DISABLE, M_ENABLE, M_NOSLIP) = range(
+ M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_BODY_MASS, M_BODY_GRAVCOMP, M_GEOM_POS,
+ M_GEOM_QUAT, M_TIMESTEP, M_INTEGRATOR, M_DISABLE, M_ENABLE, M_NOSLIP) = range(
     I.H_MODEL, I.H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES))  # fmt: skip
 IMPLICIT = int(mujoco.mjtIntegrator.mjINT_IMPLICIT)
 IMPLICITFAST = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
@@ -64,6 +64,8 @@ S_BIAS = I.S["bias"]
 S_BALLAST = I.S["ballast"]
 S_BALLAST_BODIES = I.S["ballast_bodies"]
 S_FREE_CENTRES = I.S["free_centres"]
+S_WALL_GEOMS = I.S["wall_geoms"]
+S_WALL_FRAMES = I.S["wall_frames"]
 S_BODIES = I.S["bodies"]
 S_F = I.S["f"]
 S_G = I.S["g"]

@@ -40,7 +40,7 @@ from hydro_plugin.engine.actuation import actuator_forces
 from hydro_plugin.engine.constrained import constrained_solve
 from hydro_plugin.engine.fixed_solve import fixed_solve, prepare
 from hydro_plugin.engine.integrator import integrator_matrix
-from hydro_plugin.engine.model_checks import ballast, free_centre_moved, not_pd_row
+from hydro_plugin.engine.model_checks import ballast, free_centre_moved, not_pd_row, wall_moved
 from hydro_plugin.engine.sphere_space import (
     sparse_jacobian,
     sparse_transpose_product,
@@ -191,6 +191,10 @@ def _evaluate(m, d, buf, h):
     npair = n * (n - 1) // 2
     table = x.f64s(buf + 8 * h[x.S_EXACT], h[x.S_EXACT + 1] - h[x.S_EXACT])
     if h[I.H_WALL] != 0:
+        row = wall_moved(ma, buf, h)
+        if row >= 0:
+            x.fail(d, buf, h, row)
+            return
         if not wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
             return
     else:

@@ -91,7 +91,8 @@ SECTIONS = (
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
     "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
-    "wpos", "wp", "ws", "wk", "wa", "jaxes", "ballast_bodies", "free_centres", "messages",
+    "wpos", "wp", "ws", "wk", "wa", "jaxes", "ballast_bodies", "free_centres", "wall_geoms",
+    "wall_frames", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -119,8 +120,8 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
 
     Message rows, in the order the compiled code indexes them: qpos entries, dofs (qvel),
     actuators, sphere pairs (coincident), sphere pairs (overlapping), dofs (qfrc_applied),
-    bodies (xfrc_applied), joints (without inertia), ballast bodies (off centre, weighed), then
-    GENERIC, then (many-body solve) the proximity warnings."""
+    bodies (xfrc_applied), joints (without inertia), walls (moved), ballast bodies (off centre,
+    weighed), then GENERIC, then (many-body solve) the proximity warnings."""
     view = declaration.ModelView(model_address)
     m = view.m
     fluid, problem = _read(view, instance)
@@ -190,6 +191,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "wp": 3 * n * nv * fixed, "ws": 9 * n * n * fixed, "wk": 9 * n * n * fixed,
         "wa": 9 * n * n * fixed, "jaxes": 1 + 4 * nv,
         "ballast_bodies": 2 + 3 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
+        "wall_geoms": nwalls, "wall_frames": 7 * nwalls,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -253,6 +255,14 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         ints[start + 1 : start + 1 + 2 * len(free_centres)] = np.ravel(free_centres)
         floats[ints[S["exact"]] : ints[S["exact"]] + table.size] = table
         floats[ints[S["wall"]] : ints[S["wall"]] + 6 * nwalls] = fluid.wall
+        # the wall geoms' frames the wall section was made from (engine/model_checks.py)
+        names = {view.name("geom", g): g for g in range(m.ngeom)}
+        wall_geoms = [names[name] for name, _ in fluid.walls]
+        ints[ints[S["wall_geoms"]] : ints[S["wall_geoms"]] + nwalls] = wall_geoms
+        pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)
+        quat = view.array("geom_quat", 4 * m.ngeom, ctypes.c_double).reshape(-1, 4)
+        frames = [np.concatenate([pos[g], quat[g]]) for g in wall_geoms]
+        floats[ints[S["wall_frames"]] : ints[S["wall_frames"]] + 7 * nwalls] = np.ravel(frames)
         if degree:
             lam0 = manybody_degree.reference_rate(view, fluid)
             rate = manybody_degree.warning_rate(lam0, degree)

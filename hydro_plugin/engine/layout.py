@@ -109,7 +109,8 @@ DATA_VALUES = ("time", "warning", "ne", "nf", "nefc")
 #: mjModel pointer fields the plugin reads.
 MODEL_ARRAYS = (
     "dof_damping", "geom_size", "dof_jntid", "jnt_actuatorid", "M_rownnz", "M_rowadr", "M_colind",
-    "D_rownnz", "D_rowadr", "D_colind", "jnt_type", "body_mass", "body_gravcomp",
+    "D_rownnz", "D_rowadr", "D_colind", "jnt_type", "body_mass", "body_gravcomp", "geom_pos",
+    "geom_quat",
 )  # fmt: skip
 #: mjModel and mjData fields of the actuator forces the plugin computes itself
 #: (:mod:`hydro_plugin.engine.actuation`).

@@ -83,6 +83,12 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
         f"body_inertia or dof_armature set to 0?)"
         for j in range(m.njnt)
     ]
+    rows += [
+        f"wall geom '{name}' of the fluid moved after the plugin's init (geom_pos or geom_quat "
+        f"edited): the spheres' images would stay where init put them; restore it, or make a "
+        f"new MjData"
+        for name, _ in (fluid.walls if fluid is not None else ())
+    ]
     for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order
         for b in sphere.ballast_bodies:
             rows.append(

@@ -5,7 +5,8 @@ An edit of the model between steps (what ``mujoco.rollout`` and ``mujoco.batch``
 that differ) reaches the plugin only through these reads: the ballasts' masses (read, and
 refused by name when one gains weight or, on a sphere that can turn, leaves its centre), the
 free spheres whose constant centre Jacobian rests on their centres at their bodies' origins,
-and the joint to name when M + A_q is not positive definite.
+the walls' plane geoms (refused by name when one moved: the image system is made at init), and
+the joint to name when M + A_q is not positive definite.
 """
 
 from __future__ import annotations
@@ -91,3 +92,26 @@ def not_pd_row(m, d, buf, h):
             if x.i32(colind + 4 * k) == a and not x.f64(M + 8 * k) > 0.0:
                 return first + dof_jntid[a]
     return x.generic(h, x.G_NOT_PD)
+
+
+@njit(**x.JIT)
+def wall_moved(ma, buf, h):
+    """The message row of the first wall whose plane geom's ``geom_pos`` or ``geom_quat`` differs
+    from those the instance's wall section was made from at init, or -1. Sections "wall_geoms"
+    (their geoms) and "wall_frames" (pos, quat of each)."""
+    nwalls = h[I.H_WALL]
+    geoms = carray(capi.voidptr(buf + 8 * h[x.S_WALL_GEOMS]), nwalls, np.int64)
+    frames = x.section(buf, h, x.S_WALL_FRAMES, 7 * nwalls)
+    pos, quat = x.i64(ma + h[x.M_GEOM_POS]), x.i64(ma + h[x.M_GEOM_QUAT])
+    n, nv = h[I.H_N], h[I.H_NV]
+    first = h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY] + h[I.H_NJNT]
+    for w in range(nwalls):
+        g = geoms[w]
+        moved = False
+        for c in range(3):
+            moved |= x.f64(pos + 24 * g + 8 * c) != frames[7 * w + c]
+        for c in range(4):
+            moved |= x.f64(quat + 32 * g + 8 * c) != frames[7 * w + 3 + c]
+        if moved:
+            return first + w
+    return -1
