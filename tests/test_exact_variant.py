@@ -88,3 +88,26 @@ def test_exact_takes_the_many_body_solve_for_three_spheres_and_refuses_a_bad_tol
     spec.plugins[0].config = {**spec.plugins[0].config, "tolerance": "0.5"}
     with pytest.raises(ValueError, match="'tolerance' must be"):
         spec.compile()
+
+
+@pytest.mark.parametrize("variant", ["paper", "exact"])
+def test_a_radius_edited_between_steps_is_followed_or_refused(variant: str) -> None:
+    """The paper's coefficients are formulas of R, so a radius edited between steps is simply
+    followed (the run equals one made after the edit). Variant exact tabulates its pair's
+    coefficients for the radii at init: there the edit is refused by name, not run with the
+    old table."""
+    model = builder.build_model(builder.planar(variant=variant, R=(2.0, 1.0)))
+    shell = model.body_geomadr[model.body("sphere2").id]
+    data = mujoco.MjData(model)
+    data.qvel[:] = 0.1
+    mujoco.mj_step(model, data, 5)
+    model.geom_size[shell, 0] = 1.2
+    if variant == "exact":
+        with pytest.raises(mujoco.FatalError, match="fluid sphere 'sphere2' has another radius"):
+            mujoco.mj_step(model, data)
+        return
+    fresh = mujoco.MjData(model)
+    fresh.time, fresh.qpos[:], fresh.qvel[:] = data.time, data.qpos, data.qvel
+    for d in (data, fresh):
+        mujoco.mj_step(model, d, 20)
+    np.testing.assert_array_equal(data.qpos, fresh.qpos)

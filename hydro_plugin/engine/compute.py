@@ -40,7 +40,13 @@ from hydro_plugin.engine.actuation import actuator_forces
 from hydro_plugin.engine.constrained import constrained_solve
 from hydro_plugin.engine.fixed_solve import fixed_solve, prepare
 from hydro_plugin.engine.integrator import integrator_matrix
-from hydro_plugin.engine.model_checks import ballast, free_centre_moved, not_pd_row, wall_moved
+from hydro_plugin.engine.model_checks import (
+    ballast,
+    free_centre_moved,
+    not_pd_row,
+    radius_changed,
+    wall_moved,
+)
 from hydro_plugin.engine.sphere_space import (
     sparse_jacobian,
     sparse_transpose_product,
@@ -171,6 +177,10 @@ def _evaluate(m, d, buf, h):
         for k in range(3):
             P[3 * s + k] = x.f64(centre + 8 * k)
         radii[s] = x.f64(geom_size + 24 * geoms[s])
+    row = radius_changed(h, buf, radii)
+    if row >= 0:
+        x.fail(d, buf, h, row)
+        return
     free_centres = x.i64(buf + 8 * h[x.S_FREE_CENTRES])  # (their count)
     if h[I.H_CONSTJ] != 0 and free_centres > 0 and free_centre_moved(d, buf, h):
         h[I.H_CONSTJ] = 0  # for good, on this mjData: J, and J' q', at every evaluation

@@ -92,7 +92,7 @@ SECTIONS = (
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
     "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
     "wpos", "wp", "ws", "wk", "wa", "jaxes", "ballast_bodies", "free_centres", "wall_geoms",
-    "wall_frames", "messages",
+    "wall_frames", "radii0", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -120,8 +120,9 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
 
     Message rows, in the order the compiled code indexes them: qpos entries, dofs (qvel),
     actuators, sphere pairs (coincident), sphere pairs (overlapping), dofs (qfrc_applied),
-    bodies (xfrc_applied), joints (without inertia), walls (moved), ballast bodies (off centre,
-    weighed), then GENERIC, then (many-body solve) the proximity warnings."""
+    bodies (xfrc_applied), joints (without inertia), walls (moved), spheres (radius changed
+    under 'exact'), ballast bodies (off centre, weighed), then GENERIC, then (many-body solve)
+    the proximity warnings."""
     view = declaration.ModelView(model_address)
     m = view.m
     fluid, problem = _read(view, instance)
@@ -191,7 +192,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "wp": 3 * n * nv * fixed, "ws": 9 * n * n * fixed, "wk": 9 * n * n * fixed,
         "wa": 9 * n * n * fixed, "jaxes": 1 + 4 * nv,
         "ballast_bodies": 2 + 3 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
-        "wall_geoms": nwalls, "wall_frames": 7 * nwalls,
+        "wall_geoms": nwalls, "wall_frames": 7 * nwalls, "radii0": n,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -247,6 +248,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         ints[ints[S["bodies"]] : ints[S["bodies"]] + n] = fluid.bodies
         floats[ints[S["rho"]]] = fluid.rho
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
+        floats[ints[S["radii0"]] : ints[S["radii0"]] + n] = fluid.radii  # (engine/model_checks)
         start = ints[S["ballast_bodies"]]
         ints[start : start + 2] = len(ballast_bodies), len(entity) - 2 * len(ballast_bodies)
         ints[start + 2 : start + 2 + 3 * len(ballast_bodies)] = np.ravel(ballast_bodies)

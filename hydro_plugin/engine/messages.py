@@ -89,6 +89,11 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
         f"new MjData"
         for name, _ in (fluid.walls if fluid is not None else ())
     ]
+    rows += [
+        f"fluid sphere '{sphere.name}' has another radius (geom_size) than at the plugin's init, "
+        f"for which variant 'exact' made its coefficients; restore it, or make a new MjData"
+        for sphere in (fluid.spheres if fluid is not None else ())
+    ]
     for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order
         for b in sphere.ballast_bodies:
             rows.append(

@@ -5,8 +5,9 @@ An edit of the model between steps (what ``mujoco.rollout`` and ``mujoco.batch``
 that differ) reaches the plugin only through these reads: the ballasts' masses (read, and
 refused by name when one gains weight or, on a sphere that can turn, leaves its centre), the
 free spheres whose constant centre Jacobian rests on their centres at their bodies' origins,
-the walls' plane geoms (refused by name when one moved: the image system is made at init), and
-the joint to name when M + A_q is not positive definite.
+the walls' plane geoms (refused by name when one moved: the image system is made at init), the
+radii under variant ``exact`` (its tables and degree are made for the radii at init), and the
+joint to name when M + A_q is not positive definite.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from numba import carray, njit
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
+from hydro_plugin.kernel import EXACT
 
 
 @njit(**x.JIT)
@@ -114,4 +116,20 @@ def wall_moved(ma, buf, h):
             moved |= x.f64(quat + 32 * g + 8 * c) != frames[7 * w + 3 + c]
         if moved:
             return first + w
+    return -1
+
+
+@njit(**x.JIT)
+def radius_changed(h, buf, radii):
+    """Under variant ``exact``: the message row of the first sphere whose radius (``radii``, read
+    from geom_size at this evaluation) differs from the one at init (section "radii0"), for
+    which its pair tables, near field and degree L were made; else (or another variant) -1."""
+    if h[I.H_VARIANT] != EXACT:
+        return -1
+    n, nv = h[I.H_N], h[I.H_NV]
+    radii0 = x.section(buf, h, x.S_RADII0, n)
+    first = h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY] + h[I.H_NJNT]
+    for s in range(n):
+        if radii[s] != radii0[s]:
+            return first + h[I.H_WALL] + s
     return -1
