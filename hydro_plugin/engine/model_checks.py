@@ -76,6 +76,15 @@ def free_centre_moved(d, buf, h):
 
 
 @njit(**x.JIT)
+def _joint_rows(h):
+    """The first of the per-joint message rows (engine/messages.py: entity_messages, after qpos
+    entries, dofs, actuators, two rows per sphere pair, dofs and bodies); the wall rows follow
+    them, then the sphere rows."""
+    n, nv = h[I.H_N], h[I.H_NV]
+    return h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY]
+
+
+@njit(**x.JIT)
 def not_pd_row(m, d, buf, h):
     """The message row of an inertia that is not positive definite: the first joint with a dof
     that has no inertia of its own in MuJoCo's M (its diagonal entry, in d.M, not above 0), or
@@ -87,12 +96,10 @@ def not_pd_row(m, d, buf, h):
     colind = x.i64(ma + h[x.M_M_COLIND])
     dof_jntid = x.i32s(x.i64(ma + h[x.M_DOF_JNTID]), nv)
     M = x.i64(capi.address_of(d) + h[x.D_M])
-    n = h[I.H_N]
-    first = h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY]  # (messages.py)
     for a in range(nv):
         for k in range(rowadr[a], rowadr[a] + rownnz[a]):
             if x.i32(colind + 4 * k) == a and not x.f64(M + 8 * k) > 0.0:
-                return first + dof_jntid[a]
+                return _joint_rows(h) + dof_jntid[a]
     return x.generic(h, x.G_NOT_PD)
 
 
@@ -105,8 +112,6 @@ def wall_moved(ma, buf, h):
     geoms = carray(capi.voidptr(buf + 8 * h[x.S_WALL_GEOMS]), nwalls, np.int64)
     frames = x.section(buf, h, x.S_WALL_FRAMES, 7 * nwalls)
     pos, quat = x.i64(ma + h[x.M_GEOM_POS]), x.i64(ma + h[x.M_GEOM_QUAT])
-    n, nv = h[I.H_N], h[I.H_NV]
-    first = h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY] + h[I.H_NJNT]
     for w in range(nwalls):
         g = geoms[w]
         moved = False
@@ -115,7 +120,7 @@ def wall_moved(ma, buf, h):
         for c in range(4):
             moved |= x.f64(quat + 32 * g + 8 * c) != frames[7 * w + 3 + c]
         if moved:
-            return first + w
+            return _joint_rows(h) + h[I.H_NJNT] + w
     return -1
 
 
@@ -126,10 +131,9 @@ def radius_changed(h, buf, radii):
     which its pair tables, near field and degree L were made; else (or another variant) -1."""
     if h[I.H_VARIANT] != EXACT:
         return -1
-    n, nv = h[I.H_N], h[I.H_NV]
+    n = h[I.H_N]
     radii0 = x.section(buf, h, x.S_RADII0, n)
-    first = h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY] + h[I.H_NJNT]
     for s in range(n):
         if radii[s] != radii0[s]:
-            return first + h[I.H_WALL] + s
+            return _joint_rows(h) + h[I.H_NJNT] + h[I.H_WALL] + s
     return -1
