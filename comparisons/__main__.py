@@ -7,6 +7,7 @@ after t = 0). The output directory is checked before any work (it must be a dire
 written, or be creatable): otherwise one line and exit status 2. Every file is written atomically
 (a temporary file in the same folder, then ``os.replace``) and ``report.md`` / ``metrics.json``
 are rewritten after each scenario, so a crash or a full disk keeps every finished scenario.
+The scenarios run on one worker process per CPU (``--jobs``, :mod:`comparisons.runner`).
 """
 
 from __future__ import annotations
@@ -22,13 +23,10 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from tqdm import tqdm  # noqa: E402
-
 from comparisons.report import metric_value, write_metrics, write_report  # noqa: E402
+from comparisons.runner import default_jobs, run_scenarios  # noqa: E402
 from comparisons.scenarios import SCENARIOS  # noqa: E402
-
-#: Progress-bar steps per scenario.
-PROGRESS_STEPS = 1000
+from comparisons.scenarios.result import ScenarioResult  # noqa: E402
 
 
 def unwritable(out: Path) -> str | None:
@@ -65,6 +63,13 @@ def main(argv: list[str] | None = None) -> int:
         "quick look); tolerances do not change; fig5 runs at least 60 s, which its turn from "
         "attraction to repulsion needs",
     )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="scenarios run at once, each in its own process (default: one per CPU; 1 runs "
+        "them one after the other in this process); the results do not depend on it",
+    )
     parser.add_argument("--list", action="store_true", help="list the scenarios and exit")
     args = parser.parse_args(argv)
     if args.list:
@@ -73,13 +78,19 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if not 0.0 < args.horizon <= 1.0:
         parser.error(f"--horizon must be in (0, 1], got {args.horizon}")
+    if args.jobs is not None and args.jobs < 1:
+        parser.error(f"--jobs must be at least 1, got {args.jobs}")
     names = args.scenario or list(SCENARIOS)
     problem = unwritable(args.out)
     if problem is not None:
         print(f"error: {problem}", file=sys.stderr)
         return 2
+    jobs = args.jobs if args.jobs is not None else default_jobs(len(names))
     try:
-        return _run(args.out, names, args.horizon)
+        return run(args.out, names, args.horizon, jobs)[0]
+    except KeyboardInterrupt:
+        print(f"interrupted: the scenarios finished before it are in {args.out}", file=sys.stderr)
+        return 130
     except OSError as exc:  # a full disk, the directory removed or made read-only meanwhile
         where = f" {exc.filename}" if exc.filename else ""
         print(
@@ -90,29 +101,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
-def _run(out: Path, names: list[str], horizon: float) -> int:
+def run(out: Path, names: list[str], horizon: float, jobs: int) -> tuple[int, list[ScenarioResult]]:
+    """Run `names` at `horizon` on `jobs` processes (comparisons.runner), keeping report.md and
+    metrics.json in `out` current after each scenario; print every metric. Returns the exit
+    status (1 if a comparison failed) and the results."""
     start = time.perf_counter()
-    results = []
-    # The bar counts in whole steps (PROGRESS_STEPS per scenario) and shows a percentage and the
-    # finished scenarios: scenarios report fractions, which tqdm would print as float counts.
-    bar_format = "{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}"
-    with tqdm(total=PROGRESS_STEPS * len(names), bar_format=bar_format, dynamic_ncols=True) as bar:
-        for index, name in enumerate(names):
-            bar.set_description(f"{name} ({index}/{len(names)} done)")
-            base = PROGRESS_STEPS * index
 
-            def progress(fraction: float, base: int = base) -> None:
-                step = base + int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
-                if step > bar.n:
-                    bar.update(step - bar.n)
+    def keep(results: list[ScenarioResult]) -> None:  # what is finished is on disk
+        write_metrics(results, out / "metrics.json")
+        write_report(results, out / "report.md", time.perf_counter() - start)
 
-            result = SCENARIOS[name](out, progress, horizon=horizon)
-            bar.update(base + PROGRESS_STEPS - bar.n)
-            results.append(result)
-            # what is finished is on disk: a later crash or full disk keeps it
-            write_metrics(results, out / "metrics.json")
-            write_report(results, out / "report.md", time.perf_counter() - start)
-        bar.set_description(f"{len(names)}/{len(names)} scenarios done")
+    results = run_scenarios(out, names, horizon, jobs, finished=keep, table=SCENARIOS)
     elapsed = time.perf_counter() - start
     write_report(results, out / "report.md", elapsed)
     failed = [(r.name, m) for r in results for m in r.metrics.values() if not m.ok]
@@ -121,7 +120,7 @@ def _run(out: Path, names: list[str], horizon: float) -> int:
             flag = "ok " if m.ok else "FAIL"
             print(f"[{flag}] {r.name}: {m.description} = {metric_value(m)} (<= {m.tolerance:.3g})")
     print(f"wrote {out / 'report.md'} and {out / 'metrics.json'} in {elapsed:.0f} s")
-    return 1 if failed else 0
+    return (1 if failed else 0), results
 
 
 if __name__ == "__main__":

@@ -7,8 +7,13 @@ MuJoCo passive callback behind (the plugin never sets one; the old design did).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import pytest
+
+#: Fraction of the paper's simulated time at which the default suite runs the main job.
+MAIN_JOB_HORIZON = 0.25
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -28,3 +33,19 @@ def mujoco_warnings():  # noqa: ANN201
     mujoco.set_mju_user_warning(got.append)
     yield got
     mujoco.set_mju_user_warning(old)
+
+
+@pytest.fixture(scope="session")
+def main_job(tmp_path_factory) -> tuple[Path, dict]:
+    """The main job (``python -m comparisons``, its scenarios on one worker process per CPU) run
+    once per session at MAIN_JOB_HORIZON: its output directory and every scenario's
+    ScenarioResult by name, so the tests of single scenarios read the same run instead of
+    running them again."""
+    from comparisons import __main__ as cli
+    from comparisons.runner import default_jobs
+
+    out = tmp_path_factory.mktemp("results")
+    names = list(cli.SCENARIOS)
+    status, results = cli.run(out, names, MAIN_JOB_HORIZON, default_jobs(len(names)))
+    assert status == 0, (out / "report.md").read_text()
+    return out, {result.name: result for result in results}

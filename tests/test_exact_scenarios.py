@@ -139,8 +139,9 @@ def test_a_coefficients_object_must_provide_at() -> None:
 
 
 @pytest.fixture(scope="module")
-def fig2_result(tmp_path_factory):
-    return SCENARIOS["fig2_exact"](tmp_path_factory.mktemp("fig2_exact"), horizon=0.1)
+def fig2_result(main_job):
+    """fig2_exact of the session's main job (tests/conftest.py, horizon 0.25)."""
+    return main_job[1]["fig2_exact"]
 
 
 def test_fig2_exact_mujoco_follows_the_reference(fig2_result) -> None:
@@ -159,8 +160,8 @@ def test_along_the_line_converged_coefficients_attract_sooner(fig2_result) -> No
     assert times["reference_exact"] < times["reference_paper"]
 
 
-def test_exact_coefficients_scenario(tmp_path) -> None:
-    result = SCENARIOS["exact_coefficients"](tmp_path)
+def test_exact_coefficients_scenario(main_job) -> None:
+    result = main_job[1]["exact_coefficients"]  # (its horizon changes nothing)
     for key, metric in result.metrics.items():
         assert metric.ok, (key, metric)
     assert result.figure.stat().st_size > 10_000
@@ -172,8 +173,8 @@ def test_exact_coefficients_scenario(tmp_path) -> None:
     assert ec.band_edges(fig4, co.EXACT, 4.4)[1] < ec.band_edges(fig4, co.PAPER, 4.4)[1]
 
 
-def test_three_spheres_the_middle_sphere_screens_the_outer_pair(tmp_path) -> None:
-    result = SCENARIOS["three_spheres"](tmp_path)
+def test_three_spheres_the_middle_sphere_screens_the_outer_pair(main_job) -> None:
+    result = main_job[1]["three_spheres"]  # (its horizon changes nothing)
     for key, metric in result.metrics.items():
         assert metric.ok, (key, metric)
     table = result.data["table"]

@@ -15,21 +15,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from comparisons.scenarios import SCENARIOS, collision, collision_physics, mechanisms
-
-#: The limit's two runs are different motions whose drifts are integration errors of one size:
-#: at 2 s (horizon 0.1) its RK4 ratio is 1.5, from 5 s on below 1 (the scenario's note).
-HORIZON = 0.25
+from comparisons.scenarios import collision, collision_physics, mechanisms
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory) -> dict:
-    out = tmp_path_factory.mktemp("mechanisms")
-    return {name: SCENARIOS[name](out, horizon=HORIZON)
-            for name in ("rod", "collision", "pendulum", "limit")}  # fmt: skip
+def results(main_job) -> dict:
+    """The session's main job (tests/conftest.py) at horizon 0.25. Not shorter: the limit's two
+    runs are different motions whose drifts are integration errors of one size; at 2 s
+    (horizon 0.1) its RK4 ratio is 1.5, from 5 s on below 1 (the scenario's note)."""
+    return main_job[1]
 
 
-@pytest.mark.slow  # tests/test_scenarios.py runs these scenarios (horizon 0.25) by default
 @pytest.mark.parametrize("name", ["rod", "collision", "pendulum", "limit"])
 def test_every_metric_meets_its_tolerance_and_the_figure_is_drawn(results, name) -> None:
     result = results[name]

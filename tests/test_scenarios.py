@@ -13,17 +13,14 @@ import pytest
 from comparisons import __main__ as cli
 from comparisons import scenarios
 
-HORIZON = 0.25
 TRAJECTORY = {"fig2": False, "fig5": False, "fig8": True, "fig10": True}  # name: planar
 BODE = ("fig3", "fig4", "fig7")
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("results")
-    status = cli.main(["--out", str(out), "--horizon", str(HORIZON)])
-    assert status == 0, (out / "report.md").read_text()
-    return out
+def results(main_job) -> Path:
+    """The output directory of the session's main job (tests/conftest.py, horizon 0.25)."""
+    return main_job[0]
 
 
 def test_every_scenario_meets_its_tolerances(results: Path) -> None:
@@ -113,7 +110,7 @@ def test_progress_bar_shows_whole_counts(tmp_path: Path, monkeypatch, capsys) ->
         return _result("stepping", 0.0, 1.0)
 
     monkeypatch.setattr(cli, "SCENARIOS", {"one": stepping, "two": stepping})
-    assert cli.main(["--out", str(tmp_path)]) == 0
+    assert cli.main(["--out", str(tmp_path), "--jobs", "1"]) == 0
     err = capsys.readouterr().err
     assert "100%" in err and "2/2" in err
     assert not re.search(r"\d\.\d+/\d", err), err  # no float counts such as 1.758/2
@@ -168,7 +165,7 @@ def test_results_are_kept_per_scenario_on_crash_and_full_disk(tmp_path: Path, mo
 
     monkeypatch.setitem(cli.SCENARIOS, "two", crashing)
     with pytest.raises(RuntimeError, match="boom"):
-        cli.main(["--out", str(tmp_path / "crash")])
+        cli.main(["--out", str(tmp_path / "crash"), "--jobs", "1"])
     assert set(json.loads((tmp_path / "crash" / "metrics.json").read_text())) == {"one"}
     assert "| one |" in (tmp_path / "crash" / "report.md").read_text()
 
@@ -188,7 +185,7 @@ def test_results_are_kept_per_scenario_on_crash_and_full_disk(tmp_path: Path, mo
     monkeypatch.setitem(cli.SCENARIOS, "two", filling)
     monkeypatch.setattr(Path, "write_text", write_text)
     out = tmp_path / "full"
-    assert cli.main(["--out", str(out)]) == 2
+    assert cli.main(["--out", str(out), "--jobs", "1"]) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
     assert len(err) == 1 and err[0].startswith("error: ") and "No space left" in err[0], err
     monkeypatch.setattr(Path, "write_text", real_write)
@@ -211,3 +208,38 @@ def test_a_metric_that_compared_nothing_fails(tmp_path: Path, capsys) -> None:
     assert entry["mujoco_vs_reference"]["ok"] is False
     assert entry["mujoco_vs_reference"]["compared"] == 1
     assert "nothing compared" in (tmp_path / "report.md").read_text()
+
+
+def broken_scenario(out, progress=None, horizon=1.0):
+    """A scenario that fails in a worker process (module level: a worker imports it by name)."""
+    raise RuntimeError("boom in a worker")
+
+
+def test_worker_processes_give_the_same_results_as_one_process(main_job, tmp_path) -> None:
+    """The session's main job ran its scenarios on worker processes; fig3 and fig4 run here, one
+    after the other, give the same metrics.json entries, bit for bit."""
+    out = tmp_path / "here"
+    out.mkdir()
+    status, _ = cli.run(out, ["fig3", "fig4"], 0.25, jobs=1)
+    assert status == 0
+    here = json.loads((out / "metrics.json").read_text())
+    workers = json.loads((main_job[0] / "metrics.json").read_text())
+    assert here == {name: workers[name] for name in ("fig3", "fig4")}
+
+
+def test_a_failing_scenario_in_a_worker_keeps_the_others(tmp_path, monkeypatch) -> None:
+    """A scenario that raises on a worker does not stop the others: they finish and are kept on
+    disk, and then the error is raised."""
+    monkeypatch.setitem(scenarios.SCENARIOS, "broken", broken_scenario)
+    with pytest.raises(RuntimeError, match="boom in a worker"):
+        cli.main(["--out", str(tmp_path), "--jobs", "2", "--horizon", "0.25",
+                  "--scenario", "fig3", "--scenario", "broken", "--scenario", "fig4"])  # fmt: skip
+    assert set(json.loads((tmp_path / "metrics.json").read_text())) == {"fig3", "fig4"}
+    assert (tmp_path / "fig4.png").stat().st_size > 10_000
+
+
+def test_jobs_must_be_positive(capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["--jobs", "0"])
+    assert exit_.value.code == 2
+    assert "--jobs must be at least 1" in capsys.readouterr().err
