@@ -68,34 +68,35 @@ def run_scenarios(
 
 
 class _Bar:
-    """The bar's count: the sum of the scenarios' whole progress steps."""
+    """The bar's count, the sum of the scenarios' whole progress steps, and its description: the
+    scenario each process runs now, and how many are done."""
 
     def __init__(self, bar: tqdm, names: Sequence[str]) -> None:
         self.bar, self.names = bar, list(names)
         self.steps = dict.fromkeys(names, 0)
+        self.running: dict[int, str] = {}  # process id: its scenario
         self.done: set[str] = set()
         self.describe()
 
     def describe(self) -> None:
-        running = [n for n in self.names if n not in self.done and self.steps[n] > 0]
-        now = f", running {', '.join(running)}" if len(running) > 1 else ""
-        name = running[0] if len(running) == 1 else ""
+        running = [n for n in self.running.values() if n not in self.done]
         self.bar.set_description(
-            f"{name}{' ' if name else ''}({len(self.done)}/{len(self.names)} done{now})"
+            f"{', '.join(running)}{' ' if running else ''}({len(self.done)}/{len(self.names)} done)"
         )
 
-    def progress(self, name: str, fraction: float) -> None:
+    def progress(self, name: str, fraction: float, process: int = 0) -> None:
+        if self.running.get(process) != name:
+            self.running[process] = name
+            self.describe()
         step = int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
         if step > self.steps[name]:
-            new = self.steps[name] == 0
             self.bar.update(step - self.steps[name])
             self.steps[name] = step
-            if new:
-                self.describe()
 
     def finish(self, name: str) -> None:
-        self.progress(name, 1.0)
         self.done.add(name)
+        self.bar.update(PROGRESS_STEPS - self.steps[name])
+        self.steps[name] = PROGRESS_STEPS
         self.describe()
 
 
@@ -125,9 +126,9 @@ def _worker(scenario: Scenario, name: str, out: Path, horizon: float) -> Scenari
         step = int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
         if step > sent[0]:  # whole steps only: a scenario may report every integration step
             sent[0] = step
-            _queue.put((name, fraction))
+            _queue.put((name, fraction, os.getpid()))
 
-    _queue.put((name, 1.0 / PROGRESS_STEPS))
+    _queue.put((name, 1.0 / PROGRESS_STEPS, os.getpid()))
     return scenario(out, progress, horizon=horizon)
 
 
@@ -140,9 +141,10 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
     error: BaseException | None = None
     try:
         while pending:
-            try:
+            try:  # wait for progress up to POLL, then take what else came, and look at the jobs
+                shown.progress(*progress_queue.get(timeout=POLL))
                 while True:
-                    shown.progress(*progress_queue.get(timeout=POLL))
+                    shown.progress(*progress_queue.get_nowait())
             except queues.Empty:
                 pass
             for name in [n for n, job in pending.items() if job.ready()]:
