@@ -89,9 +89,10 @@ def test_contacts_take_the_constrained_solve() -> None:
     assert data.nefc > 0 and builds == 0
 
 
-def test_dependent_rows_of_j_are_solved_too() -> None:
+def test_dependent_rows_of_j_are_left_to_the_dense_solve() -> None:
     """A sphere on a diagonal slide moves two centre coordinates together: J's nonzero rows are
-    linearly dependent and S is singular, which the k x k system I + A_RR S does not mind."""
+    linearly dependent and S is singular, so T = S^-1 does not exist; that model takes the dense
+    solve, with the same motion."""
     spec = mujoco.MjSpec.from_file(str(mjcf.path("line")))
     for joint in spec.joints:
         if joint.type == mujoco.mjtJoint.mjJNT_SLIDE and joint.parent.parent.name == "world":
@@ -104,7 +105,7 @@ def test_dependent_rows_of_j_are_solved_too() -> None:
     dense, _ = _run(model, 300, dense=True)
     data = mujoco.MjData(model)
     _run(model, 1, dense=False, data=data)
-    assert plugin_header(data)[I.H_WK] == 3  # x and y of the tilted sphere, x of the other
+    assert plugin_header(data)[I.H_WK] == 0  # (3 rows: x, y of the tilted sphere, x of the other)
     np.testing.assert_allclose(fixed, dense, rtol=0, atol=1e-12 * np.abs(dense).max())
 
 

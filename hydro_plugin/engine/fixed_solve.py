@@ -5,25 +5,26 @@ With slide joints alone M does not depend on q, the centre Jacobian J is constan
 RK4, M + h diag(B) for Euler, :mod:`hydro_plugin.engine.integrator`) changes only when the model
 is edited. The dense solve (W + J^T A J) q'' = r (r = f + G_q, G_q = J^T g) of
 :func:`hydro_plugin.kernel.coupled_solve` can then go through the k nonzero rows R of J alone
-(Woodbury's identity, as in :mod:`hydro_plugin.engine.sphere_space`). With P = J_R W^-1 (k, nv)
-and S = J_R W^-1 J_R^T (k, k), both kept while W is,
+(as in :mod:`hydro_plugin.engine.sphere_space`). With P = J_R W^-1 (k, nv), S = J_R W^-1 J_R^T
+(k, k) and T = S^-1, the inertia W shows at the centres, and u = J_R q'' (the centres'
+accelerations) solves
 
-    J_R q'' = P r - S y,   y = A_RR J_R q''   =>   (I + A_RR S) y = A_RR P r,
-    tau = G_q - J_R^T y,
+    u = P r - S A_RR u   =>   (T + A_RR) u = T P r = Q f + g_R,   tau = J_R^T (g_R - A_RR u),
 
-because J's other rows are zero, so J^T reads no other row of A J q''. With G_q = J_R^T g_R and
-P J_R^T = S, P r = P f + S g_R and tau = J_R^T (g_R - y): G_q is never formed. An evaluation
-then costs a k x nv product and a k x k solve (k = 2 on a line, 4 in a plane) instead of
-J^T A J, W (``mj_fullM``) and an nv x nv factorization. As det(W + J^T A J) =
-det W det(I + A_RR S), the k x k system is singular only where the total inertia is (A, the
-fluid's inertia less the ballast MuJoCo carries, need not be positive definite itself).
+because J's other rows are zero, P J_R^T = S and G_q = J_R^T g_R (so T P J_R^T g_R = g_R, and
+G_q is never formed); Q = T P. Q and T are kept while W is, so an evaluation costs a k x nv
+product and a k x k symmetric solve (k = 2 on a line, 4 in a plane) instead of J^T A J, W
+(``mj_fullM``) and an nv x nv factorization. T + A_RR is positive definite exactly when the total
+inertia W + J^T A J is (for u = J_R q, min q^T W q = u^T T u), so the solve fails where the dense
+one does (A, the fluid's inertia less the ballast MuJoCo carries, need not be positive definite
+itself).
 
-Each evaluation compares W's inputs with the key that P and S were built from: the integrator,
+Each evaluation compares W's inputs with the key that Q and T were built from: the integrator,
 MuJoCo's sparse M (``d.M``, which ``mj_makeM`` recomputes at every step) and h B. An edit of
 masses, armature, damping or the timestep thus rebuilds them at the next evaluation, and so does a
 recomputed J (after ``mj_resetData``; J itself, on every path of the plugin, is computed once per
-mjData while it is constant). P is W^-1 formed explicitly, so a W whose pivots spread beyond
-W_PIVOT_RATIO is left to the dense solve. H_WBUILDS counts the builds.
+mjData while it is constant). P and T are inverses formed explicitly, so a W or an S whose
+pivots spread beyond W_PIVOT_RATIO is left to the dense solve. H_WBUILDS counts the builds.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.integrator import euler_damping, integrator_matrix
-from hydro_plugin.kernel import cholesky_backsolve, cholesky_factor, small_solve
+from hydro_plugin.kernel import cholesky_backsolve, cholesky_factor, cholesky_solve
 
 S_JNZ = I.S["jnz"]
 S_WKEY, S_WROWS, S_WPOS = I.S["wkey"], I.S["wrows"], I.S["wpos"]
@@ -96,8 +97,8 @@ def _current(m, d, buf, h, integrator):
 
 @njit(**x.JIT)
 def _build(m, d, buf, h, integrator):
-    """R, P, S and the key, for the W of this evaluation (H_WK = 0: W too ill-conditioned, left
-    to the dense solve). False if W is not positive definite (and nothing is kept)."""
+    """R, Q, T and the key, for the W of this evaluation (H_WK = 0: W or S too ill-conditioned,
+    left to the dense solve). False if W is not positive definite (and nothing is kept)."""
     h[I.H_WREADY] = 0
     nv, n3 = h[I.H_NV], 3 * h[I.H_N]
     nz, count = x.whole(buf, h, S_JNZ), h[I.H_JNZ]
@@ -139,6 +140,26 @@ def _build(m, d, buf, h, integrator):
     for i in range(k):
         for p in range(count):
             S[i, int(pos[p])] += P[i, int(nz[3 * p + 1])] * nz[3 * p + 2]
+    L = x.block(buf, h, S_WK, 0, k, k)  # (scratch until the first evaluation)
+    L[:, :] = S
+    if not cholesky_factor(L) or not _spread_within(L, k, W_PIVOT_RATIO):
+        h[I.H_WK] = 0  # dependent or ill-conditioned centre rows: the dense solve
+        h[I.H_WREADY] = 1
+        h[I.H_WBUILDS] += 1
+        return True
+    T, column = S, x.section(buf, h, x.S_U, k)
+    for i in range(k):  # T = S^-1, column by column
+        column[:] = 0.0
+        column[i] = 1.0
+        cholesky_backsolve(L, column)
+        T[:, i] = column
+    for a in range(nv):  # P <- Q = T P, column by column
+        for i in range(k):
+            acc = 0.0
+            for j in range(k):
+                acc += T[i, j] * P[j, a]
+            column[i] = acc
+        P[:, a] = column
     h[I.H_WK] = k
     h[I.H_WREADY] = 1
     h[I.H_WBUILDS] += 1
@@ -158,43 +179,36 @@ def _spread_within(L, n, ratio):
 
 @njit(**x.JIT)
 def fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
-    """tau <- G_q - J_R^T y = J_R^T (g_R - y) (module docstring), from A and g (3n centre
-    terms) and f (every other smooth force), once :func:`prepare` has accepted the evaluation.
-    Returns False when the k x k system is singular (the total inertia is not positive
-    definite)."""
+    """tau <- J_R^T (g_R - A_RR u), (T + A_RR) u = Q f + g_R (module docstring), from A and g
+    (3n centre terms) and f (every other smooth force), once :func:`prepare` has accepted the
+    evaluation. Returns False when T + A_RR is not positive definite (nor is the total
+    inertia)."""
     nv, k = h[I.H_NV], h[I.H_WK]
     nz, count = x.whole(buf, h, S_JNZ), h[I.H_JNZ]
     rows = x.section(buf, h, S_WROWS, k)
     pos = x.section(buf, h, S_WPOS, count)
-    P = x.block(buf, h, S_WP, 0, k, nv)
-    S = x.block(buf, h, S_WS, 0, k, k)
+    Q = x.block(buf, h, S_WP, 0, k, nv)
+    T = x.block(buf, h, S_WS, 0, k, k)
     K = x.block(buf, h, S_WK, 0, k, k)
     A_RR = x.block(buf, h, S_WA, 0, k, k)
-    z = x.section(buf, h, x.S_U, k)
+    u = x.section(buf, h, x.S_U, k)
     y = x.section(buf, h, x.S_Y, k)
-    # z = P r with r = f + J_R^T g_R: P J_R^T = S, so z = P f + S g_R
     for i in range(k):
-        acc = 0.0
+        r = int(rows[i])
+        acc = g[r]
         for a in range(nv):
-            acc += P[i, a] * f[a]
+            acc += Q[i, a] * f[a]
+        u[i] = acc
         for j in range(k):
-            acc += S[i, j] * g[int(rows[j])]
-        z[i] = acc
-        for j in range(k):
-            A_RR[i, j] = A[int(rows[i]), int(rows[j])]
-    for i in range(k):  # (I + A_RR S) y = A_RR z
-        acc = 0.0
-        for j in range(k):
-            acc += A_RR[i, j] * z[j]
-            s = 1.0 if i == j else 0.0
-            for q in range(k):
-                s += A_RR[i, q] * S[q, j]
-            K[i, j] = s
-        y[i] = acc
-    if not small_solve(K, y):
+            A_RR[i, j] = A[r, int(rows[j])]
+            K[i, j] = T[i, j] + A_RR[i, j]
+    if not cholesky_solve(K, u):
         return False
-    for i in range(k):  # the centres' fluid force g_R - y, then tau = J_R^T (g_R - y)
-        y[i] = g[int(rows[i])] - y[i]
+    for i in range(k):  # the centres' fluid force g_R - A_RR u, then tau = J_R^T (g_R - A_RR u)
+        acc = g[int(rows[i])]
+        for j in range(k):
+            acc -= A_RR[i, j] * u[j]
+        y[i] = acc
     for a in range(nv):
         tau[a] = 0.0
     for p in range(count):
