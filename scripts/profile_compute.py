@@ -32,12 +32,23 @@ from hydro_plugin.engine import compute
 #: (text, where the counter is read: "before" or "after" it, label of the part that ends
 #: there), in source order.
 ANCHORS = (
-    ("    # 1. centres, Jacobian, sphere velocities\n", "before", "entry checks"),
-    ("    # 2. kernel: A(P), g, and their generalized forms\n", "before", "centres, J, V"),
-    ("    plugin_share(", "before", "pair terms A, g (kernel)"),
-    ("    # 3. every other smooth force\n", "before", "ballast share (dense: J^T A J, J^T g)"),
-    ("    actuator = actuator_forces(m, d, buf, h)\n", "after", "callback, actuators"),
-    ("    # 4. the integrator's matrix W", "before", "bias, passive, applied forces"),
+    ("    qpos = x.f64s(", "before", "integrator, sleep"),
+    ("    geoms = carray(", "before", "qpos qvel nonfinite"),
+    ("    # 1. centres, Jacobian, sphere velocities\n", "before", "sections"),
+    ("    row = radius_changed(h, buf, radii)\n", "before", "P, radii"),
+    ("    nefc = x.i32(", "before", "radius, free centre"),
+    ("    c = x.section(buf, h, x.S_C, 3 * n)\n", "before", "sphere_space flag"),
+    ("    # 2. kernel: A(P), g, and their generalized forms\n", "before", "dense jacobian"),
+    ("    row = ballast(ma, da, buf, h, radii)\n", "before", "pair terms + overlap"),
+    ("    plugin_share(", "before", "ballast check"),
+    ("    fixed = not sphere_space", "before", "plugin_share"),
+    ("    if sphere_space:\n        G_q[:] = 0.0", "before", "prepare (key)"),
+    ("    # 3. every other smooth force\n", "before", "generalized_of"),
+    ("    actuator = actuator_forces(m, d, buf, h)\n", "before", "callback, ctrl check"),
+    ("    if _bias_is_zero(ma, h):", "before", "actuators"),
+    ("    passive = x.f64s(", "before", "bias"),
+    ("    xfrc_address = x.i64(", "before", "passive, applied, f"),
+    ("    # 4. the integrator's matrix W", "before", "xfrc"),
     ("    if x.first_nonfinite(tau) >= 0:", "before", "W and the coupled solve"),
     ("    # snapshot of the inputs", "before", "fluid force out"),
     ("    save_state(m, d, buf, h)\n", "before", "snapshot of inputs"),
@@ -125,6 +136,18 @@ def profile(model_name: str, calls: int) -> list[str]:
                 x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)[a] = 0.0
                 x.f64s(x.i64(da + h[x.D_FLUID]), nv)[a] = 0.0
 
+    @njit
+    def plain(m, d, count):  # the same loop around the plugin's own, uninstrumented _evaluate
+        buf = x.buffer(d, 0)
+        h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
+        da = capi.address_of(d)
+        nv = h[I.H_NV]
+        for _ in range(count):
+            compute._evaluate(m, d, buf, h)
+            for a in range(nv):
+                x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)[a] = 0.0
+                x.f64s(x.i64(da + h[x.D_FLUID]), nv)[a] = 0.0
+
     model = mujoco.MjModel.from_xml_path(str(mjcf.path(model_name)))
     data = mujoco.MjData(model)
     data.qvel[:] = np.linspace(-0.4, 0.5, model.nv)
@@ -141,10 +164,13 @@ def profile(model_name: str, calls: int) -> list[str]:
         if best is None or seconds < best[0]:
             best = (seconds, ticks[:-1].copy())
     seconds, parts = best
+    plain(model._address, data._address, 10)
+    uninstrumented = min(_timed(plain, model, data, calls) for _ in range(3))
     per_tick = seconds / parts.sum()  # seconds per counter unit, from the wall clock
     rows = [
         f"## {model_name} (nv = {model.nv}): one instrumented evaluation "
-        f"{1e9 * seconds / calls:.0f} ns (best of 3 x {calls} calls)",
+        f"{1e9 * seconds / calls:.0f} ns, uninstrumented {1e9 * uninstrumented / calls:.0f} ns "
+        f"(best of 3 x {calls} calls)",
         "",
         "| part of compute | ns |",
         "|---|---|",
@@ -154,6 +180,12 @@ def profile(model_name: str, calls: int) -> list[str]:
         for k, (_, _, label) in enumerate(ANCHORS)
     ]
     return rows
+
+
+def _timed(loop, model: mujoco.MjModel, data: mujoco.MjData, calls: int) -> float:
+    t0 = time.perf_counter()
+    loop(model._address, data._address, calls)
+    return time.perf_counter() - t0
 
 
 def main() -> None:
