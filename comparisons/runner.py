@@ -6,7 +6,8 @@ and give the same results as in this process. A worker reports its progress thro
 bar counts whole steps (PROGRESS_STEPS per scenario) and names the finished scenarios.
 ``finished`` is called in this process after each scenario with every result so far, in the order
 of `names`, so the caller can keep them on disk. A scenario that raises does not stop the
-others: they finish, ``finished`` sees them, and then the first error is raised here. Ctrl-C
+others: they finish, ``finished`` sees them, and then the first error is raised here; so does a
+worker that dies without a result (which a bare process pool would wait for forever). Ctrl-C
 stops the workers at once and raises KeyboardInterrupt after the finished results are passed on.
 """
 
@@ -14,8 +15,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import queue as queues
 import signal
+import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -132,21 +133,30 @@ def _worker(scenario: Scenario, name: str, out: Path, horizon: float) -> Scenari
     return scenario(out, progress, horizon=horizon)
 
 
+def _gone(process: int) -> bool:
+    """Whether the process has ended (the pool reaps its workers, so an ended one is gone)."""
+    try:
+        os.kill(process, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return False
+
+
 def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list[ScenarioResult]:  # noqa: ANN001
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked threads
-    progress_queue = context.Queue()
+    progress_queue = context.SimpleQueue()  # (written at once: a dying worker leaves its pid)
     pool = context.Pool(jobs, initializer=_start_worker, initargs=(progress_queue,))
     pending = {name: pool.apply_async(_worker, (table[name], name, out, horizon)) for name in names}
     results: dict[str, ScenarioResult] = {}
     error: BaseException | None = None
     try:
         while pending:
-            try:  # wait for progress up to POLL, then take what else came, and look at the jobs
-                shown.progress(*progress_queue.get(timeout=POLL))
-                while True:
-                    shown.progress(*progress_queue.get_nowait())
-            except queues.Empty:
-                pass
+            if progress_queue.empty():
+                time.sleep(POLL)
+            while not progress_queue.empty():  # take what came, then look at the jobs
+                shown.progress(*progress_queue.get())
             for name in [n for n, job in pending.items() if job.ready()]:
                 job = pending.pop(name)
                 try:
@@ -157,11 +167,15 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
                 shown.finish(name)
                 if finished is not None:
                     finished([results[n] for n in names if n in results])
-        pool.close()
-    except BaseException:  # Ctrl-C: stop the workers now
-        pool.terminate()
-        raise
-    finally:
+            for process, name in list(shown.running.items()):
+                if name in pending and _gone(process):  # (the pool would wait for it forever)
+                    pending.pop(name)
+                    error = error or RuntimeError(
+                        f"scenario {name}: its worker process {process} ended without a result "
+                        "(killed, out of memory, or a crash in compiled code)"
+                    )
+    finally:  # every result is in (or Ctrl-C): stop the workers now (close() would wait for a
+        pool.terminate()  # dead worker's task for ever)
         pool.join()
     if error is not None:
         raise error

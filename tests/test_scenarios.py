@@ -227,11 +227,25 @@ def test_worker_processes_give_the_same_results_as_one_process(main_job, tmp_pat
     assert here == {name: workers[name] for name in ("fig3", "fig4")}
 
 
-def test_a_failing_scenario_in_a_worker_keeps_the_others(tmp_path, monkeypatch) -> None:
-    """A scenario that raises on a worker does not stop the others: they finish and are kept on
-    disk, and then the error is raised."""
-    monkeypatch.setitem(scenarios.SCENARIOS, "broken", broken_scenario)
-    with pytest.raises(RuntimeError, match="boom in a worker"):
+def dying_scenario(out, progress=None, horizon=1.0):
+    """A scenario whose worker process dies (as from a crash in compiled code)."""
+    import os
+
+    progress(0.5)
+    os._exit(3)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "message"),
+    [(broken_scenario, "boom in a worker"), (dying_scenario, "ended without a result")],
+)
+def test_a_failing_scenario_in_a_worker_keeps_the_others(
+    tmp_path, monkeypatch, scenario, message
+) -> None:
+    """A scenario that raises on a worker, or whose worker dies, does not stop the others: they
+    finish and are kept on disk, and then the error is raised (no wait for ever)."""
+    monkeypatch.setitem(scenarios.SCENARIOS, "broken", scenario)
+    with pytest.raises(RuntimeError, match=message):
         cli.main(["--out", str(tmp_path), "--jobs", "2", "--horizon", "0.25",
                   "--scenario", "fig3", "--scenario", "broken", "--scenario", "fig4"])  # fmt: skip
     assert set(json.loads((tmp_path / "metrics.json").read_text())) == {"fig3", "fig4"}
