@@ -1,14 +1,18 @@
 """Running the main job's scenarios, in this process or on worker processes, with one progress bar.
 
 The scenarios are independent (each builds its own models, runs and figure), so with ``jobs > 1``
-they run on a pool of ``jobs`` fresh (spawned) worker processes, each scenario whole in one worker,
-and give the same results as in this process. A worker reports its progress through a queue; the
-bar counts whole steps (PROGRESS_STEPS per scenario) and names the finished scenarios.
+they run on ``jobs`` fresh (spawned) worker processes, each scenario whole in one worker, and give
+the same results as in this process. Each worker has its own pipe, on which it sends its progress
+and then its result, and this process knows which scenario each worker holds, so a worker that
+dies (killed, out of memory, a crash in compiled code, a scenario module that cannot be imported)
+fails that scenario with a message, and a new worker takes the rest. The bar counts whole steps
+(PROGRESS_STEPS per scenario) and names the scenario each worker runs.
+
 ``finished`` is called in this process after each scenario with every result so far, in the order
-of `names`, so the caller can keep them on disk. A scenario that raises does not stop the
-others: they finish, ``finished`` sees them, and then the first error is raised here; so does a
-worker that dies without a result (which a bare process pool would wait for forever). Ctrl-C
-stops the workers at once and raises KeyboardInterrupt after the finished results are passed on.
+of `names`, so the caller can keep them on disk. A scenario that fails does not stop the others:
+they finish, ``finished`` sees them, and then the first error is raised (in this process the
+scenario's own exception; from a worker a RuntimeError with its traceback). Ctrl-C stops the
+workers at once and raises KeyboardInterrupt after the finished results are passed on.
 """
 
 from __future__ import annotations
@@ -16,8 +20,9 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-import time
+import traceback
 from collections.abc import Callable, Mapping, Sequence
+from multiprocessing.connection import wait
 from pathlib import Path
 
 from tqdm import tqdm
@@ -32,8 +37,6 @@ POLL = 0.2
 
 Finished = Callable[[list[ScenarioResult]], None]
 Scenario = Callable[..., ScenarioResult]
-
-_queue = None  # the progress queue, in a worker process
 
 
 def default_jobs(count: int) -> int:
@@ -102,81 +105,137 @@ class _Bar:
 
 
 def _here(table, out, names, horizon, shown: _Bar, finished) -> list[ScenarioResult]:  # noqa: ANN001
-    results = []
+    results, error = [], None
     for name in names:
         shown.progress(name, 1.0 / PROGRESS_STEPS)  # (named as running from its start)
         progress = lambda f, n=name: shown.progress(n, f)  # noqa: E731
-        results.append(table[name](out, progress, horizon=horizon))
+        try:
+            results.append(table[name](out, progress, horizon=horizon))
+        except Exception as exc:  # noqa: BLE001  (raised below, after the others)
+            error = error or exc
+            continue
         shown.finish(name)
         if finished is not None:
             finished(list(results))
+    if error is not None:
+        raise error
     return results
 
 
-def _start_worker(progress_queue) -> None:  # noqa: ANN001
-    """A worker's initializer: keep the queue; Ctrl-C is for the main process to handle."""
-    global _queue
-    _queue = progress_queue
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _serve(tasks, replies, out: Path, horizon: float) -> None:  # noqa: ANN001
+    """A worker process: run the scenarios sent on `tasks` until None comes, and send on
+    `replies` ("progress", fraction) in whole steps, then ("ok", result) or ("error", text)."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # figures to files, whatever display the main process has
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the main process to handle
+    while True:
+        try:
+            task = tasks.recv()  # (unpickling imports the scenario's module)
+            if task is None:
+                return
+            sent = [0]
+
+            def progress(fraction: float, sent: list[int] = sent) -> None:
+                step = int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
+                if step > sent[0]:  # whole steps only: a scenario may report every step
+                    sent[0] = step
+                    replies.send(("progress", fraction))
+
+            result = task(out, progress, horizon=horizon)
+            replies.send(("ok", result))
+        except Exception:  # noqa: BLE001  (the main process raises it)
+            replies.send(("error", traceback.format_exc()))
 
 
-def _worker(scenario: Scenario, name: str, out: Path, horizon: float) -> ScenarioResult:
-    sent = [0]
+class _Worker:
+    """One worker process, its two pipes, and the scenario it runs (None when idle)."""
 
-    def progress(fraction: float) -> None:
-        step = int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
-        if step > sent[0]:  # whole steps only: a scenario may report every integration step
-            sent[0] = step
-            _queue.put((name, fraction, os.getpid()))
+    def __init__(self, context, out: Path, horizon: float) -> None:  # noqa: ANN001
+        their_tasks, self.tasks = context.Pipe(duplex=False)
+        self.replies, their_replies = context.Pipe(duplex=False)
+        self.process = context.Process(
+            target=_serve, args=(their_tasks, their_replies, out, horizon), daemon=True
+        )
+        self.process.start()
+        their_tasks.close()  # (this process keeps its own ends only: EOF when the worker dies)
+        their_replies.close()
+        self.name: str | None = None
 
-    _queue.put((name, 1.0 / PROGRESS_STEPS, os.getpid()))
-    return scenario(out, progress, horizon=horizon)
+    def give(self, name: str, scenario: Scenario) -> None:
+        self.name = name
+        try:
+            self.tasks.send(scenario)
+        except OSError:  # it has ended: _read reports the scenario
+            pass
 
-
-def _gone(process: int) -> bool:
-    """Whether the process has ended (the pool reaps its workers, so an ended one is gone)."""
-    try:
-        os.kill(process, 0)
-    except ProcessLookupError:
-        return True
-    except PermissionError:
-        return False
-    return False
+    def stop(self) -> None:
+        if self.process.is_alive():
+            self.process.terminate()
+        self.process.join()
 
 
 def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list[ScenarioResult]:  # noqa: ANN001
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked threads
-    progress_queue = context.SimpleQueue()  # (written at once: a dying worker leaves its pid)
-    pool = context.Pool(jobs, initializer=_start_worker, initargs=(progress_queue,))
-    pending = {name: pool.apply_async(_worker, (table[name], name, out, horizon)) for name in names}
+    waiting = list(names)
+    workers = [_Worker(context, out, horizon) for _ in range(jobs)]
     results: dict[str, ScenarioResult] = {}
     error: BaseException | None = None
     try:
-        while pending:
-            if progress_queue.empty():
-                time.sleep(POLL)
-            while not progress_queue.empty():  # take what came, then look at the jobs
-                shown.progress(*progress_queue.get())
-            for name in [n for n, job in pending.items() if job.ready()]:
-                job = pending.pop(name)
-                try:
-                    results[name] = job.get()
-                except Exception as exc:  # noqa: BLE001  (raised below, after the others)
-                    error = error or exc
+        for worker in workers:
+            if waiting:
+                name = waiting.pop(0)
+                worker.give(name, table[name])
+                shown.progress(name, 1.0 / PROGRESS_STEPS, worker.process.pid)
+        while any(worker.name is not None for worker in workers):
+            busy = [worker for worker in workers if worker.name is not None]
+            wait([w.replies for w in busy] + [w.process.sentinel for w in busy], timeout=POLL)
+            for k, worker in enumerate(workers):
+                name = worker.name
+                if name is None:
                     continue
-                shown.finish(name)
-                if finished is not None:
-                    finished([results[n] for n in names if n in results])
-            for process, name in list(shown.running.items()):
-                if name in pending and _gone(process):  # (the pool would wait for it forever)
-                    pending.pop(name)
+                kind, payload = _read(worker)
+                while kind == "progress":
+                    shown.progress(name, payload, worker.process.pid)
+                    kind, payload = _read(worker)
+                if kind is None:  # still running
+                    continue
+                worker.name = None
+                if kind == "ok":
+                    results[name] = payload
+                    shown.finish(name)
+                    if finished is not None:
+                        finished([results[n] for n in names if n in results])
+                elif kind == "error":
+                    error = error or RuntimeError(f"scenario {name} failed:\n{payload}")
+                else:  # the worker ended: a new one takes the rest
                     error = error or RuntimeError(
-                        f"scenario {name}: its worker process {process} ended without a result "
-                        "(killed, out of memory, or a crash in compiled code)"
+                        f"scenario {name}: its worker process ended without a result (exit "
+                        f"code {worker.process.exitcode}: killed, out of memory, a crash in "
+                        "compiled code, or the scenario's module failed to import)"
                     )
-    finally:  # every result is in (or Ctrl-C): stop the workers now (close() would wait for a
-        pool.terminate()  # dead worker's task for ever)
-        pool.join()
+                    worker.stop()
+                    worker = workers[k] = _Worker(context, out, horizon)
+                if waiting:
+                    following = waiting.pop(0)
+                    worker.give(following, table[following])
+                    shown.progress(following, 1.0 / PROGRESS_STEPS, worker.process.pid)
+    finally:  # every result is in (or Ctrl-C): stop the workers now
+        for worker in workers:
+            worker.stop()
     if error is not None:
         raise error
     return [results[n] for n in names]
+
+
+def _read(worker: _Worker) -> tuple[str | None, object]:
+    """The worker's next message, (None, None) while it runs and has sent nothing, or
+    ("ended", None) when it has ended without a result (its pipe closed, or unreadable)."""
+    try:
+        if not worker.replies.poll():
+            return ("ended", None) if not worker.process.is_alive() else (None, None)
+        return worker.replies.recv()
+    except (EOFError, OSError):
+        return "ended", None
+    except Exception:  # noqa: BLE001  (a result that cannot be unpickled here)
+        return "error", traceback.format_exc()

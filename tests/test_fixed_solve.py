@@ -1,6 +1,6 @@
 """The fixed-W solve (engine/fixed_solve.py) is the dense coupled solve, computed another way.
 
-On slide-only models under Euler or RK4 the plugin solves through J's nonzero rows with P and S
+On slide-only models under Euler or RK4 the plugin solves through J's nonzero rows with Q and T
 built once from the integrator's matrix W. Specified here: it gives the dense solve's trajectory
 to round-off, it is built once while W stays the same, and an edit of what W is made of (masses,
 damping, timestep) or a reset rebuilds it, so the physics follows the edit.
@@ -38,6 +38,7 @@ def test_the_fixed_solve_is_the_dense_solve(name: str, integrator: str) -> None:
     assert header[I.H_WFIXED] == 1, "the shipped models are slide-only"
     data = kick(model, mujoco.MjData(model))
     fixed, builds = _run(model, 400, dense=False, data=data)
+    assert plugin_header(data)[I.H_WK] > 0, "the build kept the fixed solve"
     dense, none = _run(model, 400, dense=True)
     assert builds == 1 and none == 0
     scale = np.abs(dense).max()
@@ -46,7 +47,7 @@ def test_the_fixed_solve_is_the_dense_solve(name: str, integrator: str) -> None:
 
 def test_an_edit_of_w_rebuilds_and_the_physics_follows_it() -> None:
     """Masses, damping and the timestep edited between steps: the run equals the dense solve's,
-    which forms W afresh at every evaluation, and each edit rebuilds P and S once."""
+    which forms W afresh at every evaluation, and each edit rebuilds Q and T once."""
     model = mujoco.MjModel.from_xml_path(str(mjcf.path("line_compliant")))
     runs = {}
     for dense in (False, True):
@@ -111,7 +112,7 @@ def test_dependent_rows_of_j_are_left_to_the_dense_solve() -> None:
 
 def test_a_failed_build_keeps_nothing() -> None:
     """A W that is not positive definite fails every evaluation, as the dense solve does: the
-    P and S of the last good W are not used again."""
+    Q and T of the last good W are not used again."""
     model = mujoco.MjModel.from_xml_path(str(mjcf.path("line")))
     data = kick(model, mujoco.MjData(model))
     _run(model, 5, dense=False, data=data)

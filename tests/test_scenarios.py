@@ -228,22 +228,38 @@ def test_worker_processes_give_the_same_results_as_one_process(main_job, tmp_pat
 
 
 def dying_scenario(out, progress=None, horizon=1.0):
-    """A scenario whose worker process dies (as from a crash in compiled code)."""
+    """A scenario whose worker process dies at once (as from a crash in compiled code)."""
     import os
 
-    progress(0.5)
     os._exit(3)
 
 
-@pytest.mark.parametrize(
-    ("scenario", "message"),
-    [(broken_scenario, "boom in a worker"), (dying_scenario, "ended without a result")],
-)
-def test_a_failing_scenario_in_a_worker_keeps_the_others(
-    tmp_path, monkeypatch, scenario, message
-) -> None:
-    """A scenario that raises on a worker, or whose worker dies, does not stop the others: they
-    finish and are kept on disk, and then the error is raised (no wait for ever)."""
+DIES_ON_IMPORT = """
+import multiprocessing, os
+
+if multiprocessing.parent_process() is not None:  # in a worker: a module that cannot load
+    os._exit(4)
+
+
+def scenario(out, progress=None, horizon=1.0):
+    raise AssertionError("never run")
+"""
+
+
+@pytest.mark.parametrize("case", ["raises", "dies", "dies_on_import"])
+def test_a_failing_scenario_in_a_worker_keeps_the_others(tmp_path, monkeypatch, case) -> None:
+    """A scenario that raises on a worker, or whose worker dies (before it sends anything, or
+    while it imports the scenario's module), does not stop the others: they finish and are kept
+    on disk, and then the error is raised (no wait for ever)."""
+    if case == "dies_on_import":
+        import importlib
+
+        (tmp_path / "dies_on_import.py").write_text(DIES_ON_IMPORT)
+        monkeypatch.syspath_prepend(str(tmp_path))
+        scenario = importlib.import_module("dies_on_import").scenario
+    else:
+        scenario = broken_scenario if case == "raises" else dying_scenario
+    message = "boom in a worker" if case == "raises" else "ended without a result"
     monkeypatch.setitem(scenarios.SCENARIOS, "broken", scenario)
     with pytest.raises(RuntimeError, match=message):
         cli.main(["--out", str(tmp_path), "--jobs", "2", "--horizon", "0.25",

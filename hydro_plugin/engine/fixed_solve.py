@@ -45,16 +45,16 @@ S_WP, S_WS, S_WK, S_WA = I.S["wp"], I.S["ws"], I.S["wk"], I.S["wa"]
 #: P = J_R W^-1 is formed explicitly, so its round-off grows with W's condition: a W whose
 #: Cholesky pivots spread wider than this is left to the dense solve (H_WK = 0).
 W_PIVOT_RATIO = 1e-6
-#: With more nonzero rows than this, the k x k system (k^3 products to form) measured no faster
-#: than the dense solve (scripts/bench_step.py: three spheres in the plane, k = 6), so such a
-#: model takes the dense solve for good (H_WFIXED cleared).
+#: With more nonzero rows than this, the k x k system measured no faster than the dense solve
+#: (scripts/bench_step.py: three spheres in the plane, k = 6; measured with the earlier form,
+#: which formed I + A_RR S), so such a model takes the dense solve for good (H_WFIXED cleared).
 MAX_ROWS = 4
 
 
 @njit(**x.JIT)
 def prepare(m, d, buf, h, integrator, nefc):
     """Whether this evaluation takes the fixed-W solve: a slide-only model under Euler or RK4
-    without constraint rows, whose P and S are current or are built now, for a W that is
+    without constraint rows, whose Q and T are current or are built now, for a W that is
     positive definite and well conditioned (W_PIVOT_RATIO). Otherwise the dense solve runs (and
     reports a W that is not positive definite)."""
     if h[I.H_WFIXED] == 0 or nefc != 0 or not (integrator == x.EULER or integrator == x.RK4):
@@ -66,7 +66,7 @@ def prepare(m, d, buf, h, integrator, nefc):
 
 @njit(**x.JIT)
 def _key(m, d, buf, h, integrator, store):
-    """Whether W's inputs now (the integrator, MuJoCo's d.M, h B) equal the key that P and S
+    """Whether W's inputs now (the integrator, MuJoCo's d.M, h B) equal the key that Q and T
     were built from; with `store`, they become the key."""
     nv, nc = h[I.H_NV], h[I.H_WNC]
     key = x.section(buf, h, S_WKEY, 1 + nc + nv)
@@ -91,7 +91,7 @@ def _key(m, d, buf, h, integrator, store):
 
 @njit(**x.JIT)
 def _current(m, d, buf, h, integrator):
-    """Whether P and S were built for this W (the module docstring's key)."""
+    """Whether Q and T were built for this W (the module docstring's key)."""
     return h[I.H_WREADY] != 0 and _key(m, d, buf, h, integrator, False)
 
 

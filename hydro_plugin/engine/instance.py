@@ -79,7 +79,7 @@ ACTUATION_FIELDS = (
     layout.ACTUATION_MODEL_ARRAYS + layout.ACTUATION_MODEL_VALUES + layout.ACTUATION_DATA_ARRAYS
 )
 # engine/fixed_solve.py: H_WFIXED, its solve applies to this model (slide joints only);
-# H_WREADY, its P and S are built; H_WK, the number k of J's nonzero rows; H_WNC, the size of
+# H_WREADY, its Q and T are built; H_WK, the number k of J's nonzero rows; H_WNC, the size of
 # MuJoCo's sparse M; H_WBUILDS, how many times they were built
 H_WFIXED = H_ACTUATION + len(ACTUATION_FIELDS)
 H_WREADY, H_WK, H_WNC, H_WBUILDS = H_WFIXED + 1, H_WFIXED + 2, H_WFIXED + 3, H_WFIXED + 4

@@ -36,7 +36,7 @@ def reset(m, plugin_state, plugin_data, instance):
     h[I.H_FAILED] = 0
     h[I.H_JREADY] = 0  # the centre Jacobian is computed again (after a change of the model)
     h[I.H_JSREADY] = 0
-    h[I.H_WREADY] = 0  # and so are the fixed-W solve's P and S (engine/fixed_solve.py)
+    h[I.H_WREADY] = 0  # and so are the fixed-W solve's Q and T (engine/fixed_solve.py)
 
 
 @cfunc(types.void(types.voidptr, types.int32), **x.JIT)
