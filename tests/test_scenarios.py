@@ -273,3 +273,35 @@ def test_jobs_must_be_positive(capsys) -> None:
         cli.main(["--jobs", "0"])
     assert exit_.value.code == 2
     assert "--jobs must be at least 1" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_workers_and_keeps_what_finished(tmp_path) -> None:
+    """SIGINT to the main job while a worker runs: exit status 130, the finished scenario kept on
+    disk, and no worker process left behind."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    job = subprocess.Popen(
+        [sys.executable, "-m", "comparisons", "--out", str(tmp_path), "--jobs", "2",
+         "--horizon", "0.25", "--scenario", "fig3", "--scenario", "swimmer3"],
+        cwd=Path(__file__).resolve().parents[1], env={**os.environ, "MPLBACKEND": "Agg"},
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    metrics = tmp_path / "metrics.json"
+    deadline = time.monotonic() + 300
+    while not (metrics.exists() and "fig3" in metrics.read_text()):
+        assert job.poll() is None and time.monotonic() < deadline, job.stderr.read().decode()
+        time.sleep(0.2)
+    workers = psutil.Process(job.pid).children(recursive=True)
+    assert workers, "the scenarios run on worker processes"
+    job.send_signal(signal.SIGINT)  # (to the main process only)
+    assert job.wait(timeout=60) == 130
+    assert "interrupted" in job.stderr.read().decode()
+    assert set(json.loads(metrics.read_text())) == {"fig3"}
+    _, alive = psutil.wait_procs(workers, timeout=10)
+    assert not alive, alive
