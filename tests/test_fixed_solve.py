@@ -137,16 +137,33 @@ def test_an_ill_conditioned_w_is_left_to_the_dense_solve() -> None:
     assert plugin_header(data)[I.H_WK] == 0 and plugin_header(data)[I.H_WBUILDS] == 1
 
 
-def test_many_rows_take_the_dense_solve() -> None:
-    """Three spheres in the plane: J has k = 6 nonzero rows, beyond MAX_ROWS."""
+def _spheres_in_the_plane(count: int) -> mujoco.MjModel:
+    """planar with count - 2 more fluid spheres, each on x and y slides: J has k = 2 count rows."""
     spec = mujoco.MjSpec.from_file(str(mjcf.path("planar")))
-    third = spec.worldbody.add_body(name="third", pos=[0.0, 7.0, 0.0], mass=5.0,
-                                    inertia=[2.0] * 3)  # fmt: skip
-    for axis in ([1, 0, 0], [0, 1, 0]):
-        third.add_joint(type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
-    third.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.0, 0, 0], contype=0, conaffinity=0)
-    tag_fluid_sphere(third)
-    model = spec.compile()
+    for k in range(count - 2):
+        extra = spec.worldbody.add_body(name=f"extra{k}", pos=[8.0 * k, 7.0, 0.0], mass=5.0,
+                                        inertia=[2.0] * 3)  # fmt: skip
+        for axis in ([1, 0, 0], [0, 1, 0]):
+            extra.add_joint(type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
+        extra.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.0, 0, 0], contype=0,
+                       conaffinity=0)  # fmt: skip
+        tag_fluid_sphere(extra)
+    return spec.compile()
+
+
+def test_three_spheres_in_the_plane_take_the_fixed_solve() -> None:
+    """k = 6 nonzero rows (MAX_ROWS): the fixed solve, and the dense solve's trajectory."""
+    model = _spheres_in_the_plane(3)
+    data = kick(model, mujoco.MjData(model))
+    fixed, builds = _run(model, 300, dense=False, data=data)
+    assert plugin_header(data)[I.H_WK] == 6 and builds == 1
+    dense, _ = _run(model, 300, dense=True)
+    assert np.abs(fixed - dense).max() <= 1e-12 * np.abs(dense).max()
+
+
+def test_many_rows_take_the_dense_solve() -> None:
+    """Four spheres in the plane: J has k = 8 nonzero rows, beyond MAX_ROWS."""
+    model = _spheres_in_the_plane(4)
     data = kick(model, mujoco.MjData(model))
     assert plugin_header(data)[I.H_WFIXED] == 1
     mujoco.mj_step(model, data)

@@ -45,10 +45,11 @@ S_WP, S_WS, S_WK, S_WA = I.S["wp"], I.S["ws"], I.S["wk"], I.S["wa"]
 #: P = J_R W^-1 is formed explicitly, so its round-off grows with W's condition: a W whose
 #: Cholesky pivots spread wider than this is left to the dense solve (H_WK = 0).
 W_PIVOT_RATIO = 1e-6
-#: With more nonzero rows than this, the k x k system measured no faster than the dense solve
-#: (scripts/bench_step.py: three spheres in the plane, k = 6; measured with the earlier form,
-#: which formed I + A_RR S), so such a model takes the dense solve for good (H_WFIXED cleared).
-MAX_ROWS = 4
+#: With more nonzero rows than this (three spheres in the plane, or two in space, have k = 6)
+#: the plugin does not try the k x k system: such a model takes the dense solve for good
+#: (H_WFIXED cleared). At k = 6 the k x k system measured faster than the dense solve
+#: (scripts/bench_step.py's three spheres); larger k was not measured.
+MAX_ROWS = 6
 
 
 @njit(**x.JIT)
