@@ -41,7 +41,7 @@ from hydro_plugin.kernel import cholesky_backsolve, cholesky_factor, cholesky_so
 
 S_JNZ = I.S["jnz"]
 S_WKEY, S_WROWS, S_WPOS = I.S["wkey"], I.S["wrows"], I.S["wpos"]
-S_WP, S_WS, S_WK, S_WA = I.S["wp"], I.S["ws"], I.S["wk"], I.S["wa"]
+S_WP, S_WS, S_WK = I.S["wp"], I.S["ws"], I.S["wk"]
 #: P = J_R W^-1 is formed explicitly, so its round-off grows with W's condition: a W whose
 #: Cholesky pivots spread wider than this is left to the dense solve (H_WK = 0).
 W_PIVOT_RATIO = 1e-6
@@ -154,12 +154,9 @@ def _build(m, d, buf, h, integrator):
         column[i] = 1.0
         cholesky_backsolve(L, column)
         T[:, i] = column
-    for a in range(nv):  # P <- Q = T P, column by column
-        for i in range(k):
-            acc = 0.0
-            for j in range(k):
-                acc += T[i, j] * P[j, a]
-            column[i] = acc
+    for a in range(nv):  # P <- Q = S^-1 P, column by column
+        column[:] = P[:, a]
+        cholesky_backsolve(L, column)
         P[:, a] = column
     h[I.H_WK] = k
     h[I.H_WREADY] = 1
@@ -191,7 +188,6 @@ def fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
     Q = x.block(buf, h, S_WP, 0, k, nv)
     T = x.block(buf, h, S_WS, 0, k, k)
     K = x.block(buf, h, S_WK, 0, k, k)
-    A_RR = x.block(buf, h, S_WA, 0, k, k)
     u = x.section(buf, h, x.S_U, k)
     y = x.section(buf, h, x.S_Y, k)
     for i in range(k):
@@ -201,14 +197,14 @@ def fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
             acc += Q[i, a] * f[a]
         u[i] = acc
         for j in range(k):
-            A_RR[i, j] = A[r, int(rows[j])]
-            K[i, j] = T[i, j] + A_RR[i, j]
-    if not cholesky_solve(K, u):
+            K[i, j] = T[i, j] + A[r, int(rows[j])]
+    if not cholesky_solve(K, u):  # (K overwritten)
         return False
     for i in range(k):  # the centres' fluid force g_R - A_RR u, then tau = J_R^T (g_R - A_RR u)
-        acc = g[int(rows[i])]
+        r = int(rows[i])
+        acc = g[r]
         for j in range(k):
-            acc -= A_RR[i, j] * u[j]
+            acc -= A[r, int(rows[j])] * u[j]
         y[i] = acc
     for a in range(nv):
         tau[a] = 0.0

@@ -91,7 +91,7 @@ SECTIONS = (
     "snap_state", "snap_time", "exact", "wall", "radii2", "P2", "V2", "g2", "A2", "B", "u", "y",
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
     "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
-    "wpos", "wp", "ws", "wk", "wa", "jaxes", "ballast_bodies", "free_centres", "wall_geoms",
+    "wpos", "wp", "ws", "wk", "jaxes", "ballast_bodies", "free_centres", "wall_geoms",
     "wall_frames", "radii0", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
@@ -190,7 +190,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "proximity": 4 if degree else 0, "actf": 2 * nv, "jnz": 9 * n * nv,
         "wkey": (1 + nc + nv) * fixed, "wrows": 3 * n * fixed, "wpos": 3 * n * nv * fixed,
         "wp": 3 * n * nv * fixed, "ws": 9 * n * n * fixed, "wk": 9 * n * n * fixed,
-        "wa": 9 * n * n * fixed, "jaxes": 1 + 4 * nv,
+        "jaxes": 1 + 4 * nv,
         "ballast_bodies": 2 + 3 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
         "wall_geoms": nwalls, "wall_frames": 7 * nwalls, "radii0": n,
         "messages": len(messages) * MSG_WIDTH // 8,
