@@ -39,6 +39,11 @@ Finished = Callable[[list[ScenarioResult]], None]
 Scenario = Callable[..., ScenarioResult]
 
 
+def _whole_steps(fraction: float) -> int:
+    """A scenario's progress fraction in the bar's whole steps (0 to PROGRESS_STEPS)."""
+    return int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
+
+
 def default_jobs(count: int) -> int:
     """Worker processes for `count` scenarios: the CPUs this process may use, at most `count`."""
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
@@ -92,12 +97,13 @@ class _Bar:
         if self.running.get(process) != name:
             self.running[process] = name
             self.describe()
-        step = int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
+        step = _whole_steps(fraction)
         if step > self.steps[name]:
             self.bar.update(step - self.steps[name])
             self.steps[name] = step
 
     def finish(self, name: str) -> None:
+        """The scenario has ended (with a result or an error): it is no longer running."""
         self.done.add(name)
         self.bar.update(PROGRESS_STEPS - self.steps[name])
         self.steps[name] = PROGRESS_STEPS
@@ -114,7 +120,8 @@ def _here(table, out, names, horizon, shown: _Bar, finished) -> list[ScenarioRes
         except Exception as exc:  # noqa: BLE001  (raised below, after the others)
             error = error or exc
             continue
-        shown.finish(name)
+        finally:
+            shown.finish(name)
         if finished is not None:
             finished(list(results))
     if error is not None:
@@ -123,7 +130,7 @@ def _here(table, out, names, horizon, shown: _Bar, finished) -> list[ScenarioRes
 
 
 def _serve(tasks, replies, out: Path, horizon: float) -> None:  # noqa: ANN001
-    """A worker process: run the scenarios sent on `tasks` until None comes, and send on
+    """A worker process (until it is terminated): run each scenario sent on `tasks`, and send on
     `replies` ("progress", fraction) in whole steps, then ("ok", result) or ("error", text)."""
     import matplotlib
 
@@ -132,12 +139,10 @@ def _serve(tasks, replies, out: Path, horizon: float) -> None:  # noqa: ANN001
     while True:
         try:
             task = tasks.recv()  # (unpickling imports the scenario's module)
-            if task is None:
-                return
             sent = [0]
 
             def progress(fraction: float, sent: list[int] = sent) -> None:
-                step = int(PROGRESS_STEPS * min(max(fraction, 0.0), 1.0))
+                step = _whole_steps(fraction)
                 if step > sent[0]:  # whole steps only: a scenario may report every step
                     sent[0] = step
                     replies.send(("progress", fraction))
@@ -162,8 +167,9 @@ class _Worker:
         their_replies.close()
         self.name: str | None = None
 
-    def give(self, name: str, scenario: Scenario) -> None:
+    def give(self, name: str, scenario: Scenario, shown: _Bar) -> None:
         self.name = name
+        shown.progress(name, 1.0 / PROGRESS_STEPS, self.process.pid)  # (named as running)
         try:
             self.tasks.send(scenario)
         except OSError:  # it has ended: _read reports the scenario
@@ -182,11 +188,9 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
     results: dict[str, ScenarioResult] = {}
     error: BaseException | None = None
     try:
-        for worker in workers:
-            if waiting:
-                name = waiting.pop(0)
-                worker.give(name, table[name])
-                shown.progress(name, 1.0 / PROGRESS_STEPS, worker.process.pid)
+        for worker in workers[: len(waiting)]:
+            name = waiting.pop(0)
+            worker.give(name, table[name], shown)
         while any(worker.name is not None for worker in workers):
             busy = [worker for worker in workers if worker.name is not None]
             wait([w.replies for w in busy] + [w.process.sentinel for w in busy], timeout=POLL)
@@ -201,9 +205,9 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
                 if kind is None:  # still running
                     continue
                 worker.name = None
+                shown.finish(name)
                 if kind == "ok":
                     results[name] = payload
-                    shown.finish(name)
                     if finished is not None:
                         finished([results[n] for n in names if n in results])
                 elif kind == "error":
@@ -218,8 +222,7 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
                     worker = workers[k] = _Worker(context, out, horizon)
                 if waiting:
                     following = waiting.pop(0)
-                    worker.give(following, table[following])
-                    shown.progress(following, 1.0 / PROGRESS_STEPS, worker.process.pid)
+                    worker.give(following, table[following], shown)
     finally:  # every result is in (or Ctrl-C): stop the workers now
         for worker in workers:
             worker.stop()
