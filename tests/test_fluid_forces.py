@@ -43,9 +43,25 @@ def actuator_damped(integrator: str) -> mujoco.MjModel:
     return spec.compile()
 
 
+def two_actuators_damped(integrator: str) -> mujoco.MjModel:
+    """:func:`actuator_damped` with a second actuator on the same joint, a motor that adds
+    damping 5 through a gear of 3 (Euler integrates 3 x 2^2 + 5 x 3^2)."""
+    spec = builder.build_spec(builder.line(integrator=integrator))
+    spec.actuators[0].damping = [3.0, 0.0, 0.0]
+    spec.actuators[0].gear[0] = 2.0
+    motor = spec.add_actuator(name="push_xi1", target=spec.actuators[0].target)
+    motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
+    motor.damping = [5.0, 0.0, 0.0]
+    motor.gear[0] = 3.0
+    model = spec.compile()
+    assert model.jnt_actuatorid[model.actuator_trnid[0, 0]] < -1  # MuJoCo scans the actuators
+    return model
+
+
 MODELS = {
     "line": lambda i: builder.build_model(builder.line(integrator=i)),
     "line_actuator_damped": actuator_damped,
+    "line_two_actuators_damped": two_actuators_damped,
     "line_compliant_damped": lambda i: builder.build_model(
         builder.line_compliant(damping=0.7, integrator=i)
     ),
@@ -93,14 +109,17 @@ def integrator_acceleration(model: mujoco.MjModel, data: mujoco.MjData) -> np.nd
 
 def euler_damping(model: mujoco.MjModel) -> np.ndarray:
     """h diag(B): what MuJoCo's Euler adds to M, B the joint damping plus the damping each joint
-    inherits from its actuator (actuator_damping times gear squared)."""
+    inherits from its actuators (actuator_damping times gear squared, summed over the joint's
+    actuators)."""
     if model.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
         return np.zeros((model.nv, model.nv))
     B = model.dof_damping.copy()
     for dof in range(model.nv):
-        actuator = model.jnt_actuatorid[model.dof_jntid[dof]]
-        if actuator >= 0:
-            B[dof] += model.actuator_damping[actuator] * model.actuator_gear[actuator, 0] ** 2
+        joint = model.dof_jntid[dof]
+        for actuator in range(model.nu):
+            trn = model.actuator_trntype[actuator]
+            if model.actuator_trnid[actuator, 0] == joint and trn == mujoco.mjtTrn.mjTRN_JOINT:
+                B[dof] += model.actuator_damping[actuator] * model.actuator_gear[actuator, 0] ** 2
     return model.opt.timestep * np.diag(B)
 
 
