@@ -82,7 +82,8 @@ def instrumented_source() -> str:
     """compute.py's imports and _evaluate, renamed _profiled, with a counter read at each
     anchor (the part that ends there is its index) and at entry."""
     source = inspect.getsource(compute)
-    head = source[: source.index("@njit(**x.JIT)\ndef _bias_is_zero")]
+    first_helper = source.rindex("@njit(", 0, source.index("def _bias_is_zero"))
+    head = source[:first_helper]
     start = source.index("@njit(**x.JIT)\ndef _evaluate(")
     body = source[start : source.index("@cfunc(", start)]
     body = body.replace("def _evaluate(m, d, buf, h):", "def _profiled(m, d, buf, h, ticks):", 1)
@@ -97,8 +98,11 @@ def instrumented_source() -> str:
         body = body[:at] + insert + body[at:]
         position = at + len(insert) + (len(anchor) if where == "before" else 0)
     body = body.replace("@njit(**x.JIT)", "@njit", 1)
-    helpers = source[source.index("@njit(**x.JIT)\ndef _bias_is_zero") : start]
-    return head + COUNTER + helpers.replace("@njit(**x.JIT)", "@njit") + body
+    helpers = source[first_helper:start]
+    helpers = helpers.replace("@njit(**x.JIT)", "@njit").replace(
+        "@njit(**x.INLINE)", '@njit(inline="always")'
+    )
+    return head + COUNTER + helpers + body
 
 
 def load_profiled():

@@ -31,7 +31,7 @@ from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 
 
-@njit(**x.JIT)
+@njit(**x.INLINE)
 def euler_damping(m, buf, h, B):
     """B (nv,) <- Euler's implicitly integrated joint damping per dof (dof_damping plus what a
     joint inherits from its actuator; zero where Euler's damping is disabled); returns whether

@@ -28,7 +28,7 @@ from hydro_plugin.kernel import cholesky_solve, lu_solve
 G_ACTUATION_DIFFERS = I.G["actuation_differs"]
 
 
-@njit(**x.JIT)
+@njit(**x.INLINE)
 def _state(m, d, buf, h, save):
     """Save (or restore) the snapshot state: qpos, qvel, act and time, or mjSTATE_FULLPHYSICS."""
     state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
@@ -99,13 +99,13 @@ def _step_start(m, d, buf, h):
     return False
 
 
-@njit(**x.JIT)
+@njit(**x.INLINE)
 def save_state(m, d, buf, h):
     """The snapshot state of this evaluation (:func:`_state`)."""
     _state(m, d, buf, h, True)
 
 
-@njit(**x.JIT)
+@njit(**x.INLINE)
 def _differs(now, then):
     differs = False
     for k in range(now.shape[0]):  # branch-free: it vectorizes
@@ -113,7 +113,7 @@ def _differs(now, then):
     return differs
 
 
-@njit(**x.JIT)
+@njit(**x.INLINE)
 def _inputs_changed(d, buf, h):
     """Whether ctrl, qfrc_applied or xfrc_applied differ from the last evaluation's snapshot."""
     da = capi.address_of(d)
@@ -128,7 +128,7 @@ def _inputs_changed(d, buf, h):
     )
 
 
-@njit(**x.JIT)
+@njit(**x.INLINE)
 def _actuation_differs(d, buf, h):
     """Whether the actuator forces MuJoCo computed for this step differ from those the plugin
     computed itself for its solve (engine/actuation.py); if so, this mjData takes MuJoCo's from

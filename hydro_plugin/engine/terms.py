@@ -90,7 +90,7 @@ def wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
     return True
 
 
-@njit(**x.JIT)
+@njit(**x.INLINE)
 def free_terms(buf, h, rho, radii, P, V, A, g, table):
     """A and g without a wall: kernel.pair_terms, or kernel.near_field.corrected_terms at the
     instance's degree L (variant exact, three or more spheres). The message row of a failure, or -1:

@@ -13,5 +13,7 @@ import numba
 kernel = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 #: The same, inlined into its callers at numba's IR level: for the small per-pair helpers that
-#: the loops over pairs call (LLVM left them as calls, a third of the loop's time).
+#: the loops over pairs call (LLVM left them as calls, a third of the loop's time), and for the
+#: helpers the engine plugin's evaluation calls with arrays (a call that is not inlined costs
+#: the reference counting of its array arguments: hydro_plugin.engine.access.INLINE).
 inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")

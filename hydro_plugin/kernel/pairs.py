@@ -52,7 +52,7 @@ def deepest_overlap(radii, P):
     return -1
 
 
-@kernel
+@inline
 def remove_ballast(ballast, A):
     """A <- A - diag(ballast) at each sphere centre: the part of the isolated added mass that
     MuJoCo carries as a point mass welded at the centre (mjcf.schema); the velocity force is
@@ -62,7 +62,7 @@ def remove_ballast(ballast, A):
             A[3 * s + k, 3 * s + k] -= ballast[s]
 
 
-@kernel
+@inline
 def plugin_share(ballast, rotating, c, A, g):
     """A, g <- the part of the fluid's inertia and velocity force that the plugin adds: A less
     the ballast MuJoCo carries, then g - A c with c = J' q' (only on rotating chains: c = 0 on

@@ -57,7 +57,7 @@ def generalized(J, A, g, A_q, G_q):
     generalized_of(nz, jacobian_nonzeros(J, nz), A, g, A_q, G_q)
 
 
-@kernel
+@inline
 def velocity_product(A, c, g):
     """g <- g - A c: the fluid force of the centres' velocity-product acceleration c = J' q'.
 
