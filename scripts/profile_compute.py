@@ -82,7 +82,7 @@ def instrumented_source() -> str:
     """compute.py's imports and _evaluate, renamed _profiled, with a counter read at each
     anchor (the part that ends there is its index) and at entry."""
     source = inspect.getsource(compute)
-    first_helper = source.rindex("@njit(", 0, source.index("def _bias_is_zero"))
+    first_helper = source.rindex("\n@", 0, source.index("def _bias_is_zero")) + 1  # its decorator
     head = source[:first_helper]
     start = source.index("@njit(**x.JIT)\ndef _evaluate(")
     body = source[start : source.index("@cfunc(", start)]
@@ -100,7 +100,7 @@ def instrumented_source() -> str:
     body = body.replace("@njit(**x.JIT)", "@njit", 1)
     helpers = source[first_helper:start]
     helpers = helpers.replace("@njit(**x.JIT)", "@njit").replace(
-        "@njit(**x.INLINE)", '@njit(inline="always")'
+        "@inline\n", '@njit(inline="always")\n'
     )
     return head + COUNTER + helpers + body
 

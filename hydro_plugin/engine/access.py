@@ -21,11 +21,6 @@ from hydro_plugin.engine import capi, layout
 from hydro_plugin.engine import instance as I
 
 JIT = {"nogil": True, "error_model": "numpy", "cache": True}
-#: The same, inlined into its callers at numba's IR level, for the functions an evaluation runs
-#: on the common path. A numba function that takes arrays and is not inlined increfs and decrefs
-#: them through calls into numba's runtime (calls LLVM cannot remove or see through, even for
-#: the buffer views here, which own no memory); inlined, the caller's refcount pass drops them.
-INLINE = {**JIT, "inline": "always"}
 EULER = int(mujoco.mjtIntegrator.mjINT_EULER)
 RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)
 DSBL_EULERDAMP = int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)

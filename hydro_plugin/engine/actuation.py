@@ -26,11 +26,11 @@ Checks that the two agree: the first evaluation of each mjData computes both and
 from __future__ import annotations
 
 import mujoco
-from numba import njit
 
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
+from hydro_plugin.kernel.jit import inline
 
 _FIELD = {name: I.H_ACTUATION + k for k, name in enumerate(I.ACTUATION_FIELDS)}
 TRNTYPE, DYNTYPE, GAINTYPE, BIASTYPE, TRNID, GAINPRM, BIASPRM, ACTNUM = (
@@ -70,7 +70,7 @@ MAXVAL = mujoco.mjMAXVAL
 AGREEMENT = 1e-12
 
 
-@njit(**x.INLINE)
+@inline
 def _covered(ma, h):
     """Whether every actuator of the model is of the kind :func:`direct_forces` computes, and
     nothing MuJoCo adds after the actuator forces applies (module docstring)."""
@@ -113,7 +113,7 @@ def _covered(ma, h):
     return True
 
 
-@njit(**x.INLINE)
+@inline
 def direct_forces(m, d, h, out, size):
     """out (nv) <- qfrc_actuator as mj_fwdActuation will compute it, for the actuators that
     :func:`_covered` accepts (module docstring), and size (nv) <- the sum of the magnitudes of
@@ -171,7 +171,7 @@ def direct_forces(m, d, h, out, size):
     return True
 
 
-@njit(**x.INLINE)
+@inline
 def differs(predicted, size, actual):
     """Whether the plugin's actuator forces and MuJoCo's differ beyond round-off: by more than
     AGREEMENT of the magnitude of the terms summed in some dof (`size`)."""
@@ -181,7 +181,7 @@ def differs(predicted, size, actual):
     return False
 
 
-@njit(**x.INLINE)
+@inline
 def prediction(buf, h):
     """The instance's actuator forces as the plugin computed them (nv), and their scale (nv)."""
     nv = h[I.H_NV]
@@ -189,7 +189,7 @@ def prediction(buf, h):
     return both[:nv], both[nv:]
 
 
-@njit(**x.INLINE)
+@inline
 def actuator_forces(m, d, buf, h):
     """qfrc_actuator for the coupled solve: :func:`direct_forces` where it applies (and the
     mjData has not been switched to MuJoCo's), else mj_fwdActuation's. The first evaluation of

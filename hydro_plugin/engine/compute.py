@@ -61,11 +61,12 @@ from hydro_plugin.kernel import (
     jacobian_nonzeros,
     plugin_share,
 )
+from hydro_plugin.kernel.jit import inline
 
 S_JNZ = I.S["jnz"]
 
 
-@njit(**x.INLINE)
+@inline
 def _bias_is_zero(ma, h):
     """Whether MuJoCo's bias force (mj_rne without acceleration) is exactly zero: with slide
     joints only there are no velocity-product terms, and gravity is off or zero."""
@@ -77,7 +78,7 @@ def _bias_is_zero(ma, h):
     return gravity[0] == 0.0 and gravity[1] == 0.0 and gravity[2] == 0.0
 
 
-@njit(**x.INLINE)
+@inline
 def _any_nonzero(a):
     nonzero = False
     for k in range(a.shape[0]):  # branch-free: it vectorizes
@@ -85,7 +86,7 @@ def _any_nonzero(a):
     return nonzero
 
 
-@njit(**x.INLINE)
+@inline
 def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
     """The centre Jacobian J (3n, nv) and its nonzeros (once per mjData where it is constant),
     V = J q' and, on rotating chains, c = J' q' (``mj_jac``, ``mj_jacDot``)."""

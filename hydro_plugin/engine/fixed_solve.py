@@ -38,6 +38,7 @@ from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.integrator import euler_damping, integrator_matrix
 from hydro_plugin.kernel import cholesky_backsolve, cholesky_factor, cholesky_solve
+from hydro_plugin.kernel.jit import inline
 
 S_JNZ = I.S["jnz"]
 S_WKEY, S_WROWS, S_WPOS = I.S["wkey"], I.S["wrows"], I.S["wpos"]
@@ -52,7 +53,7 @@ W_PIVOT_RATIO = 1e-6
 MAX_ROWS = 6
 
 
-@njit(**x.INLINE)
+@inline
 def prepare(m, d, buf, h, integrator, nefc):
     """Whether this evaluation takes the fixed-W solve: a slide-only model under Euler or RK4
     without constraint rows, whose Q and T are current or are built now, for a W that is
@@ -65,7 +66,7 @@ def prepare(m, d, buf, h, integrator, nefc):
     return h[I.H_WK] > 0
 
 
-@njit(**x.INLINE)
+@inline
 def _key(m, d, buf, h, integrator, store):
     """Whether W's inputs now (the integrator, MuJoCo's d.M, h B) equal the key that Q and T
     were built from; with `store`, they become the key."""
@@ -90,7 +91,7 @@ def _key(m, d, buf, h, integrator, store):
     return same
 
 
-@njit(**x.INLINE)
+@inline
 def _current(m, d, buf, h, integrator):
     """Whether Q and T were built for this W (the module docstring's key)."""
     return h[I.H_WREADY] != 0 and _key(m, d, buf, h, integrator, False)
@@ -175,7 +176,7 @@ def _spread_within(L, n, ratio):
     return small > ratio * large
 
 
-@njit(**x.INLINE)
+@inline
 def fixed_solve(m, d, buf, h, integrator, A, g, f, tau):
     """tau <- J_R^T (g_R - A_RR u), (T + A_RR) u = Q f + g_R (module docstring), from A and g
     (3n centre terms) and f (every other smooth force), once :func:`prepare` has accepted the

@@ -29,9 +29,10 @@ from numba import carray, njit
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
+from hydro_plugin.kernel.jit import inline
 
 
-@njit(**x.INLINE)
+@inline
 def euler_damping(m, buf, h, B):
     """B (nv,) <- Euler's implicitly integrated joint damping per dof (dof_damping plus what a
     joint inherits from its actuator; zero where Euler's damping is disabled); returns whether

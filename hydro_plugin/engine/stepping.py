@@ -24,11 +24,12 @@ from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.actuation import differs, prediction
 from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.kernel import cholesky_solve, lu_solve
+from hydro_plugin.kernel.jit import inline
 
 G_ACTUATION_DIFFERS = I.G["actuation_differs"]
 
 
-@njit(**x.INLINE)
+@inline
 def _state(m, d, buf, h, save):
     """Save (or restore) the snapshot state: qpos, qvel, act and time, or mjSTATE_FULLPHYSICS."""
     state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
@@ -99,13 +100,13 @@ def _step_start(m, d, buf, h):
     return False
 
 
-@njit(**x.INLINE)
+@inline
 def save_state(m, d, buf, h):
     """The snapshot state of this evaluation (:func:`_state`)."""
     _state(m, d, buf, h, True)
 
 
-@njit(**x.INLINE)
+@inline
 def _differs(now, then):
     differs = False
     for k in range(now.shape[0]):  # branch-free: it vectorizes
@@ -113,7 +114,7 @@ def _differs(now, then):
     return differs
 
 
-@njit(**x.INLINE)
+@inline
 def _inputs_changed(d, buf, h):
     """Whether ctrl, qfrc_applied or xfrc_applied differ from the last evaluation's snapshot."""
     da = capi.address_of(d)
@@ -128,7 +129,7 @@ def _inputs_changed(d, buf, h):
     )
 
 
-@njit(**x.INLINE)
+@inline
 def _actuation_differs(d, buf, h):
     """Whether the actuator forces MuJoCo computed for this step differ from those the plugin
     computed itself for its solve (engine/actuation.py); if so, this mjData takes MuJoCo's from

@@ -16,6 +16,7 @@ from hydro_plugin.engine import access as x
 from hydro_plugin.engine import instance as I
 from hydro_plugin.kernel import LAMB, PAPER, deepest_overlap, pair_terms, wall_terms
 from hydro_plugin.kernel.exact import slowest_pair
+from hydro_plugin.kernel.jit import inline
 from hydro_plugin.kernel.manybody import SOLVE_TOL
 from hydro_plugin.kernel.near_field import corrected_terms
 from hydro_plugin.kernel.pairs import lamb_pair_terms, paper_pair_terms
@@ -90,7 +91,7 @@ def wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
     return True
 
 
-@njit(**x.INLINE)
+@inline
 def free_terms(buf, h, rho, radii, P, V, A, g, table):
     """A and g without a wall: kernel.pair_terms, or kernel.near_field.corrected_terms at the
     instance's degree L (variant exact, three or more spheres). The message row of a failure, or -1:

@@ -14,6 +14,8 @@ kernel = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 #: The same, inlined into its callers at numba's IR level: for the small per-pair helpers that
 #: the loops over pairs call (LLVM left them as calls, a third of the loop's time), and for the
-#: helpers the engine plugin's evaluation calls with arrays (a call that is not inlined costs
-#: the reference counting of its array arguments: hydro_plugin.engine.access.INLINE).
+#: functions the engine plugin's evaluation runs on its common path: a numba function that takes
+#: arrays and is not inlined increfs and decrefs them through calls into numba's runtime (calls
+#: LLVM cannot remove or see through, even for the plugin's buffer views, which own no memory);
+#: inlined, the caller's refcount pass drops them.
 inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
