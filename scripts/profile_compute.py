@@ -86,7 +86,7 @@ def instrumented_source() -> str:
     head = source[:first_helper]
     start = source.index("@njit(**x.JIT)\ndef _evaluate(")
     body = source[start : source.index("@cfunc(", start)]
-    body = body.replace("def _evaluate(m, d, buf, h):", "def _profiled(m, d, buf, h, ticks):", 1)
+    body = body.replace("def _evaluate(m, d, buf):", "def _profiled(m, d, buf, ticks):", 1)
     position = 0
     for k, (anchor, where, _) in enumerate(ANCHORS):
         at = body.find(anchor, position)
@@ -135,7 +135,7 @@ def profile(model_name: str, calls: int) -> list[str]:
         nv = h[I.H_NV]
         for _ in range(count):
             ticks[-1] = cycles()
-            profiled(m, d, buf, h, ticks)
+            profiled(m, d, buf, ticks)
             for a in range(nv):  # compute adds to these: keep them from growing
                 x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)[a] = 0.0
                 x.f64s(x.i64(da + h[x.D_FLUID]), nv)[a] = 0.0
@@ -147,7 +147,7 @@ def profile(model_name: str, calls: int) -> list[str]:
         da = capi.address_of(d)
         nv = h[I.H_NV]
         for _ in range(count):
-            compute._evaluate(m, d, buf, h)
+            compute._evaluate(m, d, buf)
             for a in range(nv):
                 x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)[a] = 0.0
                 x.f64s(x.i64(da + h[x.D_FLUID]), nv)[a] = 0.0

@@ -128,8 +128,13 @@ def _dense_jacobian(m, d, buf, h, J, qvel, V, c):
 
 
 @njit(**x.JIT)
-def _evaluate(m, d, buf, h):
-    """The fluid force of one evaluation (steps 1-4 of the module docstring)."""
+def _evaluate(m, d, buf):
+    """The fluid force of one evaluation (steps 1-4 of the module docstring).
+
+    The header view ``h`` is made here, not passed in: numba increfs and decrefs an array
+    argument through calls into its runtime (kernel/jit.py), at every exit of this large
+    function, whereas a view made here is known to own no memory and costs nothing."""
+    h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
     ma = capi.address_of(m)
     da = capi.address_of(d)
     n, nv, nq, nu, nbody = h[I.H_N], h[I.H_NV], h[I.H_NQ], h[I.H_NU], h[I.H_NBODY]
@@ -322,7 +327,7 @@ def compute(m, d, instance, capability):
     if h[I.H_STATUS] >= 0:
         x.fail(d, buf, h, h[I.H_STATUS])
         return
-    _evaluate(m, d, buf, h)
+    _evaluate(m, d, buf)
 
 
 @njit(**x.JIT)
