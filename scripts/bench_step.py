@@ -138,32 +138,46 @@ def initial_states(model: mujoco.MjModel, n: int) -> np.ndarray:
 
 
 def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
+    """Each repeat runs all four (fluid and bare, on 1 and 2 threads) back to back, so that a
+    slow spell of a shared machine lands on both terms of a speed-up; the 2-thread pool stays
+    alive (``rollout.Rollout``) and the output arrays are reused across repeats."""
     spec = builder.build_spec(builder.line_compliant(damping=0.7))
     models = {"fluid": spec.compile(), "bare": builder.remove_fluid(spec.copy()).compile()}
     rows = [
         "",
-        f"threaded mujoco.rollout (persistent pool), damped line_compliant, {nbatch} rollouts x "
-        f"{nstep} steps ({repeats} repeats; median and fastest; {os.cpu_count()} CPUs)",
+        f"threaded mujoco.rollout, damped line_compliant, {nbatch} rollouts x {nstep} steps "
+        f"({repeats} interleaved repeats; median and fastest; {os.cpu_count()} CPUs)",
         "",
         "| variant | 1 thread s | 2 threads s | speed-up | (fastest) |",
         "|---|---|---|---|---|",
     ]
-    for key, model in models.items():
-        initial = initial_states(model, nbatch)
-        control = np.full((nbatch, nstep, model.nu), 0.2)
-        seconds, fastest = {}, {}
-        for nthread in (1, 2):
-            datas = [mujoco.MjData(model) for _ in range(nthread)]
-            rollout.rollout(model, datas, initial[:2], control[:2, :10], persistent_pool=True)
-            runs = []
-            for _ in range(repeats):
+    runs: dict[tuple[str, int], list[float]] = {(k, t): [] for k in models for t in (1, 2)}
+    with rollout.Rollout(nthread=2) as pool:
+        jobs = []
+        for key, model in models.items():
+            initial = initial_states(model, nbatch)
+            control = np.full((nbatch, nstep, model.nu), 0.2)
+            nstate = initial.shape[1]
+            state = np.empty((nbatch, nstep, nstate))
+            sensordata = np.empty((nbatch, nstep, model.nsensordata))
+            for nthread in (1, 2):
+                datas = [mujoco.MjData(model) for _ in range(nthread)]
+                run = pool.rollout if nthread == 2 else rollout.rollout
+                run(model, datas, initial[:2], control[:2, :10])  # warm: compile, pool start
+                jobs.append(
+                    ((key, nthread), run, (model, datas, initial, control), state, sensordata)
+                )
+        for _ in range(repeats):
+            for name, run, arguments, state, sensordata in jobs:
                 t0 = time.perf_counter()
-                rollout.rollout(model, datas, initial, control, persistent_pool=True)
-                runs.append(time.perf_counter() - t0)
-            seconds[nthread], fastest[nthread] = statistics.median(runs), min(runs)
+                run(*arguments, state=state, sensordata=sensordata)
+                runs[name].append(time.perf_counter() - t0)
+    for key in models:
+        one, two = runs[(key, 1)], runs[(key, 2)]
+        median = statistics.median(one) / statistics.median(two)
         rows.append(
-            f"| {key} | {seconds[1]:.3f} | {seconds[2]:.3f} | {seconds[1] / seconds[2]:.2f} | "
-            f"{fastest[1] / fastest[2]:.2f} |"
+            f"| {key} | {statistics.median(one):.3f} | {statistics.median(two):.3f} | "
+            f"{median:.2f} | {min(one) / min(two):.2f} |"
         )
     return rows
 
