@@ -3,8 +3,11 @@
 Runs the paper's scenarios on MuJoCo with the fluid plugin and on the reference, writes one PNG
 per figure, ``report.md`` and ``metrics.json`` to the output directory, and exits with status 1
 when a comparison falls outside its stated tolerance or compared nothing (fewer than two samples
-after t = 0). The output directory is checked before any work (it must be a directory that can be
-written, or be creatable): otherwise one line and exit status 2. Every file is written atomically
+after t = 0). A scenario that fails to run (an exception, or its worker process dies) leaves the
+others to finish; its traceback goes to stderr, report.md lists it, and the exit status is 3
+(whatever the other comparisons gave). The output directory is checked before any work (it must
+be a directory that can be written, or be creatable): otherwise one line and exit status 2.
+Ctrl-C: exit status 130. Every file is written atomically
 (a temporary file in the same folder, then ``os.replace``) and ``report.md`` / ``metrics.json``
 are rewritten after each scenario, so a crash or a full disk keeps every finished scenario.
 The scenarios run on one worker process per CPU (``--jobs``, :mod:`comparisons.runner`).
@@ -24,7 +27,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 from comparisons.report import metric_value, write_metrics, write_report  # noqa: E402
-from comparisons.runner import default_jobs, run_scenarios  # noqa: E402
+from comparisons.runner import ScenarioFailed, default_jobs, run_scenarios  # noqa: E402
 from comparisons.scenarios import SCENARIOS  # noqa: E402
 from comparisons.scenarios.result import ScenarioResult  # noqa: E402
 
@@ -104,23 +107,30 @@ def main(argv: list[str] | None = None) -> int:
 def run(out: Path, names: list[str], horizon: float, jobs: int) -> tuple[int, list[ScenarioResult]]:
     """Run `names` at `horizon` on `jobs` processes (comparisons.runner), keeping report.md and
     metrics.json in `out` current after each scenario; print every metric. Returns the exit
-    status (1 if a comparison failed) and the results."""
+    status (3 if a scenario failed to run, else 1 if a comparison failed) and the results of
+    the scenarios that ran."""
     start = time.perf_counter()
 
     def keep(results: list[ScenarioResult]) -> None:  # what is finished is on disk
         write_metrics(results, out / "metrics.json")
         write_report(results, out / "report.md", time.perf_counter() - start)
 
-    results = run_scenarios(out, names, horizon, jobs, finished=keep, table=SCENARIOS)
+    try:
+        results, crashed = run_scenarios(out, names, horizon, jobs, keep, SCENARIOS), {}
+    except ScenarioFailed as failure:
+        results, crashed = failure.results, failure.failures
     elapsed = time.perf_counter() - start
-    write_report(results, out / "report.md", elapsed)
+    write_report(results, out / "report.md", elapsed, crashed)
     failed = [(r.name, m) for r in results for m in r.metrics.values() if not m.ok]
     for r in results:
         for m in r.metrics.values():
             flag = "ok " if m.ok else "FAIL"
             print(f"[{flag}] {r.name}: {m.description} = {metric_value(m)} (<= {m.tolerance:.3g})")
+    for name, text in crashed.items():
+        print(f"[FAIL] {name}: failed to run", flush=True)
+        print(f"error: scenario {name} failed to run:\n{text.rstrip()}", file=sys.stderr)
     print(f"wrote {out / 'report.md'} and {out / 'metrics.json'} in {elapsed:.0f} s")
-    return (1 if failed else 0), results
+    return (3 if crashed else 1 if failed else 0), results
 
 
 if __name__ == "__main__":

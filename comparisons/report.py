@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 import platform
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import mujoco
@@ -41,8 +41,14 @@ def write_metrics(results: Sequence[ScenarioResult], path: Path) -> None:
     _write_text(path, json.dumps(payload, indent=1))
 
 
-def write_report(results: Sequence[ScenarioResult], path: Path, elapsed: float) -> None:
-    """report.md: the figures and a table of agreement metrics against their tolerances."""
+def write_report(
+    results: Sequence[ScenarioResult],
+    path: Path,
+    elapsed: float,
+    failed: Mapping[str, str] | None = None,
+) -> None:
+    """report.md: the figures and a table of agreement metrics against their tolerances, and the
+    scenarios that `failed` to run (name: traceback), each with its error's last line."""
     lines = [
         "# Coupled spheres: MuJoCo against the full-Lagrangian reference",
         "",
@@ -58,6 +64,9 @@ def write_report(results: Sequence[ScenarioResult], path: Path, elapsed: float) 
                 f"| {r.name} | {m.description} | {metric_value(m)} | {m.tolerance:.3g} | "
                 f"{'yes' if m.ok else '**NO**'} |"
             )
+    for name, text in (failed or {}).items():
+        last = text.strip().splitlines()[-1] if text.strip() else "(no message)"
+        lines.append(f"| {name} | failed to run: {last} | - | - | **NO** |")
     for r in results:
         lines += ["", f"## {r.title}", ""]
         if r.figure is not None:

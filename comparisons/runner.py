@@ -9,10 +9,11 @@ fails that scenario with a message, and a new worker takes the rest. The bar cou
 (PROGRESS_STEPS per scenario) and names the scenario each worker runs.
 
 ``finished`` is called in this process after each scenario with every result so far, in the order
-of `names`, so the caller can keep them on disk. A scenario that fails does not stop the others:
-they finish, ``finished`` sees them, and then the first error is raised (in this process the
-scenario's own exception; from a worker a RuntimeError with its traceback). Ctrl-C stops the
-workers at once and raises KeyboardInterrupt after the finished results are passed on.
+of `names`, so the caller can keep them on disk. A scenario that fails to run (raises, or its
+worker dies) does not stop the others: they finish, ``finished`` sees them, and then
+:class:`ScenarioFailed` is raised with every failure's traceback (or the worker's exit code) and
+the finished results. Ctrl-C stops the workers at once and raises KeyboardInterrupt after the
+finished results are passed on.
 """
 
 from __future__ import annotations
@@ -37,6 +38,16 @@ POLL = 0.2
 
 Finished = Callable[[list[ScenarioResult]], None]
 Scenario = Callable[..., ScenarioResult]
+
+
+class ScenarioFailed(RuntimeError):
+    """Scenarios that did not run to a result: `failures` maps each one's name to its traceback
+    (or to why its worker ended); `results` holds the others, finished, in the order of `names`."""
+
+    def __init__(self, failures: dict[str, str], results: list[ScenarioResult]) -> None:
+        self.failures, self.results = failures, results
+        details = "\n".join(f"scenario {name} failed:\n{text}" for name, text in failures.items())
+        super().__init__(details)
 
 
 def _whole_steps(fraction: float) -> int:
@@ -111,21 +122,21 @@ class _Bar:
 
 
 def _here(table, out, names, horizon, shown: _Bar, finished) -> list[ScenarioResult]:  # noqa: ANN001
-    results, error = [], None
+    results, failures = [], {}
     for name in names:
         shown.progress(name, 1.0 / PROGRESS_STEPS)  # (named as running from its start)
         progress = lambda f, n=name: shown.progress(n, f)  # noqa: E731
         try:
             results.append(table[name](out, progress, horizon=horizon))
-        except Exception as exc:  # noqa: BLE001  (raised below, after the others)
-            error = error or exc
+        except Exception:  # noqa: BLE001  (raised below, after the others)
+            failures[name] = traceback.format_exc()
             continue
         finally:
             shown.finish(name)
         if finished is not None:
             finished(list(results))
-    if error is not None:
-        raise error
+    if failures:
+        raise ScenarioFailed(failures, results)
     return results
 
 
@@ -186,7 +197,7 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
     waiting = list(names)
     workers = [_Worker(context, out, horizon) for _ in range(jobs)]
     results: dict[str, ScenarioResult] = {}
-    error: BaseException | None = None
+    failures: dict[str, str] = {}
     try:
         for worker in workers[: len(waiting)]:
             name = waiting.pop(0)
@@ -211,12 +222,12 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
                     if finished is not None:
                         finished([results[n] for n in names if n in results])
                 elif kind == "error":
-                    error = error or RuntimeError(f"scenario {name} failed:\n{payload}")
+                    failures[name] = str(payload)
                 else:  # the worker ended: a new one takes the rest
-                    error = error or RuntimeError(
-                        f"scenario {name}: its worker process ended without a result (exit "
-                        f"code {worker.process.exitcode}: killed, out of memory, a crash in "
-                        "compiled code, or the scenario's module failed to import)"
+                    failures[name] = (
+                        f"its worker process ended without a result (exit code "
+                        f"{worker.process.exitcode}: killed, out of memory, a crash in compiled "
+                        "code, or the scenario's module failed to import)"
                     )
                     worker.stop()
                     worker = workers[k] = _Worker(context, out, horizon)
@@ -226,9 +237,10 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
     finally:  # every result is in (or Ctrl-C): stop the workers now
         for worker in workers:
             worker.stop()
-    if error is not None:
-        raise error
-    return [results[n] for n in names]
+    finished_results = [results[n] for n in names if n in results]
+    if failures:
+        raise ScenarioFailed({n: failures[n] for n in names if n in failures}, finished_results)
+    return finished_results
 
 
 def _read(worker: _Worker) -> tuple[str | None, object]:

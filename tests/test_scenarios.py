@@ -164,10 +164,13 @@ def test_results_are_kept_per_scenario_on_crash_and_full_disk(tmp_path: Path, mo
         raise RuntimeError("boom")
 
     monkeypatch.setitem(cli.SCENARIOS, "two", crashing)
-    with pytest.raises(RuntimeError, match="boom"):
-        cli.main(["--out", str(tmp_path / "crash"), "--jobs", "1"])
+    assert cli.main(["--out", str(tmp_path / "crash"), "--jobs", "1"]) == 3  # not 1: see below
     assert set(json.loads((tmp_path / "crash" / "metrics.json").read_text())) == {"one"}
-    assert "| one |" in (tmp_path / "crash" / "report.md").read_text()
+    report = (tmp_path / "crash" / "report.md").read_text()
+    assert "| one |" in report and "| two | failed to run: RuntimeError: boom |" in report
+    captured = capsys.readouterr()
+    assert "scenario two failed to run" in captured.err and "raise RuntimeError" in captured.err
+    assert "[FAIL] two: failed to run" in captured.out
 
     full = {"now": False}
     real_write = Path.write_text
@@ -247,10 +250,13 @@ def scenario(out, progress=None, horizon=1.0):
 
 
 @pytest.mark.parametrize("case", ["raises", "dies", "dies_on_import"])
-def test_a_failing_scenario_in_a_worker_keeps_the_others(tmp_path, monkeypatch, case) -> None:
+def test_a_failing_scenario_in_a_worker_keeps_the_others(
+    tmp_path, monkeypatch, capsys, case
+) -> None:
     """A scenario that raises on a worker, or whose worker dies (before it sends anything, or
     while it imports the scenario's module), does not stop the others: they finish and are kept
-    on disk, and then the error is raised (no wait for ever)."""
+    on disk, and then the job says which failed and why, with exit status 3, which a failed
+    comparison (status 1) does not give (no wait for ever)."""
     if case == "dies_on_import":
         import importlib
 
@@ -261,9 +267,11 @@ def test_a_failing_scenario_in_a_worker_keeps_the_others(tmp_path, monkeypatch, 
         scenario = broken_scenario if case == "raises" else dying_scenario
     message = "boom in a worker" if case == "raises" else "ended without a result"
     monkeypatch.setitem(scenarios.SCENARIOS, "broken", scenario)
-    with pytest.raises(RuntimeError, match=message):
-        cli.main(["--out", str(tmp_path), "--jobs", "2", "--horizon", "0.25",
-                  "--scenario", "fig3", "--scenario", "broken", "--scenario", "fig4"])  # fmt: skip
+    names = ["--scenario", "fig3", "--scenario", "broken", "--scenario", "fig4"]
+    status = cli.main(["--out", str(tmp_path), "--jobs", "2", "--horizon", "0.25", *names])
+    assert status == 3
+    assert message in capsys.readouterr().err
+    assert "| broken | failed to run: " in (tmp_path / "report.md").read_text()
     assert set(json.loads((tmp_path / "metrics.json").read_text())) == {"fig3", "fig4"}
     assert (tmp_path / "fig4.png").stat().st_size > 10_000
 
