@@ -7,7 +7,8 @@ the plugin and its tags removed, the bodies' masses kept), measured side by side
 
 1. microseconds per ``mj_step`` (interleaved repeats from a fresh state; median and fastest
    repeat) on the four paper models, line_compliant with RK4, and three spheres;
-2. threaded ``mujoco.rollout`` on 1 and 2 threads: the speed-up (the plugin takes no GIL);
+2. threaded ``mujoco.rollout`` on 1 and 2 threads: the speed-up (the plugin takes no GIL), with
+   the cores the shared machine gave two busy processes before and after (report.cores_available);
 3. ``mujoco.batch.Batch`` steps per second with 2 threads on line_compliant;
 4. a step with active constraints (a rigid rod between the spheres, issue 10) against the same
    fluid model without the rod;
@@ -31,7 +32,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from mujoco import batch, rollout
-from report import machine_line, publish  # scripts/ is on sys.path when a script runs
+from report import cores_available, machine_line, publish  # scripts/ is on sys.path
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 import mjcf
@@ -152,6 +153,7 @@ def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
         "|---|---|---|---|---|",
     ]
     runs: dict[tuple[str, int], list[float]] = {(k, t): [] for k in models for t in (1, 2)}
+    before = cores_available()
     with rollout.Rollout(nthread=2) as pool:
         jobs = []
         for key, model in models.items():
@@ -179,6 +181,11 @@ def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
             f"| {key} | {statistics.median(one):.3f} | {statistics.median(two):.3f} | "
             f"{median:.2f} | {min(one) / min(two):.2f} |"
         )
+    rows += [
+        "",
+        f"Cores the machine gave two concurrent busy processes (an idle 2-core machine: 2), "
+        f"before / after: {before:.2f} / {cores_available():.2f}",
+    ]
     return rows
 
 

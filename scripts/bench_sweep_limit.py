@@ -41,7 +41,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from mujoco import batch, rollout
-from report import machine_line, publish  # scripts/ is on sys.path when a script runs
+from report import cores_available, machine_line, publish  # scripts/ is on sys.path
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
 from comparisons import sweeps
@@ -50,29 +50,6 @@ from mjcf import builder, fluid
 
 GRID = {"omega": [float(w) for w in np.linspace(2.6, 4.0, 10)], "k": [30.0, 40.0, 50.0, 60.0]}
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
-
-
-_BUSY = (
-    "import time; t = time.perf_counter(); sum(range(20_000_000)); print(time.perf_counter() - t)"
-)
-
-
-def cores_available() -> float:
-    """Throughput of two concurrent busy processes over one (pure Python, no I/O): what the
-    machine gives two threads or workers of ours right now (an idle 2-core machine: 2)."""
-    import subprocess
-    import sys
-
-    def run(n: int) -> float:
-        procs = [
-            subprocess.Popen([sys.executable, "-c", _BUSY], stdout=subprocess.PIPE, text=True)
-            for _ in range(n)
-        ]
-        return max(float(p.communicate()[0]) for p in procs)
-
-    one = statistics.median(run(1) for _ in range(3))
-    two = statistics.median(run(2) for _ in range(3))
-    return 2.0 * one / two
 
 
 class Rollouts:
