@@ -192,21 +192,21 @@ def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
 def bench_batch(nsim: int, nstep: int, repeats: int) -> list[str]:
     spec = mujoco.MjSpec.from_file(str(mjcf.path("line_compliant")))
     models = {"fluid": spec.compile(), "bare": builder.remove_fluid(spec.copy()).compile()}
-    rate = {}
+    batches, runs = {}, {key: [] for key in models}
     for key, model in models.items():
-        b = batch.Batch(model, nsim, nthread=2)
-        b.ctrl = np.full(model.nu, 0.2)
-        b.step(nstep=10)
-        runs = []
-        for _ in range(repeats):
+        batches[key] = batch.Batch(model, nsim, nthread=2)
+        batches[key].ctrl = np.full(model.nu, 0.2)
+        batches[key].step(nstep=10)
+    for _ in range(repeats):  # fluid and bare back to back in each repeat
+        for key, b in batches.items():
             t0 = time.perf_counter()
             b.step(nstep=nstep)
-            runs.append(time.perf_counter() - t0)
-        rate[key] = nsim * nstep / statistics.median(runs)
+            runs[key].append(time.perf_counter() - t0)
+    rate = {key: nsim * nstep / statistics.median(runs[key]) for key in models}
     return [
         "",
         f"mujoco.batch.Batch, line_compliant, {nsim} simulations x {nstep} steps, 2 threads "
-        f"(median of {repeats})",
+        f"(median of {repeats} interleaved repeats)",
         "",
         "| bare steps/s | fluid steps/s | fluid/bare |",
         "|---|---|---|",
@@ -252,7 +252,7 @@ def main() -> None:
     rows += bench_steps(args.steps, args.repeats)
     rows += bench_exact(args.steps, max(3, args.repeats // 2))
     rows += bench_rollout(nbatch=32, nstep=4000, repeats=max(5, args.repeats // 2))
-    rows += bench_batch(nsim=64, nstep=500, repeats=max(3, args.repeats // 3))
+    rows += bench_batch(nsim=64, nstep=500, repeats=max(5, args.repeats // 2))
     rows += bench_constraints(args.steps, max(3, args.repeats // 2))
     publish(rows, args.out)
 
