@@ -135,15 +135,11 @@ def _buffer(name: str, shape: tuple[int, ...]) -> np.ndarray:
     return _BUFFERS[name]
 
 
-def clear_models(buffers: bool = True) -> None:
-    """Forget the models this process keeps for sweeps and (`buffers`) the rollout arrays.
-    A local sweep ends with ``buffers=False``: the arrays then serve the next sweep of the same
-    shape, which would otherwise fault in its pages again inside the rollout (tens of MB of
-    state per chunk of 30 s rollouts: on a sweep of one chunk, a tenth of its time)."""
+def clear_models() -> None:
+    """Forget the models and the rollout buffers this process keeps for sweeps."""
     with _LOCK:
         _MODELS.clear()
-        if buffers:
-            _BUFFERS.clear()
+        _BUFFERS.clear()
 
 
 #: A row's status: computed, refused before running, or stopped by MuJoCo or the fluid plugin.

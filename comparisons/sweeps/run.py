@@ -99,8 +99,7 @@ def _execute(
             for chunk in chunks:
                 yield run_chunk(chunk, numerics, threads, scenario, source)
         finally:
-            clear_models(buffers=False)  # no models kept in the caller's process; the
-            # rollout arrays stay for its next sweep (sweeps.clear_models() frees them)
+            clear_models()  # keep no models alive in the caller's process
         return
     futures = [
         executor.submit(run_chunk, chunk, numerics, threads, scenario, source) for chunk in chunks
