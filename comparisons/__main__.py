@@ -111,9 +111,9 @@ def run(out: Path, names: list[str], horizon: float, jobs: int) -> tuple[int, li
     the scenarios that ran."""
     start = time.perf_counter()
 
-    def keep(results: list[ScenarioResult]) -> None:  # what is finished is on disk
+    def keep(results: list[ScenarioResult], failed: dict[str, str]) -> None:  # on disk now
         write_metrics(results, out / "metrics.json")
-        write_report(results, out / "report.md", time.perf_counter() - start)
+        write_report(results, out / "report.md", time.perf_counter() - start, failed)
 
     try:
         results, crashed = run_scenarios(out, names, horizon, jobs, keep, SCENARIOS), {}

@@ -66,7 +66,7 @@ def write_report(
             )
     for name, text in (failed or {}).items():
         last = text.strip().splitlines()[-1] if text.strip() else "(no message)"
-        lines.append(f"| {name} | failed to run: {last} | - | - | **NO** |")
+        lines.append(f"| {name} | failed to run: {last.replace('|', '/')} | - | - | **NO** |")
     for r in results:
         lines += ["", f"## {r.title}", ""]
         if r.figure is not None:

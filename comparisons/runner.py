@@ -9,7 +9,8 @@ fails that scenario with a message, and a new worker takes the rest. The bar cou
 (PROGRESS_STEPS per scenario) and names the scenario each worker runs.
 
 ``finished`` is called in this process after each scenario with every result so far, in the order
-of `names`, so the caller can keep them on disk. A scenario that fails to run (raises, or its
+of `names`, and the failures so far (name: traceback), so the caller can keep them on disk. A
+scenario that fails to run (raises, or its
 worker dies) does not stop the others: they finish, ``finished`` sees them, and then
 :class:`ScenarioFailed` is raised with every failure's traceback (or the worker's exit code) and
 the finished results. Ctrl-C stops the workers at once and raises KeyboardInterrupt after the
@@ -36,7 +37,7 @@ PROGRESS_STEPS = 1000
 #: How often (s) this process looks for worker progress and finished scenarios.
 POLL = 0.2
 
-Finished = Callable[[list[ScenarioResult]], None]
+Finished = Callable[[list[ScenarioResult], dict[str, str]], None]
 Scenario = Callable[..., ScenarioResult]
 
 
@@ -130,11 +131,10 @@ def _here(table, out, names, horizon, shown: _Bar, finished) -> list[ScenarioRes
             results.append(table[name](out, progress, horizon=horizon))
         except Exception:  # noqa: BLE001  (raised below, after the others)
             failures[name] = traceback.format_exc()
-            continue
         finally:
             shown.finish(name)
         if finished is not None:
-            finished(list(results))
+            finished(list(results), dict(failures))
     if failures:
         raise ScenarioFailed(failures, results)
     return results
@@ -219,8 +219,6 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
                 shown.finish(name)
                 if kind == "ok":
                     results[name] = payload
-                    if finished is not None:
-                        finished([results[n] for n in names if n in results])
                 elif kind == "error":
                     failures[name] = str(payload)
                 else:  # the worker ended: a new one takes the rest
@@ -231,6 +229,9 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
                     )
                     worker.stop()
                     worker = workers[k] = _Worker(context, out, horizon)
+                if finished is not None:
+                    ordered = {n: failures[n] for n in names if n in failures}
+                    finished([results[n] for n in names if n in results], ordered)
                 if waiting:
                     following = waiting.pop(0)
                     worker.give(following, table[following], shown)

@@ -147,10 +147,11 @@ def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
     rows = [
         "",
         f"threaded mujoco.rollout, damped line_compliant, {nbatch} rollouts x {nstep} steps "
-        f"({repeats} interleaved repeats; median and fastest; {os.cpu_count()} CPUs)",
+        f"({repeats} interleaved repeats; medians, the speed-up of the medians and the median "
+        f"[range] of the per-repeat speed-ups, and of the fastest; {os.cpu_count()} CPUs)",
         "",
-        "| variant | 1 thread s | 2 threads s | speed-up | (fastest) |",
-        "|---|---|---|---|---|",
+        "| variant | 1 thread s | 2 threads s | speed-up | per repeat [range] | (fastest) |",
+        "|---|---|---|---|---|---|",
     ]
     runs: dict[tuple[str, int], list[float]] = {(k, t): [] for k in models for t in (1, 2)}
     before = cores_available()
@@ -160,7 +161,7 @@ def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
             initial = initial_states(model, nbatch)
             control = np.full((nbatch, nstep, model.nu), 0.2)
             nstate = initial.shape[1]
-            state = np.empty((nbatch, nstep, nstate))
+            state = np.ones((nbatch, nstep, nstate))  # (written: its pages are in before timing)
             sensordata = np.empty((nbatch, nstep, model.nsensordata))
             for nthread in (1, 2):
                 datas = [mujoco.MjData(model) for _ in range(nthread)]
@@ -177,9 +178,11 @@ def bench_rollout(nbatch: int, nstep: int, repeats: int) -> list[str]:
     for key in models:
         one, two = runs[(key, 1)], runs[(key, 2)]
         median = statistics.median(one) / statistics.median(two)
+        paired = [a / b for a, b in zip(one, two, strict=True)]
         rows.append(
             f"| {key} | {statistics.median(one):.3f} | {statistics.median(two):.3f} | "
-            f"{median:.2f} | {min(one) / min(two):.2f} |"
+            f"{median:.2f} | {statistics.median(paired):.2f} [{min(paired):.2f}, "
+            f"{max(paired):.2f}] | {min(one) / min(two):.2f} |"
         )
     rows += [
         "",

@@ -164,7 +164,8 @@ def test_results_are_kept_per_scenario_on_crash_and_full_disk(tmp_path: Path, mo
         raise RuntimeError("boom")
 
     monkeypatch.setitem(cli.SCENARIOS, "two", crashing)
-    assert cli.main(["--out", str(tmp_path / "crash"), "--jobs", "1"]) == 3  # not 1: see below
+    # 3, not 1: a scenario that did not run is not a comparison outside its tolerance
+    assert cli.main(["--out", str(tmp_path / "crash"), "--jobs", "1"]) == 3
     assert set(json.loads((tmp_path / "crash" / "metrics.json").read_text())) == {"one"}
     report = (tmp_path / "crash" / "report.md").read_text()
     assert "| one |" in report and "| two | failed to run: RuntimeError: boom |" in report
@@ -194,6 +195,23 @@ def test_results_are_kept_per_scenario_on_crash_and_full_disk(tmp_path: Path, mo
     monkeypatch.setattr(Path, "write_text", real_write)
     assert set(json.loads((out / "metrics.json").read_text())) == {"one"}
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "report.md"]  # no temp files
+
+
+def test_a_failure_before_ctrl_c_is_in_the_report(tmp_path: Path, monkeypatch) -> None:
+    """report.md is rewritten after every scenario with the failures so far: a scenario that
+    failed stays listed when Ctrl-C ends the job before its end (exit status 130)."""
+
+    def crashing(out, progress=None, horizon=1.0):
+        raise RuntimeError("boom")
+
+    def interrupted(out, progress=None, horizon=1.0):
+        raise KeyboardInterrupt
+
+    table = {"one": lambda *a, **k: _result("one", 0.0, 1.0), "two": crashing, "three": interrupted}
+    monkeypatch.setattr(cli, "SCENARIOS", table)
+    assert cli.main(["--out", str(tmp_path), "--jobs", "1"]) == 130
+    report = (tmp_path / "report.md").read_text()
+    assert "| one |" in report and "| two | failed to run: RuntimeError: boom |" in report
 
 
 def test_a_metric_that_compared_nothing_fails(tmp_path: Path, capsys) -> None:
