@@ -1,8 +1,10 @@
 """Sweeps at the limit: sweep throughput against bare ``mujoco.rollout`` of the same rollouts.
 
-    .venv/bin/python scripts/bench_sweep_limit.py [--T 10] [--repeats 9] [--no-dask] [--out FILE]
+    .venv/bin/python scripts/bench_sweep_limit.py [--T 10] [--repeats 9] [--omegas 10] [--no-dask] [--out FILE]
 
-The grid is line_hold's omega (10 values in 2.6..4) x k (30, 40, 50, 60): 40 points, 4 models,
+The grid is line_hold's omega (``--omegas``, 10 values in 2.6..4) x k (30, 40, 50, 60): 40 points,
+one chunk of the sweep's default 40 (``--omegas 40``: 160 points in 4 chunks, where the sweep's
+once-per-sweep costs, such as the first touch of its state array, weigh a quarter), 4 models,
 ``--T`` s each (10 by default, a third of the sweeps' default 30 s, so that the paths alternate
 every second or so and a shared machine's load hits them alike; the sweep's per-point costs
 weigh three times more than at 30 s) at the sweeps' default numerics (Euler, h = 1e-3). In one
@@ -325,9 +327,11 @@ def main() -> None:
     parser.add_argument("--T", type=float, default=10.0, help="simulated seconds per point")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--omegas", type=int, default=10, help="omega values (x 4 k: points)")
     parser.add_argument("--no-dask", action="store_true", help="skip the LocalCluster rows")
     parser.add_argument("--out", type=Path, default=Path("results/bench_sweep_limit.md"))
     args = parser.parse_args()
+    GRID["omega"] = [float(w) for w in np.linspace(2.6, 4.0, args.omegas)]
     numerics = sweeps.Numerics(T=args.T)
     rows = ["# Sweeps at the limit (scripts/bench_sweep_limit.py)", "", machine_line(load=True), ""]
     before = cores_available()
