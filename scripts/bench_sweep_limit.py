@@ -1,6 +1,7 @@
 """Sweeps at the limit: sweep throughput against bare ``mujoco.rollout`` of the same rollouts.
 
-    .venv/bin/python scripts/bench_sweep_limit.py [--T 10] [--repeats 9] [--omegas 10] [--no-dask] [--out FILE]
+    .venv/bin/python scripts/bench_sweep_limit.py [--T 10] [--repeats 9] [--omegas 10] [--no-dask]
+        [--out FILE]
 
 The grid is line_hold's omega (``--omegas``, 10 values in 2.6..4) x k (30, 40, 50, 60): 40 points,
 one chunk of the sweep's default 40 (``--omegas 40``: 160 points in 4 chunks, where the sweep's
