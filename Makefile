@@ -24,7 +24,8 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 	$(VENV)/bin/ruff check .
 
-# pytest exits 5 when no test is selected (no slow tests yet); that is not a failure here.
+# The tests marked slow (outside `make test`). pytest exits 5 when none is selected; that is not
+# a failure here.
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow || [ $$? -eq 5 ]
 

@@ -51,7 +51,13 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m comparisons",
         description="Reproduce the paper's scenarios on MuJoCo and compare with the reference.",
     )
-    parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results"),
+        help="output directory (default: results; its report.md and metrics.json are rewritten "
+        "with this run's scenarios only)",
+    )
     parser.add_argument(
         "--scenario",
         action="append",

@@ -1,4 +1,5 @@
-"""MJCF models of the paper's four configurations, and their programmatic builder.
+"""MJCF models of the paper's four configurations and of a three-sphere swimmer, and their
+programmatic builder.
 
 ``mjcf.path("line")`` is the installed XML file; ``mjcf.load("line")`` compiles it;
 ``mjcf.builder`` builds any variant with `mujoco.MjSpec`. See :mod:`mjcf.schema` for the fluid
@@ -14,14 +15,16 @@ import mujoco
 
 from mjcf.builder import PAPER_MODELS
 
-#: Names of the shipped models: line, line_compliant, perpendicular, planar.
+#: Names of the shipped models of the paper: line, line_compliant, perpendicular, planar.
 MODEL_NAMES: tuple[str, ...] = tuple(PAPER_MODELS)
+#: Every shipped model: the paper's and the three-sphere swimmer (:mod:`mjcf.swimmer3`).
+SHIPPED: tuple[str, ...] = (*MODEL_NAMES, "swimmer3")
 
 
 def path(name: str) -> Path:
     """Path of the shipped MJCF file of model `name` (works from an installed wheel)."""
-    if name not in MODEL_NAMES:
-        raise KeyError(f"unknown model {name!r}; available: {', '.join(MODEL_NAMES)}")
+    if name not in SHIPPED:
+        raise KeyError(f"unknown model {name!r}; available: {', '.join(SHIPPED)}")
     resource = resources.files(__name__).joinpath(f"{name}.xml")
     return Path(str(resource))
 
@@ -32,4 +35,4 @@ def load(name: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(str(path(name)))
 
 
-__all__ = ["MODEL_NAMES", "path", "load"]
+__all__ = ["MODEL_NAMES", "SHIPPED", "path", "load"]

@@ -256,3 +256,7 @@ def upgrade_xml(text: str, instance: str = schema.INSTANCE_NAME) -> str:
         ET.SubElement(element, "config", {"key": key, "value": value})
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="unicode") + "\n"
+
+
+if __name__ == "__main__":  # the command line is hydro_plugin's (mjcf does not import it)
+    raise SystemExit("the converter's command line is: python -m hydro_plugin.upgrade --help")

@@ -205,6 +205,29 @@ def test_negative_grid_values_on_the_command_line(tmp_path) -> None:
     assert rows[0]["drift_rate"] == pytest.approx(rows[1]["drift_rate"], rel=1e-9)
 
 
+def test_a_bad_model_file_is_refused_in_one_line(tmp_path, capsys) -> None:
+    """A model file the plugin refuses (a negative density) is refused by the command line in
+    one line that names the field, exit 2: the plugin's init warning, which says the same
+    before MuJoCo's compiler fails, is not shown again; a malformed grid names the forms."""
+    import warnings
+
+    import mjcf
+
+    text = mjcf.path("perpendicular").read_text()
+    bad = tmp_path / "negative_density.xml"
+    bad.write_text(text.replace('key="density" value="1.0"', 'key="density" value="-1"'))
+    argv = ["--scenario", "mjcf", "--model", str(bad), "--drive", "eta1", "--omega", "3"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert cli.main([*argv, "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], caught
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "'density' must be a positive number" in err, err
+    with pytest.raises(SystemExit):
+        cli.main(["--omega", "2:4"])
+    assert "start:stop:count, a comma list, or one value" in capsys.readouterr().err
+
+
 def test_locked_out_is_refused(tmp_path, capsys) -> None:
     """While a sweep holds out/sweep.lock another is refused at once: one line, exit 2,
     nothing written; once the lock is free the same command runs."""

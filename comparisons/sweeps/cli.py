@@ -59,6 +59,17 @@ def _client(scheduler: str):  # noqa: ANN202
 _NEGATIVE = re.compile(r"^-(\.?\d|inf|nan)", re.IGNORECASE)
 
 
+def _grid(text: str) -> list[float]:
+    """parse_axis for argparse: its message (the forms a grid takes) instead of argparse's
+    "invalid value"."""
+    try:
+        return parse_axis(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"{exc} (a grid is start:stop:count, a comma list, or one value)"
+        ) from None
+
+
 def _join_negative(argv: list[str], options: set[str]) -> list[str]:
     """``["--omega", "-3.2"]`` -> ``["--omega=-3.2"]`` for the options that take a number."""
     out: list[str] = []
@@ -96,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, default in LINE_HOLD_PARAMETERS.items():
         parser.add_argument(
             f"--{name}",
-            type=parse_axis,
+            type=_grid,
             default=None,
             metavar="GRID",
             help=f"{_HELP[name]} (default {default:g})",

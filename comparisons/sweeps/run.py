@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 import sys
 import time
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -190,7 +191,11 @@ def _source(
     if model is None:
         raise ValueError("the mjcf scenario needs a model file (model=PATH, --model FILE)")
     source = model if isinstance(model, ModelFile) else ModelFile(str(model))
-    source.check(source.load(numerics.timestep, numerics.integrator))
+    with warnings.catch_warnings(record=True) as caught:  # the plugin warns at init what
+        warnings.simplefilter("always")  # compiling then refuses: say it once, as the error
+        source.check(source.load(numerics.timestep, numerics.integrator))
+    for w in caught:  # the model is good: its warnings stand
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
     return source
 
 
