@@ -390,6 +390,7 @@ _BAD_BODIES = {
 
 
 @pytest.mark.parametrize("case", list(_BAD_BODIES))
+@pytest.mark.filterwarnings("ignore:fluid plugin:RuntimeWarning")  # init warns what compile refuses
 def test_a_tagged_body_without_a_sphere_geom_is_refused_naming_it(case, tmp_path, capsys) -> None:
     """The plugin refuses the file when it is compiled; the sweep passes that error on; a model
     whose tag was set after compiling is refused by rollout() (hydro_plugin.check)."""

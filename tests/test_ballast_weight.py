@@ -86,6 +86,7 @@ def test_a_heavy_shell_without_ballast_falls_at_the_same_law() -> None:
 
 
 @pytest.mark.parametrize("joint", ["slide", "free"])
+@pytest.mark.filterwarnings("ignore:fluid plugin:RuntimeWarning")  # init warns what compile refuses
 def test_a_ballast_that_mujoco_would_weigh_is_refused_naming_it(joint: str) -> None:
     spec = _sphere(joint, "weighed")
     with pytest.raises(ValueError, match=r"ballast 'ball_added_mass'.*gravcomp=\"1\""):

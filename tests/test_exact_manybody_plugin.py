@@ -51,6 +51,7 @@ def model(centres, tolerance: float, **kwargs) -> mujoco.MjModel:
 
 
 @pytest.mark.parametrize("centres", [LINE, TRIANGLE], ids=["line", "triangle"])
+@pytest.mark.filterwarnings("ignore:fluid spheres .* closer than at qpos0")  # (the test measures A)
 def test_each_evaluation_is_the_exact_coupled_acceleration(centres) -> None:
     """After mj_forward, MuJoCo integrates q'' solving (M + A_q) q'' = f + G_q with the
     many-body A_q, G_q (Python API), f every other smooth force; qfrc_fluid is G_q - A_q q''."""
@@ -61,6 +62,7 @@ def test_each_evaluation_is_the_exact_coupled_acceleration(centres) -> None:
 
 
 @pytest.mark.parametrize("centres", [LINE, TRIANGLE], ids=["line", "triangle"])
+@pytest.mark.filterwarnings("ignore:fluid spheres .* closer than at qpos0")  # (the test measures A)
 def test_generalized_inertia_is_the_multipole_solution(centres) -> None:
     """The sphere block of generalized_inertia minus MuJoCo's M is the converged N-sphere A
     (numpy solver, adaptive in L to 1e-10) to 1e-6 of its largest entry, at qpos0 and at a
@@ -83,6 +85,7 @@ def test_generalized_inertia_is_the_multipole_solution(centres) -> None:
         assert error < 1e-6, (shift, error)
 
 
+@pytest.mark.filterwarnings("ignore:fluid spheres .* closer than at qpos0")  # (the test measures A)
 def test_released_compliant_run_conserves_energy() -> None:
     """Three spheres on springs, released from a displaced state at rest: the total energy of
     bodies, fluid and springs stays constant (RK4, h = 2e-3, 300 steps, about two fifths of a

@@ -75,6 +75,7 @@ def test_free_motion_conserves_energy_with_exact_coefficients() -> None:
     assert worst < 1e-10 * e0, worst / e0
 
 
+@pytest.mark.filterwarnings("ignore:fluid plugin:RuntimeWarning")  # init warns what compile refuses
 def test_exact_takes_the_many_body_solve_for_three_spheres_and_refuses_a_bad_tolerance() -> None:
     """Three spheres: the many-body solve at a degree L chosen at qpos0, with the near field
     of its three pairs (tests/test_exact_manybody_plugin.py and tests/test_near_field.py check

@@ -67,6 +67,7 @@ def doubled_reference(centres: np.ndarray, L: int) -> np.ndarray:
     return 0.5 * Jm.T @ A2 @ Jm
 
 
+@pytest.mark.filterwarnings("ignore:fluid spheres .* closer than at qpos0")  # (the test measures A)
 def test_inertia_is_the_multipole_solution_of_the_doubled_system() -> None:
     """At qpos0 and at a configuration closer to the wall and to each other, the plugin's A is
     the numpy solver's on the explicit four-sphere system at the same L, to 1e-9."""
@@ -145,6 +146,7 @@ def test_each_evaluation_is_the_exact_coupled_acceleration() -> None:
     assert_coupled_acceleration(m, mujoco.MjData(m), seed=3)
 
 
+@pytest.mark.filterwarnings("ignore:fluid spheres .* closer than at qpos0")  # (the test measures A)
 def test_released_spring_run_conserves_energy() -> None:
     """Two spheres on springs beside the wall, released at rest: the total energy of bodies,
     fluid and springs stays constant (RK4, h = 2e-3, 200 steps) to 1e-9 of itself, as with the
