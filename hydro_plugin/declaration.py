@@ -120,17 +120,24 @@ class FluidModel:
 
 
 class ModelView:
-    """Read-only numpy views of an mjModel given by its address."""
+    """Read-only numpy views of an mjModel given by its address. A view is made for one read
+    of the model (the plugin's init, a check), so each array it hands out is made once."""
 
     def __init__(self, address: int) -> None:
         self.address = address
         self.m = layout.view("mjModel", address)
+        self._arrays: dict[tuple[str, int, type], np.ndarray] = {}
 
     def array(self, field: str, count: int, ctype: type = ctypes.c_int) -> np.ndarray:
+        made = self._arrays.get((field, count, ctype))
+        if made is not None:
+            return made
         pointer = getattr(self.m, field)
         if not count or not pointer:
             return np.zeros(0)
-        return np.ctypeslib.as_array(ctypes.cast(pointer, ctypes.POINTER(ctype)), (count,))
+        made = np.ctypeslib.as_array((ctype * count).from_address(pointer))
+        self._arrays[(field, count, ctype)] = made
+        return made
 
     def name(self, kind: str, index: int) -> str:
         adr = self.array(f"name_{kind}adr", getattr(self.m, f"n{kind}"))
