@@ -10,11 +10,10 @@ fails that scenario with a message, and a new worker takes the rest. The bar cou
 
 ``finished`` is called in this process after each scenario with every result so far, in the order
 of `names`, and the failures so far (name: traceback), so the caller can keep them on disk. A
-scenario that fails to run (raises, or its
-worker dies) does not stop the others: they finish, ``finished`` sees them, and then
-:class:`ScenarioFailed` is raised with every failure's traceback (or the worker's exit code) and
-the finished results. Ctrl-C stops the workers at once and raises KeyboardInterrupt after the
-finished results are passed on.
+scenario that fails to run (raises, or its worker dies) does not stop the others: they finish,
+``finished`` sees them, and then :class:`ScenarioFailed` is raised with every failure's traceback
+(or the worker's exit code) and the finished results. Ctrl-C stops the workers at once and
+raises KeyboardInterrupt after the finished results are passed on.
 """
 
 from __future__ import annotations
@@ -230,18 +229,25 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
                     worker.stop()
                     worker = workers[k] = _Worker(context, out, horizon)
                 if finished is not None:
-                    ordered = {n: failures[n] for n in names if n in failures}
-                    finished([results[n] for n in names if n in results], ordered)
+                    finished(*_in_order(names, results, failures))
                 if waiting:
                     following = waiting.pop(0)
                     worker.give(following, table[following], shown)
     finally:  # every result is in (or Ctrl-C): stop the workers now
         for worker in workers:
             worker.stop()
-    finished_results = [results[n] for n in names if n in results]
-    if failures:
-        raise ScenarioFailed({n: failures[n] for n in names if n in failures}, finished_results)
+    finished_results, failed = _in_order(names, results, failures)
+    if failed:
+        raise ScenarioFailed(failed, finished_results)
     return finished_results
+
+
+def _in_order(
+    names: Sequence[str], results: dict[str, ScenarioResult], failures: dict[str, str]
+) -> tuple[list[ScenarioResult], dict[str, str]]:
+    """The results and the failures so far, each in the order of `names`."""
+    ordered = [results[n] for n in names if n in results]
+    return ordered, {n: failures[n] for n in names if n in failures}
 
 
 def _read(worker: _Worker) -> tuple[str | None, object]:

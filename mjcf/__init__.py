@@ -13,12 +13,13 @@ from pathlib import Path
 
 import mujoco
 
+from mjcf import swimmer3
 from mjcf.builder import PAPER_MODELS
 
 #: Names of the shipped models of the paper: line, line_compliant, perpendicular, planar.
 MODEL_NAMES: tuple[str, ...] = tuple(PAPER_MODELS)
 #: Every shipped model: the paper's and the three-sphere swimmer (:mod:`mjcf.swimmer3`).
-SHIPPED: tuple[str, ...] = (*MODEL_NAMES, "swimmer3")
+SHIPPED: tuple[str, ...] = (*MODEL_NAMES, swimmer3.NAME)
 
 
 def path(name: str) -> Path:

@@ -244,8 +244,10 @@ def to_xml(**kwargs: object) -> str:
 
 
 def path() -> Path:
-    """The shipped ``swimmer3.xml`` (package data beside this module)."""
-    return Path(__file__).resolve().parent / f"{NAME}.xml"
+    """The shipped ``swimmer3.xml`` (``mjcf.path``, which finds every shipped model)."""
+    from mjcf import path as shipped  # (the package imports its modules first)
+
+    return shipped(NAME)
 
 
 def load() -> mujoco.MjModel:
