@@ -72,7 +72,9 @@ class Rollouts:
         sizes = {mujoco.mj_stateSize(m[0], FULL) for m in self.models.values()}
         assert len(sizes) == 1, "fluid and bare states differ in size"
         self.state0 = np.array([r.state0 for r in runs])
-        self.ctrl = np.array([r.ctrl for r in runs])
+        self.ctrl = np.zeros((len(runs), numerics.nstep, self.models["fluid"][0].nu))
+        for run, ctrl in zip(runs, self.ctrl, strict=True):
+            run.control(0, numerics.nstep, ctrl)
         self.n = len(runs)
         nstate = mujoco.mj_stateSize(self.models["fluid"][0], FULL)
         self.out = {k: np.empty((self.n, self.ctrl.shape[1], nstate)) for k in self.models}
@@ -133,7 +135,7 @@ def sweep_seconds(numerics: sweeps.Numerics, threads: int, to_disk: bool, **kwar
         finally:
             calls.append(time.perf_counter() - t0)
 
-    rollout.rollout = timed  # chunk._simulate looks it up at each call
+    rollout.rollout = timed  # comparisons.sweeps.segments looks it up at each call
     try:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "sweep" if to_disk else None

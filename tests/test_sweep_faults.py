@@ -18,7 +18,7 @@ import pytest
 
 from comparisons import sweeps
 from comparisons.sweeps import chunk as chunk_module
-from comparisons.sweeps import cli, store
+from comparisons.sweeps import cli, faults, store
 from comparisons.sweeps.grid import invalid_reason
 
 NUMERICS = sweeps.Numerics(T=5.0)
@@ -118,24 +118,27 @@ def test_trajectory_fault_finds_resets_freezes_and_nan() -> None:
     good = np.zeros((n, 3))
     good[:, 0] = h * np.arange(1, n + 1)
     good[:, 1] = np.linspace(0, 1, n)
-    assert chunk_module.trajectory_fault(good, 0.0, h) is None
-    assert chunk_module.trajectory_fault(good + [[10.0, 0, 0]], 10.0, h) is None
+    assert faults.trajectory_fault(good, 0.0, h) is None
+    assert faults.trajectory_fault(good + [[10.0, 0, 0]], 10.0, h) is None
     reset = good.copy()
     reset[20:, 0] = 0.0  # mj_resetData: time 0 (and qpos0), repeated by rollout
-    assert "reset" in chunk_module.trajectory_fault(reset, 0.0, h)
+    assert "reset" in faults.trajectory_fault(reset, 0.0, h)
     frozen = good.copy()
     frozen[30:] = frozen[29]  # rollout stopped stepping after a warning
-    assert "step 31" in chunk_module.trajectory_fault(frozen, 0.0, h)
+    assert "step 31" in faults.trajectory_fault(frozen, 0.0, h)
     nan = good.copy()
     nan[40:, 1] = np.nan  # the plugin's failure in a rollout thread
-    assert "non-finite at step 41" in chunk_module.trajectory_fault(nan, 0.0, h)
+    assert "non-finite at step 41" in faults.trajectory_fault(nan, 0.0, h)
+    # the same rows as a later segment of a run, after 1000 steps: the run's step is named
+    later = nan + [[1.0, 0, 0]]
+    assert "non-finite at step 1041 (t = 1.041)" in faults.trajectory_fault(later, 1.0, h, 1000)
     skipped = good.copy()
     skipped[10:, 0] += h  # a step that is not h
-    assert "instead of h" in chunk_module.trajectory_fault(skipped, 0.0, h)
+    assert "instead of h" in faults.trajectory_fault(skipped, 0.0, h)
 
 
 def test_chunk_fault_screen_misses_no_fault() -> None:
-    """The chunk-wide screen (chunk.faulty, one pass over a rollout's states) flags exactly the
+    """The chunk-wide screen (faults.faulty, one pass over a rollout's states) flags exactly the
     trajectories trajectory_fault names: resets, freezes, NaN and a wrong step among clean
     runs (one starting at t0 = 10), which pass."""
     h, n = 1e-3, 50
@@ -151,10 +154,10 @@ def test_chunk_fault_screen_misses_no_fault() -> None:
     states = np.array([good, reset, later, frozen, nan, skipped, good])
     t0 = [0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0]
     named = [
-        chunk_module.trajectory_fault(s, t, h) is not None for s, t in zip(states, t0, strict=True)
+        faults.trajectory_fault(s, t, h) is not None for s, t in zip(states, t0, strict=True)
     ]
     assert named == [False, True, False, True, True, True, False]
-    assert list(chunk_module.faulty(states, t0, h)) == named
+    assert list(faults.faulty(states, t0, h)) == named
 
 
 def _poison(monkeypatch, omega: float, step: int = 200) -> None:
@@ -165,7 +168,13 @@ def _poison(monkeypatch, omega: float, step: int = 200) -> None:
     def prepare(point, numerics):
         run = real(point, numerics)
         if point["omega"] == omega:
-            run.ctrl[step:, :] = np.nan
+            control = run.control
+
+            def poisoned(a, b, out):
+                control(a, b, out)
+                out[max(0, step - a) :, :] = np.nan  # (nothing when b <= step)
+
+            run.control = poisoned
         return run
 
     monkeypatch.setattr(chunk_module, "_prepare", prepare)
@@ -183,6 +192,24 @@ def test_plugin_failure_loses_only_its_point(monkeypatch, threads) -> None:
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
     assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
     assert math.isnan(rows[1]["drift_rate"])
+    for i in (0, 2):
+        assert rows[i]["drift_rate"] == clean[i]["drift_rate"]
+
+
+@pytest.mark.parametrize("threads", [2, 1])
+def test_failure_in_a_later_segment_loses_only_its_point(monkeypatch, threads) -> None:
+    """The chunk in segments of ~500 steps, the plugin failing at step 3200 (the seventh
+    segment): the failing point is flagged with the plugin's message, and the others go on
+    through the later segments as in a clean run."""
+    from comparisons.sweeps import segments
+
+    monkeypatch.setattr(segments, "SEGMENT_BYTES", 3 * 9 * 8 * 500)
+    points = [_point(omega=w) for w in (3.0, 3.3, 3.6)]
+    clean = sweeps.run_chunk(points, NUMERICS, threads=2)
+    _poison(monkeypatch, 3.3, step=3200)
+    rows = sweeps.run_chunk(points, NUMERICS, threads=threads)
+    assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
+    assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
     for i in (0, 2):
         assert rows[i]["drift_rate"] == clean[i]["drift_rate"]
 

@@ -3,13 +3,13 @@
     python -m comparisons.sweeps --omega 2:4:41 --k 20:60:21 --T 30 --out sweeps/line_hold
 
 Modules, in the direction data flows: :mod:`.grid` (scenarios, parameters, numerics, points),
-:mod:`.measure` (the drift rate of the separation and the analytic band), :mod:`.chunk` (one
-``mujoco.rollout`` call per chunk of points: the unit of work; :mod:`.faults` finds the points
-MuJoCo or the plugin stopped), :mod:`.store` (``results.csv`` and the ``sweep.json`` that says
-which sweep a directory holds), :mod:`.source` (scenario ``mjcf``: any model file, any joint types,
-driven through one commanded joint), :mod:`.plots` (heatmaps), :mod:`.run` (resume, executors,
-Ctrl-C) and :mod:`.cli` (the command line). The README's sweeps section gives the defaults'
-accuracy and speed.
+:mod:`.measure` (the drift rate of the separation and the analytic band), :mod:`.chunk` (a chunk
+of points rolled out together: the unit of work; :mod:`.segments`, one ``mujoco.rollout`` call
+per segment of steps; :mod:`.faults` finds the points MuJoCo or the plugin stopped),
+:mod:`.store` (``results.csv`` and the ``sweep.json`` that says which sweep a directory holds),
+:mod:`.source` (scenario ``mjcf``: any model file, any joint types, driven through one commanded
+joint), :mod:`.plots` (heatmaps), :mod:`.run` (resume, executors, Ctrl-C) and :mod:`.cli` (the
+command line). The README's sweeps section gives the defaults' accuracy and speed.
 """
 
 from comparisons.sweeps.chunk import clear_models, run_chunk

@@ -1,28 +1,29 @@
-"""Running one chunk of grid points: one ``mujoco.rollout`` call, one row per point.
+"""Running one chunk of grid points: their runs rolled out together, one row per point.
 
 Grid points are sorted by model (one compiled MjModel per distinct ``k, damping, mu1, mu2, d0``;
 ``omega`` and ``amplitude`` only change the control sequence; the ``mjcf`` scenario has one model,
-its file's, :mod:`.source`) and cut into chunks. A chunk is one
-call of ``mujoco.rollout.rollout`` (MuJoCo's C loop, ``threads`` threads, one model per
-trajectory); the fluid is each model's engine plugin, which runs without the GIL. The servo
-control is the feed-forward ``servo_ctrl(xi, xi')`` of :func:`mjcf.builder.servo_ctrl` sampled at
-each step's start time, which is exactly what :func:`comparisons.mujoco_rollout.rollout` applies
-with Euler (its control callback runs once per step at the step's time). With RK4 the control is
-held over the step (the project's rollout evaluates it at every stage) and sampled at the step's
-midpoint.
+its file's, :mod:`.source`) and cut into chunks. A chunk's runs advance together through
+``mujoco.rollout.rollout`` (MuJoCo's C loop, ``threads`` threads, one model per trajectory), one
+call per segment of steps (:mod:`.segments`: the memory a chunk holds does not grow with ``T``);
+the fluid is each model's engine plugin, which runs without the GIL. The servo control is the
+feed-forward ``servo_ctrl(xi, xi')`` of :func:`mjcf.builder.servo_ctrl` sampled at each step's
+start time, which is exactly what :func:`comparisons.mujoco_rollout.rollout` applies with Euler
+(its control callback runs once per step at the step's time). With RK4 the control is held over
+the step (the project's rollout evaluates it at every stage) and sampled at the step's midpoint.
 
 :func:`run_chunk` is the unit of work sent to an executor: a module-level function of its arguments
 only (it pickles by reference). Models are built in the process that runs it and kept in a small
 per-process cache; one chunk runs at a time per process (a lock), so each worker process gives its
 ``threads`` cores to MuJoCo. Within a chunk the models share one scratch MjData (one rollout call
-needs one size signature; the fluid plugin's set-up of an MjData costs ~4 ms), which the rollout
+needs one size signature; the fluid plugin's set-up of an MjData costs ~1-4 ms), which the rollout
 then uses as a thread's, and each distinct start (model, the drive's value and rate at t = 0: all
 that :func:`comparisons.mujoco_rollout.initial_state` depends on) is computed once, so the points
 of a chunk that differ only in ``omega`` share their initial state instead of each paying for the
 fluid plugin's per-MjData set-up and the zero-momentum solve. A model's checks are made once, when
 it is built (:class:`_Built` keeps the fluid declaration they read), and what a chunk's rows of one
 model share (the measured columns, the contact distance, the analytic band) is found once per model
-(:class:`_Measured`); the rows are the same as per point.
+(:class:`_Measured`), which also says what each state contributes to its row (the trace: the
+separation and ``xi2``, kept for every step instead of the states).
 
 Every row has a ``status``: ``ok``; ``invalid`` (refused before running,
 :func:`~.grid.invalid_reason`); or ``failed`` (MuJoCo or the fluid plugin stopped the physics). A
@@ -31,12 +32,12 @@ a ``mujoco.rollout`` result (:mod:`.faults`): every state value must be finite (
 failure in a rollout thread sets the state to NaN) and the time column must advance by exactly
 ``h`` at every step (when MuJoCo warns about a bad qpos/qvel/qacc/ctrl it resets the data, so time
 returns to 0 and qpos to qpos0, and ``mujoco.rollout`` stops stepping that trajectory after any
-warning and repeats its state: time stands still); the whole chunk's states are screened at once
+warning and repeats its state: time stands still); each segment's states are screened at once
 (:func:`.faults.faulty`) and only the suspects are examined. A flagged point is run once more
-alone, in the calling thread, for its reason: the fluid plugin's error (which names the spheres,
-joint or actuator) or MuJoCo's warning. A chunk whose rollout raises (one MjData: MuJoCo runs in
-the calling thread, and a plugin error raises ``mujoco.FatalError``) is rerun point by point, so
-only the failing points are lost.
+alone over that segment, in the calling thread, for its reason: the fluid plugin's error (which
+names the spheres, joint or actuator) or MuJoCo's warning. A call that raises (one MjData: MuJoCo
+runs in the calling thread, and a plugin error raises ``mujoco.FatalError``) is rerun point by
+point, so only the failing points are lost.
 """
 
 from __future__ import annotations
@@ -55,7 +56,6 @@ import numpy as np
 import hydro_plugin
 from comparisons.inputs import Sinusoid
 from comparisons.mujoco_rollout import initial_state, servo_for_joint
-from comparisons.sweeps.faults import faulty, trajectory_fault
 from comparisons.sweeps.grid import (
     Numerics,
     invalid_reason,
@@ -64,6 +64,7 @@ from comparisons.sweeps.grid import (
     parameters,
 )
 from comparisons.sweeps.measure import MEASURED, band, measure
+from comparisons.sweeps.segments import clear_buffers, one_line, simulate
 from comparisons.sweeps.source import ModelFile, separation
 from hydro_plugin.declaration import FluidModel
 from mjcf import builder
@@ -121,25 +122,11 @@ _DATAS: dict[int, mujoco.MjData] = {}
 _STARTS: dict[tuple, np.ndarray] = {}
 
 
-#: Per process: the rollout's control input and state output arrays, reused by consecutive
-#: chunks of one shape. A fresh array of this size per chunk (10-100 MB) fragments the heap
-#: against the rows kept between chunks: a 10,000-point sweep's RSS grew by ~200 MiB.
-_BUFFERS: dict[str, np.ndarray] = {}
-
-
-def _buffer(name: str, shape: tuple[int, ...]) -> np.ndarray:
-    """The reusable array `name` of `shape` (contents undefined)."""
-    if name not in _BUFFERS or _BUFFERS[name].shape != shape:
-        _BUFFERS.pop(name, None)
-        _BUFFERS[name] = np.empty(shape)
-    return _BUFFERS[name]
-
-
 def clear_models() -> None:
     """Forget the models and the rollout buffers this process keeps for sweeps."""
     with _LOCK:
         _MODELS.clear()
-        _BUFFERS.clear()
+        clear_buffers()
 
 
 #: A row's status: computed, refused before running, or stopped by MuJoCo or the fluid plugin.
@@ -149,21 +136,33 @@ STATUSES = (OK, INVALID, FAILED)
 
 @dataclass
 class _Run:
-    """A point ready to simulate: its model (with its checked fluid), initial state and control
-    sequence."""
+    """A point ready to simulate: its model (with its checked fluid), initial state and servo
+    control (:meth:`control`, made segment by segment)."""
 
     point: Mapping[str, float]
     built: _Built
     state0: np.ndarray
-    ctrl: np.ndarray
+    nstep: int
+    servo: tuple[int, float, float]  # the driven actuator, kp, kv
+    inp: Sinusoid
+    #: the control's sample time within each step, in steps: 0 (its start) or 0.5 (midpoint)
+    sample: float
+    h: float
 
     @property
     def model(self) -> mujoco.MjModel:
         return self.built.model
 
-
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
+    def control(self, a: int, b: int, out: np.ndarray) -> None:
+        """The servo control of steps a..b-1 into `out` ((b - a, nu)): the feed-forward
+        ``servo_ctrl(xi, xi')`` (:func:`mjcf.builder.servo_ctrl`, vectorised) at each step's
+        sample time, zero on the other actuators."""
+        actuator, kp, kv = self.servo
+        phase = self.inp.omega * (self.h * (np.arange(a, b) + self.sample))
+        xi = self.inp.amplitude * np.cos(phase)
+        xi_dot = -self.inp.amplitude * self.inp.omega * np.sin(phase)
+        out[:] = 0.0
+        out[:, actuator] = xi + kv / kp * xi_dot
 
 
 def flagged_row(
@@ -173,28 +172,13 @@ def flagged_row(
     row: dict[str, object] = {n: float(point[n]) for n in parameters(scenario)}
     row.update(T=numerics.T, timestep=numerics.timestep, integrator=numerics.integrator)
     row.update({name: math.nan for name in MEASURED})
-    row.update(wall_s=math.nan, status=status, reason=_one_line(reason))
+    row.update(wall_s=math.nan, status=status, reason=one_line(reason))
     return row
-
-
-def _warnings(data: mujoco.MjData) -> str:
-    """MuJoCo's warnings counted in `data`, in words ("" if none)."""
-    found = [
-        f"{mujoco.mjtWarning(i).name} (index {w.lastinfo})"
-        for i, w in enumerate(data.warning)
-        if w.number and i < int(mujoco.mjtWarning.mjNWARNING)
-    ]
-    return ", ".join(found)
 
 
 def _prepare(
     point: Mapping[str, float], numerics: Numerics, source: ModelFile | None = None
 ) -> _Run:
-    nstep = numerics.nstep
-    h = numerics.timestep
-    # control held over each step: sampled at its start (Euler, as the project's rollout does)
-    # or at its midpoint (RK4, the hold's second-order choice)
-    t = h * (np.arange(nstep) + (0.5 if numerics.integrator == "rk4" else 0.0))
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     built = _built(point, numerics, source)
     model = built.model
@@ -209,84 +193,32 @@ def _prepare(
         initial_state(model, data, {drive: inp}, fluid=built.fluid)
         _STARTS[start] = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, _STARTS[start], spec)
-    state = _STARTS[start].copy()
     actuator = servo_for_joint(model, drive)
-    kp = model.actuator_gainprm[actuator, 0]
-    kv = -model.actuator_biasprm[actuator, 2]
-    phase = inp.omega * t
-    xi = inp.amplitude * np.cos(phase)
-    xi_dot = -inp.amplitude * inp.omega * np.sin(phase)
-    ctrl = np.zeros((nstep, model.nu))
-    ctrl[:, actuator] = xi + kv / kp * xi_dot  # mjcf.builder.servo_ctrl, vectorised
-    if not np.isfinite(ctrl).all():
+    kp = float(model.actuator_gainprm[actuator, 0])
+    kv = -float(model.actuator_biasprm[actuator, 2])
+    # |ctrl| <= |amplitude| (1 + |kv / kp| |omega|): finite bound, finite control
+    if kp == 0.0 or not math.isfinite(abs(inp.amplitude) * (1.0 + abs(kv / kp * inp.omega))):
         raise ValueError("the servo control is not finite")
-    return _Run(point, built, state, ctrl)
-
-
-def _simulate(
-    runs: list[_Run],
-    threads: int,
-    h: float,
-    reuse: bool = False,
-    scratch: mujoco.MjData | None = None,
-) -> list[tuple[np.ndarray | None, str | None]]:
-    """(trajectory, fault) per run: one ``mujoco.rollout`` call, isolated per point if it raises,
-    a faulty trajectory's reason from a rerun alone. `reuse`: the control and state arrays are
-    the process's reusable buffers (the trajectories are views into them until the next chunk;
-    the reruns get their own). `scratch`: an MjData of the runs' size signature, used as the
-    first thread's (the rollout sets each trajectory's whole state)."""
-    from mujoco import rollout as mj_rollout
-
-    model = runs[0].model
-    count = min(threads, len(runs))
-    datas = [scratch] if scratch is not None and scratch.signature == model.signature else []
-    datas += [mujoco.MjData(model) for _ in range(count - len(datas))]
-    nstep = runs[0].ctrl.shape[0]
-    nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    outputs = {}
-    if reuse:
-        control = _buffer("ctrl", (len(runs), *runs[0].ctrl.shape))
-        for i, run in enumerate(runs):
-            control[i] = run.ctrl
-        outputs["state"] = _buffer("state", (len(runs), nstep, nstate))
-        if model.nsensordata:
-            outputs["sensordata"] = _buffer("sensordata", (len(runs), nstep, model.nsensordata))
-    else:
-        control = np.array([r.ctrl for r in runs])
-    try:
-        states, _ = mj_rollout.rollout(
-            [r.model for r in runs], datas, np.array([r.state0 for r in runs]), control, **outputs
-        )
-    except mujoco.FatalError as exc:
-        if len(runs) == 1:
-            return [(None, f"MuJoCo error: {_one_line(exc)}")]
-        return [result for run in runs for result in _simulate([run], 1, h)]
-    results: list[tuple[np.ndarray | None, str | None]] = []
-    suspect = faulty(states, [float(r.state0[0]) for r in runs], h)
-    for run, traj, check in zip(runs, states, suspect, strict=True):
-        fault = trajectory_fault(traj, float(run.state0[0]), h) if check else None
-        if fault is not None:
-            if len(runs) == 1:
-                warned = _warnings(datas[0])
-                fault += f"; MuJoCo warned: {warned}" if warned else ""
-            else:  # alone, in this thread: the plugin's error or MuJoCo's warning, by name
-                _, alone = _simulate([run], 1, h)[0]
-                fault = alone or fault
-        results.append((traj, fault))
-    return results
+    # control held over each step: sampled at its start (Euler, as the project's rollout does)
+    # or at its midpoint (RK4, the hold's second-order choice)
+    sample = 0.5 if numerics.integrator == "rk4" else 0.0
+    servo = (actuator, kp, kv)
+    state = _STARTS[start].copy()
+    return _Run(point, built, state, numerics.nstep, servo, inp, sample, numerics.timestep)
 
 
 @dataclass(frozen=True)
 class _Measured:
     """What a chunk's rows of one model share: the measured coordinates' state columns
     (line_hold: the slide coordinates x1, x2, xi2; None for the mjcf scenario, whose separation
-    needs MuJoCo's kinematics), the contact distance R1 + R2 and the analytic band (which does
-    not depend on the input, :func:`.measure.band`)."""
+    needs MuJoCo's kinematics, on `scratch`), the contact distance R1 + R2 and the analytic band
+    (which does not depend on the input, :func:`.measure.band`)."""
 
     built: _Built
     columns: tuple[int, int, int] | None
     radii: float
     band: tuple[float, float]
+    scratch: mujoco.MjData | None = None
 
     @classmethod
     def of(cls, run: _Run, numerics: Numerics, source: ModelFile | None) -> _Measured:
@@ -297,30 +229,39 @@ class _Measured:
             lines = band(line_hold_config(run.point, numerics), float(run.point["damping"]))
             return cls(built, columns, radii, lines)
         radii = sum(built.fluid.spheres[i].R for i in built.pair)
-        return cls(built, None, radii, (math.nan, math.nan))
+        return cls(built, None, radii, (math.nan, math.nan), mujoco.MjData(model))
+
+    def trace(self, states: np.ndarray, out: np.ndarray) -> None:
+        """What the row needs of `states` ((k, nstate): time, qpos, qvel, ...) into `out`
+        ((k, TRACE_WIDTH)): the separation d, and xi2 (line_hold; NaN for the mjcf scenario)."""
+        if self.columns is not None:  # line_hold: the spheres' slide coordinates along x
+            x1, x2, xi2 = self.columns
+            np.subtract(states[:, x2], states[:, x1], out=out[:, 0])
+            out[:, 1] = states[:, xi2]
+        else:  # any joints: the pair's centre distance by MuJoCo's kinematics
+            qpos = states[:, 1 : 1 + self.built.model.nq]
+            out[:, 0] = separation(
+                self.built.model, self.built.fluid, self.built.pair, qpos, self.scratch
+            )
+            out[:, 1] = math.nan
 
     def row(
-        self, run: _Run, traj: np.ndarray, numerics: Numerics, scenario: str
+        self, run: _Run, trace: np.ndarray, numerics: Numerics, scenario: str
     ) -> dict[str, object]:
-        """The row of `run`, whose states after each step are `traj` (time, qpos, qvel)."""
-        if self.columns is not None:  # line_hold: the spheres' slide coordinates along x
-
-            def path(column: int) -> np.ndarray:  # from the start through every step
-                return np.concatenate(([run.state0[column]], traj[:, column]))
-
-            x1, x2, xi2 = (path(c) for c in self.columns)
-            d = x2 - x1
-        else:  # any joints: the pair's centre distance by MuJoCo's kinematics
-            nq = run.model.nq
-            qpos = np.vstack([run.state0[1 : 1 + nq], traj[:, 1 : 1 + nq]])
-            d = separation(run.model, self.built.fluid, self.built.pair, qpos)
-            xi2 = np.zeros(0)  # no compliant xi2 here: xi2_max is NaN
+        """The row of `run`, of its `trace` (:meth:`trace` of its initial state, then of each
+        step's)."""
+        d = trace[:, 0]
+        xi2 = trace[:, 1] if self.columns is not None else np.zeros(0)  # mjcf: xi2_max NaN
         point, h = run.point, numerics.timestep
         row: dict[str, object] = {n: float(point[n]) for n in parameters(scenario)}
         row.update(T=numerics.T, timestep=h, integrator=numerics.integrator)
         row.update(measure(d, xi2, h, float(point["omega"]), self.radii))
         row.update(band_lo=self.band[0], band_hi=self.band[1], status=OK, reason="")
         return row
+
+
+#: Columns of a run's trace (_Measured.trace).
+TRACE_WIDTH = 2
 
 
 def run_chunk(
@@ -330,8 +271,8 @@ def run_chunk(
     scenario: str = "line_hold",
     source: ModelFile | None = None,
 ) -> list[dict[str, object]]:
-    """Simulate the points of `chunk` together (one ``mujoco.rollout`` call); their rows, in
-    order, each with its ``status`` (``ok``, ``invalid``, ``failed``) and ``reason``.
+    """Simulate the points of `chunk` together (one ``mujoco.rollout`` call per segment); their
+    rows, in order, each with its ``status`` (``ok``, ``invalid``, ``failed``) and ``reason``.
 
     This is the unit of work of a sweep and the task sent to an executor: it needs nothing but
     its arguments (models are built in the process that runs it). `source`: the mjcf
@@ -363,15 +304,23 @@ def run_chunk(
             _DATAS.clear()
             _STARTS.clear()
         simulated = [r for _, r in runs]
-        results = _simulate(simulated, threads, h, reuse=True, scratch=scratch) if runs else []
         per_model: dict[int, _Measured] = {}
-        for (index, run), (traj, fault) in zip(runs, results, strict=True):
-            if fault is not None:
-                rows[index] = flagged_row(run.point, numerics, scenario, FAILED, fault)
-                continue
+        for run in simulated:
             if id(run.model) not in per_model:
                 per_model[id(run.model)] = _Measured.of(run, numerics, source)
-            rows[index] = per_model[id(run.model)].row(run, traj, numerics, scenario)
+        measured = [per_model[id(run.model)] for run in simulated]
+
+        def trace(i: int, states: np.ndarray, out: np.ndarray) -> None:
+            measured[i].trace(states, out)
+
+        results = []
+        if runs:
+            results = simulate(simulated, numerics.nstep, trace, TRACE_WIDTH, threads, h, scratch)
+        for (index, run), (traj, fault), m in zip(runs, results, measured, strict=True):
+            if fault is not None:
+                rows[index] = flagged_row(run.point, numerics, scenario, FAILED, fault)
+            else:
+                rows[index] = m.row(run, traj, numerics, scenario)
         wall = (time.perf_counter() - start) / max(1, len(runs))
     for row in rows:
         if row["status"] != INVALID:

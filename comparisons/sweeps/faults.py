@@ -15,9 +15,10 @@ from collections.abc import Sequence
 import numpy as np
 
 
-def trajectory_fault(traj: np.ndarray, t0: float, h: float) -> str | None:
+def trajectory_fault(traj: np.ndarray, t0: float, h: float, first: int = 0) -> str | None:
     """Why a ``mujoco.rollout`` trajectory (rows ``(time, qpos, qvel, ...)`` after each step, from
-    time `t0` at step `h`) is not physics, or None.
+    time `t0` at step `h`) is not physics, or None. `first`: the steps before `traj`'s first
+    row (a later segment of a longer run), so that the step the message names is the run's.
 
     Non-finite values anywhere: the fluid plugin failed in a rollout thread (it sets the state to
     NaN). The time column not advancing by exactly `h` at some step: MuJoCo warned and reset the
@@ -26,19 +27,19 @@ def trajectory_fault(traj: np.ndarray, t0: float, h: float) -> str | None:
     finite = np.isfinite(traj).all(axis=1)
     if not finite.all():
         j = int(np.flatnonzero(~finite)[0])
-        return f"the state became non-finite at step {j + 1} (t = {t0 + (j + 1) * h:.6g})"
+        return f"the state became non-finite at step {first + j + 1} (t = {t0 + (j + 1) * h:.6g})"
     time = traj[:, 0]
     dt = np.diff(np.concatenate(([t0], time)))
     off = np.abs(dt - h) > 1e-6 * h + 4.0 * np.spacing(np.abs(time))
     if not off.any():
         return None
     j = int(np.flatnonzero(off)[0])
-    t = t0 + j * h
+    t, step = t0 + j * h, first + j + 1
     if dt[j] < 0 or time[j] == 0.0:
-        return f"MuJoCo reset the data at step {j + 1} (t = {t:.6g}) after a warning"
+        return f"MuJoCo reset the data at step {step} (t = {t:.6g}) after a warning"
     if dt[j] == 0:
-        return f"MuJoCo stopped stepping at step {j + 1} (t = {t:.6g}) after a warning"
-    return f"time advanced by {dt[j]!r} instead of h = {h!r} at step {j + 1} (t = {t:.6g})"
+        return f"MuJoCo stopped stepping at step {step} (t = {t:.6g}) after a warning"
+    return f"time advanced by {dt[j]!r} instead of h = {h!r} at step {step} (t = {t:.6g})"
 
 
 def faulty(states: np.ndarray, t0: Sequence[float], h: float) -> np.ndarray:

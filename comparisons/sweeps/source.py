@@ -161,10 +161,15 @@ def invalid_reason(
 
 
 def separation(
-    model: mujoco.MjModel, fluid: FluidModel, pair: tuple[int, int], qpos: np.ndarray
+    model: mujoco.MjModel,
+    fluid: FluidModel,
+    pair: tuple[int, int],
+    qpos: np.ndarray,
+    data: mujoco.MjData | None = None,
 ) -> np.ndarray:
-    """Centre distance of spheres `pair` at each row of `qpos` (MuJoCo's kinematics)."""
-    data = mujoco.MjData(model)
+    """Centre distance of spheres `pair` at each row of `qpos` (MuJoCo's kinematics, on `data`
+    if given: its qpos and positions are overwritten)."""
+    data = mujoco.MjData(model) if data is None else data
     a, b = (int(fluid.spheres[i].geom) for i in pair)
     d = np.empty(len(qpos))
     for k, row in enumerate(qpos):
