@@ -1,6 +1,6 @@
 """Memory: peak RSS of a sweep against its number of points, and of many live environments.
 
-    .venv/bin/python scripts/bench_memory.py [--points 1000 10000] [--T 5] \
+    .venv/bin/python scripts/bench_memory.py [--points 1000 10000] [--T 5] [--horizons 30 120] \
         [--envs 100 300 1000] [--task line-hold] [--out results/bench_memory.md]
 
 Every measurement runs in a fresh subprocess (``--child``), so each starts clean; RSS is read
@@ -12,6 +12,9 @@ warm-up (the baseline), and again at the end.
    output directory: rows are streamed to ``results.csv`` chunk by chunk and the heatmap is
    drawn at the end. Target (issue 12): peak RSS flat in N; the growth per point is reported
    (what the returned rows and the heatmap keep in memory).
+   Then one chunk (40 points, 10 x 4) at each of ``--horizons`` seconds: what a chunk holds per
+   simulated step (comparisons.sweeps.segments: the states of one segment, the trace of every
+   step), the slope of its peak RSS against T.
 2. N live environments of ``--task`` (N = 100, 300, 1000), each reset and stepped once, all kept
    alive, with the fluid and without it (``hydro_plugin.envs.base.without_fluid``), and as
    plain MjModel + MjData pairs of the task's model (what MuJoCo itself needs). Target:
@@ -53,7 +56,7 @@ def rss() -> dict[str, float]:
 
 def grid_of(points: int) -> dict[str, list[float]]:
     """omega x k with about `points` points (40 x 25 for 1000, 100 x 100 for 10000)."""
-    n_k = 25 if points <= 1000 else int(round(math.sqrt(points)))
+    n_k = 4 if points < 100 else 25 if points <= 1000 else int(round(math.sqrt(points)))
     n_omega = max(1, points // n_k)
     return {
         "omega": [float(w) for w in np.linspace(2.6, 4.0, n_omega)],
@@ -128,6 +131,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--points", type=int, nargs="+", default=[1000, 10000])
     parser.add_argument("--T", type=float, default=5.0, help="simulated seconds per sweep point")
+    parser.add_argument("--horizons", type=float, nargs="*", default=[30.0, 120.0])
     parser.add_argument("--envs", type=int, nargs="+", default=[100, 300, 1000])
     parser.add_argument("--task", default="line-hold")
     parser.add_argument("--out", type=Path, default=Path("results/bench_memory.md"))
@@ -165,6 +169,29 @@ def main() -> None:
         a, b = sweeps_done[0], sweeps_done[-1]
         per = (b["peak"] - a["peak"]) * KB / (b["n"] - a["n"])
         rows += ["", f"Peak growth from {a['n']} to {b['n']} points: {per:.2f} KiB per point."]
+    if args.horizons:
+        rows += [
+            "",
+            "One chunk of 40 points against the horizon T (each in a fresh process); MiB",
+            "",
+            "| T s | steps | peak - baseline | wall s |",
+            "|---|---|---|---|",
+        ]
+        chunks = []
+        for T in args.horizons:
+            r = run_child("sweep", "40", str(T))
+            chunks.append((T, r))
+            rows.append(
+                f"| {T:g} | {round(T / 1e-3)} | {r['peak'] - r['base_rss']:.0f} | {r['wall']:.0f} |"
+            )
+            print(rows[-1], flush=True)
+        if len(chunks) >= 2:
+            (t0, a), (t1, b) = chunks[0], chunks[-1]
+            per = (b["peak"] - a["peak"]) * KB * KB / ((t1 - t0) / 1e-3 * a["n"])
+            rows += [
+                "",
+                f"Peak growth from T = {t0:g} to {t1:g} s: {per:.0f} bytes per step and point.",
+            ]
     rows += [
         "",
         f"Live environments ({args.task}, each reset and stepped once, all alive), each count in "

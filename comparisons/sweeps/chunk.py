@@ -4,7 +4,7 @@ Grid points are sorted by model (one compiled MjModel per distinct ``k, damping,
 ``omega`` and ``amplitude`` only change the control sequence; the ``mjcf`` scenario has one model,
 its file's, :mod:`.source`) and cut into chunks. A chunk's runs advance together through
 ``mujoco.rollout.rollout`` (MuJoCo's C loop, ``threads`` threads, one model per trajectory), one
-call per segment of steps (:mod:`.segments`: the memory a chunk holds does not grow with ``T``);
+call per segment of steps (:mod:`.segments`: the states a chunk holds do not grow with ``T``);
 the fluid is each model's engine plugin, which runs without the GIL. The servo control is the
 feed-forward ``servo_ctrl(xi, xi')`` of :func:`mjcf.builder.servo_ctrl` sampled at each step's
 start time, which is exactly what :func:`comparisons.mujoco_rollout.rollout` applies with Euler

@@ -6,10 +6,10 @@ last one ended, so a run's trajectory is the one a single call over the whole ho
 bitwise when no constraint row is active at a segment's start (``mujoco.rollout`` zeroes
 ``qacc_warmstart`` at each call, so a contact or limit active there starts the constraint solver
 cold, which changes its solution only within the solver's tolerance). A segment holds at most
-:data:`SEGMENT_BYTES` of states, whatever the horizon, so a sweep's memory does not grow with
-``T`` (one call for 40 runs of 300 s of line_hold would need 860 MB of states). What the rows
-need of each state, the *trace* (:class:`~.chunk._Measured`: the separation and ``xi2``), is
-kept; the states are not.
+:data:`SEGMENT_BYTES` of states, whatever the horizon (one call for 40 runs of 300 s of line_hold
+would hold 860 MB of states). What the rows need of each state, the *trace*
+(:class:`~.chunk._Measured`: the separation and ``xi2``, 16 bytes per step and run), is kept; the
+states are not.
 
 Failures (:mod:`.faults`): each segment's states are screened at once and only the suspects are
 examined. A faulty run is flagged with its reason and leaves the chunk; the others go on. A run
