@@ -23,7 +23,8 @@ run, the paths below alternate repeat by repeat (``--repeats``; medians and the 
   initial states, controls, rollouts, faults check, measurements), rows in memory; and the same
   into a fresh output directory (CSV and heatmap too), as the command line runs it; and each
   sweep's own time, its wall less that of its ``mujoco.rollout`` call (the call timed by a
-  wrapper), which is the gap between the sweep and the fluid rollout.
+  wrapper), which is the gap between the sweep and the fluid rollout; and the sweep in memory
+  with ``engine="batch"`` (its chunk stepped through ``mujoco.batch.Batch``, the same rows).
 
 Target (issue 12): sweep / bare rollout >= 0.8. Then the Dask path: the same sweep on a
 ``dask.distributed.LocalCluster`` of 1 and of 2 worker processes (one rollout thread per chunk,
@@ -147,7 +148,7 @@ def sweep_seconds(numerics: sweeps.Numerics, threads: int, to_disk: bool, **kwar
     finally:
         rollout.rollout = real
     assert len(result.rows) == len(sweeps.points(grid=GRID)) and not result.flagged
-    if "executor" not in kwargs:
+    if "executor" not in kwargs and kwargs.get("engine", "rollout") == "rollout":
         OWN[to_disk].append(wall - sum(calls))
     return wall
 
@@ -180,6 +181,9 @@ def local(numerics: sweeps.Numerics, threads: int, repeats: int) -> list[str]:
         "bare Batch": lambda: r.batch("bare"),
         "fluid Batch": lambda: r.batch("fluid"),
         "sweep (run_sweep, rows in memory)": lambda: sweep_seconds(numerics, threads, False),
+        "sweep, engine batch (rows in memory)": lambda: sweep_seconds(
+            numerics, threads, False, engine="batch"
+        ),
         "sweep to disk (CSV + heatmap)": lambda: sweep_seconds(numerics, threads, True),
     }
     cpu: dict[str, list[float]] = {}

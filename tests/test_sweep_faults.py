@@ -98,13 +98,14 @@ def test_nan_grid_value_is_one_point_and_resumes(tmp_path) -> None:
     assert len(sweeps.load_rows(out / "results.csv")) == 2
 
 
-def test_mujoco_reset_is_flagged_not_a_row(tmp_path) -> None:
+@pytest.mark.parametrize("engine", ["rollout", "batch"])
+def test_mujoco_reset_is_flagged_not_a_row(tmp_path, engine) -> None:
     """mu2 = 1e-9 and k = 1e9: MuJoCo warns (bad qacc) and resets the data within a few steps;
     mujoco.rollout then repeats that state. Today such rows looked normal (xi2_max 118.75, a
     drift rate): they are failed, naming the warning, and the good point beside them is kept."""
     points = [_point(mu2=1e-9), _point(), _point(k=1e9)]
     for threads in (2, 1):
-        rows = sweeps.run_chunk(points, NUMERICS, threads=threads)
+        rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
         assert [r["status"] for r in rows] == ["failed", "ok", "failed"], threads
         for row in (rows[0], rows[2]):
             assert "reset the data" in row["reason"] and "BADQACC" in row["reason"]
@@ -180,15 +181,16 @@ def _poison(monkeypatch, omega: float, step: int = 200) -> None:
     monkeypatch.setattr(chunk_module, "_prepare", prepare)
 
 
-@pytest.mark.parametrize("threads", [2, 1])
-def test_plugin_failure_loses_only_its_point(monkeypatch, threads) -> None:
+@pytest.mark.parametrize(("threads", "engine"), [(2, "rollout"), (1, "rollout"), (2, "batch")])
+def test_plugin_failure_loses_only_its_point(monkeypatch, threads, engine) -> None:
     """threads = 2: the plugin fails in a rollout worker (a warning, that trajectory NaN);
-    threads = 1: the whole rollout call raises FatalError. Either way the chunk's other points
-    are kept, equal to a clean run, and the failing one is flagged with the plugin's message."""
+    threads = 1: the whole rollout call raises FatalError; engine batch: mujoco.batch.Batch
+    raises SimulationError for that simulation. Either way the chunk's other points are kept,
+    equal to a clean run, and the failing one is flagged with the plugin's message."""
     points = [_point(omega=w) for w in (3.0, 3.3, 3.6)]
     clean = sweeps.run_chunk(points, NUMERICS, threads=2)
     _poison(monkeypatch, 3.3)
-    rows = sweeps.run_chunk(points, NUMERICS, threads=threads)
+    rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
     assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
     assert math.isnan(rows[1]["drift_rate"])
@@ -196,8 +198,8 @@ def test_plugin_failure_loses_only_its_point(monkeypatch, threads) -> None:
         assert rows[i]["drift_rate"] == clean[i]["drift_rate"]
 
 
-@pytest.mark.parametrize("threads", [2, 1])
-def test_failure_in_a_later_segment_loses_only_its_point(monkeypatch, threads) -> None:
+@pytest.mark.parametrize(("threads", "engine"), [(2, "rollout"), (1, "rollout"), (2, "batch")])
+def test_failure_in_a_later_segment_loses_only_its_point(monkeypatch, threads, engine) -> None:
     """The chunk in segments of ~500 steps, the plugin failing at step 3200 (the seventh
     segment): the failing point is flagged with the plugin's message, and the others go on
     through the later segments as in a clean run."""
@@ -207,7 +209,7 @@ def test_failure_in_a_later_segment_loses_only_its_point(monkeypatch, threads) -
     points = [_point(omega=w) for w in (3.0, 3.3, 3.6)]
     clean = sweeps.run_chunk(points, NUMERICS, threads=2)
     _poison(monkeypatch, 3.3, step=3200)
-    rows = sweeps.run_chunk(points, NUMERICS, threads=threads)
+    rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
     assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
     for i in (0, 2):

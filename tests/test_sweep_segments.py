@@ -30,7 +30,9 @@ def _points() -> list[dict[str, float]]:
     ]
 
 
-def _rows(monkeypatch, segment_bytes: int, threads: int) -> tuple[list[dict], list[tuple]]:
+def _rows(
+    monkeypatch, segment_bytes: int, threads: int, engine: str = "rollout"
+) -> tuple[list[dict], list[tuple]]:
     """The chunk's rows with segments of at most `segment_bytes` of states, and the shapes of
     the states of each mujoco.rollout call made."""
     calls = []
@@ -43,7 +45,7 @@ def _rows(monkeypatch, segment_bytes: int, threads: int) -> tuple[list[dict], li
     monkeypatch.setattr(segments, "SEGMENT_BYTES", segment_bytes)
     monkeypatch.setattr(mj_rollout, "rollout", counted)
     sweeps.clear_models()
-    rows = sweeps.run_chunk(_points(), NUMERICS, threads=threads)
+    rows = sweeps.run_chunk(_points(), NUMERICS, threads=threads, engine=engine)
     monkeypatch.undo()
     return rows, calls
 
@@ -58,6 +60,18 @@ def test_segments_give_the_rows_of_one_call(monkeypatch, threads) -> None:
     assert [r["status"] for r in one] == ["ok"] * 3
     assert not math.isnan(one[2]["contact_time"])  # the touching pair is in the test
     for a, b in zip(one, split, strict=True):
+        for name in MEASURED:
+            assert a[name] == b[name] or (math.isnan(a[name]) and math.isnan(b[name])), name
+
+
+@pytest.mark.parametrize("segment_bytes", [1 << 30, 100_000])
+def test_batch_engine_gives_the_rows_of_rollout(monkeypatch, segment_bytes) -> None:
+    """mujoco.batch.Batch steps the same physics as mujoco.rollout, in one segment or many."""
+    one, _ = _rows(monkeypatch, 1 << 30, 2)
+    batch, calls = _rows(monkeypatch, segment_bytes, 2, "batch")
+    assert not calls  # (mujoco.rollout was not called)
+    assert [r["status"] for r in batch] == ["ok"] * 3
+    for a, b in zip(one, batch, strict=True):
         for name in MEASURED:
             assert a[name] == b[name] or (math.isnan(a[name]) and math.isnan(b[name])), name
 
@@ -83,3 +97,13 @@ def test_buffer_is_a_contiguous_prefix() -> None:
     small = segments.buffer("x", (2, 7, 3))
     assert small.flags.c_contiguous and np.shares_memory(big, small)
     segments.clear_buffers()
+
+
+def test_engine_on_the_command_line_and_refused_when_unknown(tmp_path) -> None:
+    argv = ["--omega", "3.0,3.4", "--T", "5", "--no-progress"]
+    for engine in ("rollout", "batch"):
+        assert sweeps.main([*argv, "--engine", engine, "--out", str(tmp_path / engine)]) == 0
+    rows = {e: sweeps.load_rows(tmp_path / e / "results.csv") for e in ("rollout", "batch")}
+    assert [r["drift_rate"] for r in rows["rollout"]] == [r["drift_rate"] for r in rows["batch"]]
+    with pytest.raises(ValueError, match="rollout, batch"):
+        sweeps.run_sweep({"omega": [3.0]}, None, numerics=NUMERICS, engine="gpu", progress=False)

@@ -270,14 +270,16 @@ def run_chunk(
     threads: int | None = None,
     scenario: str = "line_hold",
     source: ModelFile | None = None,
+    engine: str = "rollout",
 ) -> list[dict[str, object]]:
     """Simulate the points of `chunk` together (one ``mujoco.rollout`` call per segment); their
     rows, in order, each with its ``status`` (``ok``, ``invalid``, ``failed``) and ``reason``.
 
     This is the unit of work of a sweep and the task sent to an executor: it needs nothing but
     its arguments (models are built in the process that runs it). `source`: the mjcf
-    scenario's model file. A model that cannot be simulated (a bad fluid declaration, spheres
-    overlapping at the start) makes every point ``invalid`` with the error, which names the body.
+    scenario's model file. `engine`: what steps the points (:data:`.segments.ENGINES`). A model
+    that cannot be simulated (a bad fluid declaration, spheres overlapping at the start) makes
+    every point ``invalid`` with the error, which names the body.
     """
     parameters(scenario)
     if not chunk:
@@ -315,7 +317,8 @@ def run_chunk(
 
         results = []
         if runs:
-            results = simulate(simulated, numerics.nstep, trace, TRACE_WIDTH, threads, h, scratch)
+            nstep = numerics.nstep
+            results = simulate(simulated, nstep, trace, TRACE_WIDTH, threads, h, scratch, engine)
         for (index, run), (traj, fault), m in zip(runs, results, measured, strict=True):
             if fault is not None:
                 rows[index] = flagged_row(run.point, numerics, scenario, FAILED, fault)

@@ -30,6 +30,7 @@ from comparisons.sweeps.grid import (
     parse_axis,
 )
 from comparisons.sweeps.run import SweepInterrupted, run_sweep
+from comparisons.sweeps.segments import ENGINES
 from comparisons.sweeps.source import PLUGIN_INTEGRATORS, ModelFile
 from comparisons.sweeps.store import SweepLocked, SweepMismatch
 
@@ -137,6 +138,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="mujoco.rollout threads per chunk (default: all CPUs)",
     )
     parser.add_argument(
+        "--engine",
+        default="rollout",
+        choices=ENGINES,
+        help="what steps a chunk's points: mujoco.rollout or mujoco.batch.Batch, the same rows "
+        "(default %(default)s)",
+    )
+    parser.add_argument(
         "--chunk-size",
         type=int,
         default=40,
@@ -193,6 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             scenario=args.scenario,
             numerics=numerics,
             threads=args.threads,
+            engine=args.engine,
             chunk_size=args.chunk_size,
             executor=client,
             progress=not args.no_progress,

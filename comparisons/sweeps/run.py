@@ -31,6 +31,7 @@ import numpy as np
 from comparisons.sweeps.chunk import INVALID, OK, clear_models, flagged_row, run_chunk
 from comparisons.sweeps.grid import Numerics, invalid_reason, key, model_key, points
 from comparisons.sweeps.plots import heatmaps
+from comparisons.sweeps.segments import ENGINES
 from comparisons.sweeps.source import ModelFile
 from comparisons.sweeps.store import (
     Writer,
@@ -86,10 +87,11 @@ def _is_dask(executor: object) -> bool:
     return type(executor).__module__.split(".")[0] == "distributed"
 
 
-def _execute(
+def _execute(  # noqa: PLR0913
     chunks: list[list[dict[str, float]]],
     numerics: Numerics,
     threads: int | None,
+    engine: str,
     scenario: str,
     executor: object | None,
     source: ModelFile | None = None,
@@ -98,12 +100,13 @@ def _execute(
     if executor is None:
         try:
             for chunk in chunks:
-                yield run_chunk(chunk, numerics, threads, scenario, source)
+                yield run_chunk(chunk, numerics, threads, scenario, source, engine)
         finally:
             clear_models()  # keep no models alive in the caller's process
         return
     futures = [
-        executor.submit(run_chunk, chunk, numerics, threads, scenario, source) for chunk in chunks
+        executor.submit(run_chunk, chunk, numerics, threads, scenario, source, engine)
+        for chunk in chunks
     ]
     if _is_dask(executor):
         from distributed import as_completed
@@ -142,6 +145,7 @@ def run_sweep(
     scenario: str = "line_hold",
     numerics: Numerics = Numerics(),  # noqa: B008 (frozen)
     threads: int | None = None,
+    engine: str = "rollout",
     chunk_size: int = 40,
     executor: object | None = None,
     progress: bool = True,
@@ -160,7 +164,9 @@ def run_sweep(
     and heatmaps are drawn (``axes``: the two parameters on x and y, default the first two
     swept); `out` must be new or hold this same sweep (else :class:`~.store.SweepMismatch`), and
     no other sweep may be running into it (else :class:`~.store.SweepLocked`, raised at once).
-    `threads`: MuJoCo rollout threads per chunk (default: all CPUs). `executor`: a
+    `threads`: MuJoCo rollout threads per chunk (default: all CPUs). `engine`: what steps a
+    chunk's points, ``"rollout"`` (``mujoco.rollout``) or ``"batch"`` (``mujoco.batch.Batch``),
+    the same rows (:mod:`.segments`). `executor`: a
     ``concurrent.futures`` executor or ``distributed.Client`` to run the chunks on. `limit`:
     compute at most this many new points (then stop, as an interrupted run would). Ctrl-C raises
     :class:`SweepInterrupted` once the rows so far are written and plotted. Every row has a
@@ -169,9 +175,12 @@ def run_sweep(
     """
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
     points(scenario, grid)  # unknown parameters raise before anything is written
     source = _source(scenario, model, numerics)
-    args = (scenario, numerics, threads, chunk_size, executor, progress, axes, limit, source)
+    args = (scenario, numerics, threads, engine, chunk_size, executor, progress, axes, limit)
+    args = (*args, source)
     if out is None:
         return _run(grid, None, *args)
     out = Path(out)
@@ -205,6 +214,7 @@ def _run(  # noqa: PLR0913
     scenario: str,
     numerics: Numerics,
     threads: int | None,
+    engine: str,
     chunk_size: int,
     executor: object | None,
     progress: bool,
@@ -240,9 +250,10 @@ def _run(  # noqa: PLR0913
     computed = 0
     interrupted = False
     try:
+        chunks = _chunks(todo, chunk_size)
         batches = itertools.chain(
             [refused] if refused else [],
-            _execute(_chunks(todo, chunk_size), numerics, threads, scenario, executor, source),
+            _execute(chunks, numerics, threads, engine, scenario, executor, source),
         )
         for rows in batches:
             if writer is not None:

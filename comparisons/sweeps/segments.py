@@ -137,6 +137,62 @@ def _segment(
     return results
 
 
+def _batch_segment(
+    batch: mujoco.batch.Batch,
+    runs: Sequence[Run],
+    live: list[int],
+    start: np.ndarray,
+    a: int,
+    b: int,
+    datas: list,
+    h: float,
+) -> list[tuple[np.ndarray | None, str | None]]:
+    """:func:`_segment` through `batch`, for its simulations `live` (each continues from its own
+    state row, the solver's warm start included): a simulation MuJoCo or the plugin raised in is
+    flagged with its message; a suspect is rerun alone through ``mujoco.rollout``, for the
+    reason."""
+    model = runs[live[0]].model
+    control = buffer("ctrl", (len(live), b - a, model.nu))
+    for k, i in enumerate(live):
+        runs[i].control(a, b, control[k])
+    states = buffer("state", (len(live), b - a, mujoco.mj_stateSize(model, FULL)))
+    raised: dict[int, str] = {}
+    try:
+        batch.rollout(b - a, control, record=(FULL,), ids=np.array(live), out={FULL: states})
+    except mujoco.batch.SimulationError as exc:
+        raised = {int(i): batch.error(int(i)) for i in exc.ids}
+    results: list[tuple[np.ndarray | None, str | None]] = []
+    suspect = faulty(states, start[live, 0], h)
+    for k, i in enumerate(live):
+        if i in raised:
+            results.append((None, f"MuJoCo error: {one_line(raised[i])}"))
+            continue
+        fault = trajectory_fault(states[k], float(start[i, 0]), h, a) if suspect[k] else None
+        if fault is not None:
+            _, alone = _segment([runs[i]], start[i : i + 1], a, b, datas[:1], h, True)[0]
+            fault = alone or fault
+        results.append((None, fault) if fault is not None else (states[k], None))
+    return results
+
+
+def _batch(runs: Sequence[Run], start: np.ndarray, threads: int, data: mujoco.MjData):
+    """A ``mujoco.batch.Batch`` of the runs on their models, each row at its initial state as
+    ``mujoco.rollout`` starts one (the other inputs and the warm start zero)."""
+    from mujoco import batch as mj_batch
+
+    batch = mj_batch.Batch(runs[0].model, len(runs), nthread=threads)
+    batch.set_models([r.model for r in runs])
+    for i, run in enumerate(runs):
+        mujoco.mj_resetData(run.model, data)
+        mujoco.mj_setState(run.model, data, start[i], FULL)
+        mujoco.mj_getState(run.model, data, batch.state[i], mujoco.mjtState.mjSTATE_INTEGRATION)
+    return batch
+
+
+#: How a chunk's runs are stepped: ``mujoco.rollout`` or ``mujoco.batch.Batch``.
+ENGINES = ("rollout", "batch")
+
+
 def simulate(
     runs: Sequence[Run],
     nstep: int,
@@ -145,13 +201,17 @@ def simulate(
     threads: int,
     h: float,
     scratch: mujoco.MjData | None = None,
+    engine: str = "rollout",
 ) -> list[tuple[np.ndarray | None, str | None]]:
     """(trace, fault) per run: `nstep` steps of `h` of every run, in segments; a run's trace is
     (nstep + 1, width), its initial state's then each step's (a view into a reused buffer until
     the next chunk), None if it failed. `scratch`: an MjData of the runs' size signature, used as
-    the first thread's (a rollout sets each trajectory's whole state)."""
+    the first thread's (a rollout sets each trajectory's whole state). `engine`: one of
+    :data:`ENGINES`."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
     model = runs[0].model
-    count = min(threads, len(runs))
+    count = 1 if engine == "batch" else min(threads, len(runs))
     datas = [scratch] if scratch is not None and scratch.signature == model.signature else []
     datas += [mujoco.MjData(model) for _ in range(count - len(datas))]
     per_step = 8 * len(runs) * mujoco.mj_stateSize(model, FULL)
@@ -161,12 +221,16 @@ def simulate(
     for i in range(len(runs)):
         trace(i, start[i : i + 1], traces[i, :1])
     faults: list[str | None] = [None] * len(runs)
+    batch = _batch(runs, start, threads, datas[0]) if engine == "batch" else None
     for a in range(0, nstep, steps):
         b = min(nstep, a + steps)
         live = [i for i, fault in enumerate(faults) if fault is None]
         if not live:
             break
-        results = _segment([runs[i] for i in live], start[live], a, b, datas, h, False)
+        if batch is not None:
+            results = _batch_segment(batch, runs, live, start, a, b, datas, h)
+        else:
+            results = _segment([runs[i] for i in live], start[live], a, b, datas, h, False)
         for i, (states, fault) in zip(live, results, strict=True):
             if fault is not None:
                 faults[i] = fault
