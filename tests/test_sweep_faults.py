@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -154,9 +155,7 @@ def test_chunk_fault_screen_misses_no_fault() -> None:
     skipped[10:, 0] += h
     states = np.array([good, reset, later, frozen, nan, skipped, good])
     t0 = [0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0]
-    named = [
-        faults.trajectory_fault(s, t, h) is not None for s, t in zip(states, t0, strict=True)
-    ]
+    named = [faults.trajectory_fault(s, t, h) is not None for s, t in zip(states, t0, strict=True)]
     assert named == [False, True, False, True, True, True, False]
     assert list(faults.faulty(states, t0, h)) == named
 
@@ -214,6 +213,52 @@ def test_failure_in_a_later_segment_loses_only_its_point(monkeypatch, threads, e
     assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
     for i in (0, 2):
         assert rows[i]["drift_rate"] == clean[i]["drift_rate"]
+
+
+def _spike(monkeypatch, omega: float, step: int, value: float) -> None:
+    """The point at `omega` gets the control `value` at step index `step` only."""
+    real = chunk_module._prepare
+
+    def prepare(point, numerics):
+        run = real(point, numerics)
+        if point["omega"] == omega:
+            control = run.control
+
+            def spiked(a, b, out):
+                control(a, b, out)
+                if a <= step < b:
+                    out[step - a, :] = value
+
+            run.control = spiked
+        return run
+
+    monkeypatch.setattr(chunk_module, "_prepare", prepare)
+
+
+@pytest.mark.parametrize("engine", ["rollout", "batch"])
+@pytest.mark.parametrize("threads", [2, 1])
+def test_a_warning_at_a_segments_last_step_is_not_lost(monkeypatch, threads, engine) -> None:
+    """Segments of 500 steps, a control MuJoCo warns about (BADCTRL: it zeroes the controls of
+    that step, no reset) at the 500th step, the last of a segment, then at the horizon's last
+    step: flagged, naming the warning, though the next call clears MuJoCo's counters. The
+    same control one step past the horizon, or a NaN there, changes nothing."""
+    from comparisons.sweeps import segments
+
+    monkeypatch.setattr(segments, "SEGMENT_BYTES", 2 * 9 * 8 * 500)
+    points = [_point(omega=w) for w in (3.0, 3.3)]
+    clean = sweeps.run_chunk(points, NUMERICS, threads=2)
+    for step, value, status in ((499, 1e11, "failed"), (4999, 1e11, "failed"),
+                                (5000, 1e11, "ok"), (5000, math.nan, "ok")):  # fmt: skip
+        with monkeypatch.context() as patch:
+            _spike(patch, 3.3, step, value)
+            rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
+        assert [r["status"] for r in rows] == ["ok", status], (step, value, rows[1]["reason"])
+        assert rows[0]["drift_rate"] == clean[0]["drift_rate"]
+        if status == "failed":  # the step that warned, or (rollout) the one it did not take
+            assert "BADCTRL" in rows[1]["reason"]
+            assert re.search(rf"step ({step + 1}|{step + 2})\b", rows[1]["reason"])
+        else:
+            assert rows[1]["drift_rate"] == clean[1]["drift_rate"]
 
 
 def test_negative_grid_values_on_the_command_line(tmp_path) -> None:

@@ -52,10 +52,11 @@ def _rows(
 
 @pytest.mark.parametrize("threads", [2, 1])
 def test_segments_give_the_rows_of_one_call(monkeypatch, threads) -> None:
+    # each call rolls one step into the next segment (the warnings check), and drops it
     one, calls = _rows(monkeypatch, 1 << 30, threads)
-    assert [shape[:2] for shape in calls] == [(3, NUMERICS.nstep)]
+    assert [shape[:2] for shape in calls] == [(3, NUMERICS.nstep + 1)]
     split, calls = _rows(monkeypatch, 100_000, threads)
-    assert len(calls) > 5 and sum(shape[1] for shape in calls) == NUMERICS.nstep
+    assert len(calls) > 5 and sum(shape[1] - 1 for shape in calls) == NUMERICS.nstep
     assert all(8 * math.prod(shape) <= 100_000 for shape in calls)
     assert [r["status"] for r in one] == ["ok"] * 3
     assert not math.isnan(one[2]["contact_time"])  # the touching pair is in the test

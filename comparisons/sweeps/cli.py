@@ -135,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--threads",
         type=int,
         default=None,
-        help="mujoco.rollout threads per chunk (default: all CPUs)",
+        help="threads per chunk, mujoco.rollout's or Batch's (default: all CPUs)",
     )
     parser.add_argument(
         "--engine",

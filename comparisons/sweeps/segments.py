@@ -16,7 +16,13 @@ examined. A faulty run is flagged with its reason and leaves the chunk; the othe
 flagged in a call of several is rerun alone over that segment, in the calling thread, for the
 reason: the fluid plugin's error (which names the spheres, joint or actuator) or MuJoCo's
 warning. A call that raises (one thread: MuJoCo runs in the calling thread, and a plugin error
-raises ``mujoco.FatalError``) is repeated run by run, so only the failing runs are lost.
+raises ``mujoco.FatalError``) is repeated run by run, so only the failing runs are lost. Each
+call rolls one step further and drops it (:func:`_segment`): ``mujoco.rollout`` shows a warning
+only at the step after it, and each call clears the warning counters.
+
+With ``engine="batch"`` a ``mujoco.batch.Batch`` of the chunk steps the segments instead: each
+simulation keeps its own state row from one segment to the next, the warm start included, and
+Batch's warning counters, which persist, show a warning at a segment's last step.
 """
 
 from __future__ import annotations
@@ -88,12 +94,13 @@ def warnings_of(data: mujoco.MjData) -> str:
 
 
 def _call(
-    runs: Sequence[Run], start: np.ndarray, a: int, b: int, datas: list, fresh: bool
+    runs: Sequence[Run], start: np.ndarray, a: int, b: int, datas: list, fresh: bool, extra: bool
 ) -> np.ndarray:
-    """The states after steps a..b-1 of `runs` from `start` ((len, nstate)): one call of
-    ``mujoco.rollout``, into the reused buffers or (`fresh`) new arrays."""
+    """The states after steps a..b-1 of `runs` from `start` ((len, nstate)), and after step b
+    too with `extra`: one call of ``mujoco.rollout``, into the reused buffers or (`fresh`) new
+    arrays."""
     model = runs[0].model
-    shape = (len(runs), b - a)
+    shape = (len(runs), b - a + extra)
     nstate = mujoco.mj_stateSize(model, FULL)
 
     def array(name: str, width: int) -> np.ndarray:
@@ -101,7 +108,7 @@ def _call(
 
     control = array("ctrl", model.nu)
     for k, run in enumerate(runs):
-        run.control(a, b, control[k])
+        run.control(a, b + extra, control[k])
     outputs = {"state": array("state", nstate)}
     if model.nsensordata:
         outputs["sensordata"] = array("sensordata", model.nsensordata)
@@ -110,31 +117,61 @@ def _call(
 
 
 def _segment(
-    runs: Sequence[Run], start: np.ndarray, a: int, b: int, datas: list, h: float, fresh: bool
+    runs: Sequence[Run],
+    start: np.ndarray,
+    a: int,
+    b: int,
+    datas: list,
+    h: float,
+    fresh: bool,
+    extra: bool = True,
 ) -> list[tuple[np.ndarray | None, str | None]]:
-    """(states of steps a..b-1, or None; fault or None) per run (the module docstring)."""
+    """(states of steps a..b-1, or None; fault or None) per run (the module docstring).
+
+    Each call rolls one step further (`extra`), for one thing only: ``mujoco.rollout`` notices a
+    warning at the step after it (it stops stepping there and time stands still), and a call
+    clears the warning counters, so a warning at a segment's last step would otherwise pass
+    unseen. The extra step is the next segment's (or past the horizon): what it computes is
+    dropped, and an error it raises alone is retried without it."""
+    steps = b - a
     try:
-        states = _call(runs, start, a, b, datas, fresh)
+        states = _call(runs, start, a, b, datas, fresh, extra)
     except mujoco.FatalError as exc:
         if len(runs) == 1:
+            if extra:  # the error may be the extra step's: not this segment's to report
+                return _segment(runs, start, a, b, datas, h, fresh, False)
             return [(None, f"MuJoCo error: {one_line(exc)}")]
         return [
-            _segment([run], start[k : k + 1], a, b, datas[:1], h, True)[0]
+            _segment([run], start[k : k + 1], a, b, datas[:1], h, True, extra)[0]
             for k, run in enumerate(runs)
         ]
+    real = states[:, :steps]
     results: list[tuple[np.ndarray | None, str | None]] = []
-    suspect = faulty(states, start[:, 0], h)
+    suspect = faulty(real, start[:, 0], h)
+    # warned at the segment's last step: time stood still at the extra one
+    stopped = states[:, steps, 0] == states[:, steps - 1, 0] if extra else np.zeros(len(runs))
     for k, run in enumerate(runs):
-        fault = trajectory_fault(states[k], float(start[k, 0]), h, a) if suspect[k] else None
+        t0 = float(start[k, 0])
+        fault = trajectory_fault(real[k], t0, h, a) if suspect[k] else None
+        if fault is None and stopped[k]:
+            fault = trajectory_fault(states[k], t0, h, a)
         if fault is not None:
             if len(runs) == 1:
                 warned = warnings_of(datas[0])
                 fault += f"; MuJoCo warned: {warned}" if warned else ""
             else:  # alone, in this thread: the plugin's error or MuJoCo's warning, by name
-                _, alone = _segment([run], start[k : k + 1], a, b, datas[:1], h, True)[0]
+                _, alone = _segment([run], start[k : k + 1], a, b, datas[:1], h, True, extra)[0]
                 fault = alone or fault
-        results.append((None, fault) if fault is not None else (states[k], None))
+        results.append((None, fault) if fault is not None else (real[k], None))
     return results
+
+
+def _rises(before: np.ndarray, after: np.ndarray, lastinfo: np.ndarray) -> str:
+    """The warnings whose counters rose from `before` to `after` (one simulation), in words."""
+    return ", ".join(
+        f"{mujoco.mjtWarning(w).name} (index {int(lastinfo[w])})"
+        for w in np.flatnonzero(after > before)
+    )
 
 
 def _batch_segment(
@@ -150,13 +187,16 @@ def _batch_segment(
     """:func:`_segment` through `batch`, for its simulations `live` (each continues from its own
     state row, the solver's warm start included): a simulation MuJoCo or the plugin raised in is
     flagged with its message; a suspect is rerun alone through ``mujoco.rollout``, for the
-    reason."""
+    reason. Batch keeps the warning counters across calls and stops a simulation at the step
+    after a warning, so a rise with no fault in the states is a warning at the segment's last
+    step."""
     model = runs[live[0]].model
     control = buffer("ctrl", (len(live), b - a, model.nu))
     for k, i in enumerate(live):
         runs[i].control(a, b, control[k])
     states = buffer("state", (len(live), b - a, mujoco.mj_stateSize(model, FULL)))
     raised: dict[int, str] = {}
+    counted = batch.warning[live, :, 1].copy()  # mjWarningStat: lastinfo, number
     try:
         batch.rollout(b - a, control, record=(FULL,), ids=np.array(live), out={FULL: states})
     except mujoco.batch.SimulationError as exc:
@@ -168,7 +208,10 @@ def _batch_segment(
             results.append((None, f"MuJoCo error: {one_line(raised[i])}"))
             continue
         fault = trajectory_fault(states[k], float(start[i, 0]), h, a) if suspect[k] else None
-        if fault is not None:
+        warned = _rises(counted[k], batch.warning[i, :, 1], batch.warning[i, :, 0])
+        if fault is None and warned:  # at the last step: Batch stops a simulation at the next
+            fault = f"MuJoCo warned at step {b} (t = {float(states[k, -1, 0]):.6g}): {warned}"
+        elif fault is not None:
             _, alone = _segment([runs[i]], start[i : i + 1], a, b, datas[:1], h, True)[0]
             fault = alone or fault
         results.append((None, fault) if fault is not None else (states[k], None))
@@ -215,7 +258,7 @@ def simulate(
     datas = [scratch] if scratch is not None and scratch.signature == model.signature else []
     datas += [mujoco.MjData(model) for _ in range(count - len(datas))]
     per_step = 8 * len(runs) * mujoco.mj_stateSize(model, FULL)
-    steps = max(1, min(nstep, SEGMENT_BYTES // per_step))
+    steps = max(1, min(nstep, SEGMENT_BYTES // per_step - 1))  # (and the extra step)
     traces = buffer("trace", (len(runs), nstep + 1, width))
     start = np.array([r.state0 for r in runs])
     for i in range(len(runs)):
