@@ -16,6 +16,8 @@ No case may crash the process or hang; the suite runs in this process.
 
 from __future__ import annotations
 
+import copy
+
 import mujoco
 import numpy as np
 import pytest
@@ -136,6 +138,26 @@ def test_threaded_rollout_ends_only_the_faulty_trajectory(fault: str) -> None:
     state, _ = rollout.rollout(m, [mujoco.MjData(m) for _ in range(2)], initial, control)
     np.testing.assert_array_equal(state[[0, 2]], clean)
     assert not np.isfinite(state[1, -1]).all()  # ended: NaN, or MuJoCo's bad-ctrl freeze
+
+
+def test_a_failure_found_at_the_step_end_ends_its_own_trajectory_not_the_next() -> None:
+    """A trajectory on a model with springs and dampers disabled (MuJoCo then skips the passive
+    stage, so the fluid force is never evaluated) fails in the plugin's step check, ``advance``.
+    In a rollout worker that failure made the *next* trajectory on the same thread's mjData
+    NaN at its first step; now it is this one's: NaN, and the next run as if alone."""
+    m = model()
+    skipped = copy.copy(m)
+    skipped.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SPRING) | int(
+        mujoco.mjtDisableBit.mjDSBL_DAMPER
+    )
+    initial = np.tile(_states(m, -1, None)[0], (4, 1))
+    control = np.tile([0.3, -0.3], (4, NSTEP, 1))
+    datas = [mujoco.MjData(m) for _ in range(2)]
+    # chunks of two: trajectories 0 and 1 run one after the other on one thread's mjData
+    state, _ = rollout.rollout([skipped, m, m, m], datas, initial, control, chunk_size=2)
+    assert not np.isfinite(state[0, -1]).all()
+    assert np.isfinite(state[1:]).all()
+    np.testing.assert_array_equal(state[1], state[2])
 
 
 @pytest.mark.parametrize("fault", ["coincident", "qfrc_applied", "xfrc_applied", "ctrl"])

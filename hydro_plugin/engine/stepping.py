@@ -9,8 +9,9 @@ snapshot state and redoes itself with ``mj_step``, so it is exact. An RK4 model 
 forces, as MuJoCo computed them, differ from those the plugin computed itself for its solve
 (:mod:`hydro_plugin.engine.actuation`; that mjData then takes MuJoCo's for good, and an RK4 step,
 which cannot be redone, warns). A mismatch of inputs that cannot be redone raises
-(:func:`hydro_plugin.engine.access.fail`). After a failed evaluation it sets the
-state to NaN, so a threaded ``mujoco.rollout`` ends that trajectory.
+(:func:`hydro_plugin.engine.access.fail`). After a failed evaluation, and at once after a
+failure of its own check, it sets the state to NaN, so a threaded ``mujoco.rollout`` ends that
+trajectory (and not the next one it runs on the same mjData).
 """
 
 from __future__ import annotations
@@ -142,22 +143,39 @@ def _actuation_differs(d, buf, h):
     return True
 
 
-@cfunc(types.void(types.voidptr, types.voidptr, types.int32), **x.JIT)
-def advance(m, d, instance):
-    """mjpPlugin.advance (end of each step): redo the step if its inputs changed after compute."""
-    buf = x.buffer(d, instance)
-    h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
+@inline
+def _end_failed(d, h):
+    """The state of a simulation whose step failed where MuJoCo cannot be told (a worker thread
+    of a threaded ``mujoco.rollout``, :func:`hydro_plugin.engine.access.fail`) becomes NaN."""
     if h[I.H_FAILED] != 0:
         da = capi.address_of(d)
         x.f64s(x.i64(da + h[x.D_QPOS]), h[I.H_NQ])[:] = np.nan
         x.f64s(x.i64(da + h[x.D_QVEL]), h[I.H_NV])[:] = np.nan
         h[I.H_FAILED] = 0
         h[I.H_SNAP] = 0
+
+
+@inline
+def _fail(d, buf, h, row):
+    """access.fail from advance, which is the step's end: the state goes NaN now, not at the
+    next step's advance, which may be another trajectory's (a threaded rollout runs many on one
+    thread's mjData)."""
+    x.fail(d, buf, h, row)
+    _end_failed(d, h)
+
+
+@cfunc(types.void(types.voidptr, types.voidptr, types.int32), **x.JIT)
+def advance(m, d, instance):
+    """mjpPlugin.advance (end of each step): redo the step if its inputs changed after compute."""
+    buf = x.buffer(d, instance)
+    h = carray(capi.voidptr(buf), I.H_SIZE, np.int64)
+    if h[I.H_FAILED] != 0:  # compute failed in this step
+        _end_failed(d, h)
         return
     if h[I.H_STATUS] >= 0:
         return
     if h[I.H_SNAP] == 0:
-        x.fail(d, buf, h, x.generic(h, x.G_NO_PASSIVE))
+        _fail(d, buf, h, x.generic(h, x.G_NO_PASSIVE))
         return
     ma = capi.address_of(m)
     da = capi.address_of(d)
@@ -174,7 +192,7 @@ def advance(m, d, instance):
         if differed and not rk4_by_euler:  # an RK4 step: integrated from stages, not redone
             x.warn(buf, h, x.generic(h, G_ACTUATION_DIFFERS))
             return
-        x.fail(d, buf, h, x.generic(h, x.G_INPUTS_CHANGED))
+        _fail(d, buf, h, x.generic(h, x.G_INPUTS_CHANGED))
         return
     # the step was integrated with a force computed for other inputs: redo it exactly, from the
     # state it started from (the snapshot, unless the state was written after the evaluation)
