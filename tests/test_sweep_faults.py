@@ -160,9 +160,10 @@ def test_chunk_fault_screen_misses_no_fault() -> None:
     assert list(faults.faulty(states, t0, h)) == named
 
 
-def _poison(monkeypatch, omega: float, step: int = 200) -> None:
-    """The point at `omega` gets a NaN control at `step`: the fluid plugin fails there (it checks
-    controls before MuJoCo does), in whichever thread runs that trajectory."""
+def _tamper(monkeypatch, omega: float, step: int, value: float = math.nan, through=True) -> None:
+    """The point at `omega` gets the control `value` at step index `step`, and at every later
+    one with `through` (a NaN: the fluid plugin fails there, since it checks controls before
+    MuJoCo does, in whichever thread runs that trajectory)."""
     real = chunk_module._prepare
 
     def prepare(point, numerics):
@@ -170,11 +171,12 @@ def _poison(monkeypatch, omega: float, step: int = 200) -> None:
         if point["omega"] == omega:
             control = run.control
 
-            def poisoned(a, b, out):
+            def tampered(a, b, out):
                 control(a, b, out)
-                out[max(0, step - a) :, :] = np.nan  # (nothing when b <= step)
+                if a <= step < b or (through and step < a):
+                    out[max(0, step - a) : None if through else step - a + 1, :] = value
 
-            run.control = poisoned
+            run.control = tampered
         return run
 
     monkeypatch.setattr(chunk_module, "_prepare", prepare)
@@ -188,7 +190,7 @@ def test_plugin_failure_loses_only_its_point(monkeypatch, threads, engine) -> No
     equal to a clean run, and the failing one is flagged with the plugin's message."""
     points = [_point(omega=w) for w in (3.0, 3.3, 3.6)]
     clean = sweeps.run_chunk(points, NUMERICS, threads=2)
-    _poison(monkeypatch, 3.3)
+    _tamper(monkeypatch, 3.3, 200)
     rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
     assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
@@ -207,32 +209,12 @@ def test_failure_in_a_later_segment_loses_only_its_point(monkeypatch, threads, e
     monkeypatch.setattr(segments, "SEGMENT_BYTES", 3 * 9 * 8 * 500)
     points = [_point(omega=w) for w in (3.0, 3.3, 3.6)]
     clean = sweeps.run_chunk(points, NUMERICS, threads=2)
-    _poison(monkeypatch, 3.3, step=3200)
+    _tamper(monkeypatch, 3.3, 3200)
     rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
     assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
     for i in (0, 2):
         assert rows[i]["drift_rate"] == clean[i]["drift_rate"]
-
-
-def _spike(monkeypatch, omega: float, step: int, value: float) -> None:
-    """The point at `omega` gets the control `value` at step index `step` only."""
-    real = chunk_module._prepare
-
-    def prepare(point, numerics):
-        run = real(point, numerics)
-        if point["omega"] == omega:
-            control = run.control
-
-            def spiked(a, b, out):
-                control(a, b, out)
-                if a <= step < b:
-                    out[step - a, :] = value
-
-            run.control = spiked
-        return run
-
-    monkeypatch.setattr(chunk_module, "_prepare", prepare)
 
 
 @pytest.mark.parametrize("engine", ["rollout", "batch"])
@@ -250,7 +232,7 @@ def test_a_warning_at_a_segments_last_step_is_not_lost(monkeypatch, threads, eng
     for step, value, status in ((499, 1e11, "failed"), (4999, 1e11, "failed"),
                                 (5000, 1e11, "ok"), (5000, math.nan, "ok")):  # fmt: skip
         with monkeypatch.context() as patch:
-            _spike(patch, 3.3, step, value)
+            _tamper(patch, 3.3, step, value, through=False)
             rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
         assert [r["status"] for r in rows] == ["ok", status], (step, value, rows[1]["reason"])
         assert rows[0]["drift_rate"] == clean[0]["drift_rate"]
