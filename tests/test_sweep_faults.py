@@ -183,36 +183,25 @@ def _tamper(monkeypatch, omega: float, step: int, value: float = math.nan, throu
 
 
 @pytest.mark.parametrize(("threads", "engine"), [(2, "rollout"), (1, "rollout"), (2, "batch")])
-def test_plugin_failure_loses_only_its_point(monkeypatch, threads, engine) -> None:
-    """threads = 2: the plugin fails in a rollout worker (a warning, that trajectory NaN);
-    threads = 1: the whole rollout call raises FatalError; engine batch: mujoco.batch.Batch
-    raises SimulationError for that simulation. Either way the chunk's other points are kept,
-    equal to a clean run, and the failing one is flagged with the plugin's message."""
+@pytest.mark.parametrize("step", [200, 3200])
+def test_plugin_failure_loses_only_its_point(monkeypatch, threads, engine, step) -> None:
+    """A NaN control from `step` on: the plugin fails there. threads = 2: in a rollout worker (a
+    warning, that trajectory NaN); threads = 1: the whole rollout call raises FatalError;
+    engine batch: mujoco.batch.Batch raises SimulationError for that simulation. At step 3200
+    the chunk runs in segments of ~500 steps, so the failure is in the seventh. Either way the
+    chunk's other points are kept, equal to a clean run (through the later segments too), and
+    the failing one is flagged with the plugin's message."""
+    from comparisons.sweeps import segments
+
+    if step > 1000:
+        monkeypatch.setattr(segments, "SEGMENT_BYTES", 3 * 9 * 8 * 500)
     points = [_point(omega=w) for w in (3.0, 3.3, 3.6)]
     clean = sweeps.run_chunk(points, NUMERICS, threads=2)
-    _tamper(monkeypatch, 3.3, 200)
+    _tamper(monkeypatch, 3.3, step)
     rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
     assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
     assert math.isnan(rows[1]["drift_rate"])
-    for i in (0, 2):
-        assert rows[i]["drift_rate"] == clean[i]["drift_rate"]
-
-
-@pytest.mark.parametrize(("threads", "engine"), [(2, "rollout"), (1, "rollout"), (2, "batch")])
-def test_failure_in_a_later_segment_loses_only_its_point(monkeypatch, threads, engine) -> None:
-    """The chunk in segments of ~500 steps, the plugin failing at step 3200 (the seventh
-    segment): the failing point is flagged with the plugin's message, and the others go on
-    through the later segments as in a clean run."""
-    from comparisons.sweeps import segments
-
-    monkeypatch.setattr(segments, "SEGMENT_BYTES", 3 * 9 * 8 * 500)
-    points = [_point(omega=w) for w in (3.0, 3.3, 3.6)]
-    clean = sweeps.run_chunk(points, NUMERICS, threads=2)
-    _tamper(monkeypatch, 3.3, 3200)
-    rows = sweeps.run_chunk(points, NUMERICS, threads=threads, engine=engine)
-    assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
-    assert "fluid plugin" in rows[1]["reason"] and "servo_xi1" in rows[1]["reason"]
     for i in (0, 2):
         assert rows[i]["drift_rate"] == clean[i]["drift_rate"]
 
