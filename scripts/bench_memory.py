@@ -177,20 +177,23 @@ def main() -> None:
             "| T s | steps | peak - baseline | wall s |",
             "|---|---|---|---|",
         ]
+        from comparisons.sweeps import Numerics  # child_sweep's numerics
+
         chunks = []
         for T in args.horizons:
             r = run_child("sweep", "40", str(T))
-            chunks.append((T, r))
+            chunks.append((Numerics(T=T).nstep, r))
             rows.append(
-                f"| {T:g} | {round(T / 1e-3)} | {r['peak'] - r['base_rss']:.0f} | {r['wall']:.0f} |"
+                f"| {T:g} | {chunks[-1][0]} | {r['peak'] - r['base_rss']:.0f} | {r['wall']:.0f} |"
             )
             print(rows[-1], flush=True)
         if len(chunks) >= 2:
-            (t0, a), (t1, b) = chunks[0], chunks[-1]
-            per = (b["peak"] - a["peak"]) * KB * KB / ((t1 - t0) / 1e-3 * a["n"])
+            (n0, a), (n1, b) = chunks[0], chunks[-1]
+            per = (b["peak"] - a["peak"]) * KB * KB / ((n1 - n0) * a["n"])
             rows += [
                 "",
-                f"Peak growth from T = {t0:g} to {t1:g} s: {per:.0f} bytes per step and point.",
+                f"Peak growth from T = {args.horizons[0]:g} to {args.horizons[-1]:g} s: "
+                f"{per:.0f} bytes per step and point.",
             ]
     rows += [
         "",

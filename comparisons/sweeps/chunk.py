@@ -142,7 +142,6 @@ class _Run:
     point: Mapping[str, float]
     built: _Built
     state0: np.ndarray
-    nstep: int
     servo: tuple[int, float, float]  # the driven actuator, kp, kv
     inp: Sinusoid
     #: the control's sample time within each step, in steps: 0 (its start) or 0.5 (midpoint)
@@ -204,7 +203,7 @@ def _prepare(
     sample = 0.5 if numerics.integrator == "rk4" else 0.0
     servo = (actuator, kp, kv)
     state = _STARTS[start].copy()
-    return _Run(point, built, state, numerics.nstep, servo, inp, sample, numerics.timestep)
+    return _Run(point, built, state, servo, inp, sample, numerics.timestep)
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ import numpy as np
 from comparisons.sweeps.chunk import INVALID, OK, clear_models, flagged_row, run_chunk
 from comparisons.sweeps.grid import Numerics, invalid_reason, key, model_key, points
 from comparisons.sweeps.plots import heatmaps
-from comparisons.sweeps.segments import ENGINES
+from comparisons.sweeps.segments import check_engine
 from comparisons.sweeps.source import ModelFile
 from comparisons.sweeps.store import (
     Writer,
@@ -175,12 +175,12 @@ def run_sweep(
     """
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    check_engine(engine)
     points(scenario, grid)  # unknown parameters raise before anything is written
     source = _source(scenario, model, numerics)
-    args = (scenario, numerics, threads, engine, chunk_size, executor, progress, axes, limit)
-    args = (*args, source)
+    args = (
+        scenario, numerics, threads, engine, chunk_size, executor, progress, axes, limit, source
+    )  # fmt: skip
     if out is None:
         return _run(grid, None, *args)
     out = Path(out)

@@ -83,14 +83,16 @@ def one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
+def _named(warnings: np.ndarray, lastinfo: np.ndarray) -> str:
+    """The warnings of indices `warnings` (mjtWarning), with their last info, in words."""
+    return ", ".join(f"{mujoco.mjtWarning(w).name} (index {int(lastinfo[w])})" for w in warnings)
+
+
 def warnings_of(data: mujoco.MjData) -> str:
     """MuJoCo's warnings counted in `data`, in words ("" if none)."""
-    found = [
-        f"{mujoco.mjtWarning(i).name} (index {w.lastinfo})"
-        for i, w in enumerate(data.warning)
-        if w.number and i < int(mujoco.mjtWarning.mjNWARNING)
-    ]
-    return ", ".join(found)
+    counted = [(w.number, w.lastinfo) for w in data.warning[: int(mujoco.mjtWarning.mjNWARNING)]]
+    number, lastinfo = np.array(counted, dtype=np.int64).reshape(-1, 2).T
+    return _named(np.flatnonzero(number), lastinfo)
 
 
 def _call(
@@ -166,14 +168,6 @@ def _segment(
     return results
 
 
-def _rises(before: np.ndarray, after: np.ndarray, lastinfo: np.ndarray) -> str:
-    """The warnings whose counters rose from `before` to `after` (one simulation), in words."""
-    return ", ".join(
-        f"{mujoco.mjtWarning(w).name} (index {int(lastinfo[w])})"
-        for w in np.flatnonzero(after > before)
-    )
-
-
 def _batch_segment(
     batch: mujoco.batch.Batch,
     runs: Sequence[Run],
@@ -208,7 +202,7 @@ def _batch_segment(
             results.append((None, f"MuJoCo error: {one_line(raised[i])}"))
             continue
         fault = trajectory_fault(states[k], float(start[i, 0]), h, a) if suspect[k] else None
-        warned = _rises(counted[k], batch.warning[i, :, 1], batch.warning[i, :, 0])
+        warned = _named(np.flatnonzero(batch.warning[i, :, 1] > counted[k]), batch.warning[i, :, 0])
         if fault is None and warned:  # at the last step: Batch stops a simulation at the next
             fault = f"MuJoCo warned at step {b} (t = {float(states[k, -1, 0]):.6g}): {warned}"
         elif fault is not None:
@@ -236,6 +230,12 @@ def _batch(runs: Sequence[Run], start: np.ndarray, threads: int, data: mujoco.Mj
 ENGINES = ("rollout", "batch")
 
 
+def check_engine(engine: str) -> None:
+    """Raise ValueError unless `engine` is one of :data:`ENGINES`."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+
+
 def simulate(
     runs: Sequence[Run],
     nstep: int,
@@ -251,8 +251,7 @@ def simulate(
     the next chunk), None if it failed. `scratch`: an MjData of the runs' size signature, used as
     the first thread's (a rollout sets each trajectory's whole state). `engine`: one of
     :data:`ENGINES`."""
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    check_engine(engine)
     model = runs[0].model
     count = 1 if engine == "batch" else min(threads, len(runs))
     datas = [scratch] if scratch is not None and scratch.signature == model.signature else []
