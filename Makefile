@@ -20,14 +20,18 @@ results: $(STAMP)
 	$(PY) scripts/line_hold_controller.py --out results/line_hold_controller.md
 	$(PY) scripts/bench_step.py --out results/bench_step.md
 
+# The default selection on TEST_WORKERS processes (pytest-xdist); the tests that read the main
+# job's session run share one worker (tests/conftest.py), so it runs once.
+TEST_WORKERS ?= 2
+
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 	$(VENV)/bin/ruff check .
 
 # The tests marked slow (outside `make test`). pytest exits 5 when none is selected; that is not
 # a failure here.
 test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow || [ $$? -eq 5 ]
+	$(PY) -m pytest -q -m slow -n $(TEST_WORKERS) --dist loadgroup || [ $$? -eq 5 ]
 
 # Benchmarks (not part of the tests): the fluid plugin's cost against bare MuJoCo.
 bench: $(STAMP)

@@ -49,3 +49,11 @@ def main_job(tmp_path_factory) -> tuple[Path, dict]:
     status, results = cli.run(out, names, MAIN_JOB_HORIZON, default_jobs(len(names)))
     assert status == 0, (out / "report.md").read_text()
     return out, {result.name: result for result in results}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``make test`` runs ``-n 2 --dist loadgroup``) the tests that read the
+    session's main job go to one worker, so the job runs once."""
+    for item in items:
+        if "main_job" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("main_job"))

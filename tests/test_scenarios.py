@@ -267,29 +267,35 @@ def scenario(out, progress=None, horizon=1.0):
 """
 
 
-@pytest.mark.parametrize("case", ["raises", "dies", "dies_on_import"])
-def test_a_failing_scenario_in_a_worker_keeps_the_others(
-    tmp_path, monkeypatch, capsys, case
-) -> None:
-    """A scenario that raises on a worker, or whose worker dies (before it sends anything, or
-    while it imports the scenario's module), does not stop the others: they finish and are kept
-    on disk, and then the job says which failed and why, with exit status 3, which a failed
+def test_failing_scenarios_in_workers_keep_the_others(tmp_path, monkeypatch, capsys) -> None:
+    """Scenarios that raise on a worker, or whose worker dies (before it sends anything, or
+    while it imports the scenario's module), do not stop the others, in one job: each is
+    reported with its own reason, a new worker takes the rest after each death, the good
+    scenarios finish and are kept on disk, and the job exits with status 3, which a failed
     comparison (status 1) does not give (no wait for ever)."""
-    if case == "dies_on_import":
-        import importlib
+    import importlib
 
-        (tmp_path / "dies_on_import.py").write_text(DIES_ON_IMPORT)
-        monkeypatch.syspath_prepend(str(tmp_path))
-        scenario = importlib.import_module("dies_on_import").scenario
-    else:
-        scenario = broken_scenario if case == "raises" else dying_scenario
-    message = "boom in a worker" if case == "raises" else "ended without a result"
-    monkeypatch.setitem(scenarios.SCENARIOS, "broken", scenario)
-    names = ["--scenario", "fig3", "--scenario", "broken", "--scenario", "fig4"]
-    status = cli.main(["--out", str(tmp_path), "--jobs", "2", "--horizon", "0.25", *names])
+    (tmp_path / "dies_on_import.py").write_text(DIES_ON_IMPORT)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    broken = {
+        "raises": (broken_scenario, "boom in a worker"),
+        "dies": (dying_scenario, "ended without a result (exit code 3"),
+        "dies_on_import": (
+            importlib.import_module("dies_on_import").scenario,
+            "ended without a result (exit code 4",
+        ),
+    }
+    for name, (scenario, _) in broken.items():
+        monkeypatch.setitem(scenarios.SCENARIOS, name, scenario)
+    names = ["fig3", "raises", "dies", "dies_on_import", "fig4"]
+    options = [word for name in names for word in ("--scenario", name)]
+    status = cli.main(["--out", str(tmp_path), "--jobs", "2", "--horizon", "0.25", *options])
     assert status == 3
-    assert message in capsys.readouterr().err
-    assert "| broken | failed to run: " in (tmp_path / "report.md").read_text()
+    err = capsys.readouterr().err
+    report = (tmp_path / "report.md").read_text()
+    for name, (_, message) in broken.items():
+        assert message in err
+        assert f"| {name} | failed to run: " in report
     assert set(json.loads((tmp_path / "metrics.json").read_text())) == {"fig3", "fig4"}
     assert (tmp_path / "fig4.png").stat().st_size > 10_000
 
