@@ -182,10 +182,26 @@ def read(model: mujoco.MjModel | int, instance: int | None = None) -> FluidModel
                 f'plugin="{schema.PLUGIN_NAME}"><instance name="{schema.INSTANCE_NAME}">... and '
                 f'tag each fluid sphere body with <plugin instance="{schema.INSTANCE_NAME}"/>'
             )
-        if len(ours) > 1:
-            raise DeclarationError(f"model has {len(ours)} fluid instances; name one")
         instance = ours[0]
+    _one_fluid(view, ours)
     return _read_instance(view, instance)
+
+
+def _one_fluid(view: ModelView, ours: list[int]) -> None:
+    """Refuse a model with several instances of the fluid plugin. One ideal fluid couples
+    every sphere in it; spheres declared on separate instances would not feel each other (each
+    instance solves for its own spheres alone). Two files joined with ``MjSpec.attach`` have two
+    instances, so the error says how to make them one."""
+    if len(ours) < 2:
+        return
+    names = ", ".join(f"'{view.name('plugin', i)}'" for i in ours)
+    raise DeclarationError(
+        f"model has {len(ours)} instances of the fluid plugin ({names}): one fluid couples every "
+        f"sphere, and spheres on separate instances would not feel each other. Declare every "
+        f'fluid sphere body on one instance (<plugin instance="{view.name("plugin", ours[0])}"/>'
+        f") and delete the others (MjSpec.attach: delete the child spec's instance before "
+        f"attaching, then tag its sphere bodies with mjcf.fluid.tag_fluid_sphere)"
+    )
 
 
 def _config(view: ModelView, instance: int, key: str, default: str | None) -> str | None:

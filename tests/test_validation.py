@@ -68,6 +68,50 @@ def test_the_good_file_compiles() -> None:
     hydro_plugin.check(mujoco.MjModel.from_xml_string(LINE))
 
 
+def test_spheres_on_two_fluid_instances_are_refused_naming_both() -> None:
+    """One fluid couples every sphere; spheres declared on two instances would each be solved
+    without the others (no coupling at all between the instances), so such a model is refused,
+    whether written so or made by joining two files with MjSpec.attach."""
+    second = LINE.replace("</instance>", "</instance><instance name=\"other\">"
+                          + DENSITY + "</instance>", 1)  # fmt: skip
+    parts = second.rsplit('<plugin instance="fluid" />', 2)  # sphere2 and its ballast move
+    two = '<plugin instance="other" />'.join(parts)
+    joined = mujoco.MjSpec.from_string(LINE)
+    frame = joined.worldbody.add_frame(pos=[0, 12, 0])
+    joined.attach(mujoco.MjSpec.from_string(LINE), prefix="b_", frame=frame)
+    for compile_, names in (
+        (lambda: mujoco.MjModel.from_xml_string(two), "'fluid', 'other'"),
+        (joined.compile, "'fluid', 'b_fluid'"),
+    ):
+        message = f"2 instances of the fluid plugin \\({names}\\).*would not feel each other"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the plugin also warns at init
+            with pytest.raises((ValueError, mujoco.FatalError), match=message):
+                compile_()
+
+
+def test_two_files_joined_as_the_error_says_are_one_fluid() -> None:
+    """The remedy the error gives for MjSpec.attach: the child's instance deleted before
+    attaching, its spheres tagged with the parent's. All four spheres are then one fluid: a
+    force on a sphere of the first file accelerates those of the second."""
+    from mjcf.fluid import tag_fluid_sphere
+
+    parent, child = mujoco.MjSpec.from_string(LINE), mujoco.MjSpec.from_string(LINE)
+    for plugin in list(child.plugins):
+        child.delete(plugin)
+    parent.attach(child, prefix="b_", frame=parent.worldbody.add_frame(pos=[0, 6, 0]))
+    for body in parent.bodies:
+        if body.plugin.name == "b_fluid":  # (attach prefixed the deleted instance's name)
+            tag_fluid_sphere(body)
+    model = parent.compile()
+    assert len(hydro_plugin.check(model).spheres) == 4
+    data = mujoco.MjData(model)
+    data.xfrc_applied[model.body("sphere1").id, 0] = 1.0
+    mujoco.mj_forward(model, data)
+    other = model.jnt_dofadr[model.body("b_sphere1").jntadr[0]]
+    assert abs(data.qacc[other]) > 1e-4  # through the fluid alone (no contact, no gravity)
+
+
 def edited(change) -> mujoco.MjModel:
     model = mjcf.load("line")
     change(model)
