@@ -49,6 +49,7 @@ __all__ = [
     "linear_momentum",
     "angular_momentum",
     "set_zero_sphere_momenta",
+    "inverse_dynamics",
 ]
 
 
@@ -275,3 +276,34 @@ def set_zero_sphere_momenta(
     data.qvel[spheres] = -np.linalg.solve(
         inertia[np.ix_(spheres, spheres)], inertia[np.ix_(spheres, others)] @ data.qvel[others]
     )
+
+
+def inverse_dynamics(
+    model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
+) -> np.ndarray:
+    """The generalized force (nv,) that gives the acceleration ``data.qacc`` at the state of
+    `data` with the fluid: ``mujoco.mj_inverse``'s ``qfrc_inverse``, corrected for the fluid's
+    inertia (also written to ``data.qfrc_inverse``).
+
+    mj_inverse runs the passive stage, where the plugin adds the fluid force of a forward solve,
+    tau* = G_q - A_q q''* with q''* the acceleration that the present controls and applied
+    forces give. Inverse dynamics needs the fluid force of the given acceleration q'',
+    tau = G_q - A_q q'', and MuJoCo gives a plugin no way to tell mj_inverse from mj_forward, so
+    mj_inverse alone is off by A_q (q'' - q''*). This returns qfrc_inverse + tau* - tau: the
+    actuator and applied forces (qfrc_actuator + qfrc_applied + J^T xfrc_applied) under which
+    the fluid's equations of motion, (M + A_q) q'' = forces + G_q, give q''. q'' is a
+    continuous-time acceleration: discrete-time inverse dynamics (mjENBL_INVDISCRETE) is
+    refused."""
+    from hydro_plugin.engine.readback import last_force
+
+    if model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_INVDISCRETE:
+        raise ValueError(
+            "inverse_dynamics: discrete-time inverse dynamics (mjENBL_INVDISCRETE) is not "
+            "supported with the fluid; clear the flag for the continuous-time inverse"
+        )
+    fluid = fluid_of(model, fluid)
+    mujoco.mj_inverse(model, data)
+    A_q, G_q = generalized_terms(model, data, fluid)
+    tau = G_q - A_q @ data.qacc
+    data.qfrc_inverse[:] += last_force(data, fluid.instance) - tau
+    return data.qfrc_inverse.copy()
