@@ -255,3 +255,35 @@ def test_scheduler_command_line_on_worker_processes(tmp_path) -> None:
     assert "2 points (2 computed" in proc.stdout
     local = sweeps.run_chunk(sweeps.points(grid={"omega": [3.0, 3.4]}), sweeps.Numerics(T=5.0), 1)
     assert _values(sweeps.load_rows(out / "results.csv")) == _values(local)
+
+
+def test_a_named_pair_is_measured_and_a_clamped_servo_is_refused(tmp_path) -> None:
+    """The mjcf scenario: the pair named by ``pair`` (here in the other order) gives the same
+    drift as the default first two spheres; an amplitude whose servo control the drive's
+    ctrlrange would clamp is ``invalid`` with the reason, not a row of another experiment."""
+    import mjcf
+
+    text = mjcf.path("line").read_text()
+    grid = {"omega": [3.2], "amplitude": [0.25]}
+    numerics = sweeps.Numerics(T=5.0)
+    rows = {}
+    for pair in (None, ("sphere2", "sphere1")):
+        model = sweeps.ModelFile(str(mjcf.path("line")), pair=pair)
+        out = tmp_path / str(pair)
+        run = sweeps.run_sweep(grid, out, numerics=numerics, scenario="mjcf", model=model,
+                               progress=False)  # fmt: skip
+        rows[pair] = run.rows
+    assert [r["status"] for rs in rows.values() for r in rs] == ["ok", "ok"]
+    assert rows[None][0]["drift_rate"] == rows[("sphere2", "sphere1")][0]["drift_rate"]
+
+    servo = '<general name="servo_xi1"'
+    assert servo in text
+    clamped = tmp_path / "clamped.xml"
+    clamped.write_text(text.replace(servo, servo + ' ctrlrange="-0.3 0.3"', 1))
+    grid = {"omega": [3.2], "amplitude": [0.25, 1.0]}
+    result = sweeps.run_sweep(grid, tmp_path / "clamped", numerics=numerics, scenario="mjcf",
+                              model=str(clamped), progress=False)  # fmt: skip
+    ok, refused = result.rows
+    assert ok["status"] == "ok" and ok["drift_rate"] == rows[None][0]["drift_rate"]
+    assert refused["status"] == "invalid"
+    assert "beyond servo_xi1's ctrlrange [-0.3, 0.3]: MuJoCo would clamp it" in refused["reason"]

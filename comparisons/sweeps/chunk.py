@@ -91,7 +91,7 @@ def _built(
     """The model of `point` (built once per process, kept in a small cache): line_hold's
     builder model, or the mjcf scenario's file `source`. Checked as the plugin checks it
     (the declaration, spheres overlapping at the start: errors name the bodies)."""
-    where = () if source is None else tuple(sorted(source.identity().items()))
+    where = () if source is None else source.key()
     key = (*model_key(point), *where, numerics.timestep, numerics.integrator)
     if key in _MODELS:
         _MODELS.move_to_end(key)

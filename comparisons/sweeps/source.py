@@ -71,6 +71,11 @@ class ModelFile:
         pair = list(self.pair) if self.pair is not None else None
         return {"path": self.path, "sha256": digest, "drive": self.drive, "pair": pair}
 
+    def key(self) -> tuple:
+        """:meth:`identity` as a hashable key (its pair a tuple)."""
+        items = sorted(self.identity().items())
+        return tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in items)
+
     def load(self, timestep: float, integrator: str) -> mujoco.MjModel:
         """The compiled model with the sweep's `timestep` and `integrator` (files in older
         forms are converted by :func:`hydro_plugin.load_model`)."""
@@ -109,24 +114,48 @@ class ModelFile:
             )
         return names.index(self.pair[0]), names.index(self.pair[1])
 
-    def reach(self) -> float:
-        """How far the drive may move from 0: the nearer end of its joint range (inf when
-        unlimited). Compiled once per file version."""
+    def limits(self) -> DriveLimits:
+        """What bounds the drive's input: its joint range and its servo's control range.
+        Compiled once per file version."""
         stat = Path(self.path).stat()
         key = (self.path, self.drive, stat.st_mtime_ns, stat.st_size)
-        if key not in _REACH:
+        if key not in _LIMITS:
             model = self.load(1e-3, "euler")
             jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, self.drive)
             reach = math.inf
             if jid >= 0 and model.jnt_limited[jid]:
                 lo, hi = model.jnt_range[jid]
                 reach = float(min(-lo, hi))
-            _REACH.clear()
-            _REACH[key] = reach
-        return _REACH[key]
+            ctrl, ratio, servo = (-math.inf, math.inf), 0.0, ""
+            try:
+                a = servo_for_joint(model, self.drive)
+            except KeyError:
+                a = -1  # (the model check names it)
+            clamped = not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL
+            if a >= 0:
+                servo = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a}"
+                kp = float(model.actuator_gainprm[a, 0])
+                ratio = -float(model.actuator_biasprm[a, 2]) / kp if kp else 0.0
+                if clamped and model.actuator_ctrllimited[a]:
+                    ctrl = tuple(float(c) for c in model.actuator_ctrlrange[a])
+            _LIMITS.clear()
+            _LIMITS[key] = DriveLimits(reach, ctrl, ratio, servo)
+        return _LIMITS[key]
 
 
-_REACH: dict[tuple, float] = {}
+@dataclass(frozen=True)
+class DriveLimits:
+    """The drive's joint range as a reach from 0 (inf when unlimited), its servo's control
+    range as MuJoCo clamps it ((-inf, inf) when not), kv / kp of the servo (its feed-forward
+    control is xi + kv / kp xi') and the servo's name."""
+
+    reach: float
+    ctrl: tuple[float, float]
+    ratio: float
+    servo: str
+
+
+_LIMITS: dict[tuple, DriveLimits] = {}
 
 
 def invalid_reason(
@@ -136,7 +165,9 @@ def invalid_reason(
 
     ``omega`` and ``amplitude`` finite; ``omega`` nonzero with two steps per period and two
     periods in ``T`` (the drift rate averages over whole periods); ``|amplitude|`` within the
-    drive's joint range (beyond it the limit would clip the input silently)."""
+    drive's joint range, and the servo's control, whose peak is
+    ``|amplitude| sqrt(1 + (kv omega / kp)^2)``, within its ``ctrlrange`` (beyond either,
+    MuJoCo would clip the input silently)."""
     p = {n: float(point[n]) for n in MJCF_PARAMETERS}
     for name, value in p.items():
         if not math.isfinite(value):
@@ -149,13 +180,21 @@ def invalid_reason(
     if T < 2 * 2 * math.pi / abs(omega):
         return f"T = {T:g} s is shorter than two input periods at omega = {omega:g} (no drift rate)"
     try:
-        reach = source.reach()
+        limits = source.limits()
     except (OSError, ValueError) as exc:
         return str(exc)
-    if abs(p["amplitude"]) > reach:
+    if abs(p["amplitude"]) > limits.reach:
         return (
             f"amplitude = {p['amplitude']:g} is beyond {source.drive}'s joint range "
-            f"+-{reach:g}: the joint limit would clip the input"
+            f"+-{limits.reach:g}: the joint limit would clip the input"
+        )
+    peak = abs(p["amplitude"]) * math.hypot(1.0, limits.ratio * omega)
+    lo, hi = limits.ctrl
+    if peak > min(-lo, hi):
+        return (
+            f"amplitude = {p['amplitude']:g} at omega = {omega:g} needs a servo control of "
+            f"+-{peak:g}, beyond {limits.servo}'s ctrlrange [{lo:g}, {hi:g}]: MuJoCo would "
+            "clamp it"
         )
     return None
 
