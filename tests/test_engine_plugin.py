@@ -127,6 +127,52 @@ def test_threaded_rollout_is_mj_step(name: str) -> None:
         np.testing.assert_array_equal(states[k], reference)
 
 
+def _planar(density: float = 1.0, variant: str = "paper", k: float = 0.0) -> mujoco.MjModel:
+    config = builder.planar(variant=variant, rho=density)
+    model = builder.build_model(config)
+    model.jnt_stiffness[:] = k  # (not part of the fluid's declaration)
+    return model
+
+
+def test_models_that_share_one_mjdata_must_declare_the_same_fluid() -> None:
+    """mujoco.rollout and mujoco.batch.Batch step many models with one mjData, whose fluid the
+    plugin set up from the model it was made from. Models that differ elsewhere (here a joint
+    stiffness) step exactly as alone; a model with another density or variant is refused,
+    where it used to be stepped silently with the first model's fluid (0.55 off in 2 s)."""
+    base, stiff = _planar(), _planar(k=3.0)
+    initial = state(base, kick(base, mujoco.MjData(base)))
+    u = np.tile(controls(base, 50), (2, 1, 1))
+    states, _ = mujoco.rollout.rollout([base, stiff], mujoco.MjData(base),
+                                       np.tile(initial, (2, 1)), u)  # fmt: skip
+    for k, model in enumerate((base, stiff)):
+        np.testing.assert_array_equal(states[k], reference_states_from(model, initial, u[k]))
+    message = "declares another fluid .* than the model its mjData was made from"
+    for other in (_planar(density=3.0), _planar(variant="lamb")):
+        with pytest.raises(mujoco.FatalError, match=message):
+            mujoco.rollout.rollout([base, other], mujoco.MjData(base),
+                                   np.tile(initial, (2, 1)), u)  # fmt: skip
+        batch = mujoco.batch.Batch(base, 2, nthread=1)
+        batch.set_models([base, other])
+        with pytest.raises(mujoco.batch.SimulationError, match=message):
+            batch.reset()
+        # (its mjData are the threads', and any trajectory may run on any: one call per fluid)
+        states, _ = mujoco.rollout.rollout(other, mujoco.MjData(other), initial, u[1])
+        np.testing.assert_array_equal(states[0], reference_states_from(other, initial, u[1]))
+
+
+def reference_states_from(model: mujoco.MjModel, initial: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The states of plain mj_steps of `model` from the full state `initial` under controls u."""
+    data = mujoco.MjData(model)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    mujoco.mj_setState(model, data, initial, spec)
+    out = np.empty((len(u), initial.size))
+    for k, ctrl in enumerate(u):
+        data.ctrl[:] = ctrl
+        mujoco.mj_step(model, data)
+        mujoco.mj_getState(model, data, out[k], spec)
+    return out
+
+
 _FAILING_ROLLOUT = """
 import json, sys
 sys.path.insert(0, sys.argv[2])

@@ -41,7 +41,8 @@ DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
     I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
 (M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_M_ROWNNZ, M_M_ROWADR, M_M_COLIND,
  M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_BODY_MASS, M_BODY_GRAVCOMP, M_GEOM_POS,
- M_GEOM_QUAT, M_TIMESTEP, M_INTEGRATOR, M_DISABLE, M_ENABLE, M_NOSLIP) = range(
+ M_GEOM_QUAT, M_PLUGIN_ATTR, M_PLUGIN_ATTRADR, M_BODY_PLUGIN, M_TIMESTEP, M_INTEGRATOR,
+ M_DISABLE, M_ENABLE, M_NOSLIP, M_NPLUGINATTR) = range(
     I.H_MODEL, I.H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES))  # fmt: skip
 IMPLICIT = int(mujoco.mjtIntegrator.mjINT_IMPLICIT)
 IMPLICITFAST = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
@@ -67,6 +68,8 @@ S_FREE_CENTRES = I.S["free_centres"]
 S_WALL_GEOMS = I.S["wall_geoms"]
 S_WALL_FRAMES = I.S["wall_frames"]
 S_RADII0 = I.S["radii0"]
+S_DECLARATION0 = I.S["declaration0"]
+S_BODY_PLUGIN0 = I.S["body_plugin0"]
 S_BODIES = I.S["bodies"]
 S_F = I.S["f"]
 S_G = I.S["g"]
@@ -134,6 +137,7 @@ NINTEGRATOR = len(mujoco.mjtIntegrator.__members__)
 G_NO_PASSIVE = I.G["no_passive"]
 G_NONFINITE = I.G["nonfinite"]
 G_NOT_PD = I.G["not_pd"]
+G_DECLARATION_CHANGED = I.G["declaration_changed"]
 G_SLEEP = I.G["sleep"]
 
 # The one number needed before an instance buffer is found: where mjData keeps plugin_data.

@@ -42,6 +42,7 @@ from hydro_plugin.engine.fixed_solve import fixed_solve, prepare
 from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.engine.model_checks import (
     ballast,
+    declaration_changed,
     free_centre_moved,
     not_pd_row,
     radius_changed,
@@ -146,6 +147,10 @@ def _evaluate(m, d, buf):
         return
     if x.i32(ma + h[x.M_ENABLE]) & x.ENBL_SLEEP:
         x.fail(d, buf, h, x.generic(h, x.G_SLEEP))
+        return
+    row = declaration_changed(ma, buf, h)
+    if row >= 0:
+        x.fail(d, buf, h, row)
         return
     qpos = x.f64s(x.i64(da + h[x.D_QPOS]), nq)
     qvel = x.f64s(x.i64(da + h[x.D_QVEL]), nv)

@@ -92,7 +92,7 @@ SECTIONS = (
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
     "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
     "wpos", "wp", "ws", "wk", "jaxes", "ballast_bodies", "free_centres", "wall_geoms",
-    "wall_frames", "radii0", "messages",
+    "wall_frames", "radii0", "declaration0", "body_plugin0", "messages",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -113,6 +113,15 @@ def _read(view: declaration.ModelView, instance: int):
         return None, str(exc)
     # integrator and sleep are checked at every evaluation (they may change after init)
     return fluid, support.unsupported_structure(view.address)
+
+
+def _config_bytes(view: declaration.ModelView, instance: int) -> np.ndarray:
+    """The bytes of `instance`'s config values in ``plugin_attr`` (uint8)."""
+    m = view.m
+    adr = view.array("plugin_attradr", m.nplugin)
+    end = int(adr[instance + 1]) if instance + 1 < m.nplugin else int(m.npluginattr)
+    raw = view.array("plugin_attr", int(m.npluginattr), ctypes.c_uint8)
+    return np.array(raw[int(adr[instance]) : end], dtype=np.uint8)
 
 
 def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
@@ -170,6 +179,9 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     near = manybody_degree.proximity_rows(fluid) if degree else []
     generic = generic_messages(problem, degree, bool(walled))
     messages = [encode(row) for row in entity + generic + near]
+    # what the fluid was set up from: the instance's config and the tagged bodies, checked at
+    # every evaluation against the model stepped (engine/model_checks.declaration_changed)
+    attr = _config_bytes(view, instance)
     sizes = {
         "geoms": n, "bodies": n, "rho": 1, "ballast": n, "radii": n, "P": 3 * n, "V": 3 * n,
         "g": 3 * n, "A": 9 * n * n, "J": 3 * n * nv, "Jdot": 3 * nv, "c": 3 * n, "A_q": nv * nv,
@@ -193,6 +205,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "jaxes": 1 + 4 * nv,
         "ballast_bodies": 2 + 3 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
         "wall_geoms": nwalls, "wall_frames": 7 * nwalls, "radii0": n,
+        "declaration0": 2 + (len(attr) + 7) // 8, "body_plugin0": nbody,
         "messages": len(messages) * MSG_WIDTH // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
@@ -273,6 +286,11 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         if spaced:
             ints[ints[S["chain"]] : ints[S["chain"]] + plan.chain.size] = plan.chain
             ints[ints[S["tinfo"]] : ints[S["tinfo"]] + plan.table.size] = plan.table
+    start = ints[S["declaration0"]]
+    ints[start], ints[start + 1] = instance, len(attr)
+    ints[start + 2 : start + 2 + (len(attr) + 7) // 8].view(np.uint8)[: len(attr)] = attr
+    start = ints[S["body_plugin0"]]
+    ints[start : start + nbody] = view.array("body_plugin", nbody)
     rows = ints[ints[S["messages"]] :].view(np.uint8).reshape(len(messages), MSG_WIDTH)
     rows[:] = np.stack(messages)
     return address, problem

@@ -34,6 +34,7 @@ GENERIC = (
     "wall_overlap",
     "manybody_not_converged",
     "actuation_differs",
+    "declaration_changed",
 )
 G = {name: k for k, name in enumerate(GENERIC)}
 
@@ -154,6 +155,11 @@ def generic_messages(problem: str | None, degree: int = 0, walled: bool = False)
         "coupled solve (engine/actuation.py), and the step could not be redone: the fluid force "
         "of this step used the plugin's. From now on this simulation takes them from "
         "mj_fwdActuation. Please report the actuator's settings"
+    )
+    rows["declaration_changed"] = (
+        "the model stepped declares another fluid (density, variant, bodymass, tolerance, walls "
+        "or tagged bodies) than the model its mjData was made from, where the fluid was set up: "
+        "models that share one mjData must declare the same fluid"
     )
     rows["constraint_not_converged"] = (
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"

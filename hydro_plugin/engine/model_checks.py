@@ -6,8 +6,9 @@ that differ) reaches the plugin only through these reads: the ballasts' masses (
 refused by name when one gains weight or, on a sphere that can turn, leaves its centre), the
 free spheres whose constant centre Jacobian rests on their centres at their bodies' origins,
 the walls' plane geoms (refused by name when one moved: the image system is made at init), the
-radii under variant ``exact`` (its tables and degree are made for the radii at init), and the
-joint to name when M + A_q is not positive definite.
+radii under variant ``exact`` (its tables and degree are made for the radii at init), the fluid
+declaration itself (:func:`declaration_changed`), and the joint to name when M + A_q is not
+positive definite.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.kernel import EXACT
+from hydro_plugin.kernel.jit import inline
 
 
 @njit(**x.JIT)
@@ -137,3 +139,29 @@ def radius_changed(h, buf, radii):
         if radii[s] != radii0[s]:
             return _joint_rows(h) + h[I.H_NJNT] + h[I.H_WALL] + s
     return -1
+
+
+@inline
+def declaration_changed(ma, buf, h):
+    """The generic message row when the model stepped declares another fluid than the one init
+    set this mjData up from (``mujoco.rollout`` and ``mujoco.batch.Batch`` step many models with
+    one mjData), else -1: its instance's config values (``plugin_attr``: density, variant,
+    bodymass, tolerance, walls) or the tagged bodies (``body_plugin``) differ. Section
+    "declaration0": the instance, the length of its config bytes, the bytes; "body_plugin0"."""
+    start = h[x.S_DECLARATION0]
+    info = carray(capi.voidptr(buf + 8 * start), 2, np.int64)
+    instance, length = info[0], info[1]
+    saved = x.u8s(buf + 8 * (start + 2), length)
+    first = x.i32(x.i64(ma + h[x.M_PLUGIN_ATTRADR]) + 4 * instance)
+    if first + length > x.i64(ma + h[x.M_NPLUGINATTR]):  # (mjtSize)
+        return x.generic(h, x.G_DECLARATION_CHANGED)
+    attr = x.u8s(x.i64(ma + h[x.M_PLUGIN_ATTR]) + first, length)
+    differs = False
+    for k in range(length):  # branch-free: it vectorizes
+        differs |= attr[k] != saved[k]
+    nbody = h[I.H_NBODY]
+    tags = x.i32s(x.i64(ma + h[x.M_BODY_PLUGIN]), nbody)
+    tags0 = carray(capi.voidptr(buf + 8 * h[x.S_BODY_PLUGIN0]), nbody, np.int64)
+    for b in range(nbody):
+        differs |= tags[b] != tags0[b]
+    return x.generic(h, x.G_DECLARATION_CHANGED) if differs else -1
