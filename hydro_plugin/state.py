@@ -294,7 +294,7 @@ def inverse_dynamics(
     the fluid's equations of motion, (M + A_q) q'' = forces + G_q, give q''. q'' is a
     continuous-time acceleration: discrete-time inverse dynamics (mjENBL_INVDISCRETE) is
     refused."""
-    from hydro_plugin.engine.readback import last_force
+    from hydro_plugin.engine.readback import evaluations, last_force
 
     if model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_INVDISCRETE:
         raise ValueError(
@@ -302,7 +302,13 @@ def inverse_dynamics(
             "supported with the fluid; clear the flag for the continuous-time inverse"
         )
     fluid = fluid_of(model, fluid)
+    before = evaluations(data, fluid.instance)
     mujoco.mj_inverse(model, data)
+    if evaluations(data, fluid.instance) == before:
+        raise ValueError(
+            "inverse_dynamics: mj_inverse ran without the fluid's force evaluation (springs "
+            "and dampers are both disabled, so MuJoCo skips the passive stage)"
+        )
     A_q, G_q = generalized_terms(model, data, fluid)
     tau = G_q - A_q @ data.qacc
     data.qfrc_inverse[:] += last_force(data, fluid.instance) - tau

@@ -83,3 +83,16 @@ def test_discrete_time_inverse_dynamics_is_refused() -> None:
     model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_INVDISCRETE
     with pytest.raises(ValueError, match="mjENBL_INVDISCRETE"):
         inverse_dynamics(model, mujoco.MjData(model))
+
+
+def test_an_inverse_without_the_passive_stage_is_refused() -> None:
+    """With springs and dampers disabled MuJoCo skips the passive stage, so mj_inverse holds no
+    fluid force to correct (the plugin's last one would be stale)."""
+    model = mjcf.load("line")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)  # (an earlier evaluation that must not be taken)
+    model.opt.disableflags |= (
+        mujoco.mjtDisableBit.mjDSBL_SPRING | mujoco.mjtDisableBit.mjDSBL_DAMPER
+    )
+    with pytest.raises(ValueError, match="without the fluid's force evaluation"):
+        inverse_dynamics(model, data)
