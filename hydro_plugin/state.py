@@ -289,7 +289,8 @@ def inverse_dynamics(
     tau* = G_q - A_q q''* with q''* the acceleration that the present controls and applied
     forces give. Inverse dynamics needs the fluid force of the given acceleration q'',
     tau = G_q - A_q q'', and MuJoCo gives a plugin no way to tell mj_inverse from mj_forward, so
-    mj_inverse alone is off by A_q (q'' - q''*). This returns qfrc_inverse + tau* - tau: the
+    mj_inverse alone misses the fluid's inertia (by A_q (q'' - q''*) where no constraint is
+    active). This returns qfrc_inverse + tau* - tau, tau* read back as the plugin added it: the
     actuator and applied forces (qfrc_actuator + qfrc_applied + J^T xfrc_applied) under which
     the fluid's equations of motion, (M + A_q) q'' = forces + G_q, give q''. q'' is a
     continuous-time acceleration: discrete-time inverse dynamics (mjENBL_INVDISCRETE) is

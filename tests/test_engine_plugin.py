@@ -127,6 +127,10 @@ def test_threaded_rollout_is_mj_step(name: str) -> None:
         np.testing.assert_array_equal(states[k], reference)
 
 
+def base_xml() -> str:
+    return builder.to_xml(builder.planar())
+
+
 def _planar(density: float = 1.0, variant: str = "paper", k: float = 0.0) -> mujoco.MjModel:
     config = builder.planar(variant=variant, rho=density)
     model = builder.build_model(config)
@@ -137,8 +141,9 @@ def _planar(density: float = 1.0, variant: str = "paper", k: float = 0.0) -> muj
 def test_models_that_share_one_mjdata_must_declare_the_same_fluid() -> None:
     """mujoco.rollout and mujoco.batch.Batch step many models with one mjData, whose fluid the
     plugin set up from the model it was made from. Models that differ elsewhere (here a joint
-    stiffness) step exactly as alone; a model with another density or variant is refused,
-    where it used to be stepped silently with the first model's fluid (0.55 off in 2 s)."""
+    stiffness) step exactly as alone; a model with another density or variant, or a third
+    sphere, is refused, where it used to be stepped silently with the first model's fluid
+    (0.55 off in 2 s at density 3 against 1; the third sphere left out of the fluid)."""
     base, stiff = _planar(), _planar(k=3.0)
     initial = state(base, kick(base, mujoco.MjData(base)))
     u = np.tile(controls(base, 50), (2, 1, 1))
@@ -147,14 +152,23 @@ def test_models_that_share_one_mjdata_must_declare_the_same_fluid() -> None:
     for k, model in enumerate((base, stiff)):
         np.testing.assert_array_equal(states[k], reference_states_from(model, initial, u[k]))
     message = "declares another fluid .* than the model its mjData was made from"
-    for other in (_planar(density=3.0), _planar(variant="lamb")):
+    fixed = ('<body name="fixed" pos="0 9 0"><geom size="2" contype="0" conaffinity="0"/>'
+             '<plugin instance="fluid"/></body></worldbody>')  # fmt: skip
+    third = mujoco.MjModel.from_xml_string(  # a third sphere, fixed: the same state size
+        base_xml().replace("</worldbody>", fixed, 1)
+    )
+    for other in (_planar(density=3.0), _planar(variant="lamb"), third):
         with pytest.raises(mujoco.FatalError, match=message):
             mujoco.rollout.rollout([base, other], mujoco.MjData(base),
                                    np.tile(initial, (2, 1)), u)  # fmt: skip
         batch = mujoco.batch.Batch(base, 2, nthread=1)
-        batch.set_models([base, other])
-        with pytest.raises(mujoco.batch.SimulationError, match=message):
-            batch.reset()
+        if other is third:  # (Batch refuses a model of another mjData layout itself)
+            with pytest.raises(mujoco.FatalError, match="layout"):
+                batch.set_models([base, other])
+        else:
+            batch.set_models([base, other])
+            with pytest.raises(mujoco.batch.SimulationError, match=message):
+                batch.reset()
         # (its mjData are the threads', and any trajectory may run on any: one call per fluid)
         states, _ = mujoco.rollout.rollout(other, mujoco.MjData(other), initial, u[1])
         np.testing.assert_array_equal(states[0], reference_states_from(other, initial, u[1]))

@@ -260,7 +260,9 @@ def test_scheduler_command_line_on_worker_processes(tmp_path) -> None:
 def test_a_named_pair_is_measured_and_a_clamped_servo_is_refused(tmp_path) -> None:
     """The mjcf scenario: the pair named by ``pair`` (here in the other order) gives the same
     drift as the default first two spheres; an amplitude whose servo control the drive's
-    ctrlrange would clamp is ``invalid`` with the reason, not a row of another experiment."""
+    ctrlrange would clamp, or a servo whose force is limited (forcerange -2..2 clipped this
+    point's drift from 2.6e-5 to 4.8e-3), is ``invalid`` with the reason, not a row of another
+    experiment."""
     import mjcf
 
     text = mjcf.path("line").read_text()
@@ -287,3 +289,9 @@ def test_a_named_pair_is_measured_and_a_clamped_servo_is_refused(tmp_path) -> No
     assert ok["status"] == "ok" and ok["drift_rate"] == rows[None][0]["drift_rate"]
     assert refused["status"] == "invalid"
     assert "beyond servo_xi1's ctrlrange [-0.3, 0.3]: MuJoCo would clamp it" in refused["reason"]
+    forced = tmp_path / "forced.xml"
+    forced.write_text(text.replace(servo, servo + ' forcerange="-2 2"', 1))
+    (row,) = sweeps.run_sweep({"omega": [3.2], "amplitude": [0.25]}, tmp_path / "forced",
+                              numerics=numerics, scenario="mjcf", model=str(forced),
+                              progress=False).rows  # fmt: skip
+    assert row["status"] == "invalid" and "servo_xi1 has a force limit" in row["reason"]

@@ -126,7 +126,7 @@ class ModelFile:
             if jid >= 0 and model.jnt_limited[jid]:
                 lo, hi = model.jnt_range[jid]
                 reach = float(min(-lo, hi))
-            ctrl, ratio, servo = (-math.inf, math.inf), 0.0, ""
+            ctrl, ratio, servo, forced = (-math.inf, math.inf), 0.0, "", False
             try:
                 a = servo_for_joint(model, self.drive)
             except KeyError:
@@ -138,8 +138,9 @@ class ModelFile:
                 ratio = -float(model.actuator_biasprm[a, 2]) / kp if kp else 0.0
                 if clamped and model.actuator_ctrllimited[a]:
                     ctrl = tuple(float(c) for c in model.actuator_ctrlrange[a])
+                forced = bool(model.actuator_forcelimited[a] or model.jnt_actfrclimited[jid])
             _LIMITS.clear()
-            _LIMITS[key] = DriveLimits(reach, ctrl, ratio, servo)
+            _LIMITS[key] = DriveLimits(reach, ctrl, ratio, servo, forced)
         return _LIMITS[key]
 
 
@@ -147,12 +148,14 @@ class ModelFile:
 class DriveLimits:
     """The drive's joint range as a reach from 0 (inf when unlimited), its servo's control
     range as MuJoCo clamps it ((-inf, inf) when not), kv / kp of the servo (its feed-forward
-    control is xi + kv / kp xi') and the servo's name."""
+    control is xi + kv / kp xi'), the servo's name, and whether its force is limited (its
+    ``forcerange``, or the joint's ``actuatorfrcrange``)."""
 
     reach: float
     ctrl: tuple[float, float]
     ratio: float
     servo: str
+    force_limited: bool = False
 
 
 _LIMITS: dict[tuple, DriveLimits] = {}
@@ -167,7 +170,8 @@ def invalid_reason(
     periods in ``T`` (the drift rate averages over whole periods); ``|amplitude|`` within the
     drive's joint range, and the servo's control, whose peak is
     ``|amplitude| sqrt(1 + (kv omega / kp)^2)``, within its ``ctrlrange`` (beyond either,
-    MuJoCo would clip the input silently)."""
+    MuJoCo would clip the input silently); and no force limit on the servo or the drive, whose
+    clipping no bound before the run can rule out."""
     p = {n: float(point[n]) for n in MJCF_PARAMETERS}
     for name, value in p.items():
         if not math.isfinite(value):
@@ -195,6 +199,12 @@ def invalid_reason(
             f"amplitude = {p['amplitude']:g} at omega = {omega:g} needs a servo control of "
             f"+-{peak:g}, beyond {limits.servo}'s ctrlrange [{lo:g}, {hi:g}]: MuJoCo would "
             "clamp it"
+        )
+    if limits.force_limited:  # (the force it needs depends on the run: no bound before it)
+        return (
+            f"{limits.servo} has a force limit (forcerange, or {source.drive}'s "
+            "actuatorfrcrange) that may clip the input without a trace in the row: sweep a "
+            "file without it"
         )
     return None
 

@@ -129,7 +129,7 @@ ACTUATION_DATA_ARRAYS = (
 #: mjModel option fields the plugin reads (values, not pointers).
 MODEL_VALUES = (
     "opt.timestep", "opt.integrator", "opt.disableflags", "opt.enableflags",
-    "opt.noslip_iterations", "npluginattr",
+    "opt.noslip_iterations", "npluginattr", "nq", "nv", "nu", "nbody",
 )  # fmt: skip
 
 

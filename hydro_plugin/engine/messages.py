@@ -157,9 +157,9 @@ def generic_messages(problem: str | None, degree: int = 0, walled: bool = False)
         "mj_fwdActuation. Please report the actuator's settings"
     )
     rows["declaration_changed"] = (
-        "the model stepped declares another fluid (density, variant, bodymass, tolerance, walls "
-        "or tagged bodies) than the model its mjData was made from, where the fluid was set up: "
-        "models that share one mjData must declare the same fluid"
+        "the model stepped declares another fluid (density, variant, bodymass, tolerance or "
+        "walls as written, tagged bodies, sizes) than the model its mjData was made from: "
+        "models that share an mjData must declare the same fluid"
     )
     rows["constraint_not_converged"] = (
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"

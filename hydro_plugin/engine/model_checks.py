@@ -145,9 +145,18 @@ def radius_changed(h, buf, radii):
 def declaration_changed(ma, buf, h):
     """The generic message row when the model stepped declares another fluid than the one init
     set this mjData up from (``mujoco.rollout`` and ``mujoco.batch.Batch`` step many models with
-    one mjData), else -1: its instance's config values (``plugin_attr``: density, variant,
-    bodymass, tolerance, walls) or the tagged bodies (``body_plugin``) differ. Section
-    "declaration0": the instance, the length of its config bytes, the bytes; "body_plugin0"."""
+    one mjData), else -1: its sizes (nq, nv, nu, nbody: mjtSize), its instance's config values
+    as written (``plugin_attr``: density, variant, bodymass, tolerance, walls) or the tagged
+    bodies (``body_plugin``) differ. Section "declaration0": the instance, the length of its
+    config bytes, the bytes; "body_plugin0"."""
+    sizes_differ = (
+        x.i64(ma + h[x.M_NQ]) != h[I.H_NQ]
+        or x.i64(ma + h[x.M_NV]) != h[I.H_NV]
+        or x.i64(ma + h[x.M_NU]) != h[I.H_NU]
+        or x.i64(ma + h[x.M_NBODY]) != h[I.H_NBODY]
+    )
+    if sizes_differ:
+        return x.generic(h, x.G_DECLARATION_CHANGED)
     start = h[x.S_DECLARATION0]
     info = carray(capi.voidptr(buf + 8 * start), 2, np.int64)
     instance, length = info[0], info[1]
