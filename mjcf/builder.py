@@ -300,9 +300,13 @@ def servo_ctrl(model: mujoco.MjModel, actuator: int, xi: float, xi_dot: float) -
     gives kp (xi - q) + kv (xi' - q'): the servo tracks position and velocity, and its error is
     set by the unmodelled acceleration only, about |xi''| / omega^2.
     """
-    kp = model.actuator_gainprm[actuator, 0]
-    kv = -model.actuator_biasprm[actuator, 2]
+    kp, kv = servo_gains(model, actuator)
     return xi + kv / kp * xi_dot
+
+
+def servo_gains(model: mujoco.MjModel, actuator: int) -> tuple[float, float]:
+    """(kp, kv) of position servo `actuator`: its force is kp (ctrl - q) - kv q'."""
+    return float(model.actuator_gainprm[actuator, 0]), -float(model.actuator_biasprm[actuator, 2])
 
 
 __all__: Sequence[str] = (
@@ -334,6 +338,7 @@ __all__: Sequence[str] = (
     "to_xml",
     "exact_xml",
     "servo_ctrl",
+    "servo_gains",
     "mass_joint_name",
     "sphere_positions",
 )

@@ -107,7 +107,8 @@ def mujoco_c(config: builder.SystemConfig, t_end: float, repeats: int):  # noqa:
         control = np.zeros((1, nstep, model.nu))
         for joint, inp in inputs.items():
             a = servo_for_joint(model, joint)
-            kv_over_kp = -model.actuator_biasprm[a, 2] / model.actuator_gainprm[a, 0]
+            kp, kv = builder.servo_gains(model, a)
+            kv_over_kp = kv / kp
             phase = inp.omega * t + inp.phase
             control[0, :, a] = inp.offset + inp.amplitude * (
                 np.cos(phase) - kv_over_kp * inp.omega * np.sin(phase)

@@ -193,8 +193,7 @@ def _prepare(
         _STARTS[start] = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, _STARTS[start], spec)
     actuator = servo_for_joint(model, drive)
-    kp = float(model.actuator_gainprm[actuator, 0])
-    kv = -float(model.actuator_biasprm[actuator, 2])
+    kp, kv = builder.servo_gains(model, actuator)
     # |ctrl| <= |amplitude| (1 + |kv / kp| |omega|): finite bound, finite control
     if kp == 0.0 or not math.isfinite(abs(inp.amplitude) * (1.0 + abs(kv / kp * inp.omega))):
         raise ValueError("the servo control is not finite")

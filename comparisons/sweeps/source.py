@@ -32,6 +32,7 @@ import hydro_plugin
 from comparisons.mujoco_rollout import servo_for_joint
 from hydro_plugin.declaration import DeclarationError, FluidModel
 from hydro_plugin.support import SUPPORTED_INTEGRATORS
+from mjcf import builder
 
 #: Integrators a sweep may name: every one the fluid plugin supports (line_hold's builder
 #: models take only mjcf.builder.INTEGRATORS; its other points are refused with its reason).
@@ -134,8 +135,8 @@ class ModelFile:
             clamped = not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL
             if a >= 0:
                 servo = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a}"
-                kp = float(model.actuator_gainprm[a, 0])
-                ratio = -float(model.actuator_biasprm[a, 2]) / kp if kp else 0.0
+                kp, kv = builder.servo_gains(model, a)
+                ratio = kv / kp if kp else 0.0
                 if clamped and model.actuator_ctrllimited[a]:
                     ctrl = tuple(float(c) for c in model.actuator_ctrlrange[a])
                 forced = bool(model.actuator_forcelimited[a] or model.jnt_actfrclimited[jid])
