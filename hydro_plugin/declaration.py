@@ -71,7 +71,7 @@ class FluidModel:
         sphere and its image in a wall), or with the many-body solve the near field of every
         pair of the spheres (with walls: of their copies) at the degree L
         (kernel.near_field.pack); an empty array for the other variants."""
-        if self.variant != "exact":
+        if self.variant != "exact" or self.copies < 2:  # one sphere alone: A_0, no pair
             return np.zeros(0)
         if self.manybody:
             from hydro_plugin.kernel.near_field import pack as pack_near
@@ -261,10 +261,6 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
                 f"{label}: config 'tolerance' must be a number in [1e-14, 1e-3], got {text!r}"
             )
     walls = _read_walls(view, label, _config(view, instance, schema.WALLS, None))
-    if variant == "exact" and not walls and len(spheres) < 2:
-        raise DeclarationError(
-            f"{label}: variant 'exact' needs two or more spheres (or one sphere and a wall)"
-        )
     degree = 0
     copies = len(spheres) << len(walls)  # the image system (kernel.walls)
     if variant == "exact" and copies >= 3:  # not one pair: the many-body solve at degree L

@@ -79,13 +79,14 @@ def centre_bias_acceleration(
 
 
 def check_separation(fluid: FluidModel, centres: np.ndarray) -> None:
-    """Raise DeclarationError if any two fluid spheres overlap (centre distance <= R_i + R_j)."""
+    """Raise DeclarationError if any two fluid spheres overlap (centre distance < R_i + R_j, or
+    not a number). Spheres that touch are a valid state: the coefficients hold at contact."""
     for i, j in fluid.pairs:
         d = float(np.linalg.norm(centres[j] - centres[i]))
         a, b = fluid.spheres[i], fluid.spheres[j]
-        if not d > a.R + b.R:
+        if not d >= a.R + b.R:
             raise DeclarationError(
-                f"fluid spheres '{a.name}' and '{b.name}' overlap: centre distance {d:.6g} <= "
+                f"fluid spheres '{a.name}' and '{b.name}' overlap: centre distance {d:.6g} < "
                 f"R + R = {a.R + b.R:.6g}"
             )
 

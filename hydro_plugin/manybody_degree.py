@@ -96,14 +96,20 @@ def choose_degree(centres: np.ndarray, radii: np.ndarray, tolerance: float) -> t
 
 
 def refuse_overlap(spheres, centres: np.ndarray, label: str) -> None:
-    """ValueError naming the first two fluid spheres (declaration.FluidSphere) that overlap at
-    `centres` (qpos0), where variant 'exact' chooses its degree L."""
+    """ValueError naming the first two fluid spheres (declaration.FluidSphere) that touch or
+    overlap at `centres` (qpos0), where variant 'exact' chooses its degree L: the series
+    converges there only algebraically, so no degree meets a tolerance."""
     for i in range(len(spheres)):
         for j in range(i + 1, len(spheres)):
-            if not np.linalg.norm(centres[j] - centres[i]) > spheres[i].R + spheres[j].R:
+            distance = np.linalg.norm(centres[j] - centres[i])
+            contact = spheres[i].R + spheres[j].R
+            if not distance > contact:
                 raise ValueError(
                     f"{label}: fluid spheres '{spheres[i].name}' and '{spheres[j].name}' "
-                    f"overlap at qpos0, where variant 'exact' chooses its degree L"
+                    f"touch or overlap at qpos0 (centre distance {distance:.6g} <= "
+                    f"R_i + R_j = {contact:.6g}), where variant 'exact' chooses its degree L "
+                    f"for the tolerance, which needs them apart; place them apart at qpos0 "
+                    f"(the solve then runs down to contact)"
                 )
 
 

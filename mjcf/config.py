@@ -144,10 +144,10 @@ def check_config(config: SystemConfig) -> None:
         for j in range(i + 1, len(config.spheres)):
             b = config.spheres[j]
             dist = math.dist(a.position, b.position)
-            if dist <= a.R + b.R:
+            if not dist >= a.R + b.R:  # touching is a valid start: coefficients hold at contact
                 raise ValueError(
                     f"{config.name}: sphere{i + 1} and sphere{j + 1} overlap at start "
-                    f"(distance {dist:g} <= R{i + 1} + R{j + 1} = {a.R + b.R:g})"
+                    f"(distance {dist:g} < R{i + 1} + R{j + 1} = {a.R + b.R:g})"
                 )
     _check_servo(config)
 

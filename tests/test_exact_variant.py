@@ -112,3 +112,33 @@ def test_a_radius_edited_between_steps_is_followed_or_refused(variant: str) -> N
     for d in (data, fresh):
         mujoco.mj_step(model, d, 20)
     np.testing.assert_array_equal(data.qpos, fresh.qpos)
+
+
+ONE_SPHERE = """
+<mujoco>
+  <option gravity="0 0 0" timestep="0.001"/>
+  <extension><plugin plugin="coupled_spheres.fluid"><instance name="fluid">
+    <config key="density" value="{rho}"/><config key="variant" value="{variant}"/>
+    <config key="bodymass" value="shell"/>
+  </instance></plugin></extension>
+  <worldbody>
+    <body name="ball"><freejoint/><geom size="{R}" mass="{m}"/><plugin instance="fluid"/></body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("variant", ["paper", "exact"])
+def test_one_sphere_alone_has_the_isolated_added_mass_in_every_variant(variant: str) -> None:
+    """A sphere alone in the unbounded fluid: its exact added mass is (2/3) pi rho R^3 in every
+    direction (Lamb, Sec. 92), so a force F gives q'' = F / (m + (2/3) pi rho R^3), for `exact` as
+    for `paper` (a model whose sphere count varies must not be refused at N = 1)."""
+    rho, R, m = 1.3, 0.7, 2.0
+    model = mujoco.MjModel.from_xml_string(ONE_SPHERE.format(rho=rho, R=R, m=m, variant=variant))
+    data = mujoco.MjData(model)
+    force = np.array([0.3, -1.1, 0.5])
+    data.xfrc_applied[model.body("ball").id, :3] = force
+    data.qvel[:3] = [0.2, 0.1, -0.4]
+    mujoco.mj_forward(model, data)
+    added = 2.0 / 3.0 * np.pi * rho * R**3
+    np.testing.assert_allclose(data.qacc[:3], force / (m + added), rtol=1e-12)

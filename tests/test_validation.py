@@ -298,3 +298,33 @@ def test_finite_difference_linearisation_refuses_rather_than_drop_the_fluid() ->
     B = np.zeros((2 * model.nv, model.nu))
     with pytest.raises(mujoco.FatalError, match="mj_stepSkip"):
         mujoco.mjd_transitionFD(model, data, 1e-6, True, A, B, None, None)
+
+
+def test_spheres_that_touch_at_the_start_are_a_valid_state() -> None:
+    """Touching is not overlapping: the coefficients are held at contact, so a model that starts
+    with two spheres in contact compiles, passes the checks and runs. Under ``exact`` its inertia
+    along the line is the contact closed form (Cs, Cc of two equal spheres in units of rho x
+    volume: Cs + Cc = (9/8) zeta(3) - 1, Cs - Cc = (3/2) zeta(3) - 1)."""
+    from scipy.special import zeta
+
+    from hydro_plugin.state import generalized_inertia
+
+    model = builder.build_model(builder.line(variant="exact", x0=(-2.0, 2.0)))  # R = 2, 2
+    fluid = hydro_plugin.check(model)
+    data = mujoco.MjData(model)
+    set_zero_sphere_momenta(model, data)
+    mujoco.mj_step(model, data, 20)
+    assert np.isfinite(data.qpos).all()
+    mujoco.mj_resetData(model, data)
+    mujoco.mj_kinematics(model, data)
+    gap = np.linalg.norm(np.diff(data.geom_xpos[fluid.geoms], axis=0)) - fluid.radii.sum()
+    assert gap == 0.0
+    x = [model.joint(f"x{k}").dofadr[0] for k in (1, 2)]
+    inertia = generalized_inertia(model, data)[np.ix_(x, x)]
+    # what x_k carries besides the fluid: the shell and the internal mass
+    shells = [model.body(f"sphere{k}").mass[0] + model.body(f"mass{k}").mass[0] for k in (1, 2)]
+    rho_volume = fluid.rho * 4.0 / 3.0 * np.pi * 2.0**3
+    Cs = ((9 / 8 + 3 / 2) * zeta(3) - 2) / 2
+    Cc = ((9 / 8 - 3 / 2) * zeta(3)) / 2
+    expected = rho_volume * np.array([[Cs, Cc], [Cc, Cs]]) + np.diag(shells)
+    np.testing.assert_allclose(inertia, expected, rtol=1e-6)
