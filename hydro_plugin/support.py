@@ -95,30 +95,18 @@ def unsupported(model: mujoco.MjModel | int) -> str | None:
 
 
 def unsupported_structure(model: mujoco.MjModel | int) -> str | None:
-    """What in the model itself the plugin cannot integrate exactly, or None.
+    """What in the model itself the plugin cannot integrate exactly, or None: a model with
+    tendons where this MuJoCo does not export ``mj_tendonBias`` (the bias force of tendon
+    armature, which the plugin adds to ``mj_rne``'s as MuJoCo does). Polynomial damping and
+    tendon armature are supported (engine/integrator.py, engine/compute.py)."""
+    from hydro_plugin.engine import capi  # the C functions the compiled plugin calls
 
-    Euler folds joint damping into its implicit step; the coupled solve reproduces linear
-    damping (``dof_damping`` and the damping a joint inherits from its actuator) but not
-    polynomial damping. Tendon armature adds a bias force the solve does not form.
-    """
     view = ModelView(model if isinstance(model, int) else model._address)
-    m = view.m
-    npoly = mujoco.mjNPOLY
-    checks = {
-        "dof_dampingpoly (polynomial joint damping)": view.array(
-            "dof_dampingpoly", npoly * m.nv, ctypes.c_double
-        ),
-        "actuator_dampingpoly (polynomial actuator damping)": view.array(
-            "actuator_dampingpoly", npoly * m.nu, ctypes.c_double
-        ),
-        "tendon_armature": view.array("tendon_armature", m.ntendon, ctypes.c_double),
-    }
-    for field, values in checks.items():
-        if np.any(values != 0):
-            return (
-                f"model sets {field}; the fluid plugin reproduces MuJoCo's implicit damping only "
-                f"for linear damping (dof_damping, actuator damping)"
-            )
+    if view.m.ntendon > 0 and capi.address("mj_tendonBias") == 0:
+        return (
+            "model has tendons, and this MuJoCo does not export mj_tendonBias, the bias force "
+            "of tendon armature that the fluid plugin must add to its smooth forces"
+        )
     return None
 
 

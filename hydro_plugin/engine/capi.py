@@ -66,6 +66,7 @@ FUNCTIONS = (
     # libmujoco, not declared in its public header)
     "mjd_smooth_vel",
     "mjd_freeMhat",
+    "mj_tendonBias",  # the bias force of tendon armature, which MuJoCo adds after mj_rne
 )
 
 
@@ -157,7 +158,7 @@ def c_function(restype, *argtypes):
 _P = types.voidptr
 call_generic = c_function(types.void, _P, _P)  # mjfGeneric: callbacks, mj_fwdActuation, mj_step
 call_rne = c_function(types.void, _P, _P, types.int32, _P)
-call_full_m = c_function(types.void, _P, _P, _P)
+call_full_m = c_function(types.void, _P, _P, _P)  # also mj_tendonBias(m, d, qfrc)
 call_apply_ft = c_function(types.void, _P, _P, _P, _P, _P, types.int32, _P)
 call_jac = c_function(types.void, _P, _P, _P, _P, _P, types.int32)
 call_state = c_function(types.void, _P, _P, _P, types.int32)  # mj_getState, mj_setState

@@ -8,7 +8,8 @@ controls are turned into actuator forces. It does the exact coupled solve of doc
 2. the kernel's fluid inertia A = A_0 + A(P) and velocity force g - A c, less the ballast that
    MuJoCo already carries (mjcf.schema), then A_q = J^T A J and G_q = J^T (g - A c);
 3. every other smooth force f as MuJoCo is about to sum it: the control callback, the actuator
-   forces (:mod:`hydro_plugin.engine.actuation`), ``mj_rne`` (bias), the passive forces summed
+   forces (:mod:`hydro_plugin.engine.actuation`), the bias (``mj_rne``, and ``mj_tendonBias`` for
+   tendon armature), the passive forces summed
    so far, ``qfrc_applied`` and ``xfrc_applied``;
 4. W, the matrix the integrator solves with (:mod:`hydro_plugin.engine.integrator`: M for RK4,
    M + h diag(B) for Euler, M - h D for the implicit ones), the solve (W + A_q) q''* = f + G_q
@@ -69,9 +70,10 @@ S_JNZ = I.S["jnz"]
 
 @inline
 def _bias_is_zero(ma, h):
-    """Whether MuJoCo's bias force (mj_rne without acceleration) is exactly zero: with slide
-    joints only there are no velocity-product terms, and gravity is off or zero."""
-    if h[I.H_SLIDEONLY] == 0:
+    """Whether MuJoCo's bias force (mj_rne without acceleration, plus mj_tendonBias) is exactly
+    zero: with slide joints only there are no velocity-product terms, gravity is off or zero,
+    and no tendon (whose armature adds a velocity-product term) is present."""
+    if h[I.H_SLIDEONLY] == 0 or x.i64(ma + h[x.M_NTENDON]) != 0:
         return False
     if x.i32(ma + h[x.M_DISABLE]) & x.DSBL_GRAVITY:
         return True
@@ -253,6 +255,8 @@ def _evaluate(m, d, buf):
         bias[:] = 0.0
     else:
         capi.call_rne(h[x.F_RNE], m, d, np.int32(0), capi.voidptr(bias.ctypes.data))
+        if x.i64(ma + h[x.M_NTENDON]) != 0:  # qfrc_bias = mj_rne + mj_tendonBias (mj_fwdVelocity)
+            capi.call_full_m(h[x.F_TENDONBIAS], m, d, capi.voidptr(bias.ctypes.data))
     passive = x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)
     applied = x.f64s(x.i64(da + h[x.D_APPLIED]), nv)
     bad = x.first_nonfinite(applied)

@@ -79,7 +79,7 @@ def _key(m, d, buf, h, integrator, store):
     euler = integrator == x.EULER
     B = x.section(buf, h, x.S_DAMP, nv)
     if euler and (same or store):
-        euler_damping(m, buf, h, B)
+        euler_damping(m, d, buf, h, B)
     step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
     for a in range(nv):
         same &= key[1 + nc + a] == (step * B[a] if euler else 0.0)

@@ -5,8 +5,10 @@ mj_RungeKutta, mj_implicit in engine_forward.c); the fluid's coupled solve must 
 matrix, or MuJoCo would not integrate the accelerations the solve found:
 
 - RK4: W = M;
-- Euler: W = M + h diag(B), B the joint damping it integrates implicitly (dof_damping and the
-  damping a joint inherits from its actuator; polynomial damping is refused at init);
+- Euler: W = M + h diag(B), B the joint damping it integrates implicitly: per dof the velocity
+  derivative of its damping force -v (b + p_1 |v| + p_2 v^2 ...) at the present q', from
+  dof_damping and dof_dampingpoly plus what the joint inherits from its actuator, as
+  ``mj_EulerSkip`` forms it (``mjd_xPolyForce``; B = dof_damping for linear damping);
 - implicitfast: W = M - h D, D = d(qfrc_passive + qfrc_actuator)/dq' (``mjd_smooth_vel``
   without the bias terms) on M's sparsity, taken from its lower triangle as MuJoCo's LDL does,
   and for each standalone free body MuJoCo's local 6x6 block with the gyroscopic derivative
@@ -23,6 +25,7 @@ plugin's passive force in qfrc_passive but not in D), as for every other plugin.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 from numba import carray, njit
 
@@ -31,30 +34,38 @@ from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.kernel.jit import inline
 
+NPOLY = mujoco.mjNPOLY
 
 @inline
-def euler_damping(m, buf, h, B):
-    """B (nv,) <- Euler's implicitly integrated joint damping per dof (dof_damping plus what a
-    joint inherits from its actuator; zero where Euler's damping is disabled); returns whether
-    any is nonzero."""
+def euler_damping(m, d, buf, h, B):
+    """B (nv,) <- Euler's implicitly integrated joint damping per dof (module docstring: the
+    velocity derivative of the dof's linear and polynomial damping and its actuator's, at the
+    present q'; zero where Euler's damping is disabled); returns whether any is nonzero."""
     ma = capi.address_of(m)
     nv = h[I.H_NV]
     B[:] = 0.0
     if (x.i32(ma + h[x.M_DISABLE]) & (x.DSBL_EULERDAMP | x.DSBL_DAMPER)) != 0:
         return False
     damping = x.f64s(x.i64(ma + h[x.M_DAMPING]), nv)
+    dampingpoly = x.f64s(x.i64(ma + h[x.M_DAMPINGPOLY]), NPOLY * nv)
+    qvel = x.f64s(x.i64(capi.address_of(d) + h[x.D_QVEL]), nv)
     dof_jnt = carray(capi.voidptr(x.i64(ma + h[x.M_DOF_JNTID])), nv, np.int32)
     jnt_actuator = x.i64(ma + h[x.M_JNT_ACTUATORID])
-    poly = x.section(buf, h, x.S_POLY, 2)
+    poly = x.section(buf, h, x.S_POLY, NPOLY)
     damped = False
     for a in range(nv):
         b = damping[a]
+        for k in range(NPOLY):
+            poly[k] = dampingpoly[NPOLY * a + k]
         if x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1 and h[x.F_ACTDAMP] != 0:
-            poly[:] = 0.0
             b += capi.call_actuator_damping(
                 h[x.F_ACTDAMP], m, np.int32(x.OBJ_JOINT), dof_jnt[a],
                 capi.voidptr(poly.ctypes.data),
             )  # fmt: skip
+        speed, power = abs(qvel[a]), 1.0  # mjd_xPolyForce(b, poly, q'_a, NPOLY, odd)
+        for k in range(NPOLY):
+            power *= speed
+            b += (k + 2) * poly[k] * power
         B[a] = b
         damped = damped or b != 0.0
     return damped
@@ -127,7 +138,7 @@ def integrator_matrix(m, d, buf, h, W, integrator):
     nv = h[I.H_NV]
     if integrator == x.EULER:
         B = x.section(buf, h, x.S_DAMP, nv)
-        if euler_damping(m, buf, h, B):
+        if euler_damping(m, d, buf, h, B):
             step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
             for a in range(nv):
                 W[a, a] += step * B[a]

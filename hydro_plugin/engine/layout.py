@@ -110,7 +110,7 @@ DATA_VALUES = ("time", "warning", "ne", "nf", "nefc")
 MODEL_ARRAYS = (
     "dof_damping", "geom_size", "dof_jntid", "jnt_actuatorid", "M_rownnz", "M_rowadr", "M_colind",
     "D_rownnz", "D_rowadr", "D_colind", "jnt_type", "body_mass", "body_gravcomp", "geom_pos",
-    "geom_quat", "plugin_attr", "plugin_attradr", "body_plugin",
+    "geom_quat", "plugin_attr", "plugin_attradr", "body_plugin", "dof_dampingpoly",
 )  # fmt: skip
 #: mjModel and mjData fields of the actuator forces the plugin computes itself
 #: (:mod:`hydro_plugin.engine.actuation`).
@@ -129,7 +129,7 @@ ACTUATION_DATA_ARRAYS = (
 #: mjModel option fields the plugin reads (values, not pointers).
 MODEL_VALUES = (
     "opt.timestep", "opt.integrator", "opt.disableflags", "opt.enableflags",
-    "opt.noslip_iterations", "npluginattr", "nq", "nv", "nu", "nbody",
+    "opt.noslip_iterations", "npluginattr", "nq", "nv", "nu", "nbody", "ntendon",
 )  # fmt: skip
 
 

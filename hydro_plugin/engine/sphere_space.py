@@ -126,7 +126,7 @@ def _tree_blocks(m, d, buf, h, integrator, r, u):
     sblk = x.whole(buf, h, x.S_SBLK)
     damped = False
     if integrator == x.EULER:
-        damped = euler_damping(m, buf, h, x.section(buf, h, x.S_DAMP, nv))
+        damped = euler_damping(m, d, buf, h, x.section(buf, h, x.S_DAMP, nv))
     implicit_derivatives(m, d, h, integrator)
     xr = x.section(buf, h, x.S_ACC, nv)
     u[:] = 0.0
