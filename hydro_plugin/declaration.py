@@ -261,6 +261,8 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
                 f"{label}: config 'tolerance' must be a number in [1e-14, 1e-3], got {text!r}"
             )
     walls = _read_walls(view, label, _config(view, instance, schema.WALLS, None))
+    if walls:
+        _refuse_behind_walls(view, spheres, walls, label)
     degree = 0
     copies = len(spheres) << len(walls)  # the image system (kernel.walls)
     if variant == "exact" and copies >= 3:  # not one pair: the many-body solve at degree L
@@ -278,6 +280,27 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
         instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance,
         walls=walls, degree=degree,
     )  # fmt: skip
+
+
+def _refuse_behind_walls(view: ModelView, spheres: tuple, walls: tuple, label: str) -> None:
+    """DeclarationError naming the sphere and the wall when a sphere's centre at qpos0 lies less
+    than its radius above a wall's plane, along its normal (the plane geom's z axis, which points
+    into the fluid): inside the wall, or behind it. The image system is symmetric in the side,
+    so without this a sphere behind a wall would get a mirror's inertia silently. Touching
+    (height R) is a valid state."""
+    from hydro_plugin.manybody_degree import qpos0_centres
+
+    centres = qpos0_centres(view, [s.geom for s in spheres])
+    for name, plane in walls:
+        point, normal = np.array(plane[:3]), np.array(plane[3:])
+        for s, centre in zip(spheres, centres, strict=True):
+            height = float((centre - point) @ normal)
+            if not height >= s.R:
+                raise DeclarationError(
+                    f"{label}: fluid sphere '{s.name}' is inside or behind wall '{name}' at "
+                    f"qpos0 (centre height {height:.6g} < R = {s.R:.6g} along the plane's z "
+                    f"axis, which points into the fluid)"
+                )
 
 
 #: A sphere that moves, without a ballast, on a rigid body (the sphere's body and what is welded
@@ -363,7 +386,34 @@ def _read_sphere(view: ModelView, body: int) -> FluidSphere:
                 f"needs its motion in the joint state (joints, or fixed to the world)"
             )
         b = int(parent[b])
+    _warn_outer_geoms(view, name, range(geomadr, geomadr + geomnum), geom, R)
     return FluidSphere(name=name, body=body, geom=geom, R=R, shell_mass=mass)
+
+
+def _warn_outer_geoms(view: ModelView, name: str, geoms: range, sphere: int, R: float) -> None:
+    """RuntimeWarning for each geom of a fluid sphere's body, besides the sphere, that collides
+    (contype or conaffinity set) and reaches outside the sphere (its bounding sphere, geom_rbound,
+    about its geom_pos): the fluid is solved for the sphere alone, so the flow such a part would
+    move (a fin, a rod) is not in the model. Geoms inside the shell, and visual geoms, are not
+    in the fluid."""
+    m = view.m
+    pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)
+    rbound = view.array("geom_rbound", m.ngeom, ctypes.c_double)
+    contype = view.array("geom_contype", m.ngeom)
+    conaffinity = view.array("geom_conaffinity", m.ngeom)
+    for g in geoms:
+        if g == sphere or (contype[g] == 0 and conaffinity[g] == 0):
+            continue
+        reach = float(np.linalg.norm(pos[g] - pos[sphere]) + rbound[g])
+        if reach > R * (1.0 + 1e-9):
+            label = view.name("geom", g) or f"#{g}"
+            warnings.warn(
+                f"fluid sphere '{name}': geom '{label}' on its body reaches outside the sphere "
+                f"(to {reach:.6g} from the centre, R = {R:.6g}); the fluid is solved for the "
+                f"sphere alone, so the flow around that geom is not modelled",
+                RuntimeWarning,
+                stacklevel=2,
+            )
 
 
 def _add_ballast(view: ModelView, body: int, spheres: list[FluidSphere]) -> None:

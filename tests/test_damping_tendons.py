@@ -99,3 +99,23 @@ def test_tendon_armature_moves_the_sphere_as_its_bare_twin(integrator: str) -> N
     free = run(*(lambda m: (m, start(m)))(pair(integrator, armature=0.0)[1]), 300)
     assert np.abs(theirs - free).max() > 1e-2  # the armature changes the motion
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-10)
+
+
+def test_split_steps_with_polynomial_damping_move_the_sphere_as_its_bare_twin() -> None:
+    """mj_step1, then the control, then mj_step2 (dm_control's legacy stepping): the plugin
+    redoes such a step from the state it started from, which it recovers from the integrated
+    one through Euler's W, whose polynomial damping depends on that (unknown) start q'."""
+    fluid, bare = pair("Euler", armature=0.0)
+    for model in (fluid, bare):
+        model.dof_dampingpoly[0] = [40.0, 3.0]
+    states = []
+    for model in (fluid, bare):
+        data = start(model)
+        rows = []
+        for k in range(150):
+            mujoco.mj_step1(model, data)
+            data.ctrl[0] = 0.4 * np.sin(3.0 * k * model.opt.timestep)
+            mujoco.mj_step2(model, data)
+            rows.append(np.concatenate([data.qpos, data.qvel]))
+        states.append(np.array(rows))
+    np.testing.assert_allclose(states[0], states[1], rtol=0, atol=1e-10)

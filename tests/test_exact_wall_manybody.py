@@ -193,13 +193,18 @@ def test_mirror_symmetries() -> None:
 
 @pytest.mark.filterwarnings("ignore:fluid plugin")
 def test_a_sphere_reaching_the_wall_at_qpos0_is_refused_by_name() -> None:
-    with pytest.raises(ValueError, match="fluid sphere 's1' reaches wall 'floor' at qpos0"):
+    with pytest.raises(ValueError, match="fluid sphere 's1' is inside or behind wall 'floor'"):
         walled(((0.0, 0.0, 2.0), (3.0, 0.0, 0.9)), 1e-6)
+    with pytest.raises(ValueError, match="fluid sphere 's1' reaches wall 'floor' at qpos0"):
+        walled(((0.0, 0.0, 2.0), (3.0, 0.0, 1.0)), 1e-6)  # touching: exact needs it apart
 
 
 @pytest.mark.parametrize(
     ("height", "message"),
-    [(0.9, "did not converge: .*or a sphere near a wall"), (0.8, "passed into the wall")],
+    [
+        (0.9, "did not converge: .*or a sphere near a wall"),
+        (0.8, "fluid sphere 's0' passed into wall 'floor'"),
+    ],
 )
 def test_a_sphere_pushed_into_the_wall_fails_with_a_message(height: float, message: str) -> None:
     """L is fixed at qpos0 (tolerance 1e-5, both spheres at height 1.25: L = 6); a sphere pushed

@@ -328,3 +328,38 @@ def test_spheres_that_touch_at_the_start_are_a_valid_state() -> None:
     Cc = ((9 / 8 - 3 / 2) * zeta(3)) / 2
     expected = rho_volume * np.array([[Cs, Cc], [Cc, Cs]]) + np.diag(shells)
     np.testing.assert_allclose(inertia, expected, rtol=1e-6)
+
+
+FIN = """
+<mujoco>
+  <extension><plugin plugin="coupled_spheres.fluid"><instance name="fluid">
+    <config key="density" value="1"/><config key="variant" value="paper"/>
+    <config key="bodymass" value="shell"/>
+  </instance></plugin></extension>
+  <worldbody>
+    <body name="finned"><joint type="slide" axis="1 0 0"/><geom size="1" mass="2"/>
+      <geom name="fin" type="box" size="{size}" pos="0 {offset} 0" mass="0.1" {visual}/>
+      <plugin instance="fluid"/></body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_a_colliding_geom_reaching_outside_a_fluid_sphere_warns_naming_it() -> None:
+    """The fluid is solved for the sphere alone: a fin that sticks out into the fluid (and
+    collides, so it is a physical part) moves fluid the model does not see. That is said, not
+    silent; a part inside the shell, or a visual geom, is not in the fluid."""
+    cases = [
+        (("0.05 1.5 1.5", 1.0, ""), True),  # a fin out of the sphere
+        (("0.05 1.5 1.5", 1.0, 'contype="0" conaffinity="0"'), False),  # visual only
+        (("0.2 0.2 0.2", 0.0, ""), False),  # inside the shell
+    ]
+    for (size, offset, visual), warns in cases:
+        model = mujoco.MjModel.from_xml_string(FIN.format(size=size, offset=offset, visual=visual))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            hydro_plugin.check(model)
+        found = [w for w in caught if "geom 'fin' on its body reaches outside" in str(w.message)]
+        assert bool(found) == warns, (size, visual, [str(w.message) for w in caught])
+        if warns:
+            assert "fluid sphere 'finned'" in str(found[0].message)

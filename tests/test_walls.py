@@ -124,3 +124,26 @@ def test_a_wall_moved_between_steps_is_refused_naming_it(variant: str) -> None:
     mujoco.mj_resetData(model, data)
     mujoco.mj_step(model, data, 5)
     assert np.isfinite(data.qpos).all()
+
+
+@pytest.mark.parametrize("variant", ["paper", "exact"])
+def test_a_sphere_behind_or_inside_a_wall_is_refused_naming_both(variant: str) -> None:
+    """The image system is symmetric in the side of the plane, so a sphere behind a wall would
+    get the inertia of one in front of it. The fluid is on the side the plane's z axis points
+    to: a sphere behind or inside the wall at qpos0 is refused by name; one touching it is valid
+    (paper; exact chooses its degree at qpos0 and needs it apart); and a state set behind the
+    wall later is refused at the step, naming both."""
+    with pytest.raises(ValueError, match="'ball' is inside or behind wall 'floor' at qpos0"):
+        walled(-3.0, variant)
+    if variant == "paper":
+        hydro_plugin.check(walled(A_RADIUS))  # touching
+    model = walled(3.0, variant)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    for z in (-3.0 - 3.0, 0.8 * A_RADIUS - 3.0):  # behind it, and into it past a soft contact
+        data.qpos[2] = z
+        with pytest.raises(mujoco.FatalError, match="sphere 'ball' passed into wall 'floor'"):
+            mujoco.mj_forward(model, data)
+    data.qpos[2] = 0.9 * A_RADIUS - 3.0  # a soft contact's overlap: runs
+    mujoco.mj_forward(model, data)
+    assert np.isfinite(data.qacc).all()

@@ -40,7 +40,7 @@ from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.actuation import actuator_forces
 from hydro_plugin.engine.constrained import constrained_solve
 from hydro_plugin.engine.fixed_solve import fixed_solve, prepare
-from hydro_plugin.engine.integrator import integrator_matrix
+from hydro_plugin.engine.integrator import integrator_matrix, live_qvel
 from hydro_plugin.engine.model_checks import (
     ballast,
     declaration_changed,
@@ -71,9 +71,9 @@ S_JNZ = I.S["jnz"]
 @inline
 def _bias_is_zero(ma, h):
     """Whether MuJoCo's bias force (mj_rne without acceleration, plus mj_tendonBias) is exactly
-    zero: with slide joints only there are no velocity-product terms, gravity is off or zero,
-    and no tendon (whose armature adds a velocity-product term) is present."""
-    if h[I.H_SLIDEONLY] == 0 or x.i64(ma + h[x.M_NTENDON]) != 0:
+    zero: with slide joints only there are no velocity-product terms (H_SLIDEONLY also
+    excludes tendons, whose armature adds one), and gravity is off or zero."""
+    if h[I.H_SLIDEONLY] == 0:
         return False
     if x.i32(ma + h[x.M_DISABLE]) & x.DSBL_GRAVITY:
         return True
@@ -297,14 +297,14 @@ def _evaluate(m, d, buf):
             x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     elif nefc == 0:
-        symmetric = integrator_matrix(m, d, buf, h, M, integrator)
+        symmetric = integrator_matrix(m, d, buf, h, M, integrator, live_qvel(d, h))
         piv = x.section(buf, h, x.S_PIV, nv)
         if not coupled_solve(M, A_q, f, G_q, qacc, tau, symmetric, piv):
             x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     else:
         W = x.block(buf, h, x.S_W, 0, nv, nv)
-        symmetric = integrator_matrix(m, d, buf, h, W, integrator)
+        symmetric = integrator_matrix(m, d, buf, h, W, integrator, live_qvel(d, h))
         status = constrained_solve(m, d, buf, h, W, symmetric, A_q, f, G_q, tau)
         if status >= 0:
             row = not_pd_row(m, d, buf, h) if status == x.G_NOT_PD else x.generic(h, status)

@@ -36,7 +36,7 @@ from numba import njit
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
-from hydro_plugin.engine.integrator import euler_damping, integrator_matrix
+from hydro_plugin.engine.integrator import euler_damping, integrator_matrix, live_qvel
 from hydro_plugin.kernel import cholesky_backsolve, cholesky_factor, cholesky_solve
 from hydro_plugin.kernel.jit import inline
 
@@ -79,7 +79,7 @@ def _key(m, d, buf, h, integrator, store):
     euler = integrator == x.EULER
     B = x.section(buf, h, x.S_DAMP, nv)
     if euler and (same or store):
-        euler_damping(m, d, buf, h, B)
+        euler_damping(m, live_qvel(d, h), buf, h, B)
     step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
     for a in range(nv):
         same &= key[1 + nc + a] == (step * B[a] if euler else 0.0)
@@ -121,7 +121,7 @@ def _build(m, d, buf, h, integrator):
         h[I.H_WK] = 0
         return True
     W = x.block(buf, h, x.S_M, 0, nv, nv)
-    integrator_matrix(m, d, buf, h, W, integrator)  # symmetric for Euler and RK4
+    integrator_matrix(m, d, buf, h, W, integrator, live_qvel(d, h))  # symmetric for Euler and RK4
     _key(m, d, buf, h, integrator, True)
     if not cholesky_factor(W):
         return False

@@ -37,10 +37,17 @@ from hydro_plugin.kernel.jit import inline
 NPOLY = mujoco.mjNPOLY
 
 @inline
-def euler_damping(m, d, buf, h, B):
+def live_qvel(d, h):
+    """The mjData's q' (nv,)."""
+    return x.f64s(x.i64(capi.address_of(d) + h[x.D_QVEL]), h[I.H_NV])
+
+
+@inline
+def euler_damping(m, qvel, buf, h, B):
     """B (nv,) <- Euler's implicitly integrated joint damping per dof (module docstring: the
     velocity derivative of the dof's linear and polynomial damping and its actuator's, at the
-    present q'; zero where Euler's damping is disabled); returns whether any is nonzero."""
+    velocities `qvel`, the step's own; zero where Euler's damping is disabled); returns whether
+    any is nonzero."""
     ma = capi.address_of(m)
     nv = h[I.H_NV]
     B[:] = 0.0
@@ -48,7 +55,6 @@ def euler_damping(m, d, buf, h, B):
         return False
     damping = x.f64s(x.i64(ma + h[x.M_DAMPING]), nv)
     dampingpoly = x.f64s(x.i64(ma + h[x.M_DAMPINGPOLY]), NPOLY * nv)
-    qvel = x.f64s(x.i64(capi.address_of(d) + h[x.D_QVEL]), nv)
     dof_jnt = carray(capi.voidptr(x.i64(ma + h[x.M_DOF_JNTID])), nv, np.int32)
     jnt_actuator = x.i64(ma + h[x.M_JNT_ACTUATORID])
     poly = x.section(buf, h, x.S_POLY, NPOLY)
@@ -131,14 +137,15 @@ def _implicit_terms(m, d, buf, h, W, fast, a0, k, j0, nj):
 
 
 @njit(**x.JIT)
-def integrator_matrix(m, d, buf, h, W, integrator):
-    """W <- the integrator's matrix (module docstring); returns whether it is symmetric
-    positive definite by construction (Cholesky) or needs LU."""
+def integrator_matrix(m, d, buf, h, W, integrator, qvel):
+    """W <- the integrator's matrix (module docstring), Euler's damping at the velocities
+    `qvel` (the mjData's, :func:`live_qvel`, but for a step's reconstruction); returns whether
+    it is symmetric positive definite by construction (Cholesky) or needs LU."""
     capi.call_full_m(h[x.F_FULLM], m, d, capi.voidptr(W.ctypes.data))
     nv = h[I.H_NV]
     if integrator == x.EULER:
         B = x.section(buf, h, x.S_DAMP, nv)
-        if euler_damping(m, d, buf, h, B):
+        if euler_damping(m, qvel, buf, h, B):
             step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
             for a in range(nv):
                 W[a, a] += step * B[a]

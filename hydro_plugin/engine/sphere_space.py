@@ -22,7 +22,12 @@ from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
 from hydro_plugin.engine import trees as T
-from hydro_plugin.engine.integrator import euler_damping, implicit_derivatives, tree_matrix
+from hydro_plugin.engine.integrator import (
+    euler_damping,
+    implicit_derivatives,
+    live_qvel,
+    tree_matrix,
+)
 from hydro_plugin.engine.sphere_system import (
     INERTIA_FORM_MAX,
     V_B,
@@ -126,7 +131,7 @@ def _tree_blocks(m, d, buf, h, integrator, r, u):
     sblk = x.whole(buf, h, x.S_SBLK)
     damped = False
     if integrator == x.EULER:
-        damped = euler_damping(m, d, buf, h, x.section(buf, h, x.S_DAMP, nv))
+        damped = euler_damping(m, live_qvel(d, h), buf, h, x.section(buf, h, x.S_DAMP, nv))
     implicit_derivatives(m, d, h, integrator)
     xr = x.section(buf, h, x.S_ACC, nv)
     u[:] = 0.0

@@ -28,6 +28,8 @@ from hydro_plugin.kernel import cholesky_solve, lu_solve
 from hydro_plugin.kernel.jit import inline
 
 G_ACTUATION_DIFFERS = I.G["actuation_differs"]
+#: Fixed-point passes of :func:`_step_start` at most (each one solve with Euler's W).
+RECONSTRUCTION_PASSES = 4
 
 
 @inline
@@ -61,20 +63,18 @@ def _step_start(m, d, buf, h):
     whether it differs from the snapshot (the state was written between the evaluation and the
     step, as in ``d.qvel[:] = v; mj_step2``). The step made q'+ = q' + h q'' with q'' solving
     W q'' = qfrc_smooth + qfrc_constraint (Euler's W for an RK4 model, which mj_step2 steps
-    with Euler), then q+ = q (+) h q'+."""
+    with Euler), then q+ = q (+) h q'+. Euler's W holds the damping's derivative at the start
+    q' (polynomial damping makes it depend on q'), so q' is found by fixed-point iteration
+    from the snapshot's: exact at once where the state was not written, or the damping is
+    linear (the second pass then changes nothing)."""
     da = capi.address_of(d)
     nq, nv = h[I.H_NQ], h[I.H_NV]
     M = x.block(buf, h, x.S_M, 0, nv, nv)
     qacc = x.section(buf, h, x.S_QACC, nv)
     integrator = x.i32(capi.address_of(m) + h[x.M_INTEGRATOR])
-    symmetric = integrator_matrix(m, d, buf, h, M, x.EULER if integrator == x.RK4 else integrator)
     smooth = x.f64s(x.i64(da + h[x.D_SMOOTH]), nv)
     constraint = x.f64s(x.i64(da + h[x.D_CONSTRAINT]), nv)
-    for a in range(nv):
-        qacc[a] = smooth[a] + constraint[a]
     piv = x.section(buf, h, x.S_PIV, nv)
-    if not (cholesky_solve(M, qacc) if symmetric else lu_solve(M, qacc, piv)):
-        return False
     step = x.f64(capi.address_of(m) + h[x.M_TIMESTEP])
     qpos = x.f64s(x.i64(da + h[x.D_QPOS]), nq)
     qvel = x.f64s(x.i64(da + h[x.D_QVEL]), nv)
@@ -85,10 +85,25 @@ def _step_start(m, d, buf, h):
         h[x.F_INTEGRATE_POS], m, capi.voidptr(start_qpos.ctypes.data),
         capi.voidptr(qvel.ctypes.data), -step,
     )  # fmt: skip
-    for a in range(nv):
-        start_qvel[a] = qvel[a] - step * qacc[a]
     state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
     offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
+    start_qvel[:] = state[offset + nq : offset + nq + nv]
+    for _ in range(RECONSTRUCTION_PASSES):
+        used = x.EULER if integrator == x.RK4 else integrator
+        symmetric = integrator_matrix(m, d, buf, h, M, used, start_qvel)
+        for a in range(nv):
+            qacc[a] = smooth[a] + constraint[a]
+        if not (cholesky_solve(M, qacc) if symmetric else lu_solve(M, qacc, piv)):
+            return False
+        settled = True
+        for a in range(nv):
+            v = qvel[a] - step * qacc[a]
+            settled &= v == start_qvel[a]
+            start_qvel[a] = v
+        if x.first_nonfinite(start_qvel) >= 0:
+            return True  # written: MuJoCo's own guard sees it in the redone step
+        if settled:
+            break
     # written unless within round-off of the snapshot (a non-finite state counts as written,
     # so MuJoCo's own guard sees it in the redone step)
     for k in range(nq):

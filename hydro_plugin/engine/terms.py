@@ -19,7 +19,7 @@ from hydro_plugin.kernel.exact import slowest_pair
 from hydro_plugin.kernel.jit import inline
 from hydro_plugin.kernel.manybody import SOLVE_TOL
 from hydro_plugin.kernel.near_field import corrected_terms
-from hydro_plugin.kernel.pairs import lamb_pair_terms, paper_pair_terms
+from hydro_plugin.kernel.pairs import MAX_OVERLAP_FRACTION, lamb_pair_terms, paper_pair_terms
 from hydro_plugin.kernel.walls import real_pair, wall_manybody_terms
 
 
@@ -50,6 +50,23 @@ def _warn_if_closer(buf, h, radii, P, count):
 
 
 @njit(**x.JIT)
+def _into_wall(h, wall, radii, P):
+    """The message row of the first sphere whose centre height above a wall (along the plane's
+    normal, into the fluid) is below (1 - MAX_OVERLAP_FRACTION / 2) of its radius: passed into
+    the wall by more than a soft contact's overlap, or behind it; else -1. (The image system is
+    symmetric in the side, so its own overlap check would not see a sphere behind the wall.)"""
+    n, k = h[I.H_N], h[I.H_WALL]
+    for w in range(k):
+        for s in range(n):
+            height = 0.0
+            for c in range(3):
+                height += (P[3 * s + c] - wall[6 * w + c]) * wall[6 * w + 3 + c]
+            if not height >= (1.0 - 0.5 * MAX_OVERLAP_FRACTION) * radii[s]:
+                return h[I.H_NMSG_ENTITY] - k * n + w * n + s
+    return -1
+
+
+@njit(**x.JIT)
 def wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
     """kernel.wall_terms, or kernel.wall_manybody_terms at the instance's degree L (variant
     exact, three or more spheres and images), of the image system of the 2^k n copies in the
@@ -62,6 +79,10 @@ def wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
     V2 = x.section(buf, h, x.S_V2, 3 * total)
     A2 = x.block(buf, h, x.S_A2, 0, 3 * total, 3 * total)
     g2 = x.section(buf, h, x.S_G2, 3 * total)
+    row = _into_wall(h, wall, radii, P)
+    if row >= 0:
+        x.fail(d, buf, h, row)
+        return False
     converged = True
     if h[I.H_DEGREE] == 0:
         status = wall_terms(rho, h[I.H_VARIANT], radii, P, V, A, g, table, wall, radii2, P2, V2,
