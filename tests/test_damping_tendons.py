@@ -101,21 +101,30 @@ def test_tendon_armature_moves_the_sphere_as_its_bare_twin(integrator: str) -> N
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-10)
 
 
-def test_split_steps_with_polynomial_damping_move_the_sphere_as_its_bare_twin() -> None:
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_split_steps_with_polynomial_damping_move_the_sphere_as_its_bare_twin(
+    integrator: str,
+) -> None:
     """mj_step1, then the control, then mj_step2 (dm_control's legacy stepping): the plugin
     redoes such a step from the state it started from, which it recovers from the integrated
-    one through Euler's W, whose polynomial damping depends on that (unknown) start q'."""
-    fluid, bare = pair("Euler", armature=0.0)
-    for model in (fluid, bare):
-        model.dof_dampingpoly[0] = [40.0, 3.0]
+    one through the integrator's matrix, whose polynomial damping depends on that start q'
+    (and an RK4 model, which mj_step2 would step with Euler, is redone as RK4: the twin takes
+    mj_step)."""
+    fluid, bare = pair(integrator, armature=0.0)
     states = []
-    for model in (fluid, bare):
+    for model, split in ((fluid, True), (bare, False)):
+        model.dof_dampingpoly[0] = [40.0, 3.0]
         data = start(model)
         rows = []
         for k in range(150):
-            mujoco.mj_step1(model, data)
-            data.ctrl[0] = 0.4 * np.sin(3.0 * k * model.opt.timestep)
-            mujoco.mj_step2(model, data)
+            control = 0.4 * np.sin(3.0 * k * model.opt.timestep)
+            if split:
+                mujoco.mj_step1(model, data)
+                data.ctrl[0] = control
+                mujoco.mj_step2(model, data)
+            else:
+                data.ctrl[0] = control
+                mujoco.mj_step(model, data)
             rows.append(np.concatenate([data.qpos, data.qvel]))
         states.append(np.array(rows))
     np.testing.assert_allclose(states[0], states[1], rtol=0, atol=1e-10)

@@ -297,14 +297,14 @@ def _evaluate(m, d, buf):
             x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     elif nefc == 0:
-        symmetric = integrator_matrix(m, d, buf, h, M, integrator, live_qvel(d, h))
+        symmetric = integrator_matrix(m, d, buf, h, M, integrator, live_qvel(d, h), True)
         piv = x.section(buf, h, x.S_PIV, nv)
         if not coupled_solve(M, A_q, f, G_q, qacc, tau, symmetric, piv):
             x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     else:
         W = x.block(buf, h, x.S_W, 0, nv, nv)
-        symmetric = integrator_matrix(m, d, buf, h, W, integrator, live_qvel(d, h))
+        symmetric = integrator_matrix(m, d, buf, h, W, integrator, live_qvel(d, h), True)
         status = constrained_solve(m, d, buf, h, W, symmetric, A_q, f, G_q, tau)
         if status >= 0:
             row = not_pd_row(m, d, buf, h) if status == x.G_NOT_PD else x.generic(h, status)

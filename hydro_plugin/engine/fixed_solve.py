@@ -121,7 +121,8 @@ def _build(m, d, buf, h, integrator):
         h[I.H_WK] = 0
         return True
     W = x.block(buf, h, x.S_M, 0, nv, nv)
-    integrator_matrix(m, d, buf, h, W, integrator, live_qvel(d, h))  # symmetric for Euler and RK4
+    # symmetric for Euler and RK4
+    integrator_matrix(m, d, buf, h, W, integrator, live_qvel(d, h), True)
     _key(m, d, buf, h, integrator, True)
     if not cholesky_factor(W):
         return False

@@ -137,10 +137,12 @@ def _implicit_terms(m, d, buf, h, W, fast, a0, k, j0, nj):
 
 
 @njit(**x.JIT)
-def integrator_matrix(m, d, buf, h, W, integrator, qvel):
+def integrator_matrix(m, d, buf, h, W, integrator, qvel, derive):
     """W <- the integrator's matrix (module docstring), Euler's damping at the velocities
-    `qvel` (the mjData's, :func:`live_qvel`, but for a step's reconstruction); returns whether
-    it is symmetric positive definite by construction (Cholesky) or needs LU."""
+    `qvel` (the mjData's, :func:`live_qvel`, but for a step's reconstruction), the implicit
+    integrators' D computed now (`derive`) or as qDeriv holds it (after a step: MuJoCo's own,
+    from the state the step started from); returns whether it is symmetric positive definite
+    by construction (Cholesky) or needs LU."""
     capi.call_full_m(h[x.F_FULLM], m, d, capi.voidptr(W.ctypes.data))
     nv = h[I.H_NV]
     if integrator == x.EULER:
@@ -151,7 +153,8 @@ def integrator_matrix(m, d, buf, h, W, integrator, qvel):
                 W[a, a] += step * B[a]
         return True
     if integrator == x.IMPLICITFAST or integrator == x.IMPLICIT:
-        implicit_derivatives(m, d, h, integrator)
+        if derive:
+            implicit_derivatives(m, d, h, integrator)
         _implicit_terms(m, d, buf, h, W, integrator == x.IMPLICITFAST, 0, nv, 0, h[I.H_NJNT])
         return False
     return True

@@ -66,7 +66,9 @@ def _step_start(m, d, buf, h):
     with Euler), then q+ = q (+) h q'+. Euler's W holds the damping's derivative at the start
     q' (polynomial damping makes it depend on q'), so q' is found by fixed-point iteration
     from the snapshot's: exact at once where the state was not written, or the damping is
-    linear (the second pass then changes nothing)."""
+    linear (the second pass then changes nothing). The implicit integrators' D is the qDeriv
+    MuJoCo formed for the step, at its start (everything but qpos and qvel in the mjData is
+    still of that state)."""
     da = capi.address_of(d)
     nq, nv = h[I.H_NQ], h[I.H_NV]
     M = x.block(buf, h, x.S_M, 0, nv, nv)
@@ -90,7 +92,7 @@ def _step_start(m, d, buf, h):
     start_qvel[:] = state[offset + nq : offset + nq + nv]
     for _ in range(RECONSTRUCTION_PASSES):
         used = x.EULER if integrator == x.RK4 else integrator
-        symmetric = integrator_matrix(m, d, buf, h, M, used, start_qvel)
+        symmetric = integrator_matrix(m, d, buf, h, M, used, start_qvel, False)
         for a in range(nv):
             qacc[a] = smooth[a] + constraint[a]
         if not (cholesky_solve(M, qacc) if symmetric else lu_solve(M, qacc, piv)):
