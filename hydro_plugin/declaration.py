@@ -386,31 +386,51 @@ def _read_sphere(view: ModelView, body: int) -> FluidSphere:
                 f"needs its motion in the joint state (joints, or fixed to the world)"
             )
         b = int(parent[b])
-    _warn_outer_geoms(view, name, range(geomadr, geomadr + geomnum), geom, R)
+    _warn_outer_geoms(view, name, body, geom, R)
     return FluidSphere(name=name, body=body, geom=geom, R=R, shell_mass=mass)
 
 
-def _warn_outer_geoms(view: ModelView, name: str, geoms: range, sphere: int, R: float) -> None:
-    """RuntimeWarning for each geom of a fluid sphere's body, besides the sphere, that collides
-    (contype or conaffinity set) and reaches outside the sphere (its bounding sphere, geom_rbound,
-    about its geom_pos): the fluid is solved for the sphere alone, so the flow such a part would
-    move (a fin, a rod) is not in the model. Geoms inside the shell, and visual geoms, are not
-    in the fluid."""
+def _welded_bodies(view: ModelView, body: int) -> list[int]:
+    """`body` and the bodies welded to it (descendants reached without a joint)."""
     m = view.m
-    pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)
+    parent = view.array("body_parentid", m.nbody)
+    jntnum = view.array("body_jntnum", m.nbody)
+    welded = [body]
+    for b in range(body + 1, m.nbody):  # MuJoCo orders parents before their children
+        if jntnum[b] == 0 and int(parent[b]) in welded:
+            welded.append(b)
+    return welded
+
+
+def _warn_outer_geoms(view: ModelView, name: str, body: int, sphere: int, R: float) -> None:
+    """RuntimeWarning for each geom of a fluid sphere's rigid body (its body and those welded to
+    it), besides the sphere, that collides (contype or conaffinity set) and reaches outside the
+    sphere (its bounding sphere, geom_rbound, about its centre at qpos0): the fluid is solved
+    for the sphere alone, so the flow such a part would move (a fin, a rod) is not in the
+    model. Geoms inside the shell, and visual geoms, are not in the fluid."""
+    from hydro_plugin.manybody_degree import qpos0_centres
+
+    m = view.m
+    bodies = _welded_bodies(view, body)
+    geom_body = view.array("geom_bodyid", m.ngeom)
     rbound = view.array("geom_rbound", m.ngeom, ctypes.c_double)
     contype = view.array("geom_contype", m.ngeom)
     conaffinity = view.array("geom_conaffinity", m.ngeom)
-    for g in geoms:
-        if g == sphere or (contype[g] == 0 and conaffinity[g] == 0):
-            continue
-        reach = float(np.linalg.norm(pos[g] - pos[sphere]) + rbound[g])
+    parts = [
+        g for g in range(m.ngeom)
+        if g != sphere and int(geom_body[g]) in bodies and (contype[g] or conaffinity[g])
+    ]  # fmt: skip
+    if not parts:
+        return
+    centres = qpos0_centres(view, [sphere, *parts])
+    for g, centre in zip(parts, centres[1:], strict=True):
+        reach = float(np.linalg.norm(centre - centres[0]) + rbound[g])
         if reach > R * (1.0 + 1e-9):
             label = view.name("geom", g) or f"#{g}"
             warnings.warn(
-                f"fluid sphere '{name}': geom '{label}' on its body reaches outside the sphere "
-                f"(to {reach:.6g} from the centre, R = {R:.6g}); the fluid is solved for the "
-                f"sphere alone, so the flow around that geom is not modelled",
+                f"fluid sphere '{name}': geom '{label}' of its rigid body reaches outside the "
+                f"sphere (to {reach:.6g} from the centre, R = {R:.6g}); the fluid is solved for "
+                f"the sphere alone, so the flow around that geom is not modelled",
                 RuntimeWarning,
                 stacklevel=2,
             )

@@ -338,8 +338,9 @@ FIN = """
   </instance></plugin></extension>
   <worldbody>
     <body name="finned"><joint type="slide" axis="1 0 0"/><geom size="1" mass="2"/>
-      <geom name="fin" type="box" size="{size}" pos="0 {offset} 0" mass="0.1" {visual}/>
-      <plugin instance="fluid"/></body>
+      <plugin instance="fluid"/>
+      <body name="mount" pos="0 {offset} 0" euler="0 0 0.3">
+        <geom name="fin" type="box" size="{size}" mass="0.1" {visual}/></body></body>
   </worldbody>
 </mujoco>
 """
@@ -347,7 +348,8 @@ FIN = """
 
 def test_a_colliding_geom_reaching_outside_a_fluid_sphere_warns_naming_it() -> None:
     """The fluid is solved for the sphere alone: a fin that sticks out into the fluid (and
-    collides, so it is a physical part) moves fluid the model does not see. That is said, not
+    collides, so it is a physical part; here on a body welded to the sphere's) moves fluid the
+    model does not see. That is said, not
     silent; a part inside the shell, or a visual geom, is not in the fluid."""
     cases = [
         (("0.05 1.5 1.5", 1.0, ""), True),  # a fin out of the sphere
@@ -359,7 +361,7 @@ def test_a_colliding_geom_reaching_outside_a_fluid_sphere_warns_naming_it() -> N
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             hydro_plugin.check(model)
-        found = [w for w in caught if "geom 'fin' on its body reaches outside" in str(w.message)]
+        found = [w for w in caught if "geom 'fin' of its rigid body reaches out" in str(w.message)]
         assert bool(found) == warns, (size, visual, [str(w.message) for w in caught])
         if warns:
             assert "fluid sphere 'finned'" in str(found[0].message)
