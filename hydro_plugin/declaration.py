@@ -321,12 +321,24 @@ def _warn_light_shells(view: ModelView, spheres: tuple[FluidSphere, ...], rho: f
     roots = []  # the body whose joints move each body (0: fixed to the world)
     for b in range(m.nbody):  # MuJoCo orders parents before their children
         roots.append(b if b == 0 or jntnum[b] > 0 else roots[int(parent[b])])
+    constrained = _constraints_possible(view)
     for sphere in spheres:
         root = roots[sphere.body]
         if root == 0 or sphere.ballast_bodies:
             continue
         carried = float(sum(mass[b] for b in range(m.nbody) if roots[b] == root))
         added = (2.0 / 3.0) * math.pi * rho * sphere.R**3
+        if constrained:
+            warnings.warn(
+                f"fluid sphere '{sphere.name}' has no ballast: MuJoCo sizes the softness of "
+                f"contacts, limits, equalities and friction loss (solref, solimp) from inverse "
+                f"weights it sets at compile time from the bodies' masses (dof_invweight0, "
+                f"body_invweight0), here {carried:g} without the added mass {added:g}, so they "
+                f"act softer than on the sphere in the fluid; give it a ballast "
+                f"(mjcf.builder.add_ballast), which MuJoCo weighs in",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         if not carried * LIGHT_SHELL_RATIO < added:
             continue
         ratio = added / carried if carried > 0 else math.inf
@@ -338,6 +350,26 @@ def _warn_light_shells(view: ModelView, spheres: tuple[FluidSphere, ...], rho: f
             RuntimeWarning,
             stacklevel=2,
         )
+
+
+def _constraints_possible(view: ModelView) -> bool:
+    """Whether the model can have constraint rows: a limited joint or tendon, an equality,
+    friction loss, or two geoms that can collide (contype and conaffinity), constraints
+    enabled."""
+    m = view.m
+    if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT):
+        return False
+    contype = view.array("geom_contype", m.ngeom)
+    conaffinity = view.array("geom_conaffinity", m.ngeom)
+    colliding = np.count_nonzero((contype != 0) | (conaffinity != 0)) >= 2
+    return bool(
+        colliding
+        or m.neq > 0
+        or np.any(view.array("jnt_limited", m.njnt, ctypes.c_uint8) != 0)  # mjtByte
+        or np.any(view.array("tendon_limited", m.ntendon, ctypes.c_uint8) != 0)
+        or np.any(view.array("dof_frictionloss", m.nv, ctypes.c_double) != 0)
+        or np.any(view.array("tendon_frictionloss", m.ntendon, ctypes.c_double) != 0)
+    )
 
 
 def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:

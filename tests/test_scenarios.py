@@ -337,3 +337,17 @@ def test_ctrl_c_stops_the_workers_and_keeps_what_finished(tmp_path) -> None:
     assert set(json.loads(metrics.read_text())) == {"fig3"}
     _, alive = psutil.wait_procs(workers, timeout=10)
     assert not alive, alive
+
+
+def test_the_reference_runs_on_to_its_own_contact_after_mujoco_stops() -> None:
+    """Fig. 2's spheres touch at t = 78.47 in both runs; MuJoCo stops at its contact, a hair
+    before the reference's, whose contact time must still be found (it was reported as none)
+    while the compared samples stay MuJoCo's."""
+    from comparisons.paper_inputs import fig2_inputs
+    from comparisons.scenarios.trajectories import _simulate
+    from mjcf import builder
+
+    tr = _simulate(builder.line(), fig2_inputs(), 100.0, None, with_averaged=False)
+    assert tr.mujoco.contact_time is not None
+    assert tr.reference.contact_time == pytest.approx(tr.mujoco.contact_time, abs=0.01)
+    assert len(tr.reference.t) == len(tr.mujoco.t)

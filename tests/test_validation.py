@@ -365,3 +365,37 @@ def test_a_colliding_geom_reaching_outside_a_fluid_sphere_warns_naming_it() -> N
         assert bool(found) == warns, (size, visual, [str(w.message) for w in caught])
         if warns:
             assert "fluid sphere 'finned'" in str(found[0].message)
+
+
+LIMITED = """
+<mujoco>
+  <extension><plugin plugin="coupled_spheres.fluid"><instance name="fluid">
+    <config key="density" value="1"/><config key="variant" value="paper"/>
+    <config key="bodymass" value="shell"/>
+  </instance></plugin></extension>
+  <worldbody>
+    <body name="ball"><joint type="slide" axis="1 0 0" range="-1 1" limited="{limited}"/>
+      <geom size="1" mass="1" contype="0" conaffinity="0"/><plugin instance="fluid"/>{ballast}
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_a_sphere_without_ballast_under_constraints_warns_that_they_act_softer() -> None:
+    """MuJoCo sizes a constraint's softness from inverse weights set at compile time from the
+    bodies' masses: without a ballast they miss the added mass, so a limit acts softer than on
+    the sphere in the fluid. That is said; with a ballast, or with nothing to constrain, not."""
+    added = 2.0 / 3.0 * np.pi
+    ballast = (
+        f'<body name="ball_added_mass" gravcomp="1"><inertial pos="0 0 0" mass="{added:.17g}" '
+        'diaginertia="0 0 0"/><plugin instance="fluid"/></body>'
+    )
+    cases = (("true", "", True), ("true", ballast, False), ("false", "", False))
+    for limited, extra, warns in cases:
+        model = mujoco.MjModel.from_xml_string(LIMITED.format(limited=limited, ballast=extra))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            hydro_plugin.check(model)
+        found = [w for w in caught if "'ball' has no ballast: MuJoCo sizes" in str(w.message)]
+        assert bool(found) == warns, (limited, bool(extra), [str(w.message) for w in caught])

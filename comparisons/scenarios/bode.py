@@ -73,7 +73,7 @@ def _bode_scenario(
         f"MuJoCo vs analytic, damped: magnitude {mag_err_d:.2g}, phase {phase_err_d:.2g} rad",
         "The band is the paper's criterion (the sign of Eq. 4 / Eq. 10 cross-term forces). The "
         "d-dependence of the effective masses adds a mean force that always attracts and is not "
-        "small here, so rollouts attract slightly below the band edge (comparisons/transfer.py).",
+        "small here, so rollouts attract slightly below the band edge (comparisons/transfer/).",
     ]
     return ScenarioResult(
         name=name,

@@ -31,37 +31,17 @@ from comparisons.scenarios.trajectories import (
     Trajectories,
     _plot_models,
     _trajectory_data,
+    first_samples,
     position_metric,
+    reference_to_contact,
 )
-from comparisons.systems import reference_positions, reference_system
 from mjcf import builder
 
 #: The paper's horizon of Figs. 2 and 10 (s): the reference runs to it (or to contact) whatever
 #: the scenario's horizon, so the contact times are always those of the full figure.
 PAPER_HORIZON = 100.0
-#: Sample spacing of the reference runs that look for contact beyond the MuJoCo run (s).
-CONTACT_DT = 0.05
 #: Largest |MuJoCo - reference| contact time accepted (s): 20 steps of the default timestep.
 CONTACT_TOLERANCE = 0.01
-
-
-def _reference_to_contact(
-    config: builder.SystemConfig, inputs: Mapping[str, Input], t: np.ndarray, t_end: float
-) -> reference.ReferenceSolution:
-    """The reference of `config` sampled at `t` and on from there to `t_end` (or to contact)."""
-    extra = np.arange(t[-1] + CONTACT_DT, t_end + 1e-9, CONTACT_DT)
-    return reference.integrate(
-        reference_system(config, inputs),
-        np.concatenate([t, extra]),
-        p0=reference_positions(config),
-    )
-
-
-def _first(sol: reference.ReferenceSolution, n: int) -> reference.ReferenceSolution:
-    """The first n samples of `sol` (its contact time kept)."""
-    return replace(sol, t=sol.t[:n], p=sol.p[:n], v=sol.v[:n], s=sol.s[:n], s_dot=sol.s_dot[:n])
-
-
 def simulate_exact(
     paper_config: builder.SystemConfig,
     inputs: Mapping[str, Input],
@@ -78,9 +58,9 @@ def simulate_exact(
     every = max(1, int(round(0.05 / config.timestep)))
     run = rollout(model, inputs, t_end, sample_every=every, progress=progress)
     horizon = max(PAPER_HORIZON, float(run.t[-1]))
-    exact_full = _reference_to_contact(config, inputs, run.t, horizon)
-    paper_full = _reference_to_contact(replace(config, variant="paper"), inputs, run.t, horizon)
-    tr = Trajectories(config, inputs, run, _first(exact_full, run.t.size), None)
+    exact_full = reference_to_contact(config, inputs, run.t, horizon)
+    paper_full = reference_to_contact(replace(config, variant="paper"), inputs, run.t, horizon)
+    tr = Trajectories(config, inputs, run, first_samples(exact_full, run.t.size), None)
     return tr, exact_full, paper_full
 
 
@@ -208,7 +188,8 @@ def fig10_exact(out: Path, progress: Progress = None, horizon: float = 1.0) -> S
         builder.planar(), fig10_inputs(), 40.0, 1e-3, True,
         {"figsize": (5.5, 8.5), "height_ratios": (2, 1)},
         "In the plane two errors of the series act in opposite senses: across the line of "
-        "centres the paper's Eq. 9 self excess is about four times the converged one (Lamb's "
-        "3/4 in place of 3), while along it and in both couplings the series is too small.",
+        "centres the paper's Eq. 9 self excess exceeds the converged one (four times far apart, "
+        "Lamb's 3/4 in place of 3; about twice at 2.5 R and 1.15 times at contact, the "
+        "coefficient table), while along it and in both couplings the series is too small.",
         out, progress, horizon,
     )  # fmt: skip

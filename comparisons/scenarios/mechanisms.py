@@ -58,6 +58,9 @@ ROD_INPUTS: dict[str, Input] = {"xi1": Sinusoid(0.6, 2.0), "xi2": Sinusoid(0.4, 
 ROD_HOLD = 1e-6
 LIMIT_INPUTS: dict[str, Input] = {"xi1": Sinusoid(0.6, 2.0)}
 LIMIT_RANGE, LIMIT_THROW, LIMIT_STIFFNESS = 0.3, 2.0, 1.0e4
+#: Largest momentum drift with the limit over that without: the two are integration errors of
+#: one size (a limit acting under MuJoCo's inertia alone would be orders of magnitude above).
+LIMIT_DRIFT_BOUND = 10.0
 #: Pendulum: spring, initial swing (angle, rate), steps h, h/2, h/4, sample spacing, tolerances.
 PENDULUM_K, PENDULUM_START = 50.0, (0.0, 1.5)
 PENDULUM_STEPS = (0.02, 0.01, 0.005)
@@ -119,11 +122,13 @@ def rigid_start(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     data.qvel[spheres] = -rows[others] @ data.qvel[others] / rows[spheres].sum()
 
 
-def _drift_ratios(runs: dict, what: str, seconds: float) -> dict[str, Metric]:
-    """Per integrator: momentum drift with the constraint `what` over that without (<= 1)."""
+def _drift_ratios(runs: dict, what: str, seconds: float, bound: float) -> dict[str, Metric]:
+    """Per integrator: momentum drift with the constraint `what` over that without (<= bound).
+    A constraint that acted under MuJoCo's inertia alone would change the momentum by a good
+    part of its impulse, orders of magnitude above either run's integration error."""
     return {
         f"{what}_{i}": Metric(
-            runs[i, True].drift / runs[i, False].drift, 1.0,
+            runs[i, True].drift / runs[i, False].drift, bound,
             f"momentum drift with the {what} / without ({i.upper()}, {seconds:g} s)",
             compared=len(runs[i, True].t) - 1,
         )
@@ -141,7 +146,7 @@ def rod_scenario(out: Path, progress: Progress = None, horizon: float = 1.0) -> 
         runs[integrator, rod] = _drift_run(model, ROD_INPUTS, seconds, start, "xi1",
                                            _part(progress, k / 4, (k + 1) / 4))  # fmt: skip
     stretch = max(float(np.abs(runs[i, True].d - runs[i, True].d[0]).max()) for i in INTEGRATORS)
-    metrics = _drift_ratios(runs, "rod", seconds)
+    metrics = _drift_ratios(runs, "rod", seconds, 1.0)  # rigid: less motion, less drift
     metrics["rod_holds"] = Metric(stretch, ROD_HOLD, "max |d - d(0)| of the rod's runs")
     drifts = ", ".join(
         f"{i.upper()} {runs[i, True].drift:.1e} with the rod, {runs[i, False].drift:.1e} without"
@@ -214,7 +219,9 @@ def limit_scenario(out: Path, progress: Progress = None, horizon: float = 1.0) -
     runs = {key: _drift_run(spec.compile(), inputs, t, throw, "xi2",
                             _part(progress, k / len(cases), (k + 1) / len(cases)))
             for k, (key, (spec, inputs, t)) in enumerate(cases.items())}  # fmt: skip
-    metrics = _drift_ratios(runs, "limit", seconds)
+    # the limited and the free runs are different motions with integration errors of one size
+    # (their ratio scatters about 1; the report has it), so the bound is LIMIT_DRIFT_BOUND
+    metrics = _drift_ratios(runs, "limit", seconds, LIMIT_DRIFT_BOUND)
     rest = [runs["at rest", h].drift for h in (TIMESTEP, TIMESTEP / 2)]
     metrics["limit_order"] = Metric(
         abs(math.log2(rest[0] / rest[1]) - 4.0), ORDER_TOLERANCE,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +48,27 @@ class Trajectories:
         return self.reference.p.shape[2] == 2
 
 
+#: Sample spacing of the reference runs that look for contact beyond the MuJoCo run (s).
+CONTACT_DT = 0.05
+
+
+def reference_to_contact(
+    config: builder.SystemConfig, inputs: Mapping[str, Input], t: np.ndarray, t_end: float
+) -> reference.ReferenceSolution:
+    """The reference of `config` sampled at `t` and on from there to `t_end` (or to contact)."""
+    extra = np.arange(t[-1] + CONTACT_DT, t_end + 1e-9, CONTACT_DT)
+    return reference.integrate(
+        reference_system(config, inputs),
+        np.concatenate([t, extra]),
+        p0=reference_positions(config),
+    )
+
+
+def first_samples(sol: reference.ReferenceSolution, n: int) -> reference.ReferenceSolution:
+    """The first n samples of `sol` (its contact time kept)."""
+    return replace(sol, t=sol.t[:n], p=sol.p[:n], v=sol.v[:n], s=sol.s[:n], s_dot=sol.s_dot[:n])
+
+
 def _simulate(
     config: builder.SystemConfig,
     inputs: Mapping[str, Input],
@@ -55,12 +76,13 @@ def _simulate(
     progress: Progress,
     with_averaged: bool = True,
 ) -> Trajectories:
+    """MuJoCo, the reference on its samples and the averaged model. Where MuJoCo stopped at
+    contact before `t_end`, the reference runs on to its own contact (or `t_end`), so its
+    contact time is found even when it touches a little after MuJoCo."""
     model = builder.build_model(config)
     every = max(1, int(round(0.05 / config.timestep)))
     run = rollout(model, inputs, t_end, sample_every=every, progress=progress)
-    sol = reference.integrate(
-        reference_system(config, inputs), run.t, p0=reference_positions(config)
-    )
+    sol = first_samples(reference_to_contact(config, inputs, run.t, t_end), run.t.size)
     avg = averaged(config, inputs, run.t) if with_averaged else None
     return Trajectories(config, inputs, run, sol, avg)
 
@@ -246,14 +268,18 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     import matplotlib.pyplot as plt
 
     config = builder.line_compliant(mu=(20.0, 5.0), k=45.0)
+    inputs = fig5_inputs()
     # never shorter than 60 s: the approach has to turn around after the switch to be seen
-    tr = _simulate(config, fig5_inputs(), max(100.0 * horizon, 60.0), progress)
+    tr = _simulate(config, inputs, max(100.0 * horizon, 60.0), progress)
     t_end = float(tr.mujoco.t[-1])
+    drive = inputs["xi1"]
+    before, after = 2 * np.pi / drive.first.omega, 2 * np.pi / drive.second.omega  # periods
 
-    def mean_d(t: float, period: float = np.pi) -> float:
-        """Separation averaged over the period (2 pi / 2 rad/s) centred on t."""
+    def mean_d(t: float, period: float, d: np.ndarray | None = None) -> float:
+        """Separation (MuJoCo's, or `d` on its samples) averaged over one drive period centred
+        on t."""
         mask = np.abs(tr.mujoco.t - t) <= period / 2
-        return float(tr.mujoco.separation[mask].mean())
+        return float((tr.mujoco.separation if d is None else d)[mask].mean())
 
     xi2 = tr.mujoco.joint("xi2")
     reach = (1.0 - builder.MASS_RADIUS_FRACTION) * config.spheres[1].R
@@ -277,13 +303,19 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     ax2.legend(fontsize=7, loc="upper right")
     d = tr.mujoco.separation
     d_switch = float(np.interp(FIG5_SWITCH, tr.mujoco.t, d))
+    # the last full period before the switch, and one at the end, of each model
+    ends = (FIG5_SWITCH - after / 2, t_end - after / 2)
+    grown = [mean_d(ends[1], after, s) - mean_d(ends[0], after, s)
+             for s in (d, tr.averaged.separation)]  # fmt: skip
     notes = _contact_notes(tr) + [
-        f"switch at t = {FIG5_SWITCH:g} s (the paper gives none); MuJoCo separation "
-        f"{d[0]:.2f} -> {d_switch:.2f} at the switch -> "
-        f"{d[-1]:.2f} at t = {tr.mujoco.t[-1]:.0f}",
+        f"switch at t = {FIG5_SWITCH:g} s (the paper gives none) to amplitude "
+        f"{drive.second.amplitude:.4f} at {drive.second.omega:g} rad/s (position and rate "
+        f"continuous; the drive was 1 at {drive.first.omega:g} rad/s); MuJoCo separation "
+        f"{d[0]:.2f} -> {d_switch:.2f} at the switch -> {d[-1]:.2f} at t = {t_end:.0f}",
         "the averaged model's passive response comes from the transfer function (Sec. II.C); "
-        "with a compliant mass its Eq. 4 force is of the order of the terms it drops, so it "
-        "repels about twice as fast as the full model after the switch",
+        "with a compliant mass its Eq. 4 force is of the order of the terms it drops: "
+        f"period-mean separation from the switch to t = {t_end:.0f}, MuJoCo {grown[0]:+.2f}, "
+        f"averaged {grown[1]:+.2f} (which starts to repel at once at the switch)",
         f"compliant mass: max |xi2| = {np.abs(xi2).max():.3f}, joint range +-{reach:.2f} "
         + (
             f"reached at t = {t_limit:.2f}; MuJoCo and the reference (which has no limit) part "
@@ -300,14 +332,15 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
                 tr, tr.mujoco.t[-1] if t_limit is None else t_limit, 2e-3
             ),
             "attraction_before_switch": Metric(
-                mean_d(FIG5_SWITCH) - mean_d(3.0),
+                mean_d(FIG5_SWITCH - before / 2, before) - mean_d(before / 2, before),
                 0.0,
-                "period-mean separation change before the switch (attraction: < 0)",
+                "change of the separation's mean over one drive period, from the first period "
+                "to the last before the switch (attraction: < 0)",
             ),
             "repulsion_after_switch": Metric(
-                mean_d(t_end - 13.0) - mean_d(t_end - 3.0),
+                mean_d(t_end - 13.0, after) - mean_d(t_end - 3.0, after),
                 0.0,
-                "minus its change over the last 10 s (repulsion: < 0)",
+                "minus the change of its period mean over the last 10 s (repulsion: < 0)",
             ),
         },
         figure=save_figure(fig, out / "fig5.png"),
@@ -349,11 +382,15 @@ def _plane_scenario(
 def fig8(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
     """Fig. 8: perpendicular actuation at 1.5 rad/s from (-4, 0), (4, 0): attraction along x."""
     tr = _simulate(builder.perpendicular(), fig8_inputs(), 200.0 * horizon, progress)
+    half = 0.5 * float(tr.mujoco.t[-1])
+    closed = [float(np.interp(half, tr.mujoco.t, s) - s[0])
+              for s in (tr.mujoco.separation, tr.averaged.separation)]  # fmt: skip
     note = (
         "With a compliant mass the paper's mean force (Eq. 10) is itself of order d^-7, the order "
-        "of the terms it drops (the d-dependence of M_i, the coupled mechanical connection): the "
-        "averaged model attracts about half as fast as the full model here "
-        "(comparisons/averaged.py, near_field=True recovers it)."
+        "of the terms it drops (the d-dependence of M_i, the coupled mechanical connection): by "
+        f"t = {half:.0f} the separation changed by {closed[0]:+.2f} in MuJoCo and "
+        f"{closed[1]:+.2f} in the averaged model ({closed[1] / closed[0]:.2f} of it; "
+        "comparisons/averaged/, near_field=True recovers it)."
     )
     return _plane_scenario(
         "fig8",
@@ -373,7 +410,7 @@ def fig10(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenari
         "The averaged model's transverse force is derived from the Eq. 12 Lagrangian: Eq. 14 as "
         "printed is its negative for these inputs (it would turn the line of centres "
         "counter-clockwise, against the full model) and is not equal and opposite on the two "
-        "spheres (comparisons/averaged.py, transverse='paper')."
+        "spheres (comparisons/averaged/, transverse='paper')."
     )
     return _plane_scenario(
         "fig10", "Fig. 10 - planar actuation, the spiral", tr, 40.0, out, (5.5, 5.5), [note]
