@@ -354,14 +354,18 @@ def _warn_light_shells(view: ModelView, spheres: tuple[FluidSphere, ...], rho: f
 
 def _constraints_possible(view: ModelView) -> bool:
     """Whether the model can have constraint rows: a limited joint or tendon, an equality,
-    friction loss, or two geoms that can collide (contype and conaffinity), constraints
-    enabled."""
+    friction loss, or contacts (an explicit contact pair, or two geoms with collision flags;
+    contacts enabled), constraints enabled."""
     m = view.m
-    if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT):
+    disabled = m.opt.disableflags
+    if disabled & int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT):
         return False
     contype = view.array("geom_contype", m.ngeom)
     conaffinity = view.array("geom_conaffinity", m.ngeom)
-    colliding = np.count_nonzero((contype != 0) | (conaffinity != 0)) >= 2
+    flagged = np.count_nonzero((contype != 0) | (conaffinity != 0)) >= 2
+    colliding = not disabled & int(mujoco.mjtDisableBit.mjDSBL_CONTACT) and (
+        m.npair > 0 or flagged
+    )
     return bool(
         colliding
         or m.neq > 0

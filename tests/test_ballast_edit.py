@@ -147,7 +147,7 @@ def test_a_light_sphere_welded_to_a_heavy_body_does_not_warn() -> None:
       <body name="other" pos="4 0 0"><joint type="slide" axis="1 0 0"/><plugin instance="fluid"/>
         <geom type="sphere" size="1" mass="5"/></body>
     </worldbody></mujoco>"""
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
+    with warnings.catch_warnings():  # (the spheres may touch: the constraints' warning is due)
+        warnings.filterwarnings("error", "fluid sphere .* and the rigid body", RuntimeWarning)
         model = mujoco.MjModel.from_xml_string(xml)
         assert np.isfinite(trajectory(model, 10)).all()

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import hydro_plugin  # noqa: F401  (registers the plugin)
+from mjcf import builder, fluid
 
 RHO, R, M = 1.3, 0.7, 2.0
 ADDED = 2.0 / 3.0 * np.pi * RHO * R**3
@@ -128,3 +129,65 @@ def test_split_steps_with_polynomial_damping_move_the_sphere_as_its_bare_twin(
             rows.append(np.concatenate([data.qpos, data.qvel]))
         states.append(np.array(rows))
     np.testing.assert_allclose(states[0], states[1], rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_negative_damping_alone_is_explicit_as_in_mujoco(integrator: str) -> None:
+    """MuJoCo's Euler integrates damping implicitly only if some dof has positive damping, a
+    polynomial term or an actuator; negative damping alone is stepped explicitly, and so must
+    the sphere's be (it is its bare twin's)."""
+    xml = MODEL.replace('damping="0.5"', 'damping="-0.5"').replace(
+        '<actuator><position name="servo" joint="x" kp="4" kv="1"/></actuator>', ""
+    )
+    common = {"h": 2e-3, "integrator": integrator, "R": R, "armature": 0.0}
+    fluid = mujoco.MjModel.from_xml_string(xml.format(
+        fluid=FLUID.format(rho=RHO), m=M, tag='<plugin instance="fluid"/>', **common))  # fmt: skip
+    bare = mujoco.MjModel.from_xml_string(xml.format(fluid="", m=M + ADDED, tag="", **common))
+    ends = []
+    for model in (fluid, bare):
+        data = start(model)
+        mujoco.mj_step(model, data, 200)
+        ends.append(np.concatenate([data.qpos, data.qvel]))
+    np.testing.assert_allclose(ends[0], ends[1], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("integrator", ["implicitfast", "implicit", "Euler"])
+def test_split_steps_beside_a_spinning_free_body_are_exact(integrator: str) -> None:
+    """A free body with unequal principal inertias spinning beside two fluid spheres: its
+    implicitfast block (mjd_freeMhat, gyroscopic terms) depends on q', so the start of a split
+    step (mj_step1, then the applied forces, then mj_step2) is recovered with the start q' in
+    the mjData; the split steps then equal mj_step."""
+    spec = mujoco.MjSpec()
+    spec.option.gravity = [0, 0, 0]
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+    spec.option.timestep = 2e-3
+    fluid.declare_fluid(spec, 1.0, "paper")
+    for k, x0 in enumerate((0.0, 3.0)):
+        body = spec.worldbody.add_body(name=f"ball{k}", pos=[x0, 0, 0], mass=2.0, ipos=[0, 0, 0],
+                                       inertia=[0.8] * 3, explicitinertial=True)  # fmt: skip
+        for axis in range(3):
+            body.add_joint(name=f"s{k}{axis}", type=mujoco.mjtJoint.mjJNT_SLIDE,
+                           axis=np.eye(3)[axis])  # fmt: skip
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.0, 0, 0], contype=0,
+                      conaffinity=0)  # fmt: skip
+        fluid.tag_fluid_sphere(body)
+        builder.add_ballast(body, 1.0, 1.0)
+    box = spec.worldbody.add_body(name="box", pos=[0, 10, 0], mass=1.0, inertia=[1.0, 2.0, 2.5],
+                                  explicitinertial=True, ipos=[0, 0, 0])  # fmt: skip
+    box.add_freejoint(name="free")
+    box.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[1, 0.5, 0.2], contype=0, conaffinity=0)
+    model = spec.compile()
+    whole, split = mujoco.MjData(model), mujoco.MjData(model)
+    for data in (whole, split):
+        data.qvel[9:12] = [3.0, 2.0, 1.0]  # the box's spin
+        data.qvel[0] = 0.5
+    for k in range(50):
+        force = np.zeros(model.nv)
+        force[0], force[9] = np.sin(k), 0.3 * np.cos(k)
+        whole.qfrc_applied[:] = force
+        mujoco.mj_step(model, whole)
+        mujoco.mj_step1(model, split)
+        split.qfrc_applied[:] = force
+        mujoco.mj_step2(model, split)
+    np.testing.assert_allclose(split.qvel, whole.qvel, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(split.qpos, whole.qpos, rtol=0, atol=1e-12)

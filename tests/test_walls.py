@@ -147,3 +147,14 @@ def test_a_sphere_behind_or_inside_a_wall_is_refused_naming_both(variant: str) -
     data.qpos[2] = 0.9 * A_RADIUS - 3.0  # a soft contact's overlap: runs
     mujoco.mj_forward(model, data)
     assert np.isfinite(data.qacc).all()
+
+
+def test_a_ballast_edited_beside_a_wall_is_named_for_what_it_is() -> None:
+    """The message rows of the walls follow the ballasts': a ballast weighed between steps is
+    refused with its own message (it was reported as a sphere passing into the wall)."""
+    model = walled(4.0)
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data)
+    model.body_gravcomp[model.body("ball_added_mass").id] = 0.5
+    with pytest.raises(mujoco.FatalError, match="'ball_added_mass' has mass and a gravcomp"):
+        mujoco.mj_step(model, data)

@@ -303,9 +303,8 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     ax2.legend(fontsize=7, loc="upper right")
     d = tr.mujoco.separation
     d_switch = float(np.interp(FIG5_SWITCH, tr.mujoco.t, d))
-    # the last full period before the switch, and one at the end, of each model
-    ends = (FIG5_SWITCH - after / 2, t_end - after / 2)
-    grown = [mean_d(ends[1], after, s) - mean_d(ends[0], after, s)
+    # the last full drive period before the switch, and the last one at the end, of each model
+    grown = [mean_d(t_end - after / 2, after, s) - mean_d(FIG5_SWITCH - before / 2, before, s)
              for s in (d, tr.averaged.separation)]  # fmt: skip
     notes = _contact_notes(tr) + [
         f"switch at t = {FIG5_SWITCH:g} s (the paper gives none) to amplitude "

@@ -46,8 +46,9 @@ def live_qvel(d, h):
 def euler_damping(m, qvel, buf, h, B):
     """B (nv,) <- Euler's implicitly integrated joint damping per dof (module docstring: the
     velocity derivative of the dof's linear and polynomial damping and its actuator's, at the
-    velocities `qvel`, the step's own; zero where Euler's damping is disabled); returns whether
-    any is nonzero."""
+    velocities `qvel`, the step's own; zero where Euler's damping is disabled, or where no dof
+    has positive damping, a polynomial term or an actuator, as MuJoCo then steps explicitly);
+    returns whether Euler integrates damping implicitly."""
     ma = capi.address_of(m)
     nv = h[I.H_NV]
     B[:] = 0.0
@@ -58,11 +59,13 @@ def euler_damping(m, qvel, buf, h, B):
     dof_jnt = carray(capi.voidptr(x.i64(ma + h[x.M_DOF_JNTID])), nv, np.int32)
     jnt_actuator = x.i64(ma + h[x.M_JNT_ACTUATORID])
     poly = x.section(buf, h, x.S_POLY, NPOLY)
-    damped = False
+    implicit = False  # mj_EulerSkip's test: any positive damping, polynomial term or actuator
     for a in range(nv):
         b = damping[a]
+        implicit |= b > 0.0 or x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1
         for k in range(NPOLY):
             poly[k] = dampingpoly[NPOLY * a + k]
+            implicit |= poly[k] != 0.0
         if x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1 and h[x.F_ACTDAMP] != 0:
             b += capi.call_actuator_damping(
                 h[x.F_ACTDAMP], m, np.int32(x.OBJ_JOINT), dof_jnt[a],
@@ -73,8 +76,9 @@ def euler_damping(m, qvel, buf, h, B):
             power *= speed
             b += (k + 2) * poly[k] * power
         B[a] = b
-        damped = damped or b != 0.0
-    return damped
+    if not implicit:  # MuJoCo then integrates explicitly (negative damping alone, say)
+        B[:] = 0.0
+    return implicit
 
 
 @njit(**x.JIT)

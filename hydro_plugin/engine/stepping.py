@@ -68,7 +68,8 @@ def _step_start(m, d, buf, h):
     from the snapshot's: exact at once where the state was not written, or the damping is
     linear (the second pass then changes nothing). The implicit integrators' D is the qDeriv
     MuJoCo formed for the step, at its start (everything but qpos and qvel in the mjData is
-    still of that state)."""
+    still of that state); the free bodies' blocks (mjd_freeMhat) are formed with the iterate in
+    the mjData's q'."""
     da = capi.address_of(d)
     nq, nv = h[I.H_NQ], h[I.H_NV]
     M = x.block(buf, h, x.S_M, 0, nv, nv)
@@ -90,16 +91,20 @@ def _step_start(m, d, buf, h):
     state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
     offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
     start_qvel[:] = state[offset + nq : offset + nq + nv]
+    end_qvel = x.section(buf, h, x.S_RHS, nv)  # (free of the solves here)
+    end_qvel[:] = qvel
     for _ in range(RECONSTRUCTION_PASSES):
         used = x.EULER if integrator == x.RK4 else integrator
+        qvel[:] = start_qvel  # mjd_freeMhat (implicitfast) reads the mjData's q'
         symmetric = integrator_matrix(m, d, buf, h, M, used, start_qvel, False)
+        qvel[:] = end_qvel
         for a in range(nv):
             qacc[a] = smooth[a] + constraint[a]
         if not (cholesky_solve(M, qacc) if symmetric else lu_solve(M, qacc, piv)):
             return False
         settled = True
         for a in range(nv):
-            v = qvel[a] - step * qacc[a]
+            v = end_qvel[a] - step * qacc[a]
             settled &= v == start_qvel[a]
             start_qvel[a] = v
         if x.first_nonfinite(start_qvel) >= 0:
