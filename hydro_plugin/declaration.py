@@ -427,12 +427,19 @@ def _read_sphere(view: ModelView, body: int) -> FluidSphere:
 
 
 def _welded_bodies(view: ModelView, body: int) -> list[int]:
-    """`body` and the bodies welded to it (descendants reached without a joint)."""
+    """The bodies of `body`'s rigid body: the first of it and its ancestors that has joints (or
+    `body` itself, on a sphere fixed to the world, whose ancestors are the world's), and the
+    descendants welded to that one."""
     m = view.m
     parent = view.array("body_parentid", m.nbody)
     jntnum = view.array("body_jntnum", m.nbody)
-    welded = [body]
-    for b in range(body + 1, m.nbody):  # MuJoCo orders parents before their children
+    root = body
+    while jntnum[root] == 0 and parent[root] != 0:
+        root = int(parent[root])
+    if jntnum[root] == 0:  # fixed to the world: not the floor and the walls with it
+        root = body
+    welded = [root]
+    for b in range(root + 1, m.nbody):  # MuJoCo orders parents before their children
         if jntnum[b] == 0 and int(parent[b]) in welded:
             welded.append(b)
     return welded
