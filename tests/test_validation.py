@@ -330,13 +330,17 @@ def test_spheres_that_touch_at_the_start_are_a_valid_state() -> None:
     np.testing.assert_allclose(inertia, expected, rtol=1e-6)
 
 
-FIN = """
-<mujoco>
+#: One paper-variant fluid of density 1, shell masses (the two models below).
+DECLARATION = """
   <extension><plugin plugin="coupled_spheres.fluid"><instance name="fluid">
     <config key="density" value="1"/><config key="variant" value="paper"/>
     <config key="bodymass" value="shell"/>
   </instance></plugin></extension>
-  <worldbody>
+"""
+
+FIN = """
+<mujoco>
+{declaration}  <worldbody>
     <body name="finned"><joint type="slide" axis="1 0 0"/><geom size="1" mass="2"/>
       <plugin instance="fluid"/>
       <body name="mount" pos="0 {offset} 0" euler="0 0 0.3">
@@ -357,7 +361,8 @@ def test_a_colliding_geom_reaching_outside_a_fluid_sphere_warns_naming_it() -> N
         (("0.2 0.2 0.2", 0.0, ""), False),  # inside the shell
     ]
     for (size, offset, visual), warns in cases:
-        model = mujoco.MjModel.from_xml_string(FIN.format(size=size, offset=offset, visual=visual))
+        xml = FIN.format(declaration=DECLARATION, size=size, offset=offset, visual=visual)
+        model = mujoco.MjModel.from_xml_string(xml)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             hydro_plugin.check(model)
@@ -369,11 +374,7 @@ def test_a_colliding_geom_reaching_outside_a_fluid_sphere_warns_naming_it() -> N
 
 LIMITED = """
 <mujoco>
-  <extension><plugin plugin="coupled_spheres.fluid"><instance name="fluid">
-    <config key="density" value="1"/><config key="variant" value="paper"/>
-    <config key="bodymass" value="shell"/>
-  </instance></plugin></extension>
-  <worldbody>
+{declaration}  <worldbody>
     <body name="ball"><joint type="slide" axis="1 0 0" range="-1 1" limited="{limited}"/>
       <geom size="1" mass="1" contype="0" conaffinity="0"/><plugin instance="fluid"/>{ballast}
     </body>
@@ -393,7 +394,8 @@ def test_a_sphere_without_ballast_under_constraints_warns_that_they_act_softer()
     )
     cases = (("true", "", True), ("true", ballast, False), ("false", "", False))
     for limited, extra, warns in cases:
-        model = mujoco.MjModel.from_xml_string(LIMITED.format(limited=limited, ballast=extra))
+        xml = LIMITED.format(declaration=DECLARATION, limited=limited, ballast=extra)
+        model = mujoco.MjModel.from_xml_string(xml)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             hydro_plugin.check(model)
