@@ -50,7 +50,9 @@ class _Builder:
         (2/3) m R^2 about its centre), its geom `offset` from the body origin."""
         extra = isolated_added_mass(self.rho, R) if self.legacy else 0.0
         body = self.body(parent, name, pos, shell + extra, 2.0 / 3.0 * shell * R**2, ipos=offset)
-        body.add_geom(name=f"{name}_geom", type=_SPHERE, size=[R, 0, 0], pos=list(offset))
+        # no contact: the reference (comparisons.mechanism) has none
+        body.add_geom(name=f"{name}_geom", type=_SPHERE, size=[R, 0, 0], pos=list(offset),
+                      contype=0, conaffinity=0)  # fmt: skip
         tag_fluid_sphere(body)
         return body
 
