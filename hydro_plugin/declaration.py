@@ -333,8 +333,8 @@ def _warn_light_shells(view: ModelView, spheres: tuple[FluidSphere, ...], rho: f
                 f"fluid sphere '{sphere.name}' has no ballast: MuJoCo sizes the softness of "
                 f"contacts, limits, equalities and friction loss (solref, solimp) from inverse "
                 f"weights it sets at compile time from the bodies' masses (dof_invweight0, "
-                f"body_invweight0), here {carried:g} without the added mass {added:g}, so they "
-                f"act softer than on the sphere in the fluid; give it a ballast "
+                f"body_invweight0), here {carried:g} without the added mass {added:g}, so any "
+                f"that acts on it is softer than on the sphere in the fluid; give it a ballast "
                 f"(mjcf.builder.add_ballast), which MuJoCo weighs in",
                 RuntimeWarning,
                 stacklevel=2,
