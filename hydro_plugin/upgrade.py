@@ -2,7 +2,7 @@
 
     python -m hydro_plugin.upgrade OLD.xml            # prints the converted file
     python -m hydro_plugin.upgrade OLD.xml -o NEW.xml
-    python -m hydro_plugin.upgrade --in-place A.xml B.xml
+    python -m hydro_plugin.upgrade --in-place A.xml B.xml   (files already current are left)
 
 The conversion is :func:`mjcf.upgrade.upgrade_xml` (same physics; see its module docstring).
 """
@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from mjcf.upgrade import UpgradeError, upgrade_xml
+from mjcf.upgrade import UpgradeError, is_legacy, upgrade_xml
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,19 +30,25 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.output is not None and len(args.files) != 1:
         parser.error("--output takes exactly one input file")
+    status = 0
     for path in args.files:
         try:
-            converted = upgrade_xml(path.read_text())
+            text = path.read_text()
+            if args.in_place and not is_legacy(text):
+                print(f"{path}: already in the current form; left as it is", file=sys.stderr)
+                continue
+            converted = upgrade_xml(text)
         except (OSError, UpgradeError) as exc:
             print(f"error: {path}: {exc}", file=sys.stderr)
-            return 1
+            status = 1
+            continue
         if args.in_place:
             path.write_text(converted)
         elif args.output is not None:
             args.output.write_text(converted)
         else:
             sys.stdout.write(converted)
-    return 0
+    return status
 
 
 if __name__ == "__main__":

@@ -100,14 +100,33 @@ def _shell_masses(root: ET.Element, names: list[str], rho: float, instance: str)
     """Reduce each named body's <inertial> mass by (2/3) pi rho R^3 (R: its sphere geom) and put
     that mass into a ballast body at the sphere centre (so MuJoCo's inertia is unchanged)."""
     bodies = {b.get("name"): b for b in root.iter("body")}
+    by_default = {key for default in root.iter("default") for geom in default.iter("geom")
+                  for key in ("type", "size") if geom.get(key) is not None}  # fmt: skip
+    by_hand = "set its mass to the shell mass by hand (body mass minus (2/3) pi rho R^3)"
     for name in names:
         body = bodies[name]
         inertial = body.find("inertial")
-        spheres = [g for g in body.findall("geom") if g.get("type", "sphere") == "sphere"]
-        if inertial is None or inertial.get("mass") is None or len(spheres) != 1:
+        if inertial is None or inertial.get("mass") is None:
+            raise UpgradeError(f"fluid sphere body '{name}' has no <inertial mass=...>: {by_hand}")
+        if len(_geoms(body)) != len(body.findall("geom")):
+            raise UpgradeError(f"fluid sphere body '{name}' holds geoms in a <frame>: {by_hand}")
+        geoms = body.findall("geom")
+        if "type" in by_default and any(g.get("type") is None for g in geoms):
             raise UpgradeError(
-                f"fluid sphere body '{name}' has no <inertial mass=...> or not one sphere geom: "
-                f"set its mass to the shell mass by hand (body mass minus (2/3) pi rho R^3)"
+                f"fluid sphere body '{name}': a geom takes its type from a <default> class, "
+                f"which the converter does not read: write type= on it, or {by_hand}"
+            )
+        spheres = [g for g in geoms if g.get("type", "sphere") == "sphere"]
+        if len(spheres) != 1:
+            raise UpgradeError(
+                f"fluid sphere body '{name}' has {len(spheres)} sphere geoms (the fluid sphere "
+                f"is its one sphere geom): {by_hand}"
+            )
+        if spheres[0].get("size") is None:
+            raise UpgradeError(
+                f"fluid sphere body '{name}': its sphere geom has no size= (a <default> class "
+                f"or none gives it), which the converter does not read: write size= on it, or "
+                f"{by_hand}"
             )
         total = float(inertial.get("mass"))
         R = float(spheres[0].get("size", "0").split()[0])

@@ -366,3 +366,15 @@ def test_bad_task_kwargs():
         envs.load("line-repel", {"noise": -1.0})
     with pytest.raises(TypeError, match="bogus"):
         envs.load("planar-rendezvous", {"bogus": 1.0})
+
+
+def test_task_settings_the_task_was_not_made_for_are_refused() -> None:
+    """swimmer3-swim's actions, reset and contact test are made for unit spheres at rest
+    distance 3: a model built for another distance would be driven about the wrong stroke.
+    line-attract started at its target would have a zero reward margin (a step function)."""
+    for keyword in ({"distance": 2.5}, {"R": 1.2}):
+        with pytest.raises(ValueError, match="cannot be set"):
+            envs.load("swimmer3-swim", task_kwargs=keyword)
+    env = envs.load("line-attract", task_kwargs={"initial_separation": 5.0})
+    with pytest.raises(ValueError, match="within 0.1 of the target 5"):
+        env.reset()

@@ -223,3 +223,29 @@ def test_a_file_whose_ballasts_lack_gravcomp_is_refused_and_converted() -> None:
     with pytest.warns(DeprecationWarning, match="upgrade"):
         loaded = hydro_plugin.load_model(old)
     assert loaded.body_gravcomp[loaded.body("sphere2_added_mass").id] == 1.0
+
+
+def test_a_shell_whose_size_or_type_comes_from_a_default_class_is_refused_not_misread() -> None:
+    """The converter reads the XML text: a sphere radius written in a <default> class would be
+    read as 0, the added mass left in the shell and counted twice by the plugin (0.17 off in
+    position after 1 s). It refuses such a file by name instead; a --in-place batch goes on past
+    a file already in the current form."""
+    text = (DATA / "legacy_plugin_line.xml").read_text()
+    assert 'size="2"' in text
+    moved = text.replace("<worldbody>", '<default><default class="shell"><geom type="sphere" '
+                         'size="2"/></default></default><worldbody>', 1)  # fmt: skip
+    moved = moved.replace('name="shell1" size="2"', 'name="shell1" class="shell"')
+    with pytest.raises(mjcf_upgrade.UpgradeError, match="'sphere1': a geom takes its type from"):
+        mjcf_upgrade.upgrade_xml(moved)
+    no_size = text.replace('name="shell1" size="2"', 'name="shell1"')
+    with pytest.raises(mjcf_upgrade.UpgradeError, match="'sphere1': its sphere geom has no size"):
+        mjcf_upgrade.upgrade_xml(no_size)
+
+
+def test_an_in_place_batch_leaves_current_files_and_converts_the_others(tmp_path: Path) -> None:
+    current, old = tmp_path / "current.xml", tmp_path / "old.xml"
+    current.write_text(mjcf.path("line").read_text())
+    old.write_text((DATA / "legacy_plugin_line.xml").read_text())
+    assert upgrade.main(["--in-place", str(current), str(old)]) == 0
+    assert current.read_text() == mjcf.path("line").read_text()
+    assert not mjcf_upgrade.is_legacy(old.read_text())

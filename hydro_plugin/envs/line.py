@@ -59,6 +59,10 @@ class _LineTask(base.SphereTask):
         return positions
 
 
+#: The smallest distance from the start separation to the target (the reward's margin).
+MIN_MARGIN = 0.1
+
+
 class Separation(_LineTask):
     """Drive the separation to a target: ``mode="attract"`` closes it, ``"repel"`` opens it.
 
@@ -98,7 +102,14 @@ class Separation(_LineTask):
             )
         super().initialize_episode(physics)
         start = self.start_positions
-        self._margin = max(abs(float(np.linalg.norm(start[1] - start[0])) - self.target), 1e-3)
+        margin = abs(float(np.linalg.norm(start[1] - start[0])) - self.target)
+        if not margin >= MIN_MARGIN:
+            raise ValueError(
+                f"{self.mode}: the start separation is within {MIN_MARGIN:g} of the target "
+                f"{self.target:g}, so the reward's margin (their distance) would make it a step; "
+                f"start farther from the target"
+            )
+        self._margin = margin
 
     def get_reward(self, physics: base.HydroPhysics) -> float:
         bounds = (0.0, self.target) if self.mode == "attract" else (self.target, np.inf)

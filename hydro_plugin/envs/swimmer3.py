@@ -138,8 +138,17 @@ def swim(
     """``swimmer3-swim``: swim along +x (see :class:`Swim`).
 
     Task keywords: ``noise`` (0), ``random``; any other keyword is a model parameter of
-    :func:`mjcf.swimmer3.build_spec`. The control step is 0.01 s (20 physics steps of 5e-4 s).
+    :func:`mjcf.swimmer3.build_spec`, but for ``distance`` and ``R``: the task's actions, reset
+    and contact test are made for the rest distance 3 of unit spheres. The control step is
+    0.01 s (20 physics steps of 5e-4 s).
     """
+    fixed = sorted(set(kwargs) & {"distance", "R"})
+    if fixed:
+        raise ValueError(
+            f"swimmer3-swim: {', '.join(fixed)} cannot be set: the task's actions, reset and "
+            f"contact test are made for unit spheres at rest distance {swimmer3.REST_DISTANCE:g} "
+            f"(build the model with mjcf.swimmer3 and a task of your own for others)"
+        )
     task_kwargs = {k: v for k, v in kwargs.items() if k in ("noise", "random")}
     model_kwargs = {k: v for k, v in kwargs.items() if k not in task_kwargs}
     if model_kwargs:
