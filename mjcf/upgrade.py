@@ -108,6 +108,14 @@ def _shell_masses(root: ET.Element, names: list[str], rho: float, instance: str)
         inertial = body.find("inertial")
         if inertial is None or inertial.get("mass") is None:
             raise UpgradeError(f"fluid sphere body '{name}' has no <inertial mass=...>: {by_hand}")
+        kept = [c.get("name") for c in body.findall("body")
+                if c.find("plugin") is not None and not _geoms(c)]  # fmt: skip
+        if kept:
+            raise UpgradeError(
+                f"fluid sphere body '{name}' already has a ballast ('{kept[0]}'), so its body "
+                f"mass is a shell mass: the file mixes the older form (bodymass=\"shell+added\") "
+                f"and the current one; set bodymass=\"shell\" instead of converting"
+            )
         if len(_geoms(body)) != len(body.findall("geom")):
             raise UpgradeError(f"fluid sphere body '{name}' holds geoms in a <frame>: {by_hand}")
         geoms = body.findall("geom")

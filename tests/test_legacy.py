@@ -249,3 +249,11 @@ def test_an_in_place_batch_leaves_current_files_and_converts_the_others(tmp_path
     assert upgrade.main(["--in-place", str(current), str(old)]) == 0
     assert current.read_text() == mjcf.path("line").read_text()
     assert not mjcf_upgrade.is_legacy(old.read_text())
+
+
+def test_a_file_that_mixes_the_older_mass_convention_with_ballasts_is_refused_by_name() -> None:
+    """bodymass="shell+added" on a file whose spheres already carry ballasts (shell masses):
+    subtracting the added mass again would leave a negative shell; the refusal says why."""
+    text = mjcf.path("line").read_text().replace('value="shell"', 'value="shell+added"', 1)
+    with pytest.raises(mjcf_upgrade.UpgradeError, match="'sphere1' already has a ballast"):
+        mjcf_upgrade.upgrade_xml(text)
