@@ -45,12 +45,14 @@ MODEL = """
 INTEGRATORS = ("Euler", "RK4", "implicitfast", "implicit")
 
 
-def pair(integrator: str, armature: float) -> tuple[mujoco.MjModel, mujoco.MjModel]:
+def pair(
+    integrator: str, armature: float, xml: str = MODEL
+) -> tuple[mujoco.MjModel, mujoco.MjModel]:
     """(the sphere in the fluid, the bare body of mass m + A_0), otherwise the same model."""
     common = {"h": 2e-3, "integrator": integrator, "R": R, "armature": armature}
-    fluid = MODEL.format(fluid=FLUID.format(rho=RHO), m=M, tag='<plugin instance="fluid"/>',
+    fluid = xml.format(fluid=FLUID.format(rho=RHO), m=M, tag='<plugin instance="fluid"/>',
                          **common)  # fmt: skip
-    bare = MODEL.format(fluid="", m=M + ADDED, tag="", **common)
+    bare = xml.format(fluid="", m=M + ADDED, tag="", **common)
     return mujoco.MjModel.from_xml_string(fluid), mujoco.MjModel.from_xml_string(bare)
 
 
@@ -139,12 +141,8 @@ def test_negative_damping_alone_is_explicit_as_in_mujoco(integrator: str) -> Non
     xml = MODEL.replace('damping="0.5"', 'damping="-0.5"').replace(
         '<actuator><position name="servo" joint="x" kp="4" kv="1"/></actuator>', ""
     )
-    common = {"h": 2e-3, "integrator": integrator, "R": R, "armature": 0.0}
-    fluid = mujoco.MjModel.from_xml_string(xml.format(
-        fluid=FLUID.format(rho=RHO), m=M, tag='<plugin instance="fluid"/>', **common))  # fmt: skip
-    bare = mujoco.MjModel.from_xml_string(xml.format(fluid="", m=M + ADDED, tag="", **common))
     ends = []
-    for model in (fluid, bare):
+    for model in pair(integrator, 0.0, xml):
         data = start(model)
         mujoco.mj_step(model, data, 200)
         ends.append(np.concatenate([data.qpos, data.qvel]))

@@ -158,7 +158,8 @@ def c_function(restype, *argtypes):
 _P = types.voidptr
 call_generic = c_function(types.void, _P, _P)  # mjfGeneric: callbacks, mj_fwdActuation, mj_step
 call_rne = c_function(types.void, _P, _P, types.int32, _P)
-call_full_m = c_function(types.void, _P, _P, _P)  # also mj_tendonBias(m, d, qfrc)
+call_full_m = c_function(types.void, _P, _P, _P)
+call_tendon_bias = call_full_m  # mj_tendonBias(m, d, qfrc): the same signature
 call_apply_ft = c_function(types.void, _P, _P, _P, _P, _P, types.int32, _P)
 call_jac = c_function(types.void, _P, _P, _P, _P, _P, types.int32)
 call_state = c_function(types.void, _P, _P, _P, types.int32)  # mj_getState, mj_setState

@@ -40,7 +40,7 @@ from hydro_plugin.engine import instance as I
 from hydro_plugin.engine.actuation import actuator_forces
 from hydro_plugin.engine.constrained import constrained_solve
 from hydro_plugin.engine.fixed_solve import fixed_solve, prepare
-from hydro_plugin.engine.integrator import integrator_matrix, live_qvel
+from hydro_plugin.engine.integrator import integrator_matrix
 from hydro_plugin.engine.model_checks import (
     ballast,
     declaration_changed,
@@ -256,7 +256,7 @@ def _evaluate(m, d, buf):
     else:
         capi.call_rne(h[x.F_RNE], m, d, np.int32(0), capi.voidptr(bias.ctypes.data))
         if x.i64(ma + h[x.M_NTENDON]) != 0:  # qfrc_bias = mj_rne + mj_tendonBias (mj_fwdVelocity)
-            capi.call_full_m(h[x.F_TENDONBIAS], m, d, capi.voidptr(bias.ctypes.data))
+            capi.call_tendon_bias(h[x.F_TENDONBIAS], m, d, capi.voidptr(bias.ctypes.data))
     passive = x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)
     applied = x.f64s(x.i64(da + h[x.D_APPLIED]), nv)
     bad = x.first_nonfinite(applied)
@@ -297,14 +297,14 @@ def _evaluate(m, d, buf):
             x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     elif nefc == 0:
-        symmetric = integrator_matrix(m, d, buf, h, M, integrator, live_qvel(d, h), True)
+        symmetric = integrator_matrix(m, d, buf, h, M, integrator, qvel, True)
         piv = x.section(buf, h, x.S_PIV, nv)
         if not coupled_solve(M, A_q, f, G_q, qacc, tau, symmetric, piv):
             x.fail(d, buf, h, not_pd_row(m, d, buf, h))
             return
     else:
         W = x.block(buf, h, x.S_W, 0, nv, nv)
-        symmetric = integrator_matrix(m, d, buf, h, W, integrator, live_qvel(d, h), True)
+        symmetric = integrator_matrix(m, d, buf, h, W, integrator, qvel, True)
         status = constrained_solve(m, d, buf, h, W, symmetric, A_q, f, G_q, tau)
         if status >= 0:
             row = not_pd_row(m, d, buf, h) if status == x.G_NOT_PD else x.generic(h, status)

@@ -263,9 +263,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
         floats[ints[S["radii0"]] : ints[S["radii0"]] + n] = fluid.radii  # (engine/model_checks)
         start = ints[S["ballast_bodies"]]
-        # the ballast rows come before the last n x (walls) rows (engine/messages.py)
-        first_ballast_row = len(entity) - 2 * len(ballast_bodies) - n * nwalls
-        ints[start : start + 2] = len(ballast_bodies), first_ballast_row
+        ints[start : start + 2] = len(ballast_bodies), len(entity) - 2 * len(ballast_bodies)
         ints[start + 2 : start + 2 + 3 * len(ballast_bodies)] = np.ravel(ballast_bodies)
         start = ints[S["free_centres"]]
         ints[start] = len(free_centres)

@@ -62,11 +62,12 @@ def euler_damping(m, qvel, buf, h, B):
     implicit = False  # mj_EulerSkip's test: any positive damping, polynomial term or actuator
     for a in range(nv):
         b = damping[a]
-        implicit |= b > 0.0 or x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1
+        actuated = x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1
+        implicit |= b > 0.0 or actuated
         for k in range(NPOLY):
             poly[k] = dampingpoly[NPOLY * a + k]
             implicit |= poly[k] != 0.0
-        if x.i32(jnt_actuator + 4 * dof_jnt[a]) != -1 and h[x.F_ACTDAMP] != 0:
+        if actuated and h[x.F_ACTDAMP] != 0:
             b += capi.call_actuator_damping(
                 h[x.F_ACTDAMP], m, np.int32(x.OBJ_JOINT), dof_jnt[a],
                 capi.voidptr(poly.ctypes.data),

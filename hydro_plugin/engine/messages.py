@@ -95,6 +95,15 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
         f"for which variant 'exact' made its coefficients; restore it, or make a new MjData"
         for sphere in (fluid.spheres if fluid is not None else ())
     ]
+    # n rows per wall, wall by wall (engine/model_checks.py: into_wall_row)
+    for wall, _ in fluid.walls if fluid is not None else ():
+        rows += [
+            f"fluid sphere '{sphere.name}' passed into wall '{wall}' by more than "
+            f"{MAX_OVERLAP_FRACTION / 2:g} of its radius, or is behind it (the fluid is on the "
+            f"side the plane's z axis points to): a state set so, a step too large for its "
+            f"speed, or an unstable actuator?"
+            for sphere in fluid.spheres
+        ]
     for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order
         for b in sphere.ballast_bodies:
             rows.append(
@@ -107,15 +116,6 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
                 f"(edited after init?): MuJoCo weighs it, but fluid inertia has no weight; set "
                 f"its gravcomp to 1"
             )
-    # the last n x (walls) rows, wall by wall (engine/terms.py: _into_wall)
-    for wall, _ in fluid.walls if fluid is not None else ():
-        rows += [
-            f"fluid sphere '{sphere.name}' passed into wall '{wall}' by more than "
-            f"{MAX_OVERLAP_FRACTION / 2:g} of its radius, or is behind it (the fluid is on the "
-            f"side the plane's z axis points to): a state set so, a step too large for its "
-            f"speed, or an unstable actuator?"
-            for sphere in fluid.spheres
-        ]
     return rows
 
 

@@ -81,7 +81,7 @@ def free_centre_moved(d, buf, h):
 def _joint_rows(h):
     """The first of the per-joint message rows (engine/messages.py: entity_messages, after qpos
     entries, dofs, actuators, two rows per sphere pair, dofs and bodies); the wall rows follow
-    them, then the sphere rows."""
+    them, then the sphere rows (radius), then n per wall (:func:`into_wall_row`)."""
     n, nv = h[I.H_N], h[I.H_NV]
     return h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY]
 
@@ -139,6 +139,12 @@ def radius_changed(h, buf, radii):
         if radii[s] != radii0[s]:
             return _joint_rows(h) + h[I.H_NJNT] + h[I.H_WALL] + s
     return -1
+
+
+@njit(**x.JIT)
+def into_wall_row(h, w, s):
+    """The message row of sphere s passed into (or behind) wall w: after the radius rows."""
+    return _joint_rows(h) + h[I.H_NJNT] + h[I.H_WALL] + h[I.H_N] * (1 + w) + s
 
 
 @inline

@@ -93,8 +93,8 @@ def _step_start(m, d, buf, h):
     start_qvel[:] = state[offset + nq : offset + nq + nv]
     end_qvel = x.section(buf, h, x.S_RHS, nv)  # (free of the solves here)
     end_qvel[:] = qvel
+    used = x.EULER if integrator == x.RK4 else integrator  # mj_step2 steps RK4 with Euler
     for _ in range(RECONSTRUCTION_PASSES):
-        used = x.EULER if integrator == x.RK4 else integrator
         qvel[:] = start_qvel  # mjd_freeMhat (implicitfast) reads the mjData's q'
         symmetric = integrator_matrix(m, d, buf, h, M, used, start_qvel, False)
         qvel[:] = end_qvel

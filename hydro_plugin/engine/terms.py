@@ -14,6 +14,7 @@ from numba import njit
 
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import instance as I
+from hydro_plugin.engine.model_checks import into_wall_row
 from hydro_plugin.kernel import LAMB, PAPER, deepest_overlap, pair_terms, wall_terms
 from hydro_plugin.kernel.exact import slowest_pair
 from hydro_plugin.kernel.jit import inline
@@ -62,7 +63,7 @@ def _into_wall(h, wall, radii, P):
             for c in range(3):
                 height += (P[3 * s + c] - wall[6 * w + c]) * wall[6 * w + 3 + c]
             if not height >= (1.0 - 0.5 * MAX_OVERLAP_FRACTION) * radii[s]:
-                return h[I.H_NMSG_ENTITY] - k * n + w * n + s
+                return into_wall_row(h, w, s)
     return -1
 
 
