@@ -35,6 +35,9 @@ from comparisons.scenarios.result import ScenarioResult
 PROGRESS_STEPS = 1000
 #: How often (s) this process looks for worker progress and finished scenarios.
 POLL = 0.2
+#: Seconds to wait for a worker whose pipe has closed to be reaped, so its exit code is known: the
+#: pipe closes as the process exits, a moment before the system reports its status.
+REAP_WAIT = 10.0
 
 Finished = Callable[[list[ScenarioResult], dict[str, str]], None]
 Scenario = Callable[..., ScenarioResult]
@@ -221,6 +224,7 @@ def _on_workers(table, out, names, horizon, jobs, shown: _Bar, finished) -> list
                 elif kind == "error":
                     failures[name] = str(payload)
                 else:  # the worker ended: a new one takes the rest
+                    worker.process.join(REAP_WAIT)  # (its exit code, not None, once reaped)
                     failures[name] = (
                         f"its worker process ended without a result (exit code "
                         f"{worker.process.exitcode}: killed, out of memory, a crash in compiled "
