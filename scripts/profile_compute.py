@@ -1,12 +1,13 @@
 """Where one fluid evaluation's time goes: the plugin's compute, step by step, in nanoseconds.
 
-    .venv/bin/python scripts/profile_compute.py [--model line] [--calls 200000] [--out FILE.md]
+    .venv/bin/python scripts/profile_compute.py [--model line] [--swarm 8] [--calls 200000]
+        [--out FILE.md]
 
 MuJoCo's stage timers see the plugin's ``compute`` only as part of the velocity stage. This
 profile compiles a copy of ``hydro_plugin.engine.compute._evaluate`` (made from its source at
 run time) with the CPU's cycle counter (``llvm.readcyclecounter``) read at the steps of its
 docstring and between the statements below, runs it `--calls` times on one state of a shipped
-model, and reports the mean time of each part. The counter reads themselves cost about 12 ns
+model (or of the N-sphere swarm of scripts/bench_scale.py under Euler), and reports the mean time of each part. The counter reads themselves cost about 12 ns
 each (a part that does nothing shows that much), so the parts sum to more than the
 uninstrumented evaluation. The copy calls the same compiled functions as the plugin.
 A missing anchor (the source of compute.py changed) is an error, not a silent gap.
@@ -117,6 +118,17 @@ def load_profiled():
     return module
 
 
+def _model(name: str) -> mujoco.MjModel:
+    """A shipped model, or "swarmN": the N free spheres of scripts/bench_scale.py, Euler."""
+    if not name.startswith("swarm"):
+        return mujoco.MjModel.from_xml_path(str(mjcf.path(name)))
+    from mjcf.swarm import swarm_spec
+
+    spec = swarm_spec(int(name.removeprefix("swarm")))
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    return spec.compile()
+
+
 def profile(model_name: str, calls: int) -> list[str]:
     from numba import carray, njit
 
@@ -152,7 +164,7 @@ def profile(model_name: str, calls: int) -> list[str]:
                 x.f64s(x.i64(da + h[x.D_PASSIVE]), nv)[a] = 0.0
                 x.f64s(x.i64(da + h[x.D_FLUID]), nv)[a] = 0.0
 
-    model = mujoco.MjModel.from_xml_path(str(mjcf.path(model_name)))
+    model = _model(model_name)
     data = mujoco.MjData(model)
     data.qvel[:] = np.linspace(-0.4, 0.5, model.nv)
     data.ctrl[:] = 0.2
@@ -195,12 +207,15 @@ def _timed(loop, model: mujoco.MjModel, data: mujoco.MjData, calls: int) -> floa
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--model", action="append", choices=mjcf.MODEL_NAMES)
+    parser.add_argument("--swarm", type=int, action="append", default=[], metavar="N",
+                        help="also profile the N-sphere swarm of bench_scale.py (Euler)")
     parser.add_argument("--calls", type=int, default=200_000)
     parser.add_argument("--out", type=Path, default=Path("results/profile_compute.md"))
     args = parser.parse_args()
     rows = ["# Where a fluid evaluation's time goes (scripts/profile_compute.py)", "",
             machine_line(), ""]  # fmt: skip
-    for name in args.model or ["line", "planar"]:
+    names = args.model or ([] if args.swarm else ["line", "planar"])
+    for name in [*names, *(f"swarm{n}" for n in args.swarm)]:
         rows += profile(name, args.calls) + [""]
     publish(rows, args.out)
 

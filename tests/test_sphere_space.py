@@ -64,6 +64,27 @@ def test_trees_of_several_spheres_and_spheres_fixed_to_the_world(fixed: bool) ->
     assert_as_dense(spec.compile(), 0.1)
 
 
+@pytest.mark.parametrize("integrator", ["EULER", "RK4"])
+@pytest.mark.parametrize("joints", [("slide",), ("slide", "slide"), ("hinge",)])
+def test_a_sphere_with_fewer_than_three_freedoms_in_its_own_tree(
+    joints: tuple[str, ...], integrator: str
+) -> None:
+    """A sphere on one or two slides, or swinging on a hinge, in a tree of its own beside free
+    spheres: its S block has rank 1 or 2 (singular), so its inverse in the inertia form does not
+    exist; the solve falls back and still gives the dense solve's force."""
+    spec = swarm_spec(7)
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
+    rail = spec.worldbody.add_body(name="rail", pos=[-3.5, 0, 0], mass=1.0, inertia=[0.4] * 3)
+    for k, kind in enumerate(joints):
+        rail.add_joint(
+            name=f"{kind}{k}", type=getattr(mujoco.mjtJoint, f"mjJNT_{kind.upper()}"),
+            axis=[1, k, 0], pos=[0, 0, 1.5] if kind == "hinge" else [0, 0, 0],
+        )  # fmt: skip
+    rail.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1, 0, 0], condim=1)
+    fluid.tag_fluid_sphere(rail)
+    assert_as_dense(spec.compile(), 0.2)
+
+
 def assert_as_dense(model: mujoco.MjModel, spread: float) -> None:
     """qfrc_fluid of the sphere-space solve and of the dense one, at random separated states."""
     data = mujoco.MjData(model)

@@ -28,6 +28,7 @@ from hydro_plugin.kernel import (
     lu_backsolve,
     lu_factor,
     lu_solve,
+    spd3_inverse,
 )
 
 #: Krylov steps per GMRES cycle (the instance buffer's size), and cycles before the LU fallback.
@@ -308,7 +309,7 @@ def solve_inertia_form(buf, h, A, u, b, y):
     m3 = u.shape[0]
     if 3 * sum_tree_spheres(table, nt) != m3:
         return False  # a sphere fixed to the world
-    sblk = x.whole(buf, h, x.S_SBLK)
+    sblk, pblk = x.whole(buf, h, x.S_SBLK), x.whole(buf, h, x.S_PBLK)
     K = x.block(buf, h, x.S_B, 0, m3, m3)
     rhs, col = vector(buf, h, V_R), vector(buf, h, V_Z)
     for r in range(m3):
@@ -318,6 +319,17 @@ def solve_inertia_form(buf, h, A, u, b, y):
         base = 1 + T.TREE_WORDS * t
         first, ns, off = table[base + T.T_SPH], table[base + T.T_NSPH], table[base + T.T_S]
         mt = 3 * ns
+        if ns == 1:  # one sphere: S_t^-1 in closed form, into the preconditioner's unused place
+            s = spheres[first]
+            if not spd3_inverse(sblk, off, pblk):
+                return False
+            for r in range(3):
+                acc = 0.0
+                for c in range(3):
+                    K[3 * s + r, 3 * s + c] += pblk[off + 3 * r + c]
+                    acc += pblk[off + 3 * r + c] * u[3 * s + c]
+                rhs[3 * s + r] = acc
+            continue
         F = x.block(buf, h, x.S_PBLK, off, mt, mt)  # the preconditioner's place, unused here
         for r in range(mt):
             for c in range(mt):

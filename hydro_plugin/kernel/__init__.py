@@ -47,6 +47,7 @@ from hydro_plugin.kernel.solve import (
     lu_factor,
     lu_solve,
     small_solve,
+    spd3_inverse,
     velocity_product,
 )
 from hydro_plugin.kernel.walls import wall_manybody_terms, wall_terms
@@ -78,6 +79,7 @@ __all__ = [
     "lu_factor",
     "lu_solve",
     "small_solve",
+    "spd3_inverse",
     "manybody_scratch",
     "manybody_terms",
     "mean_force_x",

@@ -93,6 +93,26 @@ def cholesky_factor(H):
 
 
 @kernel
+def spd3_inverse(S, off, out):
+    """out[off : off + 9] <- the inverse of the symmetric 3 x 3 block S[off : off + 9] (row-major,
+    both), by its adjugate: a one-sphere tree's block of the sphere-space solve, where a
+    Cholesky factorization and three back-substitutions cost several times more. Returns False
+    (out undefined) unless the block is positive definite (Sylvester: its leading minors)."""
+    a, b, c = S[off], S[off + 1], S[off + 2]
+    e, f, i = S[off + 4], S[off + 5], S[off + 8]
+    c00, c01, c02 = e * i - f * f, c * f - b * i, b * f - c * e
+    c11, c12, c22 = a * i - c * c, b * c - a * f, a * e - b * b
+    det = a * c00 + b * c01 + c * c02
+    if not (a > 0.0 and c22 > 0.0 and det > 0.0):
+        return False
+    inv = 1.0 / det
+    out[off], out[off + 1], out[off + 2] = c00 * inv, c01 * inv, c02 * inv
+    out[off + 3], out[off + 4], out[off + 5] = c01 * inv, c11 * inv, c12 * inv
+    out[off + 6], out[off + 7], out[off + 8] = c02 * inv, c12 * inv, c22 * inv
+    return True
+
+
+@kernel
 def cholesky_forward(L, x):
     """x <- L^-1 x with L from :func:`cholesky_factor` (forward substitution): with
     H = L L^T, y^T H^-1 z = (L^-1 y).(L^-1 z)."""
