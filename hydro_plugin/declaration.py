@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
+from hydro_plugin import sensor_subtrees
 from hydro_plugin.engine import capi, layout
 from hydro_plugin.kernel import VARIANT_CODES
 from mjcf import schema
@@ -276,6 +277,7 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
         except ValueError as exc:
             raise DeclarationError(str(exc)) from None
     _warn_light_shells(view, spheres, rho)
+    _warn_force_sensors(view, spheres)
     return FluidModel(
         instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance,
         walls=walls, degree=degree,
@@ -307,6 +309,23 @@ def _refuse_behind_walls(view: ModelView, spheres: tuple, walls: tuple, label: s
 #: to it) of mass this many times below its isolated added mass gets a RuntimeWarning
 #: (:func:`_warn_light_shells`).
 LIGHT_SHELL_RATIO = 1e6
+
+
+def _warn_force_sensors(view: ModelView, spheres: tuple[FluidSphere, ...]) -> None:
+    """RuntimeWarning for each force or torque sensor with fluid spheres below it
+    (:mod:`hydro_plugin.sensor_subtrees`)."""
+    m = view.m
+    if not m.nsensor:
+        return
+    below = sensor_subtrees.spheres_below(
+        view.array("sensor_type", m.nsensor), view.array("sensor_objid", m.nsensor),
+        view.array("site_bodyid", m.nsite), view.array("body_parentid", m.nbody),
+        [s.body for s in spheres],
+    )  # fmt: skip
+    if below:
+        listed = [(view.name("sensor", i), [spheres[k].name for k in found])
+                  for i, found in below.items()]  # fmt: skip
+        warnings.warn(sensor_subtrees.warning_text(listed), RuntimeWarning, stacklevel=2)
 
 
 def _warn_light_shells(view: ModelView, spheres: tuple[FluidSphere, ...], rho: float) -> None:

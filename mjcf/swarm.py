@@ -12,22 +12,24 @@ import math
 
 import mujoco
 
-from mjcf import builder, fluid
+from mjcf import builder, fluid, schema
 
 SPACING = 3.5
 OMEGA = 200.0
 
 
 def swarm_spec(
-    n: int, rho: float = 1.0, R: float = 1.0, m: float = 1.0, mu: float = 1.0
+    n: int, rho: float = 1.0, R: float = 1.0, m: float = 1.0, mu: float = 1.0,
+    variant: str = schema.DEFAULT_VARIANT,
 ) -> mujoco.MjSpec:
-    """N free spheres with driven internal masses (see the module docstring)."""
+    """N free spheres with driven internal masses (see the module docstring), the fluid's
+    coefficients of `variant`."""
     spec = mujoco.MjSpec()
     spec.modelname = f"swarm{n}"
     spec.option.gravity = [0.0, 0.0, 0.0]
     spec.option.timestep = 1e-3
     spec.compiler.autolimits = True
-    fluid.declare_fluid(spec, rho)
+    fluid.declare_fluid(spec, rho, variant)
     side = math.ceil(n ** (1 / 3))
     reduced = mu * (m + builder.added_mass(rho, R)) / (mu + m + builder.added_mass(rho, R))
     for k in range(n):

@@ -7,10 +7,11 @@ MuJoCo's stage timers see the plugin's ``compute`` only as part of the velocity 
 profile compiles a copy of ``hydro_plugin.engine.compute._evaluate`` (made from its source at
 run time) with the CPU's cycle counter (``llvm.readcyclecounter``) read at the steps of its
 docstring and between the statements below, runs it `--calls` times on one state of a shipped
-model (or of the N-sphere swarm of scripts/bench_scale.py under Euler), and reports the mean time of each part. The counter reads themselves cost about 12 ns
-each (a part that does nothing shows that much), so the parts sum to more than the
-uninstrumented evaluation. The copy calls the same compiled functions as the plugin.
-A missing anchor (the source of compute.py changed) is an error, not a silent gap.
+model (or of the N-sphere swarm of scripts/bench_scale.py under Euler), and reports the mean
+time of each part. The counter reads themselves cost about 12 ns each (a part that does nothing
+shows that much), so the parts sum to more than the uninstrumented evaluation. The copy calls
+the same compiled functions as the plugin. A missing anchor (the source of compute.py changed)
+is an error, not a silent gap.
 """
 
 from __future__ import annotations

@@ -1,0 +1,128 @@
+"""MuJoCo's force and torque sensors above fluid spheres, and their corrected readings
+(hydro_plugin.sensors): a free joint transmits nothing, a support transmits what changes the
+momentum of bodies and fluid together, and sensors with no sphere below are MuJoCo's own."""
+
+from __future__ import annotations
+
+import warnings
+
+import mujoco
+import numpy as np
+import pytest
+
+import hydro_plugin  # noqa: F401  (registers the plugin)
+from hydro_plugin import sensors, state
+from mjcf import builder, fluid
+from mjcf.swarm import swarm_spec
+
+FORCE, TORQUE = mujoco.mjtSensor.mjSENS_FORCE, mujoco.mjtSensor.mjSENS_TORQUE
+
+
+def add_sensors(spec: mujoco.MjSpec, body: str, pos=(0.3, 0.1, -0.2), quat=(1, 0, 0, 0)) -> None:
+    """A site on `body` (off its origin, turned) with a force and a torque sensor."""
+    spec.body(body).add_site(name=f"at_{body}", pos=list(pos), quat=list(quat))
+    for kind, name in ((FORCE, "force"), (TORQUE, "torque")):
+        spec.add_sensor(
+            name=f"{name}_{body}", type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"at_{body}",
+        )  # fmt: skip
+
+
+def readings(model: mujoco.MjModel, data: mujoco.MjData, name: str, corrected: np.ndarray):
+    sensor = model.sensor(name)
+    adr = int(sensor.adr[0])
+    return data.sensordata[adr : adr + 3].copy(), corrected[adr : adr + 3]
+
+
+@pytest.mark.parametrize("integrator", ["RK4", "EULER", "IMPLICITFAST"])
+@pytest.mark.parametrize("variant", ["paper", "exact"])
+def test_a_free_joint_transmits_no_force_or_torque(integrator: str, variant: str) -> None:
+    """Three free spheres whose internal masses are driven, coupled through the fluid: nothing
+    acts on a sphere's rigid body from its parent (the world, through a free joint), so the
+    corrected force and torque at a site on it read zero, under every integrator (the servos'
+    damping makes Euler's and implicitfast's W differ from M). MuJoCo's own readings do not."""
+    spec = swarm_spec(3, variant=variant)
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
+    for k in range(3):
+        add_sensors(spec, f"sphere{k}", quat=(0.9, 0.1, 0.3, 0.2))
+    with pytest.warns(RuntimeWarning, match="'force_sphere0' above 'sphere0'"):
+        model = spec.compile()
+        data = mujoco.MjData(model)
+    data.qvel[:] = np.random.default_rng(0).normal(size=model.nv)
+    data.ctrl[:] = 0.5
+    mujoco.mj_step(model, data, 50)
+    corrected = sensors.corrected_sensordata(model, data)
+    for k in range(3):
+        for name in (f"force_sphere{k}", f"torque_sphere{k}"):
+            raw, fixed = readings(model, data, name, corrected)
+            assert np.abs(raw).max() > 1e-3  # MuJoCo misses the fluid's force
+            np.testing.assert_allclose(fixed, 0.0, atol=1e-12 * (1 + np.abs(raw).max()))
+
+
+def test_a_support_transmits_the_change_of_momentum_of_bodies_and_fluid() -> None:
+    """A sphere on a slide across the line of centres, beside a free sphere whose internal
+    mass is driven along it: the only external force on bodies and fluid together is the
+    slide's support, so the corrected force sensor on the held sphere reads d/dt of their total
+    linear momentum (bodies plus fluid impulse, hydro_plugin.state.linear_momentum; central
+    differences of RK4 steps). MuJoCo's reading sees the sphere's own motion alone."""
+    spec = mujoco.MjSpec()
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.option.timestep = 1e-4
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    fluid.declare_fluid(spec, 1.0)
+    held = spec.worldbody.add_body(name="held", mass=1.0, inertia=[0.4] * 3)
+    held.add_joint(name="rail", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
+    free = spec.worldbody.add_body(name="free", pos=[2.6, 0.3, 0.0], mass=1.0, inertia=[0.4] * 3)
+    free.add_freejoint(name="float")
+    inner = free.add_body(name="inner", mass=2.0, inertia=[0.01] * 3)
+    inner.add_joint(name="xi", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    for body in (held, free):
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.0, 0, 0], contype=0, conaffinity=0)
+        fluid.tag_fluid_sphere(body)
+        builder.add_ballast(body, 1.0, 1.0)
+    spec.add_actuator(name="drive", target="xi", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    add_sensors(spec, "held", pos=(0.0, 0.0, 0.0))
+    add_sensors(spec, "inner")  # nothing fluid below it: MuJoCo's own reading
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the sensors above 'held'
+        model = spec.compile()
+        data = mujoco.MjData(model)
+    data.qvel[:] = [0.4, 0.3, -0.2, 0.1, 0.2, 0.3, -0.1, 0.5]
+    data.ctrl[:] = 3.0
+    mujoco.mj_step(model, data, 20)
+    h = model.opt.timestep
+    before = state.linear_momentum(model, data)
+    mujoco.mj_step(model, data)
+    corrected = sensors.corrected_sensordata(model, data)
+    raw, support = readings(model, data, "force_held", corrected)
+    raw_inner, fixed_inner = readings(model, data, "force_inner", corrected)
+    mujoco.mj_step(model, data)
+    rate = (state.linear_momentum(model, data) - before) / (2 * h)
+    assert abs(rate[0]) > 5e-3  # the fluid pushes the held sphere along the line of centres
+    np.testing.assert_allclose(support, rate, rtol=0, atol=1e-6 * np.abs(rate).max())
+    assert np.abs(raw - rate).max() > 1e-2 * np.abs(rate).max()
+    np.testing.assert_array_equal(fixed_inner, raw_inner)
+
+
+def test_a_delayed_sensor_above_a_sphere_is_refused() -> None:
+    spec = swarm_spec(2)
+    add_sensors(spec, "sphere0")
+    spec.sensor("force_sphere0").delay = 0.01
+    spec.sensor("force_sphere0").nsample = 5
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+    with pytest.raises(ValueError, match="sensor 'force_sphere0' is delayed"):
+        sensors.corrected_sensordata(model, data)
+
+
+def test_no_warning_without_spheres_below_a_sensor() -> None:
+    spec = swarm_spec(2)
+    add_sensors(spec, "mass0")  # the internal mass: the sphere is its parent, not below it
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    np.testing.assert_array_equal(sensors.corrected_sensordata(model, data), data.sensordata)
