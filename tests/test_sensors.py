@@ -59,19 +59,20 @@ def test_a_free_joint_transmits_no_force_or_torque(integrator: str, variant: str
             np.testing.assert_allclose(fixed, 0.0, atol=1e-12 * (1 + np.abs(raw).max()))
 
 
-def test_a_support_transmits_the_change_of_momentum_of_bodies_and_fluid() -> None:
-    """A sphere on a slide across the line of centres, beside a free sphere whose internal
-    mass is driven along it: the only external force on bodies and fluid together is the
-    slide's support, so the corrected force sensor on the held sphere reads d/dt of their total
-    linear momentum (bodies plus fluid impulse, hydro_plugin.state.linear_momentum; central
-    differences of RK4 steps). MuJoCo's reading sees the sphere's own motion alone."""
+def held_and_free(limit: bool) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """A sphere on a slide along y (at a joint limit if `limit`), beside a free sphere at
+    (2.6, 0.3, 0) whose internal mass is pushed along x; sensors on both the held sphere and
+    the free sphere's internal mass; RK4, timestep 1e-4."""
     spec = mujoco.MjSpec()
     spec.option.gravity = [0.0, 0.0, 0.0]
     spec.option.timestep = 1e-4
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     fluid.declare_fluid(spec, 1.0)
     held = spec.worldbody.add_body(name="held", mass=1.0, inertia=[0.4] * 3)
-    held.add_joint(name="rail", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
+    rail = held.add_joint(name="rail", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
+    if limit:
+        rail.range = [-1e-3, 1e-3]
+        rail.limited = mujoco.mjtLimited.mjLIMITED_TRUE
     free = spec.worldbody.add_body(name="free", pos=[2.6, 0.3, 0.0], mass=1.0, inertia=[0.4] * 3)
     free.add_freejoint(name="float")
     inner = free.add_body(name="inner", mass=2.0, inertia=[0.01] * 3)
@@ -89,18 +90,34 @@ def test_a_support_transmits_the_change_of_momentum_of_bodies_and_fluid() -> Non
         data = mujoco.MjData(model)
     data.qvel[:] = [0.4, 0.3, -0.2, 0.1, 0.2, 0.3, -0.1, 0.5]
     data.ctrl[:] = 3.0
-    mujoco.mj_step(model, data, 20)
+    return model, data
+
+
+@pytest.mark.parametrize(("limit", "rtol"), [(False, 1e-6), (True, 1e-4)], ids=["free", "limit"])
+def test_a_support_transmits_the_change_of_momentum_of_bodies_and_fluid(
+    limit: bool, rtol: float
+) -> None:
+    """The only external force on bodies and fluid together is the held sphere's support (its
+    slide, and its limit once the sphere presses on it: a stiff constraint force, 4e4 here), so
+    the corrected force sensor on the held sphere reads d/dt of their total linear momentum
+    (bodies plus fluid impulse, hydro_plugin.state.linear_momentum; central differences of RK4
+    steps, limited by the stiff limit's dynamics there). MuJoCo's reading sees the sphere's own
+    motion alone, and misses the fluid's push along the line of centres."""
+    model, data = held_and_free(limit)
+    mujoco.mj_step(model, data, 200 if limit else 20)
     h = model.opt.timestep
     before = state.linear_momentum(model, data)
     mujoco.mj_step(model, data)
     corrected = sensors.corrected_sensordata(model, data)
+    assert (data.nefc > 0) == limit
     raw, support = readings(model, data, "force_held", corrected)
     raw_inner, fixed_inner = readings(model, data, "force_inner", corrected)
     mujoco.mj_step(model, data)
     rate = (state.linear_momentum(model, data) - before) / (2 * h)
     assert abs(rate[0]) > 5e-3  # the fluid pushes the held sphere along the line of centres
-    np.testing.assert_allclose(support, rate, rtol=0, atol=1e-6 * np.abs(rate).max())
-    assert np.abs(raw - rate).max() > 1e-2 * np.abs(rate).max()
+    np.testing.assert_allclose(support, rate, rtol=0, atol=rtol * np.abs(rate).max())
+    np.testing.assert_allclose(support[0], rate[0], rtol=1e-5)
+    assert raw[0] == 0.0  # (MuJoCo: no acceleration along x, no force)
     np.testing.assert_array_equal(fixed_inner, raw_inner)
 
 
