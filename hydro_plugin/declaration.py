@@ -397,13 +397,15 @@ def _constraints_possible(view: ModelView) -> bool:
 
 def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:
     """The declared plane walls ((geom name, (point, normal)), ...): up to three, perpendicular
-    (:func:`hydro_plugin.wall_images.read_walls`)."""
+    (:func:`hydro_plugin.wall_images.read_walls`); warns of colliding planes left out."""
     from hydro_plugin import wall_images
 
     try:
-        return wall_images.read_walls(view, label, text)
+        walls = wall_images.read_walls(view, label, text)
     except ValueError as exc:
         raise DeclarationError(str(exc)) from None
+    wall_images.warn_undeclared_planes(view, walls)
+    return walls
 
 
 def _read_sphere(view: ModelView, body: int) -> FluidSphere:

@@ -158,3 +158,25 @@ def test_a_ballast_edited_beside_a_wall_is_named_for_what_it_is() -> None:
     model.body_gravcomp[model.body("ball_added_mass").id] = 0.5
     with pytest.raises(mujoco.FatalError, match="'ball_added_mass' has mass and a gravcomp"):
         mujoco.mj_step(model, data)
+
+
+def test_a_colliding_plane_left_out_of_the_walls_is_named() -> None:
+    """A floor the spheres can touch but the flow does not see warns, naming it; a declared
+    wall, and a plane without collisions (scenery), do not."""
+    import warnings
+
+    for contype, warned in ((1, True), (0, False)):
+        spec = builder.build_spec(builder.line())
+        spec.worldbody.add_geom(name="seabed", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0, 0, -3],
+                                size=[20, 20, 1], contype=contype, conaffinity=contype)  # fmt: skip
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            mujoco.MjData(spec.compile())
+        texts = [str(w.message) for w in caught if "not declared as walls" in str(w.message)]
+        assert bool(texts) == warned
+        assert not warned or "'seabed'" in texts[0]
+        spec.plugins[0].config = {**spec.plugins[0].config, schema.WALLS: "seabed"}
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            mujoco.MjData(spec.compile())
+        assert not [w for w in caught if "not declared as walls" in str(w.message)]
