@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import ctypes
 import math
-import warnings
 from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 
-from hydro_plugin import sensor_subtrees
+from hydro_plugin import load_warnings
 from hydro_plugin.engine import capi, layout
 from hydro_plugin.kernel import VARIANT_CODES
 from mjcf import schema
@@ -276,8 +275,9 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
                 degree = manybody_degree.model_degree(view, spheres, tolerance, label)
         except ValueError as exc:
             raise DeclarationError(str(exc)) from None
-    _warn_light_shells(view, spheres, rho)
-    _warn_force_sensors(view, spheres)
+    load_warnings.light_shells(view, spheres, rho)
+    load_warnings.force_sensors(view, spheres)
+    load_warnings.mujoco_fluid(view, spheres)
     return FluidModel(
         instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance,
         walls=walls, degree=degree,
@@ -305,96 +305,6 @@ def _refuse_behind_walls(view: ModelView, spheres: tuple, walls: tuple, label: s
                 )
 
 
-#: A sphere that moves, without a ballast, on a rigid body (the sphere's body and what is welded
-#: to it) of mass this many times below its isolated added mass gets a RuntimeWarning
-#: (:func:`_warn_light_shells`).
-LIGHT_SHELL_RATIO = 1e6
-
-
-def _warn_force_sensors(view: ModelView, spheres: tuple[FluidSphere, ...]) -> None:
-    """RuntimeWarning for each force or torque sensor with fluid spheres below it
-    (:mod:`hydro_plugin.sensor_subtrees`)."""
-    m = view.m
-    if not m.nsensor:
-        return
-    below = sensor_subtrees.spheres_below(
-        view.array("sensor_type", m.nsensor), view.array("sensor_objid", m.nsensor),
-        view.array("site_bodyid", m.nsite), view.array("body_parentid", m.nbody),
-        [s.body for s in spheres],
-    )  # fmt: skip
-    if below:
-        listed = [(view.name("sensor", i), [spheres[k].name for k in found])
-                  for i, found in below.items()]  # fmt: skip
-        warnings.warn(sensor_subtrees.warning_text(listed), RuntimeWarning, stacklevel=2)
-
-
-def _warn_light_shells(view: ModelView, spheres: tuple[FluidSphere, ...], rho: float) -> None:
-    """RuntimeWarning for each moving sphere without a ballast whose rigid body is light against
-    the fluid. In exact arithmetic the motion does not depend on the ballast; in floating point,
-    MuJoCo divides the fluid's force (which carries the fluid's inertia) by that body's mass, so
-    rounding grows by the ratio of added mass to it, and a run drifts from the exact one."""
-    m = view.m
-    parent = view.array("body_parentid", m.nbody)
-    jntnum = view.array("body_jntnum", m.nbody)
-    mass = view.array("body_mass", m.nbody, ctypes.c_double)
-    roots = []  # the body whose joints move each body (0: fixed to the world)
-    for b in range(m.nbody):  # MuJoCo orders parents before their children
-        roots.append(b if b == 0 or jntnum[b] > 0 else roots[int(parent[b])])
-    constrained = _constraints_possible(view)
-    for sphere in spheres:
-        root = roots[sphere.body]
-        if root == 0 or sphere.ballast_bodies:
-            continue
-        carried = float(sum(mass[b] for b in range(m.nbody) if roots[b] == root))
-        added = (2.0 / 3.0) * math.pi * rho * sphere.R**3
-        if constrained:
-            warnings.warn(
-                f"fluid sphere '{sphere.name}' has no ballast: MuJoCo sizes the softness of "
-                f"contacts, limits, equalities and friction loss (solref, solimp) from inverse "
-                f"weights it sets at compile time from the bodies' masses (dof_invweight0, "
-                f"body_invweight0), here {carried:g} without the added mass {added:g}, so any "
-                f"that acts on it is softer than on the sphere in the fluid; give it a ballast "
-                f"(mjcf.builder.add_ballast), which MuJoCo weighs in",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-        if not carried * LIGHT_SHELL_RATIO < added:
-            continue
-        ratio = added / carried if carried > 0 else math.inf
-        warnings.warn(
-            f"fluid sphere '{sphere.name}' has no ballast, and the rigid body that carries it has "
-            f"mass {carried:g}, {ratio:.1e} times below its added mass {added:g}: MuJoCo divides "
-            f"the fluid's force by that mass, which amplifies rounding by about that ratio; give "
-            f"it a ballast (mjcf.builder.add_ballast; README, 'The fluid declaration in MJCF')",
-            RuntimeWarning,
-            stacklevel=2,
-        )
-
-
-def _constraints_possible(view: ModelView) -> bool:
-    """Whether the model can have constraint rows: a limited joint or tendon, an equality,
-    friction loss, or contacts (an explicit contact pair, or two geoms with collision flags;
-    contacts enabled), constraints enabled."""
-    m = view.m
-    disabled = m.opt.disableflags
-    if disabled & int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT):
-        return False
-    contype = view.array("geom_contype", m.ngeom)
-    conaffinity = view.array("geom_conaffinity", m.ngeom)
-    flagged = np.count_nonzero((contype != 0) | (conaffinity != 0)) >= 2
-    colliding = not disabled & int(mujoco.mjtDisableBit.mjDSBL_CONTACT) and (
-        m.npair > 0 or flagged
-    )
-    return bool(
-        colliding
-        or m.neq > 0
-        or np.any(view.array("jnt_limited", m.njnt, ctypes.c_uint8) != 0)  # mjtByte
-        or np.any(view.array("tendon_limited", m.ntendon, ctypes.c_uint8) != 0)
-        or np.any(view.array("dof_frictionloss", m.nv, ctypes.c_double) != 0)
-        or np.any(view.array("tendon_frictionloss", m.ntendon, ctypes.c_double) != 0)
-    )
-
-
 def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:
     """The declared plane walls ((geom name, (point, normal)), ...): up to three, perpendicular
     (:func:`hydro_plugin.wall_images.read_walls`); warns of colliding planes left out."""
@@ -404,7 +314,7 @@ def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:
         walls = wall_images.read_walls(view, label, text)
     except ValueError as exc:
         raise DeclarationError(str(exc)) from None
-    wall_images.warn_undeclared_planes(view, walls)
+    load_warnings.undeclared_planes(view, walls)
     return walls
 
 
@@ -443,61 +353,8 @@ def _read_sphere(view: ModelView, body: int) -> FluidSphere:
                 f"needs its motion in the joint state (joints, or fixed to the world)"
             )
         b = int(parent[b])
-    _warn_outer_geoms(view, name, body, geom, R)
+    load_warnings.outer_geoms(view, name, body, geom, R)
     return FluidSphere(name=name, body=body, geom=geom, R=R, shell_mass=mass)
-
-
-def _welded_bodies(view: ModelView, body: int) -> list[int]:
-    """The bodies of `body`'s rigid body: the first of it and its ancestors that has joints (or
-    `body` itself, on a sphere fixed to the world, whose ancestors are the world's), and the
-    descendants welded to that one."""
-    m = view.m
-    parent = view.array("body_parentid", m.nbody)
-    jntnum = view.array("body_jntnum", m.nbody)
-    root = body
-    while jntnum[root] == 0 and parent[root] != 0:
-        root = int(parent[root])
-    if jntnum[root] == 0:  # fixed to the world: not the floor and the walls with it
-        root = body
-    welded = [root]
-    for b in range(root + 1, m.nbody):  # MuJoCo orders parents before their children
-        if jntnum[b] == 0 and int(parent[b]) in welded:
-            welded.append(b)
-    return welded
-
-
-def _warn_outer_geoms(view: ModelView, name: str, body: int, sphere: int, R: float) -> None:
-    """RuntimeWarning for each geom of a fluid sphere's rigid body (its body and those welded to
-    it), besides the sphere, that collides (contype or conaffinity set) and reaches outside the
-    sphere (its bounding sphere, geom_rbound, about its centre at qpos0): the fluid is solved
-    for the sphere alone, so the flow such a part would move (a fin, a rod) is not in the
-    model. Geoms inside the shell, and visual geoms, are not in the fluid."""
-    from hydro_plugin.manybody_degree import qpos0_centres
-
-    m = view.m
-    bodies = _welded_bodies(view, body)
-    geom_body = view.array("geom_bodyid", m.ngeom)
-    rbound = view.array("geom_rbound", m.ngeom, ctypes.c_double)
-    contype = view.array("geom_contype", m.ngeom)
-    conaffinity = view.array("geom_conaffinity", m.ngeom)
-    parts = [
-        g for g in range(m.ngeom)
-        if g != sphere and int(geom_body[g]) in bodies and (contype[g] or conaffinity[g])
-    ]  # fmt: skip
-    if not parts:
-        return
-    centres = qpos0_centres(view, [sphere, *parts])
-    for g, centre in zip(parts, centres[1:], strict=True):
-        reach = float(np.linalg.norm(centre - centres[0]) + rbound[g])
-        if reach > R * (1.0 + 1e-9):
-            label = view.name("geom", g) or f"#{g}"
-            warnings.warn(
-                f"fluid sphere '{name}': geom '{label}' of its rigid body reaches outside the "
-                f"sphere (to {reach:.6g} from the centre, R = {R:.6g}); the fluid is solved for "
-                f"the sphere alone, so the flow around that geom is not modelled",
-                RuntimeWarning,
-                stacklevel=2,
-            )
 
 
 def _add_ballast(view: ModelView, body: int, spheres: list[FluidSphere]) -> None:

@@ -32,32 +32,6 @@ from hydro_plugin.manybody_degree import choose_degree, qpos0_centres, refuse_ov
 PERPENDICULAR = 1e-9
 
 
-def warn_undeclared_planes(view, walls: tuple) -> None:
-    """RuntimeWarning naming the colliding plane geoms that are not declared walls: a floor or a
-    tank side the spheres can touch, but that the flow does not see (the spheres move beside it
-    as in an unbounded fluid)."""
-    m = view.m
-    types = view.array("geom_type", m.ngeom)
-    contype = view.array("geom_contype", m.ngeom)
-    conaffinity = view.array("geom_conaffinity", m.ngeom)
-    declared = {name for name, _ in walls}
-    planes = [
-        view.name("geom", g) for g in range(m.ngeom)
-        if int(types[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE) and (contype[g] or conaffinity[g])
-    ]  # fmt: skip
-    undeclared = [name for name in planes if name not in declared]
-    if undeclared:
-        listed = ", ".join(f"'{name}'" for name in undeclared)
-        warnings.warn(
-            f"colliding plane geom(s) {listed} not declared as walls: the fluid does not see "
-            f"them, so spheres near them move as in an unbounded fluid; to model one by images, "
-            f"name it and list it in the fluid's 'walls' config (a world-body plane; up to three, "
-            f"mutually perpendicular)",
-            RuntimeWarning,
-            stacklevel=2,
-        )
-
-
 def read_walls(view, label: str, text: str | None) -> tuple:
     """The walls of the ``walls`` config `text` (geom names, space-separated) of the model of
     `view` (a :class:`hydro_plugin.declaration.ModelView`): ((geom name, (point (3), unit

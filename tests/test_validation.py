@@ -401,3 +401,18 @@ def test_a_sphere_without_ballast_under_constraints_warns_that_they_act_softer()
             hydro_plugin.check(model)
         found = [w for w in caught if "'ball' has no ballast: MuJoCo sizes" in str(w.message)]
         assert bool(found) == warns, (limited, bool(extra), [str(w.message) for w in caught])
+
+
+def test_mujocos_own_fluid_model_switched_on_warns() -> None:
+    """option density or viscosity above zero switches on MuJoCo's own (drag and lift) fluid
+    model, which acts on every body with mass, internal masses included: a warning names the
+    option; with both at zero (the default), none."""
+    for density, viscosity, warned in ((0.0, 0.0, False), (1.0, 0.0, True), (0.0, 1e-3, True)):
+        spec = builder.build_spec(builder.line())
+        spec.option.density, spec.option.viscosity = density, viscosity
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            mujoco.MjData(spec.compile())
+        texts = [str(w.message) for w in caught if "MuJoCo's own fluid model" in str(w.message)]
+        assert bool(texts) == warned
+        assert not warned or f"density = {density:g}" in texts[0]

@@ -1,0 +1,209 @@
+"""What a fluid model holds that the fluid does not model, or models only with care: the
+RuntimeWarnings given when a model's fluid is read (:func:`hydro_plugin.declaration.read`).
+
+Each function takes the declaration's model view (:class:`hydro_plugin.declaration.ModelView`)
+and the fluid's spheres (:class:`hydro_plugin.declaration.FluidSphere`) and warns, naming the
+sphere, geom, sensor or option: a sphere without a ballast in a model with constraints, or too
+light against the fluid; a colliding part of a sphere's rigid body outside the sphere; a force or
+torque sensor above spheres; MuJoCo's own fluid model acting as well; a colliding plane that is
+not a declared wall.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import warnings
+
+import mujoco
+import numpy as np
+
+from hydro_plugin import sensor_subtrees
+
+#: A sphere that moves, without a ballast, on a rigid body (the sphere's body and what is welded
+#: to it) of mass this many times below its isolated added mass gets a RuntimeWarning
+#: (:func:`light_shells`).
+LIGHT_SHELL_RATIO = 1e6
+
+
+def force_sensors(view, spheres: tuple) -> None:
+    """RuntimeWarning for each force or torque sensor with fluid spheres below it
+    (:mod:`hydro_plugin.sensor_subtrees`)."""
+    m = view.m
+    if not m.nsensor:
+        return
+    below = sensor_subtrees.spheres_below(
+        view.array("sensor_type", m.nsensor), view.array("sensor_objid", m.nsensor),
+        view.array("site_bodyid", m.nsite), view.array("body_parentid", m.nbody),
+        [s.body for s in spheres],
+    )  # fmt: skip
+    if below:
+        listed = [(view.name("sensor", i), [spheres[k].name for k in found])
+                  for i, found in below.items()]  # fmt: skip
+        warnings.warn(sensor_subtrees.warning_text(listed), RuntimeWarning, stacklevel=2)
+
+
+def light_shells(view, spheres: tuple, rho: float) -> None:
+    """RuntimeWarning for each moving sphere without a ballast whose rigid body is light against
+    the fluid. In exact arithmetic the motion does not depend on the ballast; in floating point,
+    MuJoCo divides the fluid's force (which carries the fluid's inertia) by that body's mass, so
+    rounding grows by the ratio of added mass to it, and a run drifts from the exact one."""
+    m = view.m
+    parent = view.array("body_parentid", m.nbody)
+    jntnum = view.array("body_jntnum", m.nbody)
+    mass = view.array("body_mass", m.nbody, ctypes.c_double)
+    roots = []  # the body whose joints move each body (0: fixed to the world)
+    for b in range(m.nbody):  # MuJoCo orders parents before their children
+        roots.append(b if b == 0 or jntnum[b] > 0 else roots[int(parent[b])])
+    constrained = constraints_possible(view)
+    for sphere in spheres:
+        root = roots[sphere.body]
+        if root == 0 or sphere.ballast_bodies:
+            continue
+        carried = float(sum(mass[b] for b in range(m.nbody) if roots[b] == root))
+        added = (2.0 / 3.0) * math.pi * rho * sphere.R**3
+        if constrained:
+            warnings.warn(
+                f"fluid sphere '{sphere.name}' has no ballast: MuJoCo sizes the softness of "
+                f"contacts, limits, equalities and friction loss (solref, solimp) from inverse "
+                f"weights it sets at compile time from the bodies' masses (dof_invweight0, "
+                f"body_invweight0), here {carried:g} without the added mass {added:g}, so any "
+                f"that acts on it is softer than on the sphere in the fluid; give it a ballast "
+                f"(mjcf.builder.add_ballast), which MuJoCo weighs in",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        if not carried * LIGHT_SHELL_RATIO < added:
+            continue
+        ratio = added / carried if carried > 0 else math.inf
+        warnings.warn(
+            f"fluid sphere '{sphere.name}' has no ballast, and the rigid body that carries it has "
+            f"mass {carried:g}, {ratio:.1e} times below its added mass {added:g}: MuJoCo divides "
+            f"the fluid's force by that mass, which amplifies rounding by about that ratio; give "
+            f"it a ballast (mjcf.builder.add_ballast; README, 'The fluid declaration in MJCF')",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+
+
+def constraints_possible(view) -> bool:
+    """Whether the model can have constraint rows: a limited joint or tendon, an equality,
+    friction loss, or contacts (an explicit contact pair, or two geoms with collision flags;
+    contacts enabled), constraints enabled."""
+    m = view.m
+    disabled = m.opt.disableflags
+    if disabled & int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT):
+        return False
+    contype = view.array("geom_contype", m.ngeom)
+    conaffinity = view.array("geom_conaffinity", m.ngeom)
+    flagged = np.count_nonzero((contype != 0) | (conaffinity != 0)) >= 2
+    colliding = not disabled & int(mujoco.mjtDisableBit.mjDSBL_CONTACT) and (
+        m.npair > 0 or flagged
+    )
+    return bool(
+        colliding
+        or m.neq > 0
+        or np.any(view.array("jnt_limited", m.njnt, ctypes.c_uint8) != 0)  # mjtByte
+        or np.any(view.array("tendon_limited", m.ntendon, ctypes.c_uint8) != 0)
+        or np.any(view.array("dof_frictionloss", m.nv, ctypes.c_double) != 0)
+        or np.any(view.array("tendon_frictionloss", m.ntendon, ctypes.c_double) != 0)
+    )
+
+
+def welded_bodies(view, body: int) -> list[int]:
+    """The bodies of `body`'s rigid body: the first of it and its ancestors that has joints (or
+    `body` itself, on a sphere fixed to the world, whose ancestors are the world's), and the
+    descendants welded to that one."""
+    m = view.m
+    parent = view.array("body_parentid", m.nbody)
+    jntnum = view.array("body_jntnum", m.nbody)
+    root = body
+    while jntnum[root] == 0 and parent[root] != 0:
+        root = int(parent[root])
+    if jntnum[root] == 0:  # fixed to the world: not the floor and the walls with it
+        root = body
+    welded = [root]
+    for b in range(root + 1, m.nbody):  # MuJoCo orders parents before their children
+        if jntnum[b] == 0 and int(parent[b]) in welded:
+            welded.append(b)
+    return welded
+
+
+def outer_geoms(view, name: str, body: int, sphere: int, R: float) -> None:
+    """RuntimeWarning for each geom of a fluid sphere's rigid body (its body and those welded to
+    it), besides the sphere, that collides (contype or conaffinity set) and reaches outside the
+    sphere (its bounding sphere, geom_rbound, about its centre at qpos0): the fluid is solved
+    for the sphere alone, so the flow such a part would move (a fin, a rod) is not in the
+    model. Geoms inside the shell, and visual geoms, are not in the fluid."""
+    from hydro_plugin.manybody_degree import qpos0_centres
+
+    m = view.m
+    bodies = welded_bodies(view, body)
+    geom_body = view.array("geom_bodyid", m.ngeom)
+    rbound = view.array("geom_rbound", m.ngeom, ctypes.c_double)
+    contype = view.array("geom_contype", m.ngeom)
+    conaffinity = view.array("geom_conaffinity", m.ngeom)
+    parts = [
+        g for g in range(m.ngeom)
+        if g != sphere and int(geom_body[g]) in bodies and (contype[g] or conaffinity[g])
+    ]  # fmt: skip
+    if not parts:
+        return
+    centres = qpos0_centres(view, [sphere, *parts])
+    for g, centre in zip(parts, centres[1:], strict=True):
+        reach = float(np.linalg.norm(centre - centres[0]) + rbound[g])
+        if reach > R * (1.0 + 1e-9):
+            label = view.name("geom", g) or f"#{g}"
+            warnings.warn(
+                f"fluid sphere '{name}': geom '{label}' of its rigid body reaches outside the "
+                f"sphere (to {reach:.6g} from the centre, R = {R:.6g}); the fluid is solved for "
+                f"the sphere alone, so the flow around that geom is not modelled",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+
+
+def mujoco_fluid(view, spheres: tuple) -> None:
+    """RuntimeWarning when MuJoCo's own fluid model is on (option density or viscosity above
+    zero): it adds drag, and lift for geoms with fluidshape="ellipsoid", to every body with
+    mass, the internal masses and ballasts inside the shells included, which the ideal-fluid
+    plugin neither holds nor corrects."""
+    opt = view.m.opt
+    if not (opt.density > 0 or opt.viscosity > 0):
+        return
+    names = ", ".join(f"'{s.name}'" for s in spheres)
+    warnings.warn(
+        f"option density = {opt.density:g}, viscosity = {opt.viscosity:g}: MuJoCo's own fluid "
+        f"model acts as well, adding drag (and lift, for geoms with fluidshape=\"ellipsoid\") "
+        f"to every body with mass, the internal masses and ballasts inside the shells of "
+        f"{names} included; the ideal-fluid plugin neither holds nor corrects those forces. Set "
+        f"density and viscosity to 0 to leave the fluid to the plugin",
+        RuntimeWarning,
+        stacklevel=2,
+    )
+
+
+def undeclared_planes(view, walls: tuple) -> None:
+    """RuntimeWarning naming the colliding plane geoms that are not declared walls: a floor or a
+    tank side the spheres can touch, but that the flow does not see (the spheres move beside it
+    as in an unbounded fluid)."""
+    m = view.m
+    types = view.array("geom_type", m.ngeom)
+    contype = view.array("geom_contype", m.ngeom)
+    conaffinity = view.array("geom_conaffinity", m.ngeom)
+    declared = {name for name, _ in walls}
+    planes = [
+        view.name("geom", g) for g in range(m.ngeom)
+        if int(types[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE) and (contype[g] or conaffinity[g])
+    ]  # fmt: skip
+    undeclared = [name for name in planes if name not in declared]
+    if undeclared:
+        listed = ", ".join(f"'{name}'" for name in undeclared)
+        warnings.warn(
+            f"colliding plane geom(s) {listed} not declared as walls: the fluid does not see "
+            f"them, so spheres near them move as in an unbounded fluid; to model one by images, "
+            f"name it and list it in the fluid's 'walls' config (a world-body plane; up to three, "
+            f"mutually perpendicular)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
