@@ -20,6 +20,12 @@ import numpy as np
 
 from hydro_plugin import sensor_subtrees
 
+
+def _warn(text: str) -> None:
+    """A RuntimeWarning, attributed to the caller of the declaration's reader."""
+    warnings.warn(text, RuntimeWarning, stacklevel=3)
+
+
 #: A sphere that moves, without a ballast, on a rigid body (the sphere's body and what is welded
 #: to it) of mass this many times below its isolated added mass gets a RuntimeWarning
 #: (:func:`light_shells`).
@@ -40,7 +46,7 @@ def force_sensors(view, spheres: tuple) -> None:
     if below:
         listed = [(view.name("sensor", i), [spheres[k].name for k in found])
                   for i, found in below.items()]  # fmt: skip
-        warnings.warn(sensor_subtrees.warning_text(listed), RuntimeWarning, stacklevel=2)
+        _warn(sensor_subtrees.warning_text(listed))
 
 
 def light_shells(view, spheres: tuple, rho: float) -> None:
@@ -63,26 +69,22 @@ def light_shells(view, spheres: tuple, rho: float) -> None:
         carried = float(sum(mass[b] for b in range(m.nbody) if roots[b] == root))
         added = (2.0 / 3.0) * math.pi * rho * sphere.R**3
         if constrained:
-            warnings.warn(
+            _warn(
                 f"fluid sphere '{sphere.name}' has no ballast: MuJoCo sizes the softness of "
                 f"contacts, limits, equalities and friction loss (solref, solimp) from inverse "
                 f"weights it sets at compile time from the bodies' masses (dof_invweight0, "
                 f"body_invweight0), here {carried:g} without the added mass {added:g}, so any "
                 f"that acts on it is softer than on the sphere in the fluid; give it a ballast "
-                f"(mjcf.builder.add_ballast), which MuJoCo weighs in",
-                RuntimeWarning,
-                stacklevel=2,
+                f"(mjcf.builder.add_ballast), which MuJoCo weighs in"
             )
         if not carried * LIGHT_SHELL_RATIO < added:
             continue
         ratio = added / carried if carried > 0 else math.inf
-        warnings.warn(
+        _warn(
             f"fluid sphere '{sphere.name}' has no ballast, and the rigid body that carries it has "
             f"mass {carried:g}, {ratio:.1e} times below its added mass {added:g}: MuJoCo divides "
             f"the fluid's force by that mass, which amplifies rounding by about that ratio; give "
-            f"it a ballast (mjcf.builder.add_ballast; README, 'The fluid declaration in MJCF')",
-            RuntimeWarning,
-            stacklevel=2,
+            f"it a ballast (mjcf.builder.add_ballast; README, 'The fluid declaration in MJCF')"
         )
 
 
@@ -154,12 +156,10 @@ def outer_geoms(view, name: str, body: int, sphere: int, R: float) -> None:
         reach = float(np.linalg.norm(centre - centres[0]) + rbound[g])
         if reach > R * (1.0 + 1e-9):
             label = view.name("geom", g) or f"#{g}"
-            warnings.warn(
+            _warn(
                 f"fluid sphere '{name}': geom '{label}' of its rigid body reaches outside the "
                 f"sphere (to {reach:.6g} from the centre, R = {R:.6g}); the fluid is solved for "
-                f"the sphere alone, so the flow around that geom is not modelled",
-                RuntimeWarning,
-                stacklevel=2,
+                f"the sphere alone, so the flow around that geom is not modelled"
             )
 
 
@@ -172,14 +172,12 @@ def mujoco_fluid(view, spheres: tuple) -> None:
     if not (opt.density > 0 or opt.viscosity > 0):
         return
     names = ", ".join(f"'{s.name}'" for s in spheres)
-    warnings.warn(
+    _warn(
         f"option density = {opt.density:g}, viscosity = {opt.viscosity:g}: MuJoCo's own fluid "
         f"model acts as well, adding drag (and lift, for geoms with fluidshape=\"ellipsoid\") "
         f"to every body with mass, the internal masses and ballasts inside the shells of "
         f"{names} included; the ideal-fluid plugin neither holds nor corrects those forces. Set "
-        f"density and viscosity to 0 to leave the fluid to the plugin",
-        RuntimeWarning,
-        stacklevel=2,
+        f"density and viscosity to 0 to leave the fluid to the plugin"
     )
 
 
@@ -199,11 +197,9 @@ def undeclared_planes(view, walls: tuple) -> None:
     undeclared = [name for name in planes if name not in declared]
     if undeclared:
         listed = ", ".join(f"'{name}'" for name in undeclared)
-        warnings.warn(
+        _warn(
             f"colliding plane geom(s) {listed} not declared as walls: the fluid does not see "
             f"them, so spheres near them move as in an unbounded fluid; to model one by images, "
             f"name it and list it in the fluid's 'walls' config (a world-body plane; up to three, "
-            f"mutually perpendicular)",
-            RuntimeWarning,
-            stacklevel=2,
+            f"mutually perpendicular)"
         )
