@@ -14,7 +14,7 @@ import functools
 import mujoco
 import numpy as np
 
-from hydro_plugin.declaration import ModelView
+from hydro_plugin.declaration import ModelView, instances
 
 _SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
 SUPPORTED_INTEGRATORS = {
@@ -107,6 +107,35 @@ def unsupported_structure(model: mujoco.MjModel | int) -> str | None:
             "model has tendons, and this MuJoCo does not export mj_tendonBias, the bias force "
             "of tendon armature that the fluid plugin must add to its smooth forces"
         )
+    return passive_plugin_after(view, _capabilities(view))
+
+
+def _capabilities(view: ModelView) -> list[int]:
+    """The capability flags of each plugin instance's plugin (mjpPlugin.capabilityflags)."""
+    from hydro_plugin.engine import capi
+    from hydro_plugin.engine.register import _Plugin
+
+    at_slot = capi.LIB.mjp_getPluginAtSlot
+    at_slot.restype, at_slot.argtypes = ctypes.c_void_p, [ctypes.c_int]
+    slots = view.array("plugin", view.m.nplugin)
+    return [_Plugin.from_address(at_slot(int(slot))).capabilityflags for slot in slots]
+
+
+def passive_plugin_after(view: ModelView, capabilities: list[int]) -> str | None:
+    """The message for another passive plugin instance placed after the fluid's, or None.
+    MuJoCo runs passive plugins in instance order, and the fluid's coupled solve uses the
+    passive forces summed before it: a later one's force would act without the fluid's
+    inertia."""
+    ours = instances(view)
+    passive = int(mujoco.mjtPluginCapabilityBit.mjPLUGIN_PASSIVE)
+    for i, flags in enumerate(capabilities):
+        if ours and i > ours[0] and i not in ours and flags & passive:
+            return (
+                f"passive plugin instance '{view.name('plugin', i)}' comes after the fluid's "
+                f"'{view.name('plugin', ours[0])}': MuJoCo runs passive plugins in order, so its "
+                f"force would act without the fluid's inertia; declare it before the fluid's "
+                f"instance in <extension>"
+            )
     return None
 
 

@@ -416,3 +416,32 @@ def test_mujocos_own_fluid_model_switched_on_warns() -> None:
         texts = [str(w.message) for w in caught if "MuJoCo's own fluid model" in str(w.message)]
         assert bool(texts) == warned
         assert not warned or f"density = {density:g}" in texts[0]
+
+
+@pytest.mark.parametrize("after", [True, False], ids=["after the fluid", "before it"])
+def test_a_passive_plugin_after_the_fluids_is_refused_naming_it(after: bool) -> None:
+    """MuJoCo runs passive plugins in instance order and the fluid's solve holds the passive
+    forces summed before it, so another passive plugin must come first. No second passive
+    plugin ships with MuJoCo, so the instance here is MuJoCo's pid (an actuator plugin) taken
+    as passive; the fluid's own instance and the shipped pid as it is pass."""
+    from hydro_plugin import support
+    from hydro_plugin.declaration import ModelView
+
+    pid = ('<plugin plugin="mujoco.pid"><instance name="pid"><config key="kp" value="1"/>'
+           "</instance></plugin>")  # fmt: skip
+    text = mjcf.path("line").read_text()
+    fluid_start = text.index('<plugin plugin="coupled_spheres.fluid">')
+    fluid_end = text.index("</plugin>", fluid_start) + len("</plugin>")
+    at = fluid_end if after else fluid_start
+    text = text[:at] + pid + text[at:]
+    servo = '<plugin joint="x2" plugin="mujoco.pid" instance="pid"/>'  # (pid needs an actuator)
+    at = text.index("</actuator>")
+    model = mujoco.MjModel.from_xml_string(text[:at] + servo + text[at:])
+    view = ModelView(model._address)
+    assert support.unsupported_structure(model) is None  # pid is an actuator plugin
+    passive = int(mujoco.mjtPluginCapabilityBit.mjPLUGIN_PASSIVE)
+    message = support.passive_plugin_after(view, [passive] * model.nplugin)
+    if after:
+        assert message is not None and "'pid' comes after the fluid's 'fluid'" in message
+    else:
+        assert message is None
