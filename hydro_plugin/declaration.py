@@ -165,8 +165,12 @@ def instances(view: ModelView) -> list[int]:
     return [i for i in range(view.m.nplugin) if slot >= 0 and slots[i] == slot]
 
 
-def read(model: mujoco.MjModel | int, instance: int | None = None) -> FluidModel:
-    """The fluid declared by plugin instance `instance` (default: the model's only one)."""
+def read(
+    model: mujoco.MjModel | int, instance: int | None = None, warn: bool = True
+) -> FluidModel:
+    """The fluid declared by plugin instance `instance` (default: the model's only one), with
+    the load-time warnings of :mod:`hydro_plugin.load_warnings` if `warn` (the plugin gives them
+    when it sets up an mjData, so the Python API's readings of a model pass False)."""
     view = ModelView(model if isinstance(model, int) else model._address)
     ours = instances(view)
     if instance is None:
@@ -184,7 +188,7 @@ def read(model: mujoco.MjModel | int, instance: int | None = None) -> FluidModel
             )
         instance = ours[0]
     _one_fluid(view, ours)
-    return _read_instance(view, instance)
+    return _read_instance(view, instance, warn)
 
 
 def _one_fluid(view: ModelView, ours: list[int]) -> None:
@@ -209,7 +213,7 @@ def _config(view: ModelView, instance: int, key: str, default: str | None) -> st
     return default if value is None or not value.strip() else value.strip()
 
 
-def _read_instance(view: ModelView, instance: int) -> FluidModel:
+def _read_instance(view: ModelView, instance: int, warn: bool) -> FluidModel:
     label = f"fluid plugin instance '{view.name('plugin', instance)}'"
     text = _config(view, instance, schema.DENSITY, None)
     if text is None:
@@ -275,9 +279,8 @@ def _read_instance(view: ModelView, instance: int) -> FluidModel:
                 degree = manybody_degree.model_degree(view, spheres, tolerance, label)
         except ValueError as exc:
             raise DeclarationError(str(exc)) from None
-    load_warnings.light_shells(view, spheres, rho)
-    load_warnings.force_sensors(view, spheres)
-    load_warnings.mujoco_fluid(view, spheres)
+    if warn:
+        load_warnings.warn_all(view, spheres, rho, walls)
     return FluidModel(
         instance=instance, rho=rho, variant=variant, spheres=spheres, tolerance=tolerance,
         walls=walls, degree=degree,
@@ -307,14 +310,13 @@ def _refuse_behind_walls(view: ModelView, spheres: tuple, walls: tuple, label: s
 
 def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:
     """The declared plane walls ((geom name, (point, normal)), ...): up to three, perpendicular
-    (:func:`hydro_plugin.wall_images.read_walls`); warns of colliding planes left out."""
+    (:func:`hydro_plugin.wall_images.read_walls`)."""
     from hydro_plugin import wall_images
 
     try:
         walls = wall_images.read_walls(view, label, text)
     except ValueError as exc:
         raise DeclarationError(str(exc)) from None
-    load_warnings.undeclared_planes(view, walls)
     return walls
 
 
@@ -353,7 +355,6 @@ def _read_sphere(view: ModelView, body: int) -> FluidSphere:
                 f"needs its motion in the joint state (joints, or fixed to the world)"
             )
         b = int(parent[b])
-    load_warnings.outer_geoms(view, name, body, geom, R)
     return FluidSphere(name=name, body=body, geom=geom, R=R, shell_mass=mass)
 
 

@@ -28,8 +28,9 @@ from hydro_plugin.kernel.walls import real_pair
 
 
 def fluid_of(model: mujoco.MjModel, fluid: FluidModel | None = None) -> FluidModel:
-    """`fluid`, or the model's only fluid declaration."""
-    return fluid if fluid is not None else declaration.read(model)
+    """`fluid`, or the model's only fluid declaration (read without the load-time warnings,
+    which the model gave when its mjData was made)."""
+    return fluid if fluid is not None else declaration.read(model, warn=False)
 
 
 def check(model: mujoco.MjModel) -> FluidModel:

@@ -32,12 +32,27 @@ def _warn(text: str) -> None:
 LIGHT_SHELL_RATIO = 1e6
 
 
-def force_sensors(view, spheres: tuple) -> None:
+def warn_all(view, spheres: tuple, rho: float, walls: tuple) -> None:
+    """Every warning of this module for the fluid of density `rho`, `spheres` and `walls`."""
+    for s in spheres:
+        outer_geoms(view, s.name, s.body, s.geom, s.R)
+    light_shells(view, spheres, rho)
+    force_sensors(view, spheres, rho, walls)
+    mujoco_fluid(view)
+    undeclared_planes(view, walls, spheres)
+
+
+def force_sensors(view, spheres: tuple, rho: float, walls: tuple) -> None:
     """RuntimeWarning for each force or torque sensor with fluid spheres below it
-    (:mod:`hydro_plugin.sensor_subtrees`)."""
+    (:mod:`hydro_plugin.sensor_subtrees`), unless the plugin adds no force: one sphere, no
+    wall, its whole added mass in its ballast."""
     m = view.m
     if not m.nsensor:
         return
+    if len(spheres) == 1 and not walls:
+        added = (2.0 / 3.0) * math.pi * rho * spheres[0].R ** 3
+        if abs(spheres[0].ballast - added) <= 1e-12 * added:
+            return
     below = sensor_subtrees.spheres_below(
         view.array("sensor_type", m.nsensor), view.array("sensor_objid", m.nsensor),
         view.array("site_bodyid", m.nsite), view.array("body_parentid", m.nbody),
@@ -163,43 +178,56 @@ def outer_geoms(view, name: str, body: int, sphere: int, R: float) -> None:
             )
 
 
-def mujoco_fluid(view, spheres: tuple) -> None:
+def mujoco_fluid(view) -> None:
     """RuntimeWarning when MuJoCo's own fluid model is on (option density or viscosity above
-    zero): it adds drag, and lift for geoms with fluidshape="ellipsoid", to every body with
-    mass, the internal masses and ballasts inside the shells included, which the ideal-fluid
-    plugin neither holds nor corrects."""
+    zero): it adds drag, and lift for geoms with fluidshape="ellipsoid", to every body with mass
+    and inertia, the internal masses inside the shells included, which the ideal-fluid plugin
+    neither holds nor corrects."""
     opt = view.m.opt
     if not (opt.density > 0 or opt.viscosity > 0):
         return
-    names = ", ".join(f"'{s.name}'" for s in spheres)
     _warn(
         f"option density = {opt.density:g}, viscosity = {opt.viscosity:g}: MuJoCo's own fluid "
         f"model acts as well, adding drag (and lift, for geoms with fluidshape=\"ellipsoid\") "
-        f"to every body with mass, the internal masses and ballasts inside the shells of "
-        f"{names} included; the ideal-fluid plugin neither holds nor corrects those forces. Set "
-        f"density and viscosity to 0 to leave the fluid to the plugin"
+        f"to every body with mass and inertia, the internal masses inside the shells included; "
+        f"the ideal-fluid plugin neither holds nor corrects those forces. Set density and "
+        f"viscosity to 0 to leave the fluid to the plugin"
     )
 
 
-def undeclared_planes(view, walls: tuple) -> None:
-    """RuntimeWarning naming the colliding plane geoms that are not declared walls: a floor or a
-    tank side the spheres can touch, but that the flow does not see (the spheres move beside it
-    as in an unbounded fluid)."""
+def undeclared_planes(view, walls: tuple, spheres: tuple) -> None:
+    """RuntimeWarning naming the plane geoms that are not declared walls but can touch a fluid
+    sphere (contacts enabled, and their collision bits meet a sphere geom's, or an explicit
+    contact pair joins them): a floor or a tank side that the flow does not see (the spheres
+    move beside it as in an unbounded fluid)."""
     m = view.m
+    if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT):
+        return
     types = view.array("geom_type", m.ngeom)
     contype = view.array("geom_contype", m.ngeom)
     conaffinity = view.array("geom_conaffinity", m.ngeom)
+    pairs = zip(view.array("pair_geom1", m.npair), view.array("pair_geom2", m.npair), strict=True)
+    paired = {frozenset((int(a), int(b))) for a, b in pairs}
     declared = {name for name, _ in walls}
-    planes = [
+    balls = [s.geom for s in spheres]
+
+    def touches(g: int) -> bool:
+        return any(
+            (contype[g] & conaffinity[b]) or (contype[b] & conaffinity[g])
+            or frozenset((g, b)) in paired
+            for b in balls
+        )  # fmt: skip
+
+    undeclared = [
         view.name("geom", g) for g in range(m.ngeom)
-        if int(types[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE) and (contype[g] or conaffinity[g])
+        if int(types[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE) and touches(g)
     ]  # fmt: skip
-    undeclared = [name for name in planes if name not in declared]
+    undeclared = [name for name in undeclared if name not in declared]
     if undeclared:
         listed = ", ".join(f"'{name}'" for name in undeclared)
         _warn(
-            f"colliding plane geom(s) {listed} not declared as walls: the fluid does not see "
-            f"them, so spheres near them move as in an unbounded fluid; to model one by images, "
-            f"name it and list it in the fluid's 'walls' config (a world-body plane; up to three, "
-            f"mutually perpendicular)"
+            f"plane geom(s) {listed} can touch fluid spheres but are not declared as walls: the "
+            f"fluid does not see them, so spheres near them move as in an unbounded fluid; to "
+            f"model one by images, name it and list it in the fluid's 'walls' config (a "
+            f"world-body plane; up to three, mutually perpendicular)"
         )

@@ -21,7 +21,7 @@ import numpy as np
 FORCE_TYPES = (int(mujoco.mjtSensor.mjSENS_FORCE), int(mujoco.mjtSensor.mjSENS_TORQUE))
 
 
-def _in_subtree(body: int, top: int, parent: np.ndarray) -> bool:
+def in_subtree(body: int, top: int, parent: np.ndarray) -> bool:
     """Whether `body` is `top` or one of its descendants."""
     while True:
         if body == top:
@@ -39,14 +39,17 @@ def spheres_below(
     sphere_bodies: Sequence[int],
 ) -> dict[int, list[int]]:
     """For each force or torque sensor whose site's body has fluid spheres in its subtree (the
-    body itself included): the indices of those spheres in `sphere_bodies`."""
+    body itself included; not the world body, which has no parent): the indices of those
+    spheres in `sphere_bodies`."""
     below: dict[int, list[int]] = {}
     for i, kind in enumerate(sensor_type):
         if int(kind) not in FORCE_TYPES:
             continue
         top = int(site_bodyid[int(sensor_objid[i])])
+        if top == 0:  # a world-body site: MuJoCo's cfrc_int[0] has no parent to read
+            continue
         spheres = [
-            k for k, b in enumerate(sphere_bodies) if _in_subtree(int(b), top, body_parentid)
+            k for k, b in enumerate(sphere_bodies) if in_subtree(int(b), top, body_parentid)
         ]
         if spheres:
             below[i] = spheres

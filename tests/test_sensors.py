@@ -34,15 +34,24 @@ def readings(model: mujoco.MjModel, data: mujoco.MjData, name: str, corrected: n
     return data.sensordata[adr : adr + 3].copy(), corrected[adr : adr + 3]
 
 
-@pytest.mark.parametrize("integrator", ["RK4", "EULER", "IMPLICITFAST"])
-@pytest.mark.parametrize("variant", ["paper", "exact"])
-def test_a_free_joint_transmits_no_force_or_torque(integrator: str, variant: str) -> None:
+@pytest.mark.parametrize(
+    ("integrator", "variant", "gravity"),
+    [("RK4", "paper", 0.0), ("EULER", "paper", 0.0), ("IMPLICITFAST", "paper", 0.0),
+     ("RK4", "exact", 0.0), ("EULER", "exact", 0.0), ("IMPLICITFAST", "exact", 0.0),
+     ("RK4", "paper", -9.81), ("EULER", "exact", -9.81)],
+)  # fmt: skip
+def test_a_free_joint_transmits_no_force_or_torque(
+    integrator: str, variant: str, gravity: float
+) -> None:
     """Three free spheres whose internal masses are driven, coupled through the fluid: nothing
     acts on a sphere's rigid body from its parent (the world, through a free joint), so the
     corrected force and torque at a site on it read zero, under every integrator (the servos'
-    damping makes Euler's and implicitfast's W differ from M). MuJoCo's own readings do not."""
+    damping makes Euler's and implicitfast's W differ from M), and in free fall, where the
+    ballasts are weightless (their gravity compensation, outside cfrc_int too). MuJoCo's own
+    readings do not."""
     spec = swarm_spec(3, variant=variant)
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
+    spec.option.gravity = [0.0, 0.0, gravity]
     for k in range(3):
         add_sensors(spec, f"sphere{k}", quat=(0.9, 0.1, 0.3, 0.2))
     with pytest.warns(RuntimeWarning, match="'force_sphere0' above 'sphere0'"):
@@ -68,14 +77,17 @@ def held_and_free(limit: bool) -> tuple[mujoco.MjModel, mujoco.MjData]:
     spec.option.timestep = 1e-4
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     fluid.declare_fluid(spec, 1.0)
-    held = spec.worldbody.add_body(name="held", mass=1.0, inertia=[0.4] * 3)
+    held = spec.worldbody.add_body(name="held", mass=1.0, ipos=[0, 0, 0], inertia=[0.4] * 3,
+                                   explicitinertial=True)  # fmt: skip
     rail = held.add_joint(name="rail", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
     if limit:
         rail.range = [-1e-3, 1e-3]
         rail.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-    free = spec.worldbody.add_body(name="free", pos=[2.6, 0.3, 0.0], mass=1.0, inertia=[0.4] * 3)
+    free = spec.worldbody.add_body(name="free", pos=[2.6, 0.3, 0.0], mass=1.0, ipos=[0, 0, 0],
+                                   inertia=[0.4] * 3, explicitinertial=True)  # fmt: skip
     free.add_freejoint(name="float")
-    inner = free.add_body(name="inner", mass=2.0, inertia=[0.01] * 3)
+    inner = free.add_body(name="inner", mass=2.0, ipos=[0, 0, 0], inertia=[0.01] * 3,
+                          explicitinertial=True)  # fmt: skip
     inner.add_joint(name="xi", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
     for body in (held, free):
         body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.0, 0, 0], contype=0, conaffinity=0)
@@ -135,11 +147,34 @@ def test_a_delayed_sensor_above_a_sphere_is_refused() -> None:
 
 
 def test_no_warning_without_spheres_below_a_sensor() -> None:
+    """A sensor on an internal mass (the sphere is its parent, not below it), one on a world
+    site (no parent: MuJoCo's reading), and one above a lone sphere whose ballast carries all of
+    its added mass (the plugin adds no force): no warning, and MuJoCo's own readings."""
     spec = swarm_spec(2)
-    add_sensors(spec, "mass0")  # the internal mass: the sphere is its parent, not below it
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
+    add_sensors(spec, "mass0")
+    add_sensors(spec, "world")
+    lone = swarm_spec(1)
+    add_sensors(lone, "sphere0")
+    for made in (spec, lone):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            model = made.compile()
+            data = mujoco.MjData(model)
+            data.qvel[:] = 0.3
+            readings = sensors.corrected_sensordata(model, data)
+        np.testing.assert_array_equal(readings, data.sensordata)
+
+
+def test_the_readers_do_not_warn_again() -> None:
+    """The load warning is given when the mjData is made; reading the corrected sensors under
+    warnings-as-errors then works."""
+    spec = swarm_spec(2)
+    add_sensors(spec, "sphere0")
+    with pytest.warns(RuntimeWarning, match="force_sphere0"):
         model = spec.compile()
         data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    np.testing.assert_array_equal(sensors.corrected_sensordata(model, data), data.sensordata)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sensors.corrected_sensordata(model, data)
+        sensors.sphere_forces(model, data)
+        state.linear_momentum(model, data)

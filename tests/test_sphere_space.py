@@ -70,8 +70,9 @@ def test_a_sphere_with_fewer_than_three_freedoms_in_its_own_tree(
     joints: tuple[str, ...], integrator: str
 ) -> None:
     """A sphere on one or two slides, or swinging on a hinge, in a tree of its own beside free
-    spheres: its S block has rank 1 or 2 (singular), so its inverse in the inertia form does not
-    exist; the solve falls back and still gives the dense solve's force."""
+    spheres: its S block has rank 1 or 2 (singular), so the inertia form, which inverts it, must
+    not be taken. Whether the closed-form inverse refuses the block or the residual check then
+    rejects the result, the solve goes on to the LU and gives the dense solve's force."""
     spec = swarm_spec(7)
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
     rail = spec.worldbody.add_body(name="rail", pos=[-3.5, 0, 0], mass=1.0, inertia=[0.4] * 3)

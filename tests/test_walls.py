@@ -160,23 +160,37 @@ def test_a_ballast_edited_beside_a_wall_is_named_for_what_it_is() -> None:
         mujoco.mj_step(model, data)
 
 
-def test_a_colliding_plane_left_out_of_the_walls_is_named() -> None:
-    """A floor the spheres can touch but the flow does not see warns, naming it; a declared
-    wall, and a plane without collisions (scenery), do not."""
+def _plane_warnings(spec: mujoco.MjSpec) -> list[str]:
     import warnings
 
-    for contype, warned in ((1, True), (0, False)):
-        spec = builder.build_spec(builder.line())
-        spec.worldbody.add_geom(name="seabed", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0, 0, -3],
-                                size=[20, 20, 1], contype=contype, conaffinity=contype)  # fmt: skip
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            mujoco.MjData(spec.compile())
-        texts = [str(w.message) for w in caught if "not declared as walls" in str(w.message)]
-        assert bool(texts) == warned
-        assert not warned or "'seabed'" in texts[0]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mujoco.MjData(spec.compile())
+    return [str(w.message) for w in caught if "not declared as walls" in str(w.message)]
+
+
+@pytest.mark.parametrize(
+    ("case", "warned"),
+    [("colliding", True), ("scenery", False), ("declared", False), ("contacts off", False),
+     ("bits apart", False), ("explicit pair", True)],
+)  # fmt: skip
+def test_a_plane_that_can_touch_the_spheres_but_is_not_a_wall_is_named(
+    case: str, warned: bool
+) -> None:
+    """A plane the spheres can touch (its collision bits meet theirs, or an explicit contact
+    pair joins them, contacts enabled) but the flow does not see warns, naming it; a declared
+    wall, a plane without collisions (scenery), with contacts disabled, or whose bits never
+    meet the spheres' does not."""
+    spec = builder.build_spec(builder.line())
+    bits = {"scenery": 0, "explicit pair": 0, "bits apart": 2}.get(case, 1)
+    spec.worldbody.add_geom(name="seabed", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0, 0, -3],
+                            size=[20, 20, 1], contype=bits, conaffinity=bits)  # fmt: skip
+    if case == "declared":
         spec.plugins[0].config = {**spec.plugins[0].config, schema.WALLS: "seabed"}
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            mujoco.MjData(spec.compile())
-        assert not [w for w in caught if "not declared as walls" in str(w.message)]
+    if case == "contacts off":
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    if case == "explicit pair":
+        spec.add_pair(geomname1="seabed", geomname2="shell1")
+    texts = _plane_warnings(spec)
+    assert bool(texts) == warned
+    assert not warned or "'seabed'" in texts[0]
