@@ -172,10 +172,11 @@ def reference_rate(view, fluid) -> float:
 
 
 def proximity_rows(fluid) -> list[str]:
-    """The proximity warning of each pair of the many-body system, in the order the plugin's
-    compiled check indexes them (:func:`proximity_row`): for each set c of walls (bit b: wall b;
-    c = 0 without walls), each pair i < j of spheres, sphere i and the image of j in the walls of
-    c; then for each c > 0, each sphere and its image in those walls."""
+    """The proximity warning of each pair of the many-body system, then the failure of its
+    solve with each pair closest, both in the order the plugin's compiled code indexes them
+    (:func:`proximity_row`; the failures one block further): for each set c of walls (bit b:
+    wall b; c = 0 without walls), each pair i < j of spheres, sphere i and the image of j in the
+    walls of c; then for each c > 0, each sphere and its image in those walls."""
     names = [s.name for s in fluid.spheres]
     walls = [name for name, _ in fluid.walls]
     n = len(names)
@@ -184,7 +185,7 @@ def proximity_rows(fluid) -> list[str]:
         named = [f"'{walls[b]}'" for b in range(len(walls)) if (c >> b) & 1]
         return f"wall {named[0]}" if len(named) == 1 else "walls " + " and ".join(named)
 
-    rows = []
+    pairs = []
     for c in range(1 << len(walls)):
         for i in range(n):
             for j in range(i + 1, n):
@@ -192,10 +193,12 @@ def proximity_rows(fluid) -> list[str]:
                 if c:
                     who = f"fluid sphere '{names[i]}' and the image of '{names[j]}' in "
                     who += in_walls(c)
-                rows.append(_proximity_message(fluid, who))
+                pairs.append(who)
     for c in range(1, 1 << len(walls)):
-        rows += [_proximity_message(fluid, f"fluid sphere '{s}' and {in_walls(c)}") for s in names]
-    return rows
+        pairs += [f"fluid sphere '{s}' and {in_walls(c)}" for s in names]
+    return [_proximity_message(fluid, who) for who in pairs] + [
+        _not_converged_message(fluid, who) for who in pairs
+    ]
 
 
 def _proximity_message(fluid, who: str) -> str:
@@ -204,6 +207,14 @@ def _proximity_message(fluid, who: str) -> str:
         f"{who} are closer than at qpos0, where variant 'exact' chose L = {fluid.degree} for "
         f"tolerance {fluid.tolerance:g}: A's error may now exceed {PROXIMITY_FACTOR:g} x the "
         f"tolerance (a bound from their convergence rate); declare qpos0 at the closest approach"
+    )
+
+
+def _not_converged_message(fluid, who: str) -> str:
+    return (
+        f"the many-body multipole solve of variant 'exact' (degree L = {fluid.degree}, chosen at "
+        f"qpos0) did not converge with {who} this close (near or in contact); a tighter "
+        f"tolerance at a closer qpos0 raises L"
     )
 
 

@@ -145,11 +145,12 @@ def test_the_middle_sphere_screens_the_outer_coupling_in_mujocos_run() -> None:
 def test_too_close_for_the_degree_fails_with_a_message() -> None:
     """L is fixed at qpos0 (tolerance 1e-4: L = 6 at 2.5 R); pushed into contact (d = 1.8 R,
     within the allowed overlap), the solve at that degree stops converging and the step says
-    so, rather than returning an unconverged inertia."""
+    so, naming the two spheres, rather than returning an unconverged inertia."""
     m = model(LINE, 1e-4)
     d = mujoco.MjData(m)
     d.qpos[0] = 0.7
-    with pytest.raises(mujoco.FatalError, match="did not converge: two spheres are too close"):
+    named = "did not converge with fluid spheres 's0' and 's1'"
+    with pytest.raises(mujoco.FatalError, match=named):
         mujoco.mj_forward(m, d)
 
 

@@ -202,14 +202,15 @@ def test_a_sphere_reaching_the_wall_at_qpos0_is_refused_by_name() -> None:
 @pytest.mark.parametrize(
     ("height", "message"),
     [
-        (0.9, "did not converge: .*or a sphere near a wall"),
+        (0.9, "did not converge with fluid sphere 's0' and wall 'floor' this close"),
         (0.8, "fluid sphere 's0' passed into wall 'floor'"),
     ],
 )
 def test_a_sphere_pushed_into_the_wall_fails_with_a_message(height: float, message: str) -> None:
     """L is fixed at qpos0 (tolerance 1e-5, both spheres at height 1.25: L = 6); a sphere pushed
     to height 0.9 (its image 1.8 R away, within the allowed overlap) leaves the solve at that
-    degree unconverged, and at 0.8 it has passed into the wall: each step says so. At 0.97 (a
+    degree unconverged (the message names the sphere and the wall closest), and at 0.8 it has
+    passed into the wall: each step says so. At 0.97 (a
     soft contact's overlap) the step runs: the pair of sphere and image keeps its table's
     contact values."""
     m = walled(((0.0, 0.0, 1.25), (2.5, 0.0, 1.25)), 1e-5)
@@ -222,3 +223,4 @@ def test_a_sphere_pushed_into_the_wall_fails_with_a_message(height: float, messa
     d.qpos[2] = height - 1.25
     with pytest.raises(mujoco.FatalError, match=message):
         mujoco.mj_forward(m, d)
+

@@ -61,3 +61,54 @@ def test_data_outliving_its_python_model_reference_still_steps() -> None:
     gc.collect()
     builder.build_model(builder.planar())  # other allocations where the model was
     np.testing.assert_array_equal(trajectory(data.model, 300, data), expected)
+
+
+EXIT_SCRIPT = """
+import mujoco
+import hydro_plugin  # noqa: F401
+from mjcf import builder, fluid, schema
+
+
+def build():
+    spec = mujoco.MjSpec()
+    spec.option.gravity = [0, 0, 0]
+    plugin = fluid.declare_fluid(spec, 1.0, "exact")
+    plugin.config = {**plugin.config, schema.WALLS: "floor", schema.TOLERANCE: "1e-5"}
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[20, 20, 1],
+                            contype=0, conaffinity=0)
+    for name, pos in (("s1", [0, 0, 1.1]), ("s2", [3, 0, 1.5])):
+        body = spec.worldbody.add_body(name=name, pos=pos, mass=2.0, ipos=[0, 0, 0],
+                                       inertia=[0.8] * 3, explicitinertial=True)
+        body.add_joint(name="z_" + name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1, 0, 0], contype=0,
+                      conaffinity=0)
+        fluid.tag_fluid_sphere(body)
+        builder.add_ballast(body, 1.0, 1.0)
+    return spec.compile()
+
+
+model = build()
+data = mujoco.MjData(model)
+mujoco.mj_step(model, data, 20)
+print("stepped")
+"""
+
+
+def test_an_mjdata_deleted_at_interpreter_exit_exits_cleanly(tmp_path) -> None:
+    """An MjData left to the interpreter's exit is destroyed after the plugin's Python modules
+    are gone: the plugin's destroy must read nothing they own. (This script, spheres by a wall
+    under variant exact, exited with a segfault, status -11, when the mjData's plugin_data
+    offset lived in a numpy array of the access module.)"""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = tmp_path / "exit.py"
+    script.write_text(EXIT_SCRIPT)
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300,
+        cwd=Path(__file__).resolve().parents[1], env={**os.environ, "PYTHONWARNINGS": "ignore"},
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "stepped" in done.stdout

@@ -8,6 +8,7 @@ docstring). The index constants name the words of the buffer header laid out by
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import llvmlite.binding as llvm
@@ -143,10 +144,22 @@ G_SLEEP = I.G["sleep"]
 
 # The one number needed before an instance buffer is found: where mjData keeps plugin_data.
 # It reaches the compiled code as an external symbol resolved at link time (not a compiled-in
-# constant), so the on-disk cache stays valid across MuJoCo versions.
+# constant), so the on-disk cache stays valid across MuJoCo versions. It lives in memory that is
+# never freed (mju_malloc): the plugin's destroy reads it when an mjData is deleted, which can
+# happen at interpreter exit after this module's objects are gone (a numpy array here was freed
+# first there, and destroy then read freed memory: a segfault at exit).
 SYMBOL = "coupled_spheres_plugin_data_offset_v1"
-PLUGIN_DATA_OFFSET = np.array([layout.offset("mjData", "plugin_data")], dtype=np.int64)
-llvm.add_symbol(SYMBOL, PLUGIN_DATA_OFFSET.ctypes.data)
+
+
+def _never_freed_int64(value: int) -> int:
+    """The address of a new int64 holding `value`, allocated with mju_malloc and never freed."""
+    address = capi.LIB.mju_malloc(8)
+    ctypes.c_int64.from_address(address).value = value
+    return address
+
+
+PLUGIN_DATA_OFFSET_ADDRESS = _never_freed_int64(layout.offset("mjData", "plugin_data"))
+llvm.add_symbol(SYMBOL, PLUGIN_DATA_OFFSET_ADDRESS)
 
 
 @intrinsic

@@ -39,15 +39,32 @@ def _warn_if_closer(buf, h, radii, P, count):
     if not worst > near[1]:
         return
     near[3] = 1.0
+    x.warn(buf, h, int(near[2]) + _pair_row(h, wp, wq))
+
+
+@inline
+def _pair_row(h, wp, wq):
+    """The index of the pair wp < wq of the many-body system (copy c of sphere s at c n + s) in
+    a block of pair rows (manybody_degree.proximity_row)."""
     n = h[I.H_N]
     c, s, t = (wp // n) ^ (wq // n), wp % n, wq % n
     npair = n * (n - 1) // 2
     if s == t:  # a sphere and its image in the walls of c
-        row = (npair << h[I.H_WALL]) + (c - 1) * n + s
-    else:  # sphere i and (the image in the walls of c of) sphere j
-        i, j = min(s, t), max(s, t)
-        row = c * npair + i * (n - 1) - i * (i - 1) // 2 + j - i - 1
-    x.warn(buf, h, int(near[2]) + row)
+        return (npair << h[I.H_WALL]) + (c - 1) * n + s
+    i, j = min(s, t), max(s, t)  # sphere i and (the image in the walls of c of) sphere j
+    return c * npair + i * (n - 1) - i * (i - 1) // 2 + j - i - 1
+
+
+@njit(**x.JIT)
+def _not_converged_row(buf, h, radii, P, count):
+    """The message row of a many-body solve that did not converge, naming the pair of the
+    system of `count` spheres (or copies) with the largest convergence rate: the block of rows
+    after the proximity warnings (manybody_degree.proximity_rows)."""
+    near = x.section(buf, h, I.S_PROXIMITY, 4)
+    _, wp, wq = slowest_pair(radii, P, count)
+    n, k = h[I.H_N], h[I.H_WALL]
+    block = ((n * (n - 1) // 2) << k) + ((1 << k) - 1) * n
+    return int(near[2]) + block + _pair_row(h, wp, wq)
 
 
 @njit(**x.JIT)
@@ -106,7 +123,7 @@ def wall_terms_of(d, buf, h, rho, radii, P, V, A, g, table):
                 x.fail(d, buf, h, x.generic(h, x.G_WALL_OVERLAP if kind else x.G_WALL_COINCIDENT))
             return False
     if not converged:
-        x.fail(d, buf, h, x.generic(h, x.G_MANYBODY_NOT_CONVERGED))
+        x.fail(d, buf, h, _not_converged_row(buf, h, radii2, P2, total))
         return False
     if h[I.H_DEGREE] != 0:
         _warn_if_closer(buf, h, radii2, P2, total)
@@ -143,4 +160,4 @@ def free_terms(buf, h, rho, radii, P, V, A, g, table):
     if overlap >= 0:
         n = h[I.H_N]
         return base + n * (n - 1) // 2 + overlap
-    return x.generic(h, x.G_MANYBODY_NOT_CONVERGED)
+    return _not_converged_row(buf, h, radii, P, h[I.H_N])
