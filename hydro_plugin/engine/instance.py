@@ -177,7 +177,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ]  # fmt: skip
     degree = fluid.degree if fluid is not None and problem is None else 0
     near = manybody_degree.proximity_rows(fluid) if degree else []
-    generic = generic_messages(problem, degree, bool(walled))
+    generic = generic_messages(problem)
     messages = [encode(row) for row in entity + generic + near]
     # what the fluid was set up from: the instance's config and the tagged bodies, checked at
     # every evaluation against the model stepped (engine/model_checks.declaration_changed)

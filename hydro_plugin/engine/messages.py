@@ -32,7 +32,6 @@ GENERIC = (
     "constraint_not_converged",
     "wall_coincident",
     "wall_overlap",
-    "manybody_not_converged",
     "actuation_differs",
     "declaration_changed",
 )
@@ -119,7 +118,7 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
     return rows
 
 
-def generic_messages(problem: str | None, degree: int = 0, walled: bool = False) -> list[str]:
+def generic_messages(problem: str | None) -> list[str]:
     rows = {
         "nonfinite": "the fluid force became non-finite",
         "not_pd": "the inertia of bodies and fluid (M + A_q) is not positive definite",
@@ -152,12 +151,6 @@ def generic_messages(problem: str | None, degree: int = 0, walled: bool = False)
         f"a fluid sphere passed into the wall by more than {MAX_OVERLAP_FRACTION / 2:g} of its "
         f"radius (a state set so, a step too large for its speed, or an unstable actuator?); "
         f"the state is not physical"
-    )
-    rows["manybody_not_converged"] = (
-        f"the many-body multipole solve of variant 'exact' (degree L = {degree}, chosen at "
-        f"qpos0) did not converge: two spheres are too close for that degree (near or in "
-        f"contact{', or a sphere near a wall' if walled else ''}); a tighter tolerance at a "
-        f"closer qpos0 raises L"
     )
     rows["actuation_differs"] = (
         "MuJoCo's actuator forces of this step differ from those the plugin computed for its "
