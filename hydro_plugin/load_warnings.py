@@ -40,6 +40,7 @@ def warn_all(view, spheres: tuple, rho: float, walls: tuple) -> None:
     force_sensors(view, spheres, rho, walls)
     mujoco_fluid(view)
     undeclared_planes(view, walls, spheres)
+    flexes(view)
 
 
 def force_sensors(view, spheres: tuple, rho: float, walls: tuple) -> None:
@@ -230,4 +231,16 @@ def undeclared_planes(view, walls: tuple, spheres: tuple) -> None:
             f"fluid does not see them, so spheres near them move as in an unbounded fluid; to "
             f"model one by images, name it and list it in the fluid's 'walls' config (a "
             f"world-body plane; up to three, mutually perpendicular)"
+        )
+
+
+def flexes(view) -> None:
+    """RuntimeWarning naming the model's flexes (deformable objects): the fluid is solved for the
+    tagged spheres alone, so a flex moves through it as through empty space."""
+    m = view.m
+    if m.nflex > 0:
+        listed = ", ".join(f"'{view.name('flex', f)}'" for f in range(m.nflex))
+        _warn(
+            f"flex {listed}: the fluid is solved for the tagged spheres alone, so a deformable "
+            f"object moves through it as through empty space (no added mass, no coupling)"
         )

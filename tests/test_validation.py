@@ -445,3 +445,16 @@ def test_a_passive_plugin_after_the_fluids_is_refused_naming_it(after: bool) -> 
         assert message is not None and "'pid' comes after the fluid's 'fluid'" in message
     else:
         assert message is None
+
+
+def test_a_flex_in_a_fluid_model_warns_naming_it() -> None:
+    """A deformable object (a flex) has no fluid: it moves through the fluid as through empty
+    space, which the model says at load."""
+    text = mjcf.path("line").read_text()
+    cloth = ('<body name="cloth" pos="0 0 5"><flexcomp name="cloth" type="grid" count="3 3 1" '
+             'spacing="0.3 0.3 0.3" radius="0.05" dim="2" mass="0.1"><edge equality="true"/>'
+             "</flexcomp></body>")  # fmt: skip
+    at = text.index("</worldbody>")
+    model = mujoco.MjModel.from_xml_string(text[:at] + cloth + text[at:])
+    with pytest.warns(RuntimeWarning, match="flex 'cloth': the fluid is solved for the tagged"):
+        mujoco.MjData(model)
