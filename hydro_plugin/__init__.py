@@ -15,11 +15,14 @@ dm_control, the viewer. There is nothing to install::
 - :mod:`hydro_plugin.engine`: the plugin (layouts, C API, compiled compute, registration);
 - :mod:`hydro_plugin.declaration`: reading and checking a model's fluid declaration;
 - :mod:`hydro_plugin.state`: generalized inertia, energy, momentum, initial states;
+- :mod:`hydro_plugin.sensors`: the fluid's force on each sphere, and MuJoCo's force and torque
+  sensors corrected for it;
 - :func:`upgrade_xml`: files in the old ``<custom>`` form to the plugin form.
 """
 
 from __future__ import annotations
 
+from hydro_plugin import sensors
 from hydro_plugin.compat import FluidHandle, install, installed
 from hydro_plugin.declaration import (
     DeclarationError,
@@ -49,5 +52,6 @@ __all__ = [
     "load_model",
     "read_fluid_model",
     "register",
+    "sensors",
     "upgrade_xml",
 ]
