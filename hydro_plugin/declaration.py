@@ -333,9 +333,11 @@ def _read_sphere(view: ModelView, body: int) -> FluidSphere:
             for g in range(geomadr, geomadr + geomnum) if types[g] != _SPHERE
         ]  # fmt: skip
         besides = f" (and {', '.join(others)} geoms)" if others else ""
+        listed = "".join(f" '{view.name('geom', g)}'" for g in geoms)
         raise DeclarationError(
             f"fluid sphere '{name}' must hold exactly one sphere geom (its size is the radius "
-            f"R); found {len(geoms)}{besides}"
+            f"R); found {len(geoms)}{listed}{besides}; a second sphere (a visual one, say) can go "
+            f"on an untagged child body welded to it"
         )
     geom = geoms[0]
     size = view.array("geom_size", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)

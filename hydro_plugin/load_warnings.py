@@ -45,12 +45,17 @@ def warn_all(view, spheres: tuple, rho: float, walls: tuple) -> None:
 
 def force_sensors(view, spheres: tuple, rho: float, walls: tuple) -> None:
     """RuntimeWarning for each force or torque sensor with fluid spheres below it
-    (:mod:`hydro_plugin.sensor_subtrees`), unless the plugin adds no force: one sphere, no
-    wall, its whole added mass in its ballast."""
+    (:mod:`hydro_plugin.sensor_subtrees`), unless nothing is missing from its reading: one
+    sphere, no wall, its whole added mass in its ballast (the plugin adds no force), and no
+    gravity (so no gravity compensation either)."""
     m = view.m
     if not m.nsensor:
         return
-    if len(spheres) == 1 and not walls:
+    gravity = m.opt.gravity
+    weightless = bool(m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)) or not any(
+        gravity[k] for k in range(3)
+    )
+    if len(spheres) == 1 and not walls and weightless:
         added = (2.0 / 3.0) * math.pi * rho * spheres[0].R ** 3
         if abs(spheres[0].ballast - added) <= 1e-12 * added:
             return

@@ -63,7 +63,8 @@ def warning_text(sensors: Sequence[tuple[str, Sequence[str]]]) -> str:
     )
     return (
         f"force/torque sensors with fluid spheres in their body's subtree ({listed}): MuJoCo's "
-        f"readings miss the fluid's force on those spheres (the plugin's force is a generalized "
-        f"force, which MuJoCo's cfrc_int does not hold); read "
+        f"readings miss the fluid's force on those spheres, and under gravity the gravity "
+        f"compensation below them (the ballasts' weightlessness, any buoyancy given by "
+        f"gravcomp): both are generalized forces, which MuJoCo's cfrc_int does not hold; read "
         f"hydro_plugin.sensors.corrected_sensordata(model, data)"
     )

@@ -178,3 +178,21 @@ def test_the_readers_do_not_warn_again() -> None:
         sensors.corrected_sensordata(model, data)
         sensors.sphere_forces(model, data)
         state.linear_momentum(model, data)
+
+
+def test_a_lone_ballasted_sphere_under_gravity_still_warns() -> None:
+    """One sphere whose ballast holds all its added mass gets no force from the plugin, but
+    under gravity its ballast's gravity compensation is missing from MuJoCo's reading: the
+    model warns, and in free fall the corrected force is zero where MuJoCo reads the ballast's
+    weight."""
+    spec = swarm_spec(1)
+    spec.option.gravity = [0.0, 0.0, -9.81]
+    add_sensors(spec, "sphere0")
+    with pytest.warns(RuntimeWarning, match="'force_sphere0' above 'sphere0'.*gravity"):
+        model = spec.compile()
+        data = mujoco.MjData(model)
+    corrected = sensors.corrected_sensordata(model, data)
+    raw, fixed = readings(model, data, "force_sphere0", corrected)
+    ballast = model.body_mass[model.body_gravcomp > 0].sum()
+    np.testing.assert_allclose(np.linalg.norm(raw), ballast * 9.81, rtol=1e-9)
+    np.testing.assert_allclose(fixed, 0.0, atol=1e-9)

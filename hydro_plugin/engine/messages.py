@@ -71,8 +71,8 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
     rows += [
         f"fluid spheres '{names[i]}' and '{names[j]}' overlap by more than "
         f"{MAX_OVERLAP_FRACTION:g} of the smaller radius: the state was set so, or they passed "
-        f"into each other (a step too large for their closing speed, or an unstable actuator?); "
-        f"the state is not physical"
+        f"into each other (a step too large for their closing speed, an unstable actuator, or "
+        f"no contact between them?); the state is not physical"
         for i, j in pairs
     ]
     rows += [f"non-finite qfrc_applied of joint '{joint_of('jnt_dofadr', v)}'" for v in range(m.nv)]
@@ -99,8 +99,8 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
         rows += [
             f"fluid sphere '{sphere.name}' passed into wall '{wall}' by more than "
             f"{MAX_OVERLAP_FRACTION / 2:g} of its radius, or is behind it (the fluid is on the "
-            f"side the plane's z axis points to): a state set so, a step too large for its "
-            f"speed, or an unstable actuator?"
+            f"side of the plane's z axis): a state set so, a step too large for its speed, an "
+            f"unstable actuator, or no contact with the wall?"
             for sphere in fluid.spheres
         ]
     for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order
@@ -149,8 +149,8 @@ def generic_messages(problem: str | None) -> list[str]:
     rows["wall_coincident"] = "a fluid sphere's centre reached the wall plane"
     rows["wall_overlap"] = (
         f"a fluid sphere passed into the wall by more than {MAX_OVERLAP_FRACTION / 2:g} of its "
-        f"radius (a state set so, a step too large for its speed, or an unstable actuator?); "
-        f"the state is not physical"
+        f"radius (a state set so, a step too large for its speed, an unstable actuator, or no "
+        f"contact with the wall?); the state is not physical"
     )
     rows["actuation_differs"] = (
         "MuJoCo's actuator forces of this step differ from those the plugin computed for its "
