@@ -203,13 +203,18 @@ def mujoco_fluid(view) -> None:
 
 def undeclared_planes(view, walls: tuple, spheres: tuple) -> None:
     """RuntimeWarning naming the plane geoms that are not declared walls but can touch a fluid
-    sphere (contacts enabled, and their collision bits meet a sphere geom's, or an explicit
-    contact pair joins them): a floor or a tank side that the flow does not see (the spheres
-    move beside it as in an unbounded fluid)."""
+    sphere (contacts and constraints enabled, and their collision bits meet a sphere geom's on
+    another rigid body with no exclude between them, or an explicit contact pair joins them): a
+    floor or a tank side that the flow does not see (the spheres move beside it as in an
+    unbounded fluid)."""
     m = view.m
-    if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT):
+    off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    if m.opt.disableflags & off:
         return
     types = view.array("geom_type", m.ngeom)
+    geom_body = view.array("geom_bodyid", m.ngeom)
+    weld = view.array("body_weldid", m.nbody)
+    excluded = {int(e) for e in view.array("exclude_signature", m.nexclude)}
     contype = view.array("geom_contype", m.ngeom)
     conaffinity = view.array("geom_conaffinity", m.ngeom)
     pairs = zip(view.array("pair_geom1", m.npair), view.array("pair_geom2", m.npair), strict=True)
@@ -217,12 +222,18 @@ def undeclared_planes(view, walls: tuple, spheres: tuple) -> None:
     declared = {name for name, _ in walls}
     balls = [s.geom for s in spheres]
 
+    def filtered(g: int, b: int) -> bool:  # MuJoCo never collides them: same weld, excluded
+        bg, bb = int(geom_body[g]), int(geom_body[b])
+        return weld[bg] == weld[bb] or ((min(bg, bb) << 16) + max(bg, bb)) in excluded
+
+    def bits_meet(g: int, b: int) -> bool:
+        return bool((contype[g] & conaffinity[b]) or (contype[b] & conaffinity[g]))
+
     def touches(g: int) -> bool:
         return any(
-            (contype[g] & conaffinity[b]) or (contype[b] & conaffinity[g])
-            or frozenset((g, b)) in paired
+            frozenset((g, b)) in paired or (bits_meet(g, b) and not filtered(g, b))
             for b in balls
-        )  # fmt: skip
+        )
 
     undeclared = [
         view.name("geom", g) for g in range(m.ngeom)

@@ -204,17 +204,17 @@ def proximity_rows(fluid) -> list[str]:
 def _proximity_message(fluid, who: str) -> str:
     """Short enough for a message row (engine.instance.MSG_WIDTH) with names of a few words."""
     return (
-        f"{who} are closer than at qpos0, where variant 'exact' chose L = {fluid.degree} for "
-        f"tolerance {fluid.tolerance:g}: A's error may now exceed {PROXIMITY_FACTOR:g} x the "
-        f"tolerance (a bound from their convergence rate); declare qpos0 at the closest approach"
+        f"{who} are closer than at qpos0, where L = {fluid.degree} met tolerance "
+        f"{fluid.tolerance:g}: A's error may now exceed {PROXIMITY_FACTOR:g} x it; declare "
+        f"qpos0 at the closest approach"
     )
 
 
 def _not_converged_message(fluid, who: str) -> str:
+    """As short (the failure of the solve with that pair closest)."""
     return (
-        f"the many-body multipole solve of variant 'exact' (degree L = {fluid.degree}, chosen at "
-        f"qpos0) did not converge with {who} this close (near or in contact); a tighter "
-        f"tolerance at a closer qpos0 raises L"
+        f"the many-body solve (L = {fluid.degree}, from qpos0) did not converge with {who} this "
+        f"close; declare qpos0 closer, or a lower tolerance"
     )
 
 

@@ -92,7 +92,8 @@ def corrected_sensordata(
     (the ballasts', which cancels their weight, and any given for buoyancy), which MuJoCo also
     applies as a generalized force; the sensor's cutoff applied as MuJoCo applies it. Sensors
     on world-body sites stay MuJoCo's. A delayed or interval-sampled sensor above spheres is
-    refused: MuJoCo's history holds its uncorrected readings."""
+    refused (MuJoCo's history holds its uncorrected readings), and so is gravity compensation
+    through actuators (actuatorgravcomp)."""
     fluid = fluid_of(model, fluid)
     bodies = [s.body for s in fluid.spheres]
     below = spheres_below(
@@ -113,6 +114,14 @@ def corrected_sensordata(
     forces = _centre_forces(model, data, fluid)
     centres = data.geom_xpos[fluid.geoms]
     lifts = _gravity_compensation(model, data)
+    through_actuators = np.flatnonzero(model.jnt_actgravcomp)
+    if lifts and through_actuators.size:
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, int(through_actuators[0]))
+        raise ValueError(
+            f"corrected_sensordata: joint '{name}' takes gravity compensation through its "
+            f"actuators (actuatorgravcomp), which MuJoCo applies only as far as actuation is "
+            f"enabled and the force limits allow; that is not corrected here"
+        )
     for i, spheres in below.items():
         site = int(model.sensor_objid[i])
         body = int(model.site_bodyid[site])

@@ -112,3 +112,19 @@ def test_an_mjdata_deleted_at_interpreter_exit_exits_cleanly(tmp_path) -> None:
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
     assert "stepped" in done.stdout
+
+
+def test_the_plugin_data_offset_lives_outside_python() -> None:
+    """The deterministic half of the test above (reading freed memory crashes only sometimes;
+    the script above did here, every time, on the code before): the compiled code's symbol for
+    the plugin_data offset resolves to memory allocated by MuJoCo (mju_malloc, never freed), not
+    to a Python object's, and holds the offset."""
+    import ctypes
+
+    import llvmlite.binding as llvm
+
+    from hydro_plugin.engine import access, layout
+
+    address = llvm.address_of_symbol(access.SYMBOL)
+    assert address == access.PLUGIN_DATA_OFFSET_ADDRESS
+    assert ctypes.c_int64.from_address(address).value == layout.offset("mjData", "plugin_data")

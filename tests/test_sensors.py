@@ -196,3 +196,19 @@ def test_a_lone_ballasted_sphere_under_gravity_still_warns() -> None:
     ballast = model.body_mass[model.body_gravcomp > 0].sum()
     np.testing.assert_allclose(np.linalg.norm(raw), ballast * 9.81, rtol=1e-9)
     np.testing.assert_allclose(fixed, 0.0, atol=1e-9)
+
+
+def test_gravity_compensation_through_actuators_is_refused_by_the_correction() -> None:
+    """MuJoCo applies actuator-routed gravity compensation only as far as actuation is enabled
+    and the force limits allow, which the correction does not follow: refused, naming the
+    joint."""
+    spec = swarm_spec(1)
+    spec.option.gravity = [0.0, 0.0, -9.81]
+    spec.joint("free0").actgravcomp = True
+    add_sensors(spec, "sphere0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+    with pytest.raises(ValueError, match="joint 'free0' takes gravity compensation through"):
+        sensors.corrected_sensordata(model, data)

@@ -172,7 +172,8 @@ def _plane_warnings(spec: mujoco.MjSpec) -> list[str]:
 @pytest.mark.parametrize(
     ("case", "warned"),
     [("colliding", True), ("scenery", False), ("declared", False), ("contacts off", False),
-     ("bits apart", False), ("explicit pair", True)],
+     ("constraints off", False), ("excluded", False), ("bits apart", False),
+     ("explicit pair", True)],
 )  # fmt: skip
 def test_a_plane_that_can_touch_the_spheres_but_is_not_a_wall_is_named(
     case: str, warned: bool
@@ -189,6 +190,11 @@ def test_a_plane_that_can_touch_the_spheres_but_is_not_a_wall_is_named(
         spec.plugins[0].config = {**spec.plugins[0].config, schema.WALLS: "seabed"}
     if case == "contacts off":
         spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    if case == "constraints off":
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    if case == "excluded":  # the world and both spheres' bodies
+        for body in ("sphere1", "sphere2"):
+            spec.add_exclude(bodyname1="world", bodyname2=body)
     if case == "explicit pair":
         spec.add_pair(geomname1="seabed", geomname2="shell1")
     texts = _plane_warnings(spec)

@@ -135,7 +135,7 @@ def free_terms(buf, h, rho, radii, P, V, A, g, table):
     """A and g without a wall: kernel.pair_terms, or kernel.near_field.corrected_terms at the
     instance's degree L (variant exact, three or more spheres). The message row of a failure, or -1:
     coincident centres name their pair; a many-body solve that did not converge names the
-    pair that overlaps too deep if one does, else says the spheres are too close for L."""
+    pair that overlaps too deep if one does, else the pair closest for L (_not_converged_row)."""
     base = h[I.H_NQ] + h[I.H_NV] + h[I.H_NU]
     if h[I.H_DEGREE] == 0:
         # the variant as a constant where it can be: the compiler then drops the others' code
