@@ -152,8 +152,6 @@ class ModelView:
 def plugin_slot() -> int:
     """MuJoCo's slot of the registered fluid plugin, -1 when it is not registered."""
     slot = ctypes.c_int(-1)
-    capi.LIB.mjp_getPlugin.restype = ctypes.c_void_p
-    capi.LIB.mjp_getPlugin.argtypes = [ctypes.c_char_p, ctypes.POINTER(ctypes.c_int)]
     found = capi.LIB.mjp_getPlugin(schema.PLUGIN_NAME.encode(), ctypes.byref(slot))
     return slot.value if found else -1
 
@@ -314,10 +312,9 @@ def _read_walls(view: ModelView, label: str, text: str | None) -> tuple:
     from hydro_plugin import wall_images
 
     try:
-        walls = wall_images.read_walls(view, label, text)
+        return wall_images.read_walls(view, label, text)
     except ValueError as exc:
         raise DeclarationError(str(exc)) from None
-    return walls
 
 
 def _read_sphere(view: ModelView, body: int) -> FluidSphere:

@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from hydro_plugin import sensor_subtrees
+from mjcf import schema
 
 
 def _warn(text: str) -> None:
@@ -56,7 +57,7 @@ def force_sensors(view, spheres: tuple, rho: float, walls: tuple) -> None:
         gravity[k] for k in range(3)
     )
     if len(spheres) == 1 and not walls and weightless:
-        added = (2.0 / 3.0) * math.pi * rho * spheres[0].R ** 3
+        added = schema.isolated_added_mass(rho, spheres[0].R)
         if abs(spheres[0].ballast - added) <= 1e-12 * added:
             return
     below = sensor_subtrees.spheres_below(
@@ -88,7 +89,7 @@ def light_shells(view, spheres: tuple, rho: float) -> None:
         if root == 0 or sphere.ballast_bodies:
             continue
         carried = float(sum(mass[b] for b in range(m.nbody) if roots[b] == root))
-        added = (2.0 / 3.0) * math.pi * rho * sphere.R**3
+        added = schema.isolated_added_mass(rho, sphere.R)
         if constrained:
             _warn(
                 f"fluid sphere '{sphere.name}' has no ballast: MuJoCo sizes the softness of "

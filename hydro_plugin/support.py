@@ -115,10 +115,11 @@ def _capabilities(view: ModelView) -> list[int]:
     from hydro_plugin.engine import capi
     from hydro_plugin.engine.register import _Plugin
 
-    at_slot = capi.LIB.mjp_getPluginAtSlot
-    at_slot.restype, at_slot.argtypes = ctypes.c_void_p, [ctypes.c_int]
     slots = view.array("plugin", view.m.nplugin)
-    return [_Plugin.from_address(at_slot(int(slot))).capabilityflags for slot in slots]
+    return [
+        _Plugin.from_address(capi.LIB.mjp_getPluginAtSlot(int(slot))).capabilityflags
+        for slot in slots
+    ]
 
 
 def passive_plugin_after(view: ModelView, capabilities: list[int]) -> str | None:

@@ -28,6 +28,14 @@ def add_sensors(spec: mujoco.MjSpec, body: str, pos=(0.3, 0.1, -0.2), quat=(1, 0
         )  # fmt: skip
 
 
+def compiled_quietly(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The model of `spec` and an mjData, without the load warnings (tested elsewhere)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        model = spec.compile()
+        return model, mujoco.MjData(model)
+
+
 def readings(model: mujoco.MjModel, data: mujoco.MjData, name: str, corrected: np.ndarray):
     sensor = model.sensor(name)
     adr = int(sensor.adr[0])
@@ -96,10 +104,7 @@ def held_and_free(limit: bool) -> tuple[mujoco.MjModel, mujoco.MjData]:
     spec.add_actuator(name="drive", target="xi", trntype=mujoco.mjtTrn.mjTRN_JOINT)
     add_sensors(spec, "held", pos=(0.0, 0.0, 0.0))
     add_sensors(spec, "inner")  # nothing fluid below it: MuJoCo's own reading
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # the sensors above 'held'
-        model = spec.compile()
-        data = mujoco.MjData(model)
+    model, data = compiled_quietly(spec)  # (it warns of the sensors above 'held')
     data.qvel[:] = [0.4, 0.3, -0.2, 0.1, 0.2, 0.3, -0.1, 0.5]
     data.ctrl[:] = 3.0
     return model, data
@@ -138,10 +143,7 @@ def test_a_delayed_sensor_above_a_sphere_is_refused() -> None:
     add_sensors(spec, "sphere0")
     spec.sensor("force_sphere0").delay = 0.01
     spec.sensor("force_sphere0").nsample = 5
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        model = spec.compile()
-        data = mujoco.MjData(model)
+    model, data = compiled_quietly(spec)
     with pytest.raises(ValueError, match="sensor 'force_sphere0' is delayed"):
         sensors.corrected_sensordata(model, data)
 
@@ -206,9 +208,6 @@ def test_gravity_compensation_through_actuators_is_refused_by_the_correction() -
     spec.option.gravity = [0.0, 0.0, -9.81]
     spec.joint("free0").actgravcomp = True
     add_sensors(spec, "sphere0")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        model = spec.compile()
-        data = mujoco.MjData(model)
+    model, data = compiled_quietly(spec)
     with pytest.raises(ValueError, match="joint 'free0' takes gravity compensation through"):
         sensors.corrected_sensordata(model, data)

@@ -90,6 +90,10 @@ LIB.mj_stateSize.restype = ctypes.c_int
 LIB.mj_stateSize.argtypes = [ctypes.c_void_p, ctypes.c_int]
 LIB.mj_getPluginConfig.restype = ctypes.c_char_p
 LIB.mj_getPluginConfig.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p]
+LIB.mjp_getPlugin.restype = ctypes.c_void_p
+LIB.mjp_getPlugin.argtypes = [ctypes.c_char_p, ctypes.POINTER(ctypes.c_int)]
+LIB.mjp_getPluginAtSlot.restype = ctypes.c_void_p
+LIB.mjp_getPluginAtSlot.argtypes = [ctypes.c_int]
 
 
 def plugin_config(model_address: int, instance: int, key: str) -> str | None:
