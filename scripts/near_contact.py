@@ -3,9 +3,11 @@
 For spheres 0 and 1 (unit radius) at surface gaps 0.1, 0.02 and 0 (touching), and sphere 2
 either on their line 2.5 R beyond sphere 1 or off it near the gap: the error of the 9 x 9 A
 (relative to its largest entry) of the plugin's solve (`kernel.near_field`, the pairs' converged
-coefficients added) and of the plain multipole solve (`kernel.manybody`), against the degree L.
-Reference: the corrected solve at L = 30; at gap 0.1 also the plain numpy solver at L = 30,
-independently (its distance to the reference is printed). The numbers of docs/exact.md.
+coefficients added), of the plain multipole solve (`kernel.manybody`) and of the numpy solve with
+the close pair reduced (`exact.close_pairs`, pair at degree 400), against the degree L.
+Reference: the reduced solve at L = 20 (its changes to L = 24 and to the pair at degree 800 are
+printed); at gap 0.1 also the plain numpy solver at L = 30, independently. The numbers of
+docs/exact.md.
 
     .venv/bin/python scripts/near_contact.py --out results/exact/near_contact.md
 """
@@ -19,10 +21,10 @@ from pathlib import Path
 import numpy as np
 from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
-from hydro_plugin.exact import multipole
+from hydro_plugin.exact import close_pairs, multipole
 from hydro_plugin.kernel import manybody, near_field
 
-L_REF = 30
+L_REF, L_PAIR = 20, 400
 DEGREES = (6, 9, 12, 16, 20)
 
 
@@ -40,9 +42,10 @@ def main() -> None:
     lines = [
         "# Three spheres down to contact (scripts/near_contact.py)",
         "",
-        f"{machine_line()}. Error of A relative to its largest entry against the corrected solve "
-        f"at L = {L_REF}: corrected (the plugin's: many-body solve plus each pair's converged "
-        "near field) / plain (the many-body solve alone).",
+        f"{machine_line()}. Error of A relative to its largest entry against the reduced solve "
+        f"at L = {L_REF} (close pair at {L_PAIR}): corrected (the plugin's: many-body solve plus "
+        "each pair's converged near field) / plain (the many-body solve alone) / reduced (the "
+        "close pair's high degrees eliminated, numpy).",
         "",
         "| sphere 2 | gap / R | " + " | ".join(f"L = {L}" for L in DEGREES) + " |",
         "|---|---|" + "---|" * len(DEGREES),
@@ -51,22 +54,36 @@ def main() -> None:
     started = time.perf_counter()
     for shape in ("line", "off-line"):
         for gap in (0.1, 0.02, 0.0):
-            P = triple(gap, shape).ravel()
-            ref = near_field.evaluate(1.0, radii, P, zero, L_REF)[0]
+            centres = triple(gap, shape)
+            P = centres.ravel()
+
+            def reduced(L: int, L_pair: int = L_PAIR, centres=centres) -> np.ndarray:
+                return close_pairs.reduced_added_mass(centres, radii, L, L_pair, [(0, 1)])
+
+            ref = reduced(L_REF)
             scale = np.abs(ref).max()
+            checks.append((shape, gap, "L = 24", np.abs(reduced(24) - ref).max() / scale))
+            changed = np.abs(reduced(L_REF, 2 * L_PAIR) - ref).max() / scale
+            checks.append((shape, gap, f"pair at {2 * L_PAIR}", changed))
             if gap > 0:
-                plain_ref = multipole.added_mass_at(triple(gap, shape), radii, L_REF)
-                checks.append((shape, gap, np.abs(plain_ref - ref).max() / scale))
+                plain_ref = multipole.added_mass_at(centres, radii, 30)
+                checks.append(
+                    (shape, gap, "plain numpy L = 30", np.abs(plain_ref - ref).max() / scale)
+                )
             cells = []
             for L in DEGREES:
                 corrected = near_field.evaluate(1.0, radii, P, zero, L)[0]
                 plain = manybody.evaluate(1.0, radii, P, zero, L)[0]
-                errors = (np.abs(X - ref).max() / scale for X in (corrected, plain))
-                cells.append("{:.0e} / {:.0e}".format(*errors))
+                errors = (np.abs(X - ref).max() / scale for X in (corrected, plain, reduced(L)))
+                cells.append("{:.0e} / {:.0e} / {:.0e}".format(*errors))
             lines.append(f"| {shape} | {gap:g} | " + " | ".join(cells) + " |")
             print(lines[-1], flush=True)
-    lines += ["", f"The reference against the plain numpy solver at L = {L_REF} (gaps > 0):", ""]
-    lines += [f"- {shape}, gap {gap:g}: {err:.1e}" for shape, gap, err in checks]
+    lines += [
+        "",
+        "The reference against itself at a higher degree and against the plain solver:",
+        "",
+    ]
+    lines += [f"- {shape}, gap {gap:g}, {what}: {err:.1e}" for shape, gap, what, err in checks]
     lines += ["", f"({time.perf_counter() - started:.0f} s)"]
     publish(lines, args.out)
 

@@ -12,6 +12,9 @@ the d^-3 coupling. This package solves the potential-flow problem itself:
 - :mod:`~hydro_plugin.exact.table`: the two-sphere coefficient functions tabulated once per
   radius ratio and interpolated with their d-derivatives, in the form of
   :func:`hydro_plugin.kernel.coefficients.pair_blocks`: :func:`exact_pair_blocks`.
+- :mod:`~hydro_plugin.exact.close_pairs`: N spheres down to contact, each close pair's high
+  degrees eliminated exactly (the converged reference of the plugin's many-body solve there):
+  :func:`reduced_added_mass`.
 
 Units and signs are those of :mod:`hydro_plugin.kernel.coefficients`: e points from sphere i to
 sphere j, e.C.e = C_x < 0 along the line of centres (Eq. 3's -N_x) and C_y > 0 across (Eq. 9's
@@ -21,6 +24,7 @@ vanishing of the velocity cross terms (the paper's Sec. III.B).
 
 from __future__ import annotations
 
+from hydro_plugin.exact.close_pairs import reduced_added_mass
 from hydro_plugin.exact.coaxial import PairExcess, contact_excess, pair_excess
 from hydro_plugin.exact.multipole import MultipoleSolution, added_mass, added_mass_at
 from hydro_plugin.exact.table import PairTable, build_table, evaluate, exact_pair_blocks
@@ -46,4 +50,5 @@ __all__ = [
     "exact_pair_blocks",
     "pair_coefficients",
     "pair_excess",
+    "reduced_added_mass",
 ]

@@ -42,11 +42,13 @@ from hydro_plugin.exact.coaxial import limit_ratio
 L_MAX = 60
 
 
-def legendre_table(lmax: int, x: float) -> np.ndarray:
+def legendre_table(lmax: int, x: float, s: float | None = None) -> np.ndarray:
     """P[l, m] = sqrt((l-m)!/(l+m)!) P_l^m(x) for 0 <= m <= l <= lmax (no Condon-Shortley
-    phase), by the stable three-term recurrence in l."""
+    phase), by the stable three-term recurrence in l. s = sqrt(1 - x^2), best given from the
+    direction's components (near the axis 1 - x^2 cancels: at an angle of 1e-9 it is 0)."""
     P = np.zeros((lmax + 1, lmax + 1))
-    s = math.sqrt(max(0.0, 1.0 - x * x))
+    if s is None:
+        s = math.sqrt(max(0.0, 1.0 - x * x))
     P[0, 0] = 1.0
     for m in range(1, lmax + 1):
         P[m, m] = P[m - 1, m - 1] * s * math.sqrt((2 * m - 1) / (2 * m))
@@ -97,7 +99,7 @@ def _irregular_table(lmax: int, Q: np.ndarray) -> np.ndarray:
     """Y[N, M + lmax] = Y_N^M(alpha, beta) / rho^(N+1) at Q = (rho, alpha, beta), |M| <= N <= lmax
     (zero elsewhere): the irregular solid harmonics the translation is built from."""
     rho = float(np.linalg.norm(Q))
-    P = legendre_table(lmax, Q[2] / rho)
+    P = legendre_table(lmax, Q[2] / rho, math.hypot(Q[0], Q[1]) / rho)
     beta = math.atan2(Q[1], Q[0])
     N = np.arange(lmax + 1)[:, None]
     M = np.arange(-lmax, lmax + 1)[None, :]

@@ -1,0 +1,121 @@
+"""A converged reference for three or more spheres down to contact (hydro_plugin.exact.close_pairs,
+issue 11): each close pair's high degrees eliminated exactly, in the pair's frame.
+
+Specified as physics: rotating the coordinates rotates the translation blocks (the harmonics'
+rotation is right), in the pair's frame the equations keep the azimuthal order and are the
+coaxial ones; two spheres are the converged pair at any degree, at contact the zeta(3) closed
+forms; three spheres agree with the plain solver where it converges, and at contact the
+reference converges in both degrees. Against it, the plugin's solve at contact is measured.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.special import zeta
+
+from hydro_plugin.exact import close_pairs, coaxial, multipole
+from hydro_plugin.exact.near_field import pair_matrix
+from hydro_plugin.kernel import manybody, near_field
+
+
+def _triple(gap: float, shape: str) -> np.ndarray:
+    """Spheres 0 and 1 (unit radius) at surface gap `gap`; sphere 2 on their line 2.5 R beyond
+    sphere 1, or off it near the gap."""
+    d = 2.0 + gap
+    third = [d + 2.5, 0.0, 0.0] if shape == "line" else [d / 2, 2.3, 0.4]
+    return np.array([[0.0, 0.0, 0.0], [d, 0.0, 0.0], third])
+
+
+def _relative(A: np.ndarray, B: np.ndarray) -> float:
+    return float(np.abs(A - B).max() / np.abs(B).max())
+
+
+@pytest.mark.parametrize("direction", [(0.3, -1.1, 0.7), (0.0, 0.0, -1.0), (1e-9, 0.0, 1.0)])
+def test_rotating_the_harmonics_rotates_the_translation_blocks(direction) -> None:
+    """M^{ij}(Q) = D^-1 M^{ij}(R Q) D for the rotation R taking Q to z (D the harmonics'
+    rotation), to 1e-12 of the block; and M^{ij}(d z) of order m is the coaxial system's."""
+    L = 6
+    Q = 2.7 * np.array(direction) / np.linalg.norm(direction)
+    R = close_pairs._to_pair_frame(Q / np.linalg.norm(Q))
+    assert np.allclose(R @ Q, [0.0, 0.0, 2.7], atol=1e-14) and np.allclose(R @ R.T, np.eye(3))
+    D = close_pairs.harmonic_rotation(L, R)
+    M = multipole._pair_block(L, 1.0, 0.6, Q)
+    M_pair = multipole._pair_block(L, 1.0, 0.6, R @ Q)
+    assert _relative(np.linalg.inv(D) @ M_pair @ D, M) < 1e-12
+    n, m, part, *_ = multipole._layout(L)
+    for order in range(L + 1):
+        for p in (0, 1) if order else (0,):
+            rows = np.flatnonzero((m == order) & (part == p))
+            coax = coaxial._translation(order, L, 1.0, 0.6, 2.7)
+            assert np.abs(M_pair[np.ix_(rows, rows)] - coax).max() < 1e-12 * np.abs(M).max()
+            others = np.setdiff1d(np.arange(len(m)), rows)
+            assert np.abs(M_pair[np.ix_(rows, others)]).max() < 1e-12 * np.abs(M).max()
+
+
+@pytest.mark.parametrize("L", [2, 5])
+def test_two_spheres_reduced_at_any_degree_are_the_converged_pair(L: int) -> None:
+    """Radii 1 and 0.6 at gap 0.02 in a general direction: the reduced solve at degree L is the
+    converged pair (pair_excess at 1e-12) to 1e-12 of the largest entry."""
+    e = np.array([0.3, 1.0, 1.2]) / np.linalg.norm([0.3, 1.0, 1.2])
+    radii = np.array([1.0, 0.6])
+    d = 1.62
+    A = close_pairs.reduced_added_mass([np.zeros(3), d * e], radii, L, 150, [(0, 1)], rho=1.3)
+    excess = coaxial.pair_excess(1.0, 0.6, d, rho=1.3, tol=1e-12).values()
+    converged = 1.3 * multipole._isolated(radii) + pair_matrix(excess, e)
+    assert _relative(A, converged) < 1e-12
+
+
+def test_two_touching_equal_spheres_are_the_zeta3_closed_forms() -> None:
+    """At contact, in units of rho V: along the line Cs + Cc = (9/8) zeta(3) - 1 and
+    Cs - Cc = (3/2) zeta(3) - 1 (issue 11), to 1e-8."""
+    e = np.array([0.0, 0.6, 0.8])
+    A = close_pairs.reduced_added_mass([np.zeros(3), 2.0 * e], np.ones(2), 4, 100, [(0, 1)])
+    V = 4.0 / 3.0 * math.pi
+    Cs, Cc = e @ A[:3, :3] @ e / V, e @ A[:3, 3:] @ e / V
+    assert abs(Cs + Cc - (9 / 8 * zeta(3) - 1)) < 1e-8
+    assert abs(Cs - Cc - (3 / 2 * zeta(3) - 1)) < 1e-8
+
+
+@pytest.mark.parametrize("shape", ["line", "off-line"])
+def test_three_spheres_reduced_are_the_plain_solvers_limit_where_it_converges(shape) -> None:
+    """Gap 0.1 R: the reduced solve at L = 16 (pair reduced at 200) against the plain multipole
+    solve at L = 30 (converged there to about 1e-9): within 3e-9 of the largest entry."""
+    centres, radii = _triple(0.1, shape), np.ones(3)
+    plain = multipole.added_mass_at(centres, radii, 30)
+    reduced = close_pairs.reduced_added_mass(centres, radii, 16, 200, [(0, 1)])
+    assert _relative(reduced, plain) < 3e-9
+
+
+@pytest.mark.parametrize("shape", ["line", "off-line"])
+def test_at_contact_the_reduced_solve_converges_in_both_degrees(shape) -> None:
+    """Spheres 0 and 1 touching: from (L, L_hi) = (16, 200) to (20, 400) and to (24, 400) A
+    changes by less than 1e-7 of its largest entry (geometric in L, where the plain solve
+    changes by 1e-3); the reference the plugin is measured against below."""
+    centres, radii = _triple(0.0, shape), np.ones(3)
+    A = {k: close_pairs.reduced_added_mass(centres, radii, *k, [(0, 1)])
+         for k in ((16, 200), (20, 400), (24, 400))}  # fmt: skip
+    assert _relative(A[16, 200], A[20, 400]) < 1e-7
+    assert _relative(A[24, 400], A[20, 400]) < 1e-8
+    plain = manybody.evaluate(1.0, radii, centres.ravel(), np.zeros(9), 16)[0]
+    assert _relative(plain, A[20, 400]) > 1e-3
+
+
+@pytest.mark.parametrize(
+    ("shape", "at_9", "at_20"), [("line", 4e-5, 6e-6), ("off-line", 3e-4, 5e-5)]
+)
+def test_the_plugins_solve_at_contact_against_the_converged_reference(shape, at_9, at_20) -> None:
+    """What the plugin's solve (many-body at L plus each pair's converged coefficients) misses at
+    contact, against the reduced reference at (20, 400): measured 1.7e-5 / 1.4e-4 (line /
+    off-line) at L = 9 and 2.7e-6 / 2.1e-5 at L = 20, falling with L (docs/exact.md)."""
+    centres, radii = _triple(0.0, shape), np.ones(3)
+    reference = close_pairs.reduced_added_mass(centres, radii, 20, 400, [(0, 1)])
+    errors = [
+        _relative(near_field.evaluate(1.0, radii, centres.ravel(), np.zeros(9), L)[0], reference)
+        for L in (9, 12, 16, 20)
+    ]
+    print(shape, " ".join(f"{x:.1e}" for x in errors))
+    assert errors == sorted(errors, reverse=True)
+    assert errors[0] < at_9 and errors[-1] < at_20
