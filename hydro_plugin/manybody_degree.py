@@ -2,9 +2,9 @@
 
 L is chosen once per model, at its reference configuration qpos0, as the smallest degree at
 which the fluid inertia A changes by at most the declared ``tolerance`` x its largest entry
-from L - 1 (:func:`hydro_plugin.kernel.near_field.degree_for_tolerance`; the convergence is
-geometric, so the error of A at L is then below the tolerance with margin), and at most
-:data:`MAX_DEGREE`.
+from L - 1 and the geometric tail of those changes is below it too
+(:func:`hydro_plugin.kernel.near_field.degree_for_tolerance`; measured against converged
+references in tests/test_exact_proximity.py), and at most :data:`MAX_DEGREE`.
 
 Why fixed: at a fixed L the truncated multipole system has an energy T(P) = 1/2 V.A(P) V that
 is a smooth function of the centres, and the kernel's forces g = -(dA/dt) V + dT/dP are its
@@ -78,18 +78,23 @@ def qpos0_centres(view, geoms: list[int]) -> np.ndarray:
     return centres
 
 
-def choose_degree(centres: np.ndarray, radii: np.ndarray, tolerance: float) -> tuple[int, bool]:
+def choose_degree(
+    centres: np.ndarray, radii: np.ndarray, tolerance: float, fold: np.ndarray | None = None
+) -> tuple[int, bool]:
     """(L, capped): the degree for `tolerance` at `centres` (n, 3), or MAX_DEGREE with capped
-    True when that does not reach it. Cached per (radii, centres, tolerance): MuJoCo makes an
-    instance buffer for every mjData."""
+    True when that does not reach it; `fold` as in degree_for_tolerance (an image system's
+    spheres). Cached per (radii, centres, tolerance, fold): MuJoCo makes an instance buffer for
+    every mjData."""
     centres = np.ascontiguousarray(centres, dtype=float)
     radii = np.ascontiguousarray(radii, dtype=float)
-    key = (radii.tobytes(), centres.tobytes(), float(tolerance))
+    fold_key = None if fold is None else np.ascontiguousarray(fold, dtype=float).tobytes()
+    key = (radii.tobytes(), centres.tobytes(), float(tolerance), fold_key)
     if key not in _CACHE:
         from hydro_plugin.kernel.near_field import degree_for_tolerance
 
         try:
-            _CACHE[key] = (degree_for_tolerance(centres, radii, tolerance, MAX_DEGREE), False)
+            L = degree_for_tolerance(centres, radii, tolerance, MAX_DEGREE, fold)
+            _CACHE[key] = (L, False)
         except RuntimeError:
             _CACHE[key] = (MAX_DEGREE, True)
     return _CACHE[key]

@@ -100,6 +100,24 @@ def images(centres: np.ndarray, radii: np.ndarray, wall: np.ndarray) -> tuple:
     return P2.reshape(-1, 3), radii2
 
 
+def folding(n: int, wall: np.ndarray) -> np.ndarray:
+    """F (3 2^k n x 3 n) with F^T A2 F the spheres' own A for the image system's A2: the
+    copies' velocities for unit velocities of the spheres (the kernel's mirror), over
+    sqrt(2^k) (the fluid's energy is 1/2^k of the copies')."""
+    from hydro_plugin.kernel.walls import mirror
+
+    wall = np.ascontiguousarray(wall, dtype=float).ravel()
+    total = image_count(n, len(wall) // 6)
+    F = np.empty((3 * total, 3 * n))
+    radii2, P2, V2 = np.empty(total), np.empty(3 * total), np.empty(3 * total)
+    for k in range(3 * n):
+        V = np.zeros(3 * n)
+        V[k] = 1.0
+        mirror(np.ones(n), np.zeros(3 * n), V, wall, radii2, P2, V2)
+        F[:, k] = V2
+    return F / np.sqrt(total // n)
+
+
 def image_count(n: int, walls: int) -> int:
     """Spheres of the image system: n spheres and their images in `walls` perpendicular walls."""
     return n << walls
@@ -123,7 +141,7 @@ def model_degree(view, spheres, walls, tolerance: float, label: str) -> int:
                 )
     refuse_overlap(spheres, centres, label)
     wall = np.concatenate([np.asarray(plane, dtype=float) for _, plane in walls])
-    L, capped = choose_degree(*images(centres, radii, wall), tolerance)
+    L, capped = choose_degree(*images(centres, radii, wall), tolerance, folding(len(radii), wall))
     if capped:
         warnings.warn(
             f"{label}: variant 'exact' needs a degree L above {L} for tolerance "

@@ -5,20 +5,26 @@ Specified as physics: rotating the coordinates rotates the translation blocks (t
 rotation is right), in the pair's frame the equations keep the azimuthal order and are the
 coaxial ones; two spheres are the converged pair at any degree, at contact the zeta(3) closed
 forms; three spheres agree with the plain solver where it converges, and at contact the
-reference converges in both degrees. Against it, the plugin's solve at contact is measured.
+reference converges in both degrees. Against it, the plugin's solve at contact is measured, and
+the degree the plugin chooses at qpos0 is shown to meet the declared tolerance.
 """
 
 from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 from scipy.special import zeta
+from test_exact_wall_manybody import walled
 
+import hydro_plugin
 from hydro_plugin.exact import close_pairs, coaxial, multipole
 from hydro_plugin.exact.near_field import pair_matrix
 from hydro_plugin.kernel import manybody, near_field
+from hydro_plugin.state import generalized_inertia
+from mjcf.spring_spheres import spring_spheres_xml
 
 
 def _triple(gap: float, shape: str) -> np.ndarray:
@@ -119,3 +125,53 @@ def test_the_plugins_solve_at_contact_against_the_converged_reference(shape, at_
     print(shape, " ".join(f"{x:.1e}" for x in errors))
     assert errors == sorted(errors, reverse=True)
     assert errors[0] < at_9 and errors[-1] < at_20
+
+
+def _fluid_inertia(m: mujoco.MjModel) -> np.ndarray:
+    """generalized_inertia less MuJoCo's M at qpos0: the fluid's A on x, y, z sliders."""
+    d = mujoco.MjData(m)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_forward(m, d)
+    mujoco.mj_fullM(m, d, M)
+    return generalized_inertia(m, d) - M
+
+
+S = 2.5
+QPOS0 = {
+    "line": ([[0, 0, 0], [S, 0, 0], [2 * S, 0, 0]], None),
+    "triangle": ([[0, 0, 0], [S, 0, 0], [S / 2, S * math.sqrt(3) / 2, 0]], None),
+    "L-shape": ([[0, 0, 0], [S, 0, 0], [0, S, 0]], None),
+    "gap 0.1": ([[0, 0, 0], [2.1, 0, 0], [4.6, 0, 0]], None),
+    "floor, h = 1.1": ([[0, 0, 1.1], [2.6, 0.3, 1.1]], "floor"),
+    "floor, h = 1.02": ([[0, 0, 1.02], [2.6, 0.3, 1.02]], "floor"),
+}
+
+
+@pytest.mark.parametrize("tolerance", [1e-6, 1e-8])
+@pytest.mark.parametrize("name", list(QPOS0))
+def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: float) -> None:
+    """The plugin's A at qpos0 (MJCF models, variant exact) against the converged reduced
+    solve (close pairs, or each sphere and its image in the floor, reduced at degree 400):
+    within the declared tolerance of its largest entry. Two spheres 0.02 R above a floor missed
+    1e-6 (1.6e-6 at L = 15) while the degree was chosen by the change from L - 1 alone."""
+    centres, wall = QPOS0[name]
+    centres = np.array(centres, dtype=float)
+    n = len(centres)
+    if wall is None:
+        m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, "exact", tolerance))
+        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        reference = close_pairs.reduced_added_mass(centres, np.ones(n), 20, 400, pairs)
+    else:
+        if tolerance < 1e-6 and name.endswith("1.02"):  # beyond the cap: said at load
+            with pytest.warns(RuntimeWarning, match="needs a degree L above 20 for tolerance"):
+                walled(centres, tolerance)
+            return
+        m = walled(centres, tolerance)
+        copies = np.vstack([centres, centres * [1.0, 1.0, -1.0]])
+        mirror = np.vstack([np.eye(3 * n), np.kron(np.eye(n), np.diag([1.0, 1.0, -1.0]))])
+        pairs = [(s, n + s) for s in range(n)]
+        A2 = close_pairs.reduced_added_mass(copies, np.ones(2 * n), 20, 400, pairs)
+        reference = 0.5 * mirror.T @ A2 @ mirror
+    error = _relative(_fluid_inertia(m), reference)
+    print(f"{name}, tolerance {tolerance:g}: L = {hydro_plugin.check(m).degree}, error {error:.1e}")
+    assert error < tolerance

@@ -207,14 +207,14 @@ def test_a_sphere_reaching_the_wall_at_qpos0_is_refused_by_name() -> None:
     ],
 )
 def test_a_sphere_pushed_into_the_wall_fails_with_a_message(height: float, message: str) -> None:
-    """L is fixed at qpos0 (tolerance 1e-5, both spheres at height 1.25: L = 6); a sphere pushed
+    """L is fixed at qpos0 (tolerance 1e-5, both spheres at height 1.25: L = 7); a sphere pushed
     to height 0.9 (its image 1.8 R away, within the allowed overlap) leaves the solve at that
     degree unconverged (the message names the sphere and the wall closest), and at 0.8 it has
     passed into the wall: each step says so. At 0.97 (a
     soft contact's overlap) the step runs: the pair of sphere and image keeps its table's
     contact values."""
     m = walled(((0.0, 0.0, 1.25), (2.5, 0.0, 1.25)), 1e-5)
-    assert hydro_plugin.check(m).degree == 6
+    assert hydro_plugin.check(m).degree == 7
     d = mujoco.MjData(m)
     d.qpos[2] = 0.97 - 1.25
     d.qvel[:] = 0.1

@@ -251,17 +251,35 @@ def evaluate(rho: float, radii, P, V, L: int, tol: float = 1e-10) -> tuple:
     return evaluate_with(corrected_terms, rho, radii, P, V, L, scratch, SOLVE_TOL, near)
 
 
-def degree_for_tolerance(centres, radii, tol: float, L_max: int = 40) -> int:
-    """The smallest L at which the corrected A differs from A at L - 1 by at most tol x its
-    largest entry, at the given configuration (the caller picks L once; away from contact the
-    convergence is geometric, so the error at L is then below tol with margin). Raises if
-    L_max does not suffice."""
+def degree_for_tolerance(centres, radii, tol: float, L_max: int = 40, fold=None) -> int:
+    """The smallest L at which the corrected A is estimated within tol x its largest entry of
+    its limit, at the given configuration (the caller picks L once). With c_L the change from
+    L - 1, c_L must be at most tol and the geometric tail of the changes to come at most
+    tol / 2; the changes alternate in size between odd and even L, so the rate is taken over
+    two degrees, q2 = max(c_L / c_(L-2), c_(L-1) / c_(L-3)), and the tail is
+    (c_(L-1) + c_L) q2 / (1 - q2) (from L = 3, with q2 = (c_3 / c_2)^2). The tail matters near
+    contact, where convergence slows: two spheres 0.02 R above a floor have q2 = 0.4 (rising,
+    so the tail comes out 5 % low: hence tol / 2), and there the change alone chose a degree
+    off by 1.6 x the tolerance. `fold` (3 N x 3 n), when given, measures A as
+    fold^T A fold (the spheres' own A of an image system). Raises if L_max does not suffice."""
     P = np.asarray(centres, dtype=float).ravel()
     V = np.zeros_like(P)
-    prev = evaluate(1.0, radii, P, V, 1, tol)[0]
+
+    def inertia(L: int) -> np.ndarray:
+        A = evaluate(1.0, radii, P, V, L, tol)[0]
+        return A if fold is None else fold.T @ A @ fold
+
+    prev = inertia(1)
+    c = [math.nan, math.nan]  # c[L]: the change from L - 1, relative to the largest entry
     for L in range(2, L_max + 1):
-        cur = evaluate(1.0, radii, P, V, L, tol)[0]
-        if np.max(np.abs(cur - prev)) <= tol * np.max(np.abs(cur)):
-            return L
+        cur = inertia(L)
+        c.append(float(np.max(np.abs(cur - prev)) / np.max(np.abs(cur))))
         prev = cur
+        if L < 3 or c[L] > tol:
+            continue
+        q2 = (c[L] / c[L - 1]) ** 2 if L == 3 else c[L] / c[L - 2]
+        if L >= 5:
+            q2 = max(q2, c[L - 1] / c[L - 3])
+        if q2 < 1.0 and (c[L - 1] + c[L]) * q2 / (1.0 - q2) <= 0.5 * tol:
+            return L
     raise RuntimeError(f"degree_for_tolerance: tol={tol} not reached by L={L_max}")
