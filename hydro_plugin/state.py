@@ -9,6 +9,8 @@ plugin runs (:mod:`hydro_plugin.kernel`).
 
 from __future__ import annotations
 
+import warnings
+
 import mujoco
 import numpy as np
 
@@ -178,7 +180,15 @@ def gravity_energy(
     fluid = fluid_of(model, fluid)
     weight = np.array(model.body_mass, dtype=float)
     passive_off = int(mujoco.mjtDisableBit.mjDSBL_SPRING) | int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
-    if model.opt.disableflags & passive_off != passive_off:
+    if model.ngravcomp == 0 and np.any(np.asarray(model.body_gravcomp) != 0):
+        warnings.warn(
+            "body_gravcomp is set but the model was compiled without gravity compensation "
+            "(ngravcomp = 0), so MuJoCo applies none (mj_setConst recounts it); the energy "
+            "weighs every body fully, as MuJoCo does",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    elif model.opt.disableflags & passive_off != passive_off:
         weight *= 1.0 - np.asarray(model.body_gravcomp)  # a ballast's c_b = 1: no weight
     else:
         for b in _ballast_bodies(model, fluid):

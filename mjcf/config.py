@@ -121,8 +121,9 @@ def check_config(config: SystemConfig) -> None:
         raise ValueError(f"{config.name}: unknown variant {config.variant!r}; expected {VARIANTS}")
     if config.integrator not in INTEGRATORS:
         raise ValueError(
-            f"{config.name}: integrator {config.integrator!r} is not supported by the fluid "
-            f"plugin; expected one of {sorted(INTEGRATORS)}"
+            f"{config.name}: the builder writes integrator {sorted(INTEGRATORS)}, not "
+            f"{config.integrator!r} (the fluid plugin also runs MuJoCo's implicit and "
+            f"implicitfast: set model.opt.integrator after building)"
         )
     if not config.timestep > 0:
         raise ValueError(f"{config.name}: timestep must be positive, got {config.timestep!r}")

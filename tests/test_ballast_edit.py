@@ -85,6 +85,37 @@ def test_a_ballast_moved_off_its_sphere_between_steps_is_refused_by_name() -> No
     _edit_fails(swarm_spec(2).compile(), move, "left the centre of sphere")
 
 
+@pytest.mark.parametrize("case", ["euler", "swarm"])
+def test_a_ballast_given_rotational_inertia_between_steps_is_refused_by_name(case: str) -> None:
+    """Init requires a point mass (the fluid adds no rotational inertia to a sphere); a new
+    body_inertia between steps, as randomizing every body's inertia gives, would add some
+    (a helper measured a free sphere's spin acceleration 0.556 for 1.25)."""
+
+    def spin(model: mujoco.MjModel, ballast: int) -> None:
+        model.body_inertia[ballast] = [1.0, 1.0, 1.0]
+
+    _edit_fails(_spec(case).compile(), spin, "has rotational inertia")
+
+
+@pytest.mark.parametrize("radius", [0.0, -1.0, np.nan, np.inf])
+def test_a_radius_made_invalid_between_steps_is_refused_by_name(radius: float) -> None:
+    """A sphere's geom_size that is not a positive finite number is refused at the next step
+    under every variant, naming the sphere (init refuses it too)."""
+    model = _spec("euler").compile()
+    sphere = next(
+        b for b in range(model.nbody) if model.body_plugin[b] >= 0 and model.body_geomnum[b]
+    )
+    geom = int(model.body_geomadr[sphere])
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, sphere)
+    data = kick(model, mujoco.MjData(model))
+    trajectory(model, 5, data)
+    model.geom_size[geom, 0] = radius
+    with pytest.raises(
+        mujoco.FatalError, match=rf"fluid sphere '{name}' has a radius .* not a positive"
+    ):
+        mujoco.mj_step(model, data)
+
+
 def test_an_edit_that_keeps_the_ballast_weightless_is_accepted() -> None:
     """gravcomp may differ from 1 on a massless ballast, and a ballast's mass may change while
     its gravcomp is 1: neither is refused."""

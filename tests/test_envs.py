@@ -378,3 +378,23 @@ def test_task_settings_the_task_was_not_made_for_are_refused() -> None:
     env = envs.load("line-attract", task_kwargs={"initial_separation": 5.0})
     with pytest.raises(ValueError, match="within 0.1 of the target 5"):
         env.reset()
+
+
+def test_radii_edited_between_episodes_are_followed() -> None:
+    """Domain randomization edits geom_size in initialize_episode: the physics' contact test
+    uses the radii as the model has them then (as the plugin's force does), not those of load;
+    with the centres 3.5 apart and sphere 2 of radius 2, sphere 1 shrunk from 2 to 1 is not in
+    contact, and at 1.6 it is (as the radii of load would say both times)."""
+    env = envs.load("line-attract", task_kwargs={"random": 0})
+    physics = env.physics
+    geom = physics.model.name2id("shell1", "geom")
+    adr = physics.model.jnt_qposadr[physics.sphere_joints()]
+    for radius, touching in ((1.0, False), (1.6, True)):
+        physics.model.geom_size[geom, 0] = radius
+        physics.data.qpos[adr[0]], physics.data.qpos[adr[1]] = -1.75, 1.75
+        physics.forward()
+        R = physics.radii()
+        assert R[0] == radius and physics.contact_distance() == pytest.approx(R[0] + R[1])
+        assert physics.separation() == pytest.approx(3.5)
+        assert physics.in_contact() is touching
+    env.close()

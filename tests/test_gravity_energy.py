@@ -114,3 +114,29 @@ def test_no_buoyancy_a_lone_sphere_falls_at_m_over_m_plus_added_mass() -> None:
     mujoco.mj_forward(model, data)
     m, A0 = 0.5, 2.0 / 3.0 * math.pi
     assert data.qacc[0] == pytest.approx(GRAVITY[1] * m / (m + A0), rel=1e-6)
+
+
+def test_gravcomp_set_at_run_time_without_compiled_gravcomp_is_mujocos_none() -> None:
+    """MuJoCo compiles a count of gravity-compensated bodies (ngravcomp) and applies none when
+    it is zero, whatever body_gravcomp says later: the energy then weighs every body fully
+    (conserved as the run is) and warns that the buoyancy asked for is not applied; mj_setConst
+    recounts, and both agree again with the compensation applied."""
+    model = _falling_pair("none")
+    assert model.ngravcomp == 0
+    sphere = int(np.flatnonzero(model.body_geomnum)[-1])
+    model.body_gravcomp[sphere] = 0.5
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    with pytest.warns(RuntimeWarning, match="compiled without gravity compensation"):
+        E0 = state.total_energy(model, data)
+    for _ in range(300):
+        mujoco.mj_step(model, data)
+    with pytest.warns(RuntimeWarning, match="ngravcomp = 0"):
+        assert state.total_energy(model, data) == pytest.approx(E0, rel=1e-9, abs=1e-9)
+    mujoco.mj_setConst(model, mujoco.MjData(model))  # (it uses an mjData as scratch)
+    assert model.ngravcomp == 1
+    mujoco.mj_forward(model, data)
+    E1 = state.total_energy(model, data)
+    for _ in range(300):
+        mujoco.mj_step(model, data)
+    assert state.total_energy(model, data) == pytest.approx(E1, rel=1e-9, abs=1e-9)

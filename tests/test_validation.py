@@ -159,7 +159,7 @@ def test_builder_refuses_bad_parameters() -> None:
         ({"R": (0.0, 2.0)}, "sphere1: radius"),
         ({"x0": (-1.0, 1.0)}, "sphere1 and sphere2 overlap"),
         ({"variant": "milne"}, "variant"),
-        ({"integrator": "implicitfast"}, "integrator 'implicitfast'"),
+        ({"integrator": "implicitfast"}, "the builder writes integrator .*, not 'implicitfast'"),
     ]:
         with pytest.raises(ValueError, match=message):
             builder.build_spec(builder.line(**kwargs))

@@ -47,6 +47,7 @@ from hydro_plugin.engine.model_checks import (
     free_centre_moved,
     not_pd_row,
     radius_changed,
+    radius_invalid,
     wall_moved,
 )
 from hydro_plugin.engine.sphere_space import (
@@ -190,7 +191,9 @@ def _evaluate(m, d, buf):
         for k in range(3):
             P[3 * s + k] = x.f64(centre + 8 * k)
         radii[s] = x.f64(geom_size + 24 * geoms[s])
-    row = radius_changed(h, buf, radii)
+    row = radius_invalid(h, radii)
+    if row < 0:
+        row = radius_changed(h, buf, radii)
     if row >= 0:
         x.fail(d, buf, h, row)
         return

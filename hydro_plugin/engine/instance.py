@@ -263,7 +263,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         floats[ints[S["ballast"]] : ints[S["ballast"]] + n] = fluid.ballasts
         floats[ints[S["radii0"]] : ints[S["radii0"]] + n] = fluid.radii  # (engine/model_checks)
         start = ints[S["ballast_bodies"]]
-        ints[start : start + 2] = len(ballast_bodies), len(entity) - 2 * len(ballast_bodies)
+        ints[start : start + 2] = len(ballast_bodies), len(entity) - 3 * len(ballast_bodies)
         ints[start + 2 : start + 2 + 3 * len(ballast_bodies)] = np.ravel(ballast_bodies)
         start = ints[S["free_centres"]]
         ints[start] = len(free_centres)

@@ -103,6 +103,12 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
             f"unstable actuator, or no contact with the wall?"
             for sphere in fluid.spheres
         ]
+    # one row per sphere (engine/model_checks.py: radius_invalid)
+    rows += [
+        f"fluid sphere '{sphere.name}' has a radius (geom_size) that is not a positive finite "
+        f"number (edited after init?); restore it"
+        for sphere in (fluid.spheres if fluid is not None else ())
+    ]
     for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order
         for b in sphere.ballast_bodies:
             rows.append(
@@ -114,6 +120,11 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
                 f"fluid ballast '{view.name('body', b)}' has mass and a gravcomp other than 1 "
                 f"(edited after init?): MuJoCo weighs it, but fluid inertia has no weight; set "
                 f"its gravcomp to 1"
+            )
+            rows.append(
+                f"fluid ballast '{view.name('body', b)}' has rotational inertia (body_inertia "
+                f"edited after init, as randomizing every body's inertia does?): the fluid adds "
+                f"none to a sphere; set it to 0"
             )
     return rows
 
@@ -133,8 +144,8 @@ def generic_messages(problem: str | None) -> list[str]:
         ),
         "no_passive": (
             "a step ran without the fluid's force evaluation (mj_stepSkip past the passive "
-            "stage, as mjd_transitionFD does for controls, or springs and dampers disabled): its "
-            "fluid force is stale. Use full mj_step steps"
+            "stage as mjd_transitionFD does, springs and dampers disabled, or an mjData "
+            "pickled between mj_step1 and mj_step2): its fluid force is stale. Use full steps"
         ),
     }
     rows["elliptic"] = (

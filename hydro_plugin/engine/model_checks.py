@@ -29,15 +29,18 @@ def ballast(ma, da, buf, h, radii):
     the model has it now (an edit of it between steps moves inertia between MuJoCo and the
     plugin, and leaves the total, and so the motion, as it was). Returns -1, or the message row
     of a ballast body that is no longer what init checked (hydro_plugin.declaration): with mass,
-    weightless (gravcomp 1) and, on a sphere that can turn, at its centre (``xipos`` against
-    ``geom_xpos``; on a sphere that only translates, where on it the ballast sits does not
-    change the motion). Section "ballast_bodies": their count, their first message row, then
-    (body, sphere, whether the sphere can turn) for each."""
+    weightless (gravcomp 1), a point mass (body_inertia 0: the fluid adds no rotational inertia,
+    and domain randomization that scales every body's inertia would give it some) and, on a
+    sphere that can turn, at its centre (``xipos`` against ``geom_xpos``; on a sphere that only
+    translates, where on it the ballast sits does not change the motion). Section
+    "ballast_bodies": their count, their first message row (three per ballast), then (body,
+    sphere, whether the sphere can turn) for each."""
     ballast = x.section(buf, h, x.S_BALLAST, h[I.H_N])
     start = h[x.S_BALLAST_BODIES]
     entries = carray(capi.voidptr(buf + 8 * start), h[x.S_BALLAST_BODIES + 1] - start, np.int64)
     geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), h[I.H_N], np.int64)
     mass, gravcomp = x.i64(ma + h[x.M_BODY_MASS]), x.i64(ma + h[x.M_BODY_GRAVCOMP])
+    inertia = x.i64(ma + h[x.M_BODY_INERTIA])
     xipos, geom_xpos = x.i64(da + h[x.D_XIPOS]), x.i64(da + h[x.D_GEOM_XPOS])
     ballast[:] = 0.0
     for k in range(entries[0]):
@@ -50,10 +53,13 @@ def ballast(ma, da, buf, h, radii):
                 size += centre * centre
             # init's bound (1e-9 R on each body axis) as a length, and rounding
             if not np.sqrt(off) <= 2e-9 * radii[s] + 1e-14 * np.sqrt(size):
-                return entries[1] + 2 * k
+                return entries[1] + 3 * k
         body_mass = x.f64(mass + 8 * body)
         if body_mass != 0.0 and x.f64(gravcomp + 8 * body) != 1.0:
-            return entries[1] + 2 * k + 1
+            return entries[1] + 3 * k + 1
+        for c in range(3):
+            if x.f64(inertia + 24 * body + 8 * c) != 0.0:
+                return entries[1] + 3 * k + 2
         ballast[s] += body_mass
     return -1
 
@@ -81,7 +87,8 @@ def free_centre_moved(d, buf, h):
 def _joint_rows(h):
     """The first of the per-joint message rows (engine/messages.py: entity_messages, after qpos
     entries, dofs, actuators, two rows per sphere pair, dofs and bodies); the wall rows follow
-    them, then the sphere rows (radius), then n per wall (:func:`into_wall_row`)."""
+    them, then the sphere rows (radius), then n per wall (:func:`into_wall_row`), then one per
+    sphere (:func:`radius_invalid`), then three per ballast (:func:`ballast`)."""
     n, nv = h[I.H_N], h[I.H_NV]
     return h[I.H_NQ] + 2 * nv + h[I.H_NU] + n * (n - 1) + h[I.H_NBODY]
 
@@ -145,6 +152,18 @@ def radius_changed(h, buf, radii):
 def into_wall_row(h, w, s):
     """The message row of sphere s passed into (or behind) wall w: after the radius rows."""
     return _joint_rows(h) + h[I.H_NJNT] + h[I.H_WALL] + h[I.H_N] * (1 + w) + s
+
+
+@njit(**x.JIT)
+def radius_invalid(h, radii):
+    """Under every variant: the message row of the first sphere whose radius (``radii``, read
+    from geom_size at this evaluation) is not a positive finite number (an edit between steps;
+    init refuses it), after the into-wall rows; else -1."""
+    n = h[I.H_N]
+    for s in range(n):
+        if not (radii[s] > 0.0 and radii[s] < np.inf):
+            return into_wall_row(h, h[I.H_WALL], s)
+    return -1
 
 
 @inline

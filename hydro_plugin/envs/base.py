@@ -121,19 +121,21 @@ class HydroPhysics(dm_mujoco.Physics):
         c = self.sphere_centres()
         return float(np.linalg.norm(c[1] - c[0]))
 
+    def radii(self) -> np.ndarray:
+        """The fluid spheres' radii as the model has them now (``geom_size``: an edit between
+        episodes, as domain randomization makes, is followed, as the plugin follows it)."""
+        return np.array([self.model.geom_size[s.geom, 0] for s in self.fluid.spheres])
+
     def contact_distance(self) -> float:
         """R1 + R2: the centre distance at which spheres 1 and 2 touch."""
-        s = self.fluid.spheres
-        return float(s[0].R + s[1].R)
+        R = self.radii()
+        return float(R[0] + R[1])
 
     def in_contact(self) -> bool:
         """Whether any two fluid spheres touch (centre distance <= R_i + R_j)."""
-        fluid = self.fluid
+        R = self.radii()
         c = self.sphere_centres()
-        return any(
-            np.linalg.norm(c[j] - c[i]) <= fluid.spheres[i].R + fluid.spheres[j].R
-            for i, j in fluid.pairs
-        )
+        return any(np.linalg.norm(c[j] - c[i]) <= R[i] + R[j] for i, j in self.fluid.pairs)
 
     def sphere_joints(self) -> np.ndarray:
         """Ids of the joints that move a fluid sphere (x1, y1, x2, ...), in model order."""
