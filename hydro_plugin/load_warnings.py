@@ -6,7 +6,7 @@ and the fluid's spheres (:class:`hydro_plugin.declaration.FluidSphere`) and warn
 sphere, geom, sensor or option: a sphere without a ballast in a model with constraints, or too
 light against the fluid; a colliding part of a sphere's rigid body outside the sphere; a force or
 torque sensor above spheres; MuJoCo's own fluid model acting as well; a colliding plane that is
-not a declared wall.
+not a declared wall; a body shaped like a ballast but not tagged as one.
 """
 
 from __future__ import annotations
@@ -42,6 +42,37 @@ def warn_all(view, spheres: tuple, rho: float, walls: tuple) -> None:
     mujoco_fluid(view)
     undeclared_planes(view, walls, spheres)
     flexes(view)
+    untagged_ballasts(view, spheres, rho)
+
+
+def untagged_ballasts(view, spheres: tuple, rho: float) -> None:
+    """RuntimeWarning for each body welded to a sphere's body (a child without joints), not
+    tagged with the fluid's instance, that is what a ballast is (:mod:`mjcf.schema`): no geoms,
+    mass, gravcomp 1, no rotational inertia. MuJoCo counts its mass as the sphere's inertia and
+    the plugin, which does not know it, adds the whole added mass besides: with the builder's
+    ballast of mass A_0 the added mass is counted twice (a free sphere accelerated at
+    1 / (m + 2 A_0))."""
+    m = view.m
+    parent = view.array("body_parentid", m.nbody)
+    jntnum = view.array("body_jntnum", m.nbody)
+    geomnum = view.array("body_geomnum", m.nbody)
+    tagged = view.array("body_plugin", m.nbody)
+    mass = view.array("body_mass", m.nbody, ctypes.c_double)
+    gravcomp = view.array("body_gravcomp", m.nbody, ctypes.c_double)
+    inertia = view.array("body_inertia", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)
+    for s in spheres:
+        for b in range(m.nbody):
+            if parent[b] != s.body or b == s.body or tagged[b] >= 0 or jntnum[b] or geomnum[b]:
+                continue
+            if mass[b] > 0 and gravcomp[b] == 1.0 and not np.any(inertia[b]):
+                added = schema.isolated_added_mass(rho, s.R)
+                _warn(
+                    f"body '{view.name('body', b)}' on fluid sphere '{s.name}' is shaped like a "
+                    f"ballast (a weightless point mass of {mass[b]:.6g}; the sphere's isolated "
+                    f"added mass is {added:.6g}) but is not tagged with the fluid's instance: "
+                    f"MuJoCo counts its mass as inertia and the fluid adds its whole added mass "
+                    f"besides; tag it (<plugin instance=...>) if it is the ballast"
+                )
 
 
 def force_sensors(view, spheres: tuple, rho: float, walls: tuple) -> None:

@@ -182,3 +182,29 @@ def test_a_light_sphere_welded_to_a_heavy_body_does_not_warn() -> None:
         warnings.filterwarnings("error", "fluid sphere .* and the rigid body", RuntimeWarning)
         model = mujoco.MjModel.from_xml_string(xml)
         assert np.isfinite(trajectory(model, 10)).all()
+
+
+def test_an_untagged_ballast_warns_that_the_added_mass_is_counted_twice() -> None:
+    """A ballast written without its <plugin instance> tag is an ordinary body to the plugin:
+    MuJoCo carries its mass A_0 and the plugin adds A_0 besides. The load warns naming it, and
+    the motion shows why: a free sphere pushed by F accelerates at F / (m + 2 A_0), not
+    F / (m + A_0)."""
+    spec = swarm_spec(1)
+    ballast = next(b for b in spec.bodies if b.name.endswith("added_mass"))
+    ballast.plugin.active = False
+    with pytest.warns(RuntimeWarning, match=rf"body '{ballast.name}' .* shaped like a ballast"):
+        model = spec.compile()
+    tagged = swarm_spec(1).compile()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the tagged model does not warn
+        mujoco.MjData(tagged)
+    accelerations = []
+    for m in (model, tagged):
+        d = mujoco.MjData(m)
+        d.qfrc_applied[0] = 1.0
+        mujoco.mj_forward(m, d)
+        accelerations.append(d.qacc[0])
+    shell = model.body_mass[model.body(ballast.name).parentid[0]]
+    A_0 = model.body_mass[model.body(ballast.name).id]
+    assert accelerations[0] == pytest.approx(1.0 / (shell + 2 * A_0), rel=1e-12)
+    assert accelerations[1] == pytest.approx(1.0 / (shell + A_0), rel=1e-12)
