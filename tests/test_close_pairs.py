@@ -159,8 +159,7 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
     n = len(centres)
     if wall is None:
         m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, "exact", tolerance))
-        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-        reference = close_pairs.reduced_added_mass(centres, np.ones(n), 20, 400, pairs)
+        reference = close_pairs.reduced_added_mass(centres, np.ones(n), 20, 400, [(0, 1)])
     else:
         if tolerance < 1e-6 and name.endswith("1.02"):  # beyond the cap: said at load
             with pytest.warns(RuntimeWarning, match="needs a degree L above 20 for tolerance"):
@@ -175,3 +174,11 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
     error = _relative(_fluid_inertia(m), reference)
     print(f"{name}, tolerance {tolerance:g}: L = {hydro_plugin.check(m).degree}, error {error:.1e}")
     assert error < tolerance
+
+
+def test_a_sphere_in_two_reduced_pairs_is_refused() -> None:
+    """A sphere between two close neighbours has one set of high degrees; two reduced pairs
+    would each solve for it alone (at contact that does not converge): refused, naming it."""
+    centres = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [4.0, 0.0, 0.0]])
+    with pytest.raises(ValueError, match=r"sphere 1 is in reduced pairs \(0, 1\) and \(1, 2\)"):
+        close_pairs.reduced_added_mass(centres, np.ones(3), 6, 50, [(0, 1), (1, 2)])

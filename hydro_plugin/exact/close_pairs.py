@@ -28,6 +28,11 @@ fixes both, for the pairs it is given:
 
 What is left is the degree-L truncation of the interactions with the far spheres (geometric in
 L, as for separated spheres) and the pair's high degrees beyond L_hi in its response to them.
+
+Each sphere may be in one reduced pair at most (refused otherwise): a sphere between two close
+neighbours has one set of high degrees, which the two pairs would each solve for on their own.
+Tried, that does not converge in L at contact (three touching spheres on a line: 1.7e-4 at
+L = 20, a triangle 3e-4), so chains and clusters of contacts are outside this reference.
 Used to measure the plugin's solve at contact (scripts/near_contact.py), where the multipole
 solve itself does not converge.
 """
@@ -128,8 +133,9 @@ def _pair_correction(L: int, L_hi: int, R_i: float, R_j: float, d: float) -> np.
 @single_blas_thread()
 def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.0) -> np.ndarray:
     """A (3N x 3N) of N spheres (touching allowed, overlap not) at degree L, with each pair
-    (i, j) of `pairs` reduced at degree L_hi and its converged coefficients added (module
-    docstring); rho included, isolated added masses included."""
+    (i, j) of `pairs` (disjoint: a sphere in one at most) reduced at degree L_hi and its
+    converged coefficients added (module docstring); rho included, isolated added masses
+    included."""
     centres = np.asarray(centres, dtype=float)
     radii = np.asarray(radii, dtype=float)
     ell = float(np.max(radii))
@@ -140,6 +146,15 @@ def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.
             d = float(np.linalg.norm(P[j] - P[i]))
             if d < (Rs[i] + Rs[j]) * (1.0 - 1e-12):
                 raise ValueError(f"spheres {i} and {j} overlap (d = {d * ell} < R_i + R_j)")
+    seen: dict[int, tuple] = {}
+    for pair in pairs:
+        for s in pair:
+            if s in seen:
+                raise ValueError(
+                    f"sphere {s} is in reduced pairs {seen[s]} and {tuple(pair)}: each sphere may "
+                    "be in one at most (module docstring)"
+                )
+            seen[s] = tuple(pair)
     S, X0, B = multipole._system(P, Rs, L)
     K = L * (L + 2)
     excess = np.zeros((3 * n, 3 * n))
