@@ -48,7 +48,8 @@ def warn_all(view, spheres: tuple, rho: float, walls: tuple) -> None:
 def untagged_ballasts(view, spheres: tuple, rho: float) -> None:
     """RuntimeWarning for each body welded to a sphere's body (a child without joints), not
     tagged with the fluid's instance, that is what a ballast is (:mod:`mjcf.schema`): no geoms,
-    mass, gravcomp 1, no rotational inertia. MuJoCo counts its mass as the sphere's inertia and
+    mass, gravcomp 1, no rotational inertia, at the sphere's centre (a weightless point mass
+    elsewhere may be a mechanism's). MuJoCo counts its mass as the sphere's inertia and
     the plugin, which does not know it, adds the whole added mass besides: with the builder's
     ballast of mass A_0 the added mass is counted twice (a free sphere accelerated at
     1 / (m + 2 A_0))."""
@@ -60,11 +61,19 @@ def untagged_ballasts(view, spheres: tuple, rho: float) -> None:
     mass = view.array("body_mass", m.nbody, ctypes.c_double)
     gravcomp = view.array("body_gravcomp", m.nbody, ctypes.c_double)
     inertia = view.array("body_inertia", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)
+    quat = view.array("body_quat", 4 * m.nbody, ctypes.c_double).reshape(-1, 4)
+    pos = view.array("body_pos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)
+    ipos = view.array("body_ipos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)
+    geom_pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)
     for s in spheres:
         for b in range(m.nbody):
             if parent[b] != s.body or b == s.body or tagged[b] >= 0 or jntnum[b] or geomnum[b]:
                 continue
-            if mass[b] > 0 and gravcomp[b] == 1.0 and not np.any(inertia[b]):
+            centre = np.zeros(3)  # its centre of mass in the sphere body's frame
+            mujoco.mju_rotVecQuat(centre, np.array(ipos[b]), np.array(quat[b]))
+            centre += pos[b]
+            at_centre = np.all(np.abs(centre - geom_pos[s.geom]) <= 1e-9 * s.R)
+            if at_centre and mass[b] > 0 and gravcomp[b] == 1.0 and not np.any(inertia[b]):
                 added = schema.isolated_added_mass(rho, s.R)
                 _warn(
                     f"body '{view.name('body', b)}' on fluid sphere '{s.name}' is shaped like a "

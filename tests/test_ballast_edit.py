@@ -208,3 +208,18 @@ def test_an_untagged_ballast_warns_that_the_added_mass_is_counted_twice() -> Non
     A_0 = model.body_mass[model.body(ballast.name).id]
     assert accelerations[0] == pytest.approx(1.0 / (shell + 2 * A_0), rel=1e-12)
     assert accelerations[1] == pytest.approx(1.0 / (shell + A_0), rel=1e-12)
+
+
+def test_a_weightless_point_mass_off_the_centre_is_not_taken_for_a_ballast() -> None:
+    """A mechanism's weightless point mass welded 0.6 R off a free sphere's centre is not a
+    ballast (a ballast on a sphere that can turn must sit at its centre): no warning."""
+    spec = swarm_spec(1)
+    ballast = next(b for b in spec.bodies if b.name.endswith("added_mass"))
+    sphere = ballast.parent
+    radius = next(g for g in sphere.geoms).size[0]
+    extra = sphere.add_body(name="eccentric", pos=[0.6 * radius, 0.0, 0.0], gravcomp=1.0)
+    extra.mass, extra.inertia = 0.01, [0.0, 0.0, 0.0]
+    extra.explicitinertial = True
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mujoco.MjData(spec.compile())

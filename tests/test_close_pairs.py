@@ -182,3 +182,13 @@ def test_a_sphere_in_two_reduced_pairs_is_refused() -> None:
     centres = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [4.0, 0.0, 0.0]])
     with pytest.raises(ValueError, match=r"sphere 1 is in reduced pairs \(0, 1\) and \(1, 2\)"):
         close_pairs.reduced_added_mass(centres, np.ones(3), 6, 50, [(0, 1), (1, 2)])
+
+
+def test_spheres_so_far_apart_that_A_does_not_change_take_the_smallest_degree() -> None:
+    """Four spheres 1e5 radii apart: A does not change from one degree to the next in floating
+    point (changes exactly 0), and the model loads with L = 3 (it failed at init, dividing by a
+    zero change)."""
+    centres = [[0.0, 0.0, 0.0], [1e5, 0.0, 0.0], [2e5, 0.0, 0.0], [3e5, 0.0, 0.0]]
+    m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, "exact", 1e-8))
+    mujoco.mj_step(m, mujoco.MjData(m))
+    assert hydro_plugin.check(m).degree == 3

@@ -251,6 +251,14 @@ def evaluate(rho: float, radii, P, V, L: int, tol: float = 1e-10) -> tuple:
     return evaluate_with(corrected_terms, rho, radii, P, V, L, scratch, SOLVE_TOL, near)
 
 
+def _ratio(a: float, b: float) -> float:
+    """a / b for changes a, b >= 0: 0 when both vanish (spheres so far apart that A does not
+    change in floating point), infinite when only b does."""
+    if b > 0.0:
+        return a / b
+    return 0.0 if a == 0.0 else math.inf
+
+
 def degree_for_tolerance(centres, radii, tol: float, L_max: int = 40, fold=None) -> int:
     """The smallest L at which the corrected A is estimated within tol x its largest entry of
     its limit, at the given configuration (the caller picks L once). With c_L the change from
@@ -277,9 +285,9 @@ def degree_for_tolerance(centres, radii, tol: float, L_max: int = 40, fold=None)
         prev = cur
         if L < 3 or c[L] > tol:
             continue
-        q2 = (c[L] / c[L - 1]) ** 2 if L == 3 else c[L] / c[L - 2]
+        q2 = _ratio(c[L], c[L - 1]) ** 2 if L == 3 else _ratio(c[L], c[L - 2])
         if L >= 5:
-            q2 = max(q2, c[L - 1] / c[L - 3])
+            q2 = max(q2, _ratio(c[L - 1], c[L - 3]))
         if q2 < 1.0 and (c[L - 1] + c[L]) * q2 / (1.0 - q2) <= 0.5 * tol:
             return L
     raise RuntimeError(f"degree_for_tolerance: tol={tol} not reached by L={L_max}")
