@@ -192,3 +192,54 @@ def test_spheres_so_far_apart_that_A_does_not_change_take_the_smallest_degree() 
     m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, "exact", 1e-8))
     mujoco.mj_step(m, mujoco.MjData(m))
     assert hydro_plugin.check(m).degree == 3
+
+
+def _real_harmonics(top: int, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Real spherical harmonics of degrees 0..top at the unit direction u, and their degrees."""
+    P = multipole.legendre_table(top, float(u[2]), math.hypot(u[0], u[1]))
+    phi = math.atan2(u[1], u[0])
+    values, degrees = [], []
+    for N in range(top + 1):
+        values.append(P[N, 0])
+        degrees.append(N)
+        for m in range(1, N + 1):
+            values += [P[N, m] * math.cos(m * phi), P[N, m] * math.sin(m * phi)]
+            degrees += [N, N]
+    return np.array(values), np.array(degrees)
+
+
+def test_the_reduction_varies_with_direction_by_harmonics_of_degrees_n_plus_k_down_by_two() -> None:
+    """The symmetry behind a rotation-free port (docs/exact.md): in the global frame each entry of
+    the (n, n') block of C, as a function of the pair's direction, is a sum of spherical
+    harmonics of degrees N = |n - n'|, |n - n'| + 2, ..., n + n' only (fitted over 243
+    directions with degrees up to 8: the others below 1e-11 of the entry), and each block spans
+    all of them (dimension sum (2N + 1)), one function of d per N."""
+    L, top = 3, 8
+    K = L * (L + 2)
+    C = close_pairs._pair_correction(L, 60, 1.0, 0.6, 1.7)
+    n_of = multipole._layout(L)[0]
+    U = np.random.default_rng(0).normal(size=(3 * (top + 1) ** 2, 3))
+    U /= np.linalg.norm(U, axis=1)[:, None]
+    basis = np.array([_real_harmonics(top, u)[0] for u in U])
+    degrees = _real_harmonics(top, U[0])[1]
+    blocks = []
+    for u in U:
+        D = np.kron(np.eye(2), close_pairs.harmonic_rotation(L, close_pairs._to_pair_frame(u)))
+        blocks.append(np.linalg.solve(D, C @ D))
+    blocks = np.array(blocks)
+    fit = np.linalg.lstsq(basis, blocks.reshape(len(U), -1), rcond=None)[0]
+    assert np.abs(basis @ fit - blocks.reshape(len(U), -1)).max() < 1e-12 * np.abs(blocks).max()
+    for a in range(2 * K):
+        for b in range(2 * K):
+            n, k = n_of[a % K], n_of[b % K]
+            allowed = np.isin(degrees, np.arange(abs(n - k), n + k + 1, 2))
+            size = np.abs(blocks[:, a, b]).max()
+            assert np.abs(fit[~allowed, a * 2 * K + b]).max() <= 1e-11 * size, (a, b)
+    for n, k in ((1, 1), (2, 1), (3, 2), (3, 3)):
+        for s, t in ((0, 0), (0, 1), (1, 1)):
+            rows = s * K + np.flatnonzero(n_of == n)
+            cols = t * K + np.flatnonzero(n_of == k)
+            values = blocks[:, rows][:, :, cols].reshape(len(U), -1)
+            sv = np.linalg.svd(values, compute_uv=False)
+            rank = int((sv > 1e-10 * sv[0]).sum())
+            assert rank == sum(2 * N + 1 for N in range(abs(n - k), n + k + 1, 2)), (n, k, s, t)
