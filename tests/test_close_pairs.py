@@ -176,6 +176,24 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
     assert error < tolerance
 
 
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"pairs": [(0, 0)]}, r"pair \(0, 0\): two different sphere indices"),
+        ({"pairs": [(0, 3)]}, r"pair \(0, 3\): two different sphere indices below 3"),
+        ({"L": 6, "L_hi": 6}, "1 <= L < L_hi"),
+        ({"radii": np.array([1.0, 0.0, 1.0])}, "radii must be positive"),
+        ({"centres": np.zeros((3, 2))}, r"centres must be \(N, 3\)"),
+        ({"centres": np.array([[0.0, 0, 0], [1.5, 0, 0], [5.0, 0, 0]])}, "spheres 0 and 1 overlap"),
+    ],
+)
+def test_bad_input_is_refused_naming_it(kwargs: dict, message: str) -> None:
+    args = {"centres": _triple(0.5, "line"), "radii": np.ones(3), "L": 4, "L_hi": 40,
+            "pairs": [(0, 1)]} | kwargs  # fmt: skip
+    with pytest.raises(ValueError, match=message):
+        close_pairs.reduced_added_mass(**args)
+
+
 def test_a_sphere_in_two_reduced_pairs_is_refused() -> None:
     """A sphere between two close neighbours has one set of high degrees; two reduced pairs
     would each solve for it alone (at contact that does not converge): refused, naming it."""

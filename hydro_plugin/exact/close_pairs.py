@@ -138,9 +138,20 @@ def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.
     included."""
     centres = np.asarray(centres, dtype=float)
     radii = np.asarray(radii, dtype=float)
+    if centres.ndim != 2 or centres.shape[1] != 3 or radii.shape != (len(centres),):
+        raise ValueError(
+            f"centres must be (N, 3) and radii (N,), got {centres.shape}, {radii.shape}"
+        )
+    if not np.all(radii > 0) or not np.all(np.isfinite(centres)):
+        raise ValueError("radii must be positive and centres finite")
+    if not 1 <= L < L_hi:
+        raise ValueError(f"degrees must satisfy 1 <= L < L_hi, got L = {L}, L_hi = {L_hi}")
     ell = float(np.max(radii))
     P, Rs = centres / ell, radii / ell
     n = len(Rs)
+    for pair in pairs:
+        if len(pair) != 2 or pair[0] == pair[1] or not all(0 <= s < n for s in pair):
+            raise ValueError(f"pair {tuple(pair)}: two different sphere indices below {n} needed")
     for i in range(n):
         for j in range(i + 1, n):
             d = float(np.linalg.norm(P[j] - P[i]))
