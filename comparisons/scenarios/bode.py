@@ -70,11 +70,21 @@ def _bode_scenario(
         f"attraction band (input frequencies where the phase offset passes a quarter period in "
         f"the sense that attracts): undamped {fmt(band)}, edges sqrt(k/mu2) = {w_z:.4f} and the "
         f"pole {w_p:.4f}; with c = {damping:g}: {fmt(band_d)}",
-        f"MuJoCo vs analytic, damped: magnitude {mag_err_d:.2g}, phase {phase_err_d:.2g} rad",
+        f"MuJoCo vs analytic, damped: magnitude {mag_err_d:.2g}, phase {phase_err_d:.2g} rad; "
+        f"the damping c = {damping:g} is this product's choice (the paper gives none), and the "
+        f"damped phase peaks at {np.degrees(np.max(np.abs(curves_d['analytic']['phase']))):.0f} "
+        "degrees",
         "The band is the paper's criterion (the sign of Eq. 4 / Eq. 10 cross-term forces). The "
         "d-dependence of the effective masses adds a mean force that always attracts and is not "
         "small here, so rollouts attract slightly below the band edge (comparisons/transfer/).",
     ]
+    if name == "fig3":
+        notes.append(
+            "The paper says that at a resonance this low the peak phase may not pass the "
+            "threshold, so that attraction with only xi1 commanded may be impossible. With the "
+            "paper's parameters the band exists undamped and with this damping; it closes for "
+            f"c above {_closing_damping(config, damping):.3f}, a damping the paper does not state."
+        )
     return ScenarioResult(
         name=name,
         title=title,
@@ -93,6 +103,18 @@ def _bode_scenario(
         },
         notes=notes,
     )
+
+
+def _closing_damping(config: builder.SystemConfig, low: float) -> float:
+    """The damping above which the attraction band is empty (bisection from `low`, which has a
+    band, doubling until one has none)."""
+    high = 2.0 * low
+    while transfer.attraction_band(config, damping=high) is not None:
+        low, high = high, 2.0 * high
+    for _ in range(40):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if transfer.attraction_band(config, damping=mid) else (low, mid)
+    return high
 
 
 def fig3(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:

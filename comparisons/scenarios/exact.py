@@ -175,8 +175,8 @@ def fig2_exact(out: Path, progress: Progress = None, horizon: float = 1.0) -> Sc
         "fig2_exact", "Fig. 2 with exact coefficients - attraction, contact-time shift",
         builder.line(), fig2_inputs(), 60.0, 2e-4, False, {"figsize": (7, 7)},
         "Along the line of centres the converged coupling is stronger than Eq. 3's N_x "
-        "(17 % at contact) and the self excesses grow faster near contact, so the spheres "
-        "attract faster as they close in.",
+        "(20 % at contact: the paper's value is 17 % low) and the self excesses grow faster "
+        "near contact, so the spheres attract faster as they close in.",
         out, progress, horizon,
     )  # fmt: skip
 

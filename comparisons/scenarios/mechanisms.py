@@ -247,8 +247,11 @@ def limit_scenario(out: Path, progress: Progress = None, horizon: float = 1.0) -
         "vanishing as h^4 (an error of the constrained dynamics would not shrink with h).",
         f"With MuJoCo's default solver tolerance ({mujoco.MjOption().tolerance:g}) the limited "
         f"RK4 run drifts {runs['default tolerance'].drift:.1e} (against "
-        f"{runs['rk4', True].drift:.1e} at {SOLVER_TOLERANCE:g}, this job's): where they differ, "
-        "MuJoCo's solver stopped short of the coupled minimiser while the stop held.",
+        f"{runs['rk4', True].drift:.1e} at {SOLVER_TOLERANCE:g}, this job's)"
+        + (": the same, so MuJoCo's solver tolerance does not limit this run."
+           if f"{runs['default tolerance'].drift:.1e}" == f"{runs['rk4', True].drift:.1e}"
+           else ": where they differ, MuJoCo's solver stopped short of the coupled minimiser "
+           "while the stop held."),
     ]
     shown = {(i, lim): f"{i.upper()}, {'limit' if lim else 'no limit'}"
              for i in INTEGRATORS for lim in (False, True)}  # fmt: skip
@@ -340,8 +343,8 @@ def pendulum_scenario(
     notes = [
         f"examples.pendulum_and_sphere (bob R = 1 at L = 3 on a hinge spring k = {PENDULUM_K:g},"
         f" ball R = 1, shell 2, free in the plane), swing from {PENDULUM_START[0]:g} at rate "
-        f"{PENDULUM_START[1]:g}, {seconds:g} s: the ball is pushed {moved[0]:.3f} in x and "
-        f"{moved[1]:.3f} in y; the spheres come within {gap.min() - 2.0:.3f} of touching.",
+        f"{PENDULUM_START[1]:g}, {seconds:g} s: the ball moves over ranges of {moved[0]:.3f} in x "
+        f"and {moved[1]:.3f} in y; the spheres come within {gap.min() - 2.0:.3f} of touching.",
         "Max centre error against the reference: "
         + ", ".join(f"{v:.2e} (h = {h:g})" for h, v in worst.items())
         + "; ratios per halving " + ", ".join(f"{r:.2f}" for r in ratios) + " (RK4: 16).",

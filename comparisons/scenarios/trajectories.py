@@ -248,10 +248,25 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
         + [
             "The averaged model (Eqs. 4, 6) starts its slow motion at the oscillation centres "
             "implied by the zero-momentum start and moves each sphere with inertia M_i + mu_i; "
-            "it departs from the full model as the spheres near contact, where Eq. 4's "
-            "small-amplitude and far-field assumptions fail."
+            "its separation error against the full model grows steadily, not only near "
+            "contact: " + _separation_errors(tr, (20.0, 40.0, avg_until)) + " (the paper's "
+            "Fig. 2 shows it close until near collision; the start at x = -4, 4 with zero total "
+            "momentum is this product's choice, the paper gives none)."
         ],
     )
+
+
+def _separation_errors(tr: Trajectories, times) -> str:
+    """'|d_avg - d_ref| = e at t = t (d = d), ...' at the given times (reference samples)."""
+    d_ref = np.linalg.norm(tr.reference.p[:, 1] - tr.reference.p[:, 0], axis=-1)
+    n = min(len(d_ref), len(tr.averaged.separation))
+    t = tr.reference.t[:n]
+    cells = []
+    for when in times:
+        k = int(np.argmin(np.abs(t - when)))
+        error = abs(tr.averaged.separation[k] - d_ref[k])
+        cells.append(f"{error:.2f} at t = {t[k]:.0f} (d = {d_ref[k]:.1f})")
+    return "|d_avg - d_ref| = " + ", ".join(cells)
 
 
 #: Fig. 5's switch from 3.2 rad/s (attraction) to 2 rad/s (repulsion); the paper gives none.
@@ -306,11 +321,18 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     # the last full drive period before the switch, and the last one at the end, of each model
     grown = [mean_d(t_end - after / 2, after, s) - mean_d(FIG5_SWITCH - before / 2, before, s)
              for s in (d, tr.averaged.separation)]  # fmt: skip
+    centres = np.arange(FIG5_SWITCH + after / 2, t_end - after / 2, 0.25)
+    means = np.array([mean_d(t, after) for t in centres])
+    lowest = int(np.argmin(means))
+    gap = means[lowest] - sum(sp.R for sp in config.spheres)
     notes = _contact_notes(tr) + [
         f"switch at t = {FIG5_SWITCH:g} s (the paper gives none) to amplitude "
         f"{drive.second.amplitude:.4f} at {drive.second.omega:g} rad/s (position and rate "
         f"continuous; the drive was 1 at {drive.first.omega:g} rad/s); MuJoCo separation "
-        f"{d[0]:.2f} -> {d_switch:.2f} at the switch -> {d[-1]:.2f} at t = {t_end:.0f}",
+        f"{d[0]:.2f} -> {d_switch:.2f} at the switch -> {d[-1]:.2f} at t = {t_end:.0f}. "
+        f"Repulsion is not prompt: the period-mean separation goes on falling after the "
+        f"switch, to {means[lowest]:.2f} at t = {centres[lowest]:.0f} ({gap:.2f} from "
+        f"contact), and only then rises",
         "the averaged model's passive response comes from the transfer function (Sec. II.C); "
         "with a compliant mass its Eq. 4 force is of the order of the terms it drops: "
         f"period-mean separation from the switch to t = {t_end:.0f}, MuJoCo {grown[0]:+.2f}, "

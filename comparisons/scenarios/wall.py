@@ -204,8 +204,9 @@ def wall_scenario(out: Path, progress: Progress = None, horizon: float = 1.0) ->
         runs[variant, case] = run_case(inertias[variant], case, periods, part)
     figure = _figure(runs, out)
     metrics: dict[str, Metric] = {}
-    rows = ["| variant | drive | t (s) | drift MuJoCo (R) | leading | rel. diff | orbit | "
-            "rel. diff |", "|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    rows = ["| variant | drive | mean height over t (s) | drift MuJoCo (R) | leading | rel. diff "
+            "| orbit | rel. diff |", "|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    period = PERIOD  # the drift is the mean height over the last period
     for (variant, case), r in runs.items():
         lead, orbit, mj = r.drift(r.leading), r.drift(r.orbit), r.drift(r.h)
         key = f"{variant}_{case}"
@@ -224,7 +225,8 @@ def wall_scenario(out: Path, progress: Progress = None, horizon: float = 1.0) ->
             r.error(r.orbit), ORBIT_TOLERANCE,
             f"{variant}, drive {case}: drift, MuJoCo vs the orbit-averaged model, relative",
         )  # fmt: skip
-        rows.append(f"| {variant} | {case} | {r.t[-1]:g} | {mj:+.6f} | {lead:+.6f} | "
+        rows.append(f"| {variant} | {case} | {r.t[-1] - period:g} to {r.t[-1]:g} | {mj:+.6f} | "
+                    f"{lead:+.6f} | "
                     f"{(mj - lead) / abs(lead):+.2e} | {orbit:+.6f} | "
                     f"{(mj - orbit) / abs(orbit):+.2e} |")  # fmt: skip
     amp = runs["paper", "normal"].amplitude / AMPLITUDE - 1.0
