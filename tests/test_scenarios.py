@@ -344,10 +344,10 @@ def test_the_reference_runs_on_to_its_own_contact_after_mujoco_stops() -> None:
     before the reference's, whose contact time must still be found (it was reported as none)
     while the compared samples stay MuJoCo's."""
     from comparisons.paper_inputs import fig2_inputs
-    from comparisons.scenarios.trajectories import _simulate
+    from comparisons.scenarios.trajectory_runs import simulate
     from mjcf import builder
 
-    tr = _simulate(builder.line(), fig2_inputs(), 100.0, None, with_averaged=False)
+    tr = simulate(builder.line(), fig2_inputs(), 100.0, None, with_averaged=False)
     assert tr.mujoco.contact_time is not None
     assert tr.reference.contact_time == pytest.approx(tr.mujoco.contact_time, abs=0.01)
     assert len(tr.reference.t) == len(tr.mujoco.t)

@@ -29,14 +29,16 @@ from comparisons.scenarios.result import Metric, Progress, ScenarioResult
 from comparisons.scenarios.swimmer import swimmer3_scenario
 from comparisons.scenarios.trajectories import (
     FIG5_SWITCH,
-    Trajectories,
-    compared_until,
     fig2,
     fig5,
     fig5_inputs,
     fig8,
     fig8_inputs,
     fig10,
+)
+from comparisons.scenarios.trajectory_runs import (
+    Trajectories,
+    compared_until,
     max_position_error,
     position_metric,
     separation_error,

@@ -27,13 +27,13 @@ from comparisons.inputs import Input
 from comparisons.mujoco_rollout import rollout
 from comparisons.paper_inputs import fig2_inputs, fig10_inputs
 from comparisons.scenarios.result import Metric, Progress, ScenarioResult, save_figure
-from comparisons.scenarios.trajectories import (
+from comparisons.scenarios.trajectory_runs import (
     Trajectories,
-    _plot_models,
-    _trajectory_data,
     first_samples,
+    plot_models,
     position_metric,
     reference_to_contact,
+    trajectory_data,
 )
 from mjcf import builder
 
@@ -104,7 +104,7 @@ def _shift_notes(
 
 
 def _data(tr: Trajectories, exact_full, paper_full) -> dict[str, object]:
-    data = _trajectory_data(tr)
+    data = trajectory_data(tr)
     data["contact_time"] = {
         "mujoco": tr.mujoco.contact_time,
         "reference_exact": exact_full.contact_time,
@@ -117,7 +117,7 @@ def _plot(tr: Trajectories, paper_full: reference.ReferenceSolution, planar: boo
     """Top: the fig2/fig10 curves (MuJoCo solid, reference dashed) and the paper's series dotted.
     Bottom: the separation of the three runs, where the contact-time shift shows."""
     ax, ax_d = axes
-    _plot_models(ax, tr, planar)
+    plot_models(ax, tr, planar)
     for i in range(2):
         p = paper_full.p[:, i]
         xy = (p[:, 0], p[:, 1]) if planar else (paper_full.t, p[:, 0])

@@ -8,226 +8,42 @@ with ``horizon``; a run stops at contact).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from comparisons import reference
+from comparisons import transfer
 from comparisons.averaged import averaged
 from comparisons.inputs import Input, Sinusoid, continuous_switch
-from comparisons.mujoco_rollout import Rollout, rollout
 from comparisons.paper_inputs import fig2_inputs, fig10_inputs
 from comparisons.scenarios.result import (
     Metric,
     Progress,
     ScenarioResult,
-    config_parameters,
     save_figure,
 )
-from comparisons.systems import reference_positions, reference_system
+from comparisons.scenarios.trajectory_runs import (
+    Trajectories,
+    compared_samples,
+    contact_notes,
+    plot_models,
+    position_metric,
+    separation_error,
+    simulate,
+    trajectory_data,
+    window_label,
+)
 from mjcf import builder
-
-JSON_DT = 0.5  # seconds between the samples written to metrics.json
-COLOURS = ("tab:blue", "tab:orange")
-
-
-@dataclass
-class Trajectories:
-    """The three models of one scenario, sampled on the MuJoCo run's times."""
-
-    config: builder.SystemConfig
-    inputs: Mapping[str, Input]
-    mujoco: Rollout
-    reference: reference.ReferenceSolution
-    averaged: object | None  # comparisons.averaged.AveragedSolution
-
-    @property
-    def planar(self) -> bool:
-        return self.reference.p.shape[2] == 2
-
-
-#: Sample spacing of the reference runs that look for contact beyond the MuJoCo run (s).
-CONTACT_DT = 0.05
-
-
-def reference_to_contact(
-    config: builder.SystemConfig, inputs: Mapping[str, Input], t: np.ndarray, t_end: float
-) -> reference.ReferenceSolution:
-    """The reference of `config` sampled at `t` and on from there to `t_end` (or to contact)."""
-    extra = np.arange(t[-1] + CONTACT_DT, t_end + 1e-9, CONTACT_DT)
-    return reference.integrate(
-        reference_system(config, inputs),
-        np.concatenate([t, extra]),
-        p0=reference_positions(config),
-    )
-
-
-def first_samples(sol: reference.ReferenceSolution, n: int) -> reference.ReferenceSolution:
-    """The first n samples of `sol` (its contact time kept)."""
-    return replace(sol, t=sol.t[:n], p=sol.p[:n], v=sol.v[:n], s=sol.s[:n], s_dot=sol.s_dot[:n])
-
-
-def _simulate(
-    config: builder.SystemConfig,
-    inputs: Mapping[str, Input],
-    t_end: float,
-    progress: Progress,
-    with_averaged: bool = True,
-) -> Trajectories:
-    """MuJoCo, the reference on its samples and the averaged model. Where MuJoCo stopped at
-    contact before `t_end`, the reference runs on to its own contact (or `t_end`), so its
-    contact time is found even when it touches a little after MuJoCo."""
-    model = builder.build_model(config)
-    every = max(1, int(round(0.05 / config.timestep)))
-    run = rollout(model, inputs, t_end, sample_every=every, progress=progress)
-    sol = first_samples(reference_to_contact(config, inputs, run.t, t_end), run.t.size)
-    avg = averaged(config, inputs, run.t) if with_averaged else None
-    return Trajectories(config, inputs, run, sol, avg)
-
-
-def compared_until(tr: Trajectories, t_max: float) -> float:
-    """The end of the window :func:`max_position_error` compares: the last sample time up to
-    `t_max` that both runs reached (a run stops at contact or at its horizon)."""
-    n = min(len(tr.reference.t), len(tr.mujoco.t))
-    t = tr.mujoco.t[:n]
-    return float(t[t <= t_max + 1e-9][-1])
-
-
-def max_position_error(tr: Trajectories, t_max: float) -> float:
-    """max |p_MuJoCo - p_reference| over samples with t <= t_max (both runs still going)."""
-    n = min(len(tr.reference.t), len(tr.mujoco.t))
-    dim = tr.reference.p.shape[2]
-    mask = tr.mujoco.t[:n] <= t_max + 1e-9
-    return float(np.abs(tr.mujoco.centres[:n, :, :dim][mask] - tr.reference.p[:n][mask]).max())
-
-
-def compared_samples(tr: Trajectories, until: float) -> int:
-    """How many samples both runs have with 0 < t <= `until` (t = 0 is their common start)."""
-    n = min(len(tr.reference.t), len(tr.mujoco.t))
-    t = tr.mujoco.t[:n]
-    return int(np.count_nonzero((t > t[0]) & (t <= until + 1e-9)))
-
-
-def _window(until: float) -> str:
-    return f"{until:.0f}" if until >= 10 else f"{until:.3g}"
-
-
-def position_metric(tr: Trajectories, t_max: float, tolerance: float) -> Metric:
-    """MuJoCo vs reference max position error up to `t_max`, labelled with the window compared
-    (fails as "nothing compared" with fewer than two samples after t = 0)."""
-    until = compared_until(tr, t_max)
-    return Metric(
-        max_position_error(tr, until),
-        tolerance,
-        f"MuJoCo vs reference: max position error, t <= {_window(until)}",
-        compared=compared_samples(tr, until),
-    )
-
-
-def separation_error(tr: Trajectories, d_min: float) -> tuple[float, float]:
-    """Averaged vs reference separation error while the reference separation stays >= d_min.
-
-    Returns (max error, time the reference separation first fell below d_min).
-    """
-    d_ref = np.linalg.norm(tr.reference.p[:, 1] - tr.reference.p[:, 0], axis=-1)
-    d_avg = tr.averaged.separation
-    n = min(len(d_ref), len(d_avg))
-    below = np.flatnonzero(d_ref[:n] < d_min)
-    end = below[0] if below.size else n
-    if end == 0:
-        return math.nan, float(tr.reference.t[0])
-    return float(np.abs(d_avg[:end] - d_ref[:end]).max()), float(tr.reference.t[end - 1])
-
-
-def _samples(t: np.ndarray, p: np.ndarray, planar: bool) -> dict[str, list[float]]:
-    times = np.arange(0.0, t[-1] + 1e-9, JSON_DT)
-    out: dict[str, list[float]] = {}
-    for k, axis in enumerate(("x", "y") if planar else ("x",)):
-        for i in range(2):
-            out[f"{axis}{i + 1}"] = np.interp(times, t, p[:, i, k]).tolist()
-    return out
-
-
-def _trajectory_data(tr: Trajectories) -> dict[str, object]:
-    t_end = tr.mujoco.t[-1]
-    data: dict[str, object] = {
-        "t": np.arange(0.0, t_end + 1e-9, JSON_DT).tolist(),
-        "mujoco": _samples(tr.mujoco.t, tr.mujoco.centres, tr.planar),
-        "reference": _samples(tr.reference.t, tr.reference.p, tr.planar),
-        "parameters": config_parameters(tr.config, tr.inputs),
-        "initial_state": {
-            "joints": list(tr.mujoco.joint_names),
-            "qpos": tr.mujoco.qpos[0].tolist(),
-            "qvel": tr.mujoco.qvel[0].tolist(),
-        },
-        "contact_time": {
-            "mujoco": tr.mujoco.contact_time,
-            "reference": tr.reference.contact_time,
-        },
-    }
-    if tr.averaged is not None:
-        data["averaged"] = _samples(tr.averaged.t, tr.averaged.p, tr.planar)
-        data["contact_time"]["averaged"] = tr.averaged.contact_time
-    return data
-
-
-def _contact_notes(tr: Trajectories) -> list[str]:
-    notes = []
-    for name, t in (
-        ("MuJoCo", tr.mujoco.contact_time),
-        ("reference", tr.reference.contact_time),
-        ("averaged model", None if tr.averaged is None else tr.averaged.contact_time),
-    ):
-        if t is not None:
-            notes.append(f"{name}: spheres touch at t = {t:.2f} (the run stops there)")
-    return notes
-
-
-def _plot_models(ax, tr: Trajectories, planar: bool) -> None:
-    """Each sphere's curve: MuJoCo solid, reference dashed, averaged dotted (its slow part in the
-    plane). On the line, x against t; in the plane, y against x."""
-
-    def xy(t: np.ndarray, p: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray]:
-        return (p[:, i, 0], p[:, i, 1]) if planar else (t, p[:, i, 0])
-
-    avg = None if tr.averaged is None else (tr.averaged.slow if planar else tr.averaged.p)
-    for i, colour in enumerate(COLOURS):
-        name = f"sphere {i + 1}" if planar else f"$x_{i + 1}$"
-        ax.plot(
-            *xy(tr.mujoco.t, tr.mujoco.centres, i), color=colour, lw=0.9, label=f"{name} MuJoCo"
-        )
-        ax.plot(
-            *xy(tr.reference.t, tr.reference.p, i),
-            "--",
-            color="k",
-            lw=0.6,
-            label="reference" if i == 0 else None,
-        )
-        if avg is not None:
-            ax.plot(
-                *xy(tr.averaged.t, avg, i),
-                ":",
-                color="tab:red",
-                lw=1.1,
-                label=("averaged (slow part)" if planar else "averaged") if i == 0 else None,
-            )
-    if planar:
-        ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x" if planar else "t")
-    ax.set_ylabel("y" if planar else "sphere centre x")
-    ax.legend(loc="best", fontsize=7)
 
 
 def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
     """Fig. 2: both masses commanded, xi1 = cos t, xi2 = cos(t - 11 pi/12): attraction."""
     import matplotlib.pyplot as plt
 
-    tr = _simulate(builder.line(), fig2_inputs(), 100.0 * horizon, progress)
+    tr = simulate(builder.line(), fig2_inputs(), 100.0 * horizon, progress)
     avg_error, avg_until = separation_error(tr, d_min=6.0)
     fig, ax = plt.subplots(figsize=(7, 4))
-    _plot_models(ax, tr, planar=False)
+    plot_models(ax, tr, planar=False)
     ax.set_title("Fig. 2: attraction with both masses commanded")
     return ScenarioResult(
         name="fig2",
@@ -238,13 +54,13 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
                 avg_error,
                 0.25,
                 "averaged vs reference: max separation error while d >= 6 "
-                f"(t <= {_window(avg_until)})",
+                f"(t <= {window_label(avg_until)})",
                 compared=compared_samples(tr, avg_until),
             ),
         },
         figure=save_figure(fig, out / "fig2.png"),
-        data=_trajectory_data(tr),
-        notes=_contact_notes(tr)
+        data=trajectory_data(tr),
+        notes=contact_notes(tr)
         + [
             "The averaged model (Eqs. 4, 6) starts its slow motion at the oscillation centres "
             "implied by the zero-momentum start and moves each sphere with inertia M_i + mu_i; "
@@ -285,7 +101,7 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     config = builder.line_compliant(mu=(20.0, 5.0), k=45.0)
     inputs = fig5_inputs()
     # never shorter than 60 s: the approach has to turn around after the switch to be seen
-    tr = _simulate(config, inputs, max(100.0 * horizon, 60.0), progress)
+    tr = simulate(config, inputs, max(100.0 * horizon, 60.0), progress)
     t_end = float(tr.mujoco.t[-1])
     drive = inputs["xi1"]
     before, after = 2 * np.pi / drive.first.omega, 2 * np.pi / drive.second.omega  # periods
@@ -301,7 +117,7 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     at_limit = np.flatnonzero(np.abs(xi2) >= reach - 1e-3)
     t_limit = float(tr.mujoco.t[at_limit[0]]) if at_limit.size else None
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 6))
-    _plot_models(ax, tr, planar=False)
+    plot_models(ax, tr, planar=False)
     ax.axvline(FIG5_SWITCH, color="grey", lw=0.6)
     ax.set_title("Fig. 5: attraction at 3.2 rad/s, repulsion at 2 rad/s")
     ref_xi2 = tr.reference.s[:, 1]
@@ -325,7 +141,7 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
     means = np.array([mean_d(t, after) for t in centres])
     lowest = int(np.argmin(means))
     gap = means[lowest] - sum(sp.R for sp in config.spheres)
-    notes = _contact_notes(tr) + [
+    notes = contact_notes(tr) + [
         f"switch at t = {FIG5_SWITCH:g} s (the paper gives none) to amplitude "
         f"{drive.second.amplitude:.4f} at {drive.second.omega:g} rad/s (position and rate "
         f"continuous; the drive was 1 at {drive.first.omega:g} rad/s); MuJoCo separation "
@@ -365,7 +181,7 @@ def fig5(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
             ),
         },
         figure=save_figure(fig, out / "fig5.png"),
-        data=_trajectory_data(tr),
+        data=trajectory_data(tr),
         notes=notes,
     )
 
@@ -388,30 +204,39 @@ def _plane_scenario(
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=figsize)
-    _plot_models(ax, tr, planar=True)
+    plot_models(ax, tr, planar=True)
     ax.set_title(title.replace(" - ", ": "))
     return ScenarioResult(
         name=name,
         title=title,
         metrics={"mujoco_vs_reference": position_metric(tr, error_until, 1e-3)},
         figure=save_figure(fig, out / f"{name}.png"),
-        data=_trajectory_data(tr),
-        notes=_contact_notes(tr) + notes,
+        data=trajectory_data(tr),
+        notes=contact_notes(tr) + notes,
     )
 
 
 def fig8(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
     """Fig. 8: perpendicular actuation at 1.5 rad/s from (-4, 0), (4, 0): attraction along x."""
-    tr = _simulate(builder.perpendicular(), fig8_inputs(), 200.0 * horizon, progress)
+    tr = simulate(builder.perpendicular(), fig8_inputs(), 200.0 * horizon, progress)
     half = 0.5 * float(tr.mujoco.t[-1])
-    closed = [float(np.interp(half, tr.mujoco.t, s) - s[0])
-              for s in (tr.mujoco.separation, tr.averaged.separation)]  # fmt: skip
+    near = averaged(tr.config, tr.inputs, tr.mujoco.t, near_field=True)
+    phases = [float(transfer.bode(transfer.analytic_transfer(tr.config, c), np.array([1.5]))[1][0])
+              for c in (None, 0.3)]  # fmt: skip
+    runs = ((tr.mujoco.t, tr.mujoco.separation), (tr.averaged.t, tr.averaged.separation),
+            (near.t, near.separation))  # fmt: skip
+    closed = [float(np.interp(half, t, s) - s[0]) if t[-1] >= half else math.nan
+              for t, s in runs]  # fmt: skip
     note = (
         "With a compliant mass the paper's mean force (Eq. 10) is itself of order d^-7, the order "
         "of the terms it drops (the d-dependence of M_i, the coupled mechanical connection): by "
         f"t = {half:.0f} the separation changed by {closed[0]:+.2f} in MuJoCo and "
-        f"{closed[1]:+.2f} in the averaged model ({closed[1] / closed[0]:.2f} of it; "
-        "comparisons/averaged/, near_field=True recovers it)."
+        f"{closed[1]:+.2f} in the averaged model ({closed[1] / closed[0]:.2f} of it); the "
+        f"averaged model with those terms (comparisons/averaged/, near_field=True) gives "
+        f"{closed[2]:+.2f}. The paper quotes a phase offset of about -0.5 rad at 1.5 rad/s; "
+        f"with its parameters H(1.5 i) has phase {phases[0]:+.2f} rad undamped (the run here) "
+        f"and {phases[1]:+.2f} rad with the Bode figure's damping c = 0.3: its -0.5 is not "
+        "reproduced."
     )
     return _plane_scenario(
         "fig8",
@@ -426,12 +251,13 @@ def fig8(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
 
 def fig10(out: Path, progress: Progress = None, horizon: float = 1.0) -> ScenarioResult:
     """Fig. 10: planar, xi1 = cos 4t, xi2 = -cos 4t from (-4, -4), (4, 4): the spiral."""
-    tr = _simulate(builder.planar(), fig10_inputs(), 100.0 * horizon, progress)
+    tr = simulate(builder.planar(), fig10_inputs(), 100.0 * horizon, progress)
     note = (
         "The averaged model's transverse force is derived from the Eq. 12 Lagrangian: Eq. 14 as "
         "printed is its negative for these inputs (it would turn the line of centres "
         "counter-clockwise, against the full model) and is not equal and opposite on the two "
-        "spheres (comparisons/averaged/, transverse='paper')."
+        "spheres (comparisons/averaged/, transverse='paper'). The start (-4, -4), (4, 4) is the "
+        "paper's text (theta = pi/4); its caption says (-4, 4), (4, 4)."
     )
     return _plane_scenario(
         "fig10", "Fig. 10 - planar actuation, the spiral", tr, 40.0, out, (5.5, 5.5), [note]
