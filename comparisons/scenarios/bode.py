@@ -66,7 +66,11 @@ def _bode_scenario(
     def fmt(b):
         return "none" if b is None else f"({b[0]:.4f}, {b[1]:.4f}) rad/s"
 
+    p1, p2 = (np.array(sp.position, dtype=float) for sp in config.spheres[:2])
     notes = [
+        f"H is linearised about the spheres at rest at their start, centre distance "
+        f"{np.linalg.norm(p2 - p1):g} (R = {config.spheres[0].R:g}); the damped magnitude "
+        f"peaks at {np.max(curves_d['analytic']['mag']):.3g}",
         f"attraction band (input frequencies where the phase offset passes a quarter period in "
         f"the sense that attracts): undamped {fmt(band)}, edges sqrt(k/mu2) = {w_z:.4f} and the "
         f"pole {w_p:.4f}; with c = {damping:g}: {fmt(band_d)}",

@@ -58,7 +58,8 @@ def plot_bode(
     In the style of Figs. 3, 4 and 7: pass :func:`paper_curves` (MuJoCo solid, analytic dashed)
     and :func:`attraction_band`. The quarter-period lines ``phase = +-pi/2`` are dotted. An
     undamped pole makes ``|H|`` unbounded; the magnitude axis is clipped to the 98th percentile
-    of the curves (times 1.5) when the maximum exceeds it.
+    of the curves (times 1.5) when the maximum exceeds three times that, and the largest value
+    is written on the axes.
     """
     curves = list(curves)
     mags = np.concatenate([c.mag[np.isfinite(c.mag)] for c in curves]) if curves else np.ones(1)
@@ -73,8 +74,11 @@ def plot_bode(
             label = "attraction band" if ax is ax_mag else None
             ax.axvspan(*band, color="0.88", zorder=0, label=label)
     top = float(np.percentile(mags, 98)) * 1.5
-    if mags.size and mags.max() > top > 0:
+    if mags.size and mags.max() > 3.0 * top > 0:  # (a peak within 3 x of it is shown whole)
         ax_mag.set_ylim(0.0, top)
+        ax_mag.annotate(f"largest value {mags.max():.3g}, off the axis", xy=(0.99, 0.97),
+                        xycoords="axes fraction", ha="right", va="top", fontsize="x-small",
+                        color="0.3")  # fmt: skip
     else:
         ax_mag.set_ylim(bottom=0.0)
     for y in (-math.pi / 2, math.pi / 2):
