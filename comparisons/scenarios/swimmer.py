@@ -242,7 +242,9 @@ def swimmer3_scenario(out: Path, progress: Progress = None, horizon: float = 1.0
         f"sphere: {mid[0]:.7f} in the first cycle (servo start-up), {mid[1:].mean():.7f} after.",
         "The residual is the servos' tracking error: with velocity feed-forward the stroke "
         "overshoots the command by about |d''|/omega^2, and the displacement, quadratic in the "
-        f"amplitude, follows: relative difference = {coefficient:.2f}/omega^2 "
+        "amplitude, follows (the sweeps measure the second cycle, past the servos' start-up; "
+        "the headline is the largest over all cycles, the first included): relative "
+        f"difference = {coefficient:.2f}/omega^2 "
         f"(omega = {', '.join(f'{w:g}' for w in conv_omega)}: "
         f"{', '.join(f'{v:.2e}' for v in conv_omega.values())}). Refining h moves it by "
         f"{np.ptp(list(conv_h.values())):.1e} at most "
