@@ -180,8 +180,9 @@ def contact_notes(tr: Trajectories) -> list[str]:
 
 
 def plot_models(ax, tr: Trajectories, planar: bool) -> None:
-    """Each sphere's curve: MuJoCo solid, reference dashed, averaged dotted (its slow part in the
-    plane). On the line, x against t; in the plane, y against x."""
+    """Each sphere's curve: MuJoCo solid (wide, light: where the models agree the reference's
+    dashes lie on it), reference dashed, averaged dotted (its slow part in the plane). On the
+    line, x against t; in the plane, y against x."""
 
     def xy(t: np.ndarray, p: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray]:
         return (p[:, i, 0], p[:, i, 1]) if planar else (t, p[:, i, 0])
@@ -189,9 +190,10 @@ def plot_models(ax, tr: Trajectories, planar: bool) -> None:
     avg = None if tr.averaged is None else (tr.averaged.slow if planar else tr.averaged.p)
     for i, colour in enumerate(COLOURS):
         name = f"sphere {i + 1}" if planar else f"$x_{i + 1}$"
-        ax.plot(
-            *xy(tr.mujoco.t, tr.mujoco.centres, i), color=colour, lw=0.9, label=f"{name} MuJoCo"
-        )
+        ax.plot(  # wide and light, so that the reference's dashes on it stay visible
+            *xy(tr.mujoco.t, tr.mujoco.centres, i), color=colour, lw=2.4, alpha=0.55,
+            label=f"{name} MuJoCo",
+        )  # fmt: skip
         ax.plot(
             *xy(tr.reference.t, tr.reference.p, i),
             "--",
