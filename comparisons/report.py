@@ -55,6 +55,9 @@ def write_report(
         f"mujoco {mujoco.__version__}, Python {platform.python_version()}, "
         f"{platform.machine()}; main job {elapsed:.0f} s.",
         "",
+        "Units are the paper's, consistent and SI (it quotes k in N/m): lengths in m, masses "
+        "in kg, time in s, frequencies in rad/s, phases in rad (degrees where said).",
+        "",
         "A metric is ok when its value is at most its tolerance. Most tolerances bound an "
         "accuracy; a tolerance of 0 or below (or 1 or 10 for a ratio of drifts) checks a sign "
         "or a size relation instead (attraction, repulsion, a drift of the same size with and "
