@@ -138,6 +138,36 @@ def test_a_support_transmits_the_change_of_momentum_of_bodies_and_fluid(
     np.testing.assert_array_equal(fixed_inner, raw_inner)
 
 
+@pytest.mark.parametrize("integrator", ["IMPLICITFAST", "EULER"])
+def test_under_implicit_damping_a_support_reads_the_momentum_change_to_first_order_in_h(
+    integrator: str,
+) -> None:
+    """With damping on the held sphere's rail and on the inner mass (forces within the joint and
+    within the system, so the support is still the only external force), Euler's implicit
+    damping and implicitfast make MuJoCo's accelerations differ from the plugin's by O(h) (the
+    README's limit): the corrected support reading converges to d/dt of the momentum of bodies
+    and fluid at first order, its error halving with h (5.0e-3, 2.5e-3, 1.3e-3, 6.3e-4 of it
+    at h = 2, 1, 0.5, 0.25 ms)."""
+    errors = []
+    for h in (1e-3, 5e-4, 2.5e-4):
+        model, data = held_and_free(False)
+        model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
+        model.opt.timestep = h
+        for joint in ("rail", "xi"):
+            model.dof_damping[model.joint(joint).dofadr[0]] = 2.0
+        mujoco.mj_step(model, data, int(round(0.02 / h)))
+        before = state.linear_momentum(model, data)
+        mujoco.mj_step(model, data)
+        support = readings(model, data, "force_held", sensors.corrected_sensordata(model, data))[1]
+        mujoco.mj_step(model, data)
+        rate = (state.linear_momentum(model, data) - before) / (2 * h)
+        errors.append(np.abs(support - rate).max() / np.abs(rate).max())
+    print(integrator, " ".join(f"{e:.2e}" for e in errors))
+    assert errors[-1] < 1e-3
+    for coarse, fine in zip(errors, errors[1:], strict=False):
+        assert coarse / fine == pytest.approx(2.0, rel=0.05)
+
+
 def test_a_delayed_sensor_above_a_sphere_is_refused() -> None:
     spec = swarm_spec(2)
     add_sensors(spec, "sphere0")
