@@ -208,7 +208,11 @@ def generalized_terms(
 def generalized_inertia(
     model: mujoco.MjModel, data: mujoco.MjData, fluid: FluidModel | None = None
 ) -> np.ndarray:
-    """M(q) + J^T A(P) J, the full generalized inertia of bodies and fluid, (nv, nv)."""
+    """The full generalized inertia of bodies and fluid, (nv, nv): MuJoCo's M(q) plus
+    J^T A(P) J less the part of the isolated added mass that ballasts carry, since M already
+    holds the ballasts' mass (mjcf.schema). So this less mj_fullM is the fluid's J^T A J only
+    for spheres without ballasts; with them, add the ballast masses (body_mass of the tagged
+    bodies without geoms) back on their spheres' centre dofs."""
     A_q, _ = generalized_terms(model, data, fluid)
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)

@@ -201,8 +201,11 @@ def proximity_rows(fluid) -> list[str]:
                 pairs.append(who)
     for c in range(1, 1 << len(walls)):
         pairs += [f"fluid sphere '{s}' and {in_walls(c)}" for s in names]
+    into_wall = [False] * (len(pairs) - n * ((1 << len(walls)) - 1)) + [True] * (
+        n * ((1 << len(walls)) - 1)
+    )
     return [_proximity_message(fluid, who) for who in pairs] + [
-        _not_converged_message(fluid, who) for who in pairs
+        _not_converged_message(fluid, who, wall) for who, wall in zip(pairs, into_wall, strict=True)
     ]
 
 
@@ -215,11 +218,14 @@ def _proximity_message(fluid, who: str) -> str:
     )
 
 
-def _not_converged_message(fluid, who: str) -> str:
-    """As short (the failure of the solve with that pair closest)."""
+def _not_converged_message(fluid, who: str, wall: bool = False) -> str:
+    """As short (the failure of the solve with that pair closest); for a sphere and a wall, the
+    likelier cause first: the sphere is passing into the wall (its plane has no contact with
+    it), which ends the solve before the into-wall refusal at 1/8 of the radius."""
+    cause = "it is passing into it (no contact with it?), or " if wall else ""
     return (
         f"the many-body solve (L = {fluid.degree}, from qpos0) did not converge with {who} this "
-        f"close; declare qpos0 closer, or a lower tolerance"
+        f"close; {cause}declare qpos0 closer, or a lower tolerance"
     )
 
 

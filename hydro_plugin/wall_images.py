@@ -136,8 +136,8 @@ def model_degree(view, spheres, walls, tolerance: float, label: str) -> int:
             if not (centre - point) @ normal > s.R:
                 raise ValueError(
                     f"{label}: fluid sphere '{s.name}' reaches wall '{name}' at qpos0 (centre "
-                    f"height {(centre - point) @ normal:.6g} <= R = {s.R:.6g}), where variant "
-                    f"'exact' chooses its degree L"
+                    f"height {(centre - point) @ normal:.6g} <= R = {s.R:.6g}); 'exact' "
+                    f"chooses its degree there: place it above (it may reach the wall later)"
                 )
     refuse_overlap(spheres, centres, label)
     wall = np.concatenate([np.asarray(plane, dtype=float) for _, plane in walls])

@@ -202,7 +202,11 @@ def test_a_sphere_reaching_the_wall_at_qpos0_is_refused_by_name() -> None:
 @pytest.mark.parametrize(
     ("height", "message"),
     [
-        (0.9, "did not converge with fluid sphere 's0' and wall 'floor' this close"),
+        (
+            0.9,
+            r"did not converge with fluid sphere 's0' and wall 'floor' this close; it is "
+            r"passing into it \(no contact",
+        ),
         (0.8, "fluid sphere 's0' passed into wall 'floor'"),
     ],
 )
