@@ -144,6 +144,16 @@ class ModelView:
         text = ctypes.string_at(self.m.names + int(adr[index])).decode()
         return text or f"#{index}"
 
+    def mass_centre_in_parent(self, body: int) -> np.ndarray:
+        """The centre of mass of `body` in its parent body's frame (body_pos + body_quat body_ipos):
+        where a ballast must sit, the parent sphere's geom_pos."""
+        m = self.m
+        centre = np.zeros(3)
+        ipos = self.array("body_ipos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)[body]
+        quat = self.array("body_quat", 4 * m.nbody, ctypes.c_double).reshape(-1, 4)[body]
+        mujoco.mju_rotVecQuat(centre, np.array(ipos), np.array(quat))
+        return centre + self.array("body_pos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)[body]
+
     def custom_text(self, name: str) -> bool:
         adr = self.array("name_textadr", self.m.ntext)
         return any(ctypes.string_at(self.m.names + int(a)).decode() == name for a in adr)
@@ -375,12 +385,7 @@ def _add_ballast(view: ModelView, body: int, spheres: list[FluidSphere]) -> None
         raise DeclarationError(
             f"{where} must be a point mass (diaginertia 0): the fluid adds no rotational inertia"
         )
-    quat = view.array("body_quat", 4 * m.nbody, ctypes.c_double).reshape(-1, 4)[body]
-    pos = view.array("body_pos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)[body]
-    ipos = view.array("body_ipos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)[body]
-    centre = np.zeros(3)
-    mujoco.mju_rotVecQuat(centre, ipos, quat)
-    centre += pos
+    centre = view.mass_centre_in_parent(body)
     geom = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)[sphere.geom]
     if np.any(np.abs(centre - geom) > 1e-9 * sphere.R):
         raise DeclarationError(

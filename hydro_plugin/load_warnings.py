@@ -61,17 +61,12 @@ def untagged_ballasts(view, spheres: tuple, rho: float) -> None:
     mass = view.array("body_mass", m.nbody, ctypes.c_double)
     gravcomp = view.array("body_gravcomp", m.nbody, ctypes.c_double)
     inertia = view.array("body_inertia", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)
-    quat = view.array("body_quat", 4 * m.nbody, ctypes.c_double).reshape(-1, 4)
-    pos = view.array("body_pos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)
-    ipos = view.array("body_ipos", 3 * m.nbody, ctypes.c_double).reshape(-1, 3)
     geom_pos = view.array("geom_pos", 3 * m.ngeom, ctypes.c_double).reshape(-1, 3)
     for s in spheres:
         for b in range(m.nbody):
             if parent[b] != s.body or b == s.body or tagged[b] >= 0 or jntnum[b] or geomnum[b]:
                 continue
-            centre = np.zeros(3)  # its centre of mass in the sphere body's frame
-            mujoco.mju_rotVecQuat(centre, np.array(ipos[b]), np.array(quat[b]))
-            centre += pos[b]
+            centre = view.mass_centre_in_parent(b)  # in the sphere body's frame
             at_centre = np.all(np.abs(centre - geom_pos[s.geom]) <= 1e-9 * s.R)
             if at_centre and mass[b] > 0 and gravcomp[b] == 1.0 and not np.any(inertia[b]):
                 added = schema.isolated_added_mass(rho, s.R)

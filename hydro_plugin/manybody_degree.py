@@ -4,7 +4,7 @@ L is chosen once per model, at its reference configuration qpos0, as the smalles
 which the fluid inertia A changes by at most the declared ``tolerance`` x its largest entry
 from L - 1 and the geometric tail of those changes is below it too
 (:func:`hydro_plugin.kernel.near_field.degree_for_tolerance`; measured against converged
-references in tests/test_exact_proximity.py), and at most :data:`MAX_DEGREE`.
+references in tests/test_close_pairs.py), and at most :data:`MAX_DEGREE`.
 
 Why fixed: at a fixed L the truncated multipole system has an energy T(P) = 1/2 V.A(P) V that
 is a smooth function of the centres, and the kernel's forces g = -(dA/dt) V + dT/dP are its
@@ -190,7 +190,7 @@ def proximity_rows(fluid) -> list[str]:
         named = [f"'{walls[b]}'" for b in range(len(walls)) if (c >> b) & 1]
         return f"wall {named[0]}" if len(named) == 1 else "walls " + " and ".join(named)
 
-    pairs = []
+    pairs = []  # (who, whether it is a sphere and a wall)
     for c in range(1 << len(walls)):
         for i in range(n):
             for j in range(i + 1, n):
@@ -198,14 +198,11 @@ def proximity_rows(fluid) -> list[str]:
                 if c:
                     who = f"fluid sphere '{names[i]}' and the image of '{names[j]}' in "
                     who += in_walls(c)
-                pairs.append(who)
+                pairs.append((who, False))
     for c in range(1, 1 << len(walls)):
-        pairs += [f"fluid sphere '{s}' and {in_walls(c)}" for s in names]
-    into_wall = [False] * (len(pairs) - n * ((1 << len(walls)) - 1)) + [True] * (
-        n * ((1 << len(walls)) - 1)
-    )
-    return [_proximity_message(fluid, who) for who in pairs] + [
-        _not_converged_message(fluid, who, wall) for who, wall in zip(pairs, into_wall, strict=True)
+        pairs += [(f"fluid sphere '{s}' and {in_walls(c)}", True) for s in names]
+    return [_proximity_message(fluid, who) for who, _ in pairs] + [
+        _not_converged_message(fluid, who, wall) for who, wall in pairs
     ]
 
 

@@ -18,6 +18,14 @@ from mjcf import schema
 FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
+def close_triple(gap: float, shape: str) -> np.ndarray:
+    """Spheres 0 and 1 (unit radius) at surface gap `gap`; sphere 2 on their line 2.5 R beyond
+    sphere 1 ("line"), or off it near the gap ("off-line"): centres (3, 3)."""
+    d = 2.0 + gap
+    third = [d + 2.5, 0.0, 0.0] if shape == "line" else [d / 2, 2.3, 0.4]
+    return np.array([[0.0, 0.0, 0.0], [d, 0.0, 0.0], third])
+
+
 def plugin_header(data: mujoco.MjData) -> np.ndarray:
     """The plugin instance buffer's header words of `data` (one fluid instance), writable."""
     from hydro_plugin.engine import instance

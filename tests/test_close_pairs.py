@@ -16,6 +16,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from helpers import close_triple
 from scipy.special import zeta
 from test_exact_wall_manybody import walled
 
@@ -25,14 +26,6 @@ from hydro_plugin.exact.near_field import pair_matrix
 from hydro_plugin.kernel import manybody, near_field
 from hydro_plugin.state import generalized_inertia
 from mjcf.spring_spheres import spring_spheres_xml
-
-
-def _triple(gap: float, shape: str) -> np.ndarray:
-    """Spheres 0 and 1 (unit radius) at surface gap `gap`; sphere 2 on their line 2.5 R beyond
-    sphere 1, or off it near the gap."""
-    d = 2.0 + gap
-    third = [d + 2.5, 0.0, 0.0] if shape == "line" else [d / 2, 2.3, 0.4]
-    return np.array([[0.0, 0.0, 0.0], [d, 0.0, 0.0], third])
 
 
 def _relative(A: np.ndarray, B: np.ndarray) -> float:
@@ -89,7 +82,7 @@ def test_two_touching_equal_spheres_are_the_zeta3_closed_forms() -> None:
 def test_three_spheres_reduced_are_the_plain_solvers_limit_where_it_converges(shape) -> None:
     """Gap 0.1 R: the reduced solve at L = 16 (pair reduced at 200) against the plain multipole
     solve at L = 30 (converged there to about 1e-9): within 3e-9 of the largest entry."""
-    centres, radii = _triple(0.1, shape), np.ones(3)
+    centres, radii = close_triple(0.1, shape), np.ones(3)
     plain = multipole.added_mass_at(centres, radii, 30)
     reduced = close_pairs.reduced_added_mass(centres, radii, 16, 200, [(0, 1)])
     assert _relative(reduced, plain) < 3e-9
@@ -100,7 +93,7 @@ def test_at_contact_the_reduced_solve_converges_in_both_degrees(shape) -> None:
     """Spheres 0 and 1 touching: from (L, L_hi) = (16, 200) to (20, 400) and to (24, 400) A
     changes by less than 1e-7 of its largest entry (geometric in L, where the plain solve
     changes by 1e-3); the reference the plugin is measured against below."""
-    centres, radii = _triple(0.0, shape), np.ones(3)
+    centres, radii = close_triple(0.0, shape), np.ones(3)
     A = {k: close_pairs.reduced_added_mass(centres, radii, *k, [(0, 1)])
          for k in ((16, 200), (20, 400), (24, 400))}  # fmt: skip
     assert _relative(A[16, 200], A[20, 400]) < 1e-7
@@ -116,7 +109,7 @@ def test_the_plugins_solve_at_contact_against_the_converged_reference(shape, at_
     """What the plugin's solve (many-body at L plus each pair's converged coefficients) misses at
     contact, against the reduced reference at (20, 400): measured 1.7e-5 / 1.4e-4 (line /
     off-line) at L = 9 and 2.7e-6 / 2.1e-5 at L = 20, falling with L (docs/exact.md)."""
-    centres, radii = _triple(0.0, shape), np.ones(3)
+    centres, radii = close_triple(0.0, shape), np.ones(3)
     reference = close_pairs.reduced_added_mass(centres, radii, 20, 400, [(0, 1)])
     errors = [
         _relative(near_field.evaluate(1.0, radii, centres.ravel(), np.zeros(9), L)[0], reference)
@@ -188,7 +181,7 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
     ],
 )
 def test_bad_input_is_refused_naming_it(kwargs: dict, message: str) -> None:
-    args = {"centres": _triple(0.5, "line"), "radii": np.ones(3), "L": 4, "L_hi": 40,
+    args = {"centres": close_triple(0.5, "line"), "radii": np.ones(3), "L": 4, "L_hi": 40,
             "pairs": [(0, 1)]} | kwargs  # fmt: skip
     with pytest.raises(ValueError, match=message):
         close_pairs.reduced_added_mass(**args)

@@ -15,7 +15,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from helpers import energy_drift, plain_python_errors
+from helpers import close_triple, energy_drift, plain_python_errors
 
 import hydro_plugin
 from hydro_plugin.exact import coaxial, multipole
@@ -26,14 +26,6 @@ from hydro_plugin.state import linear_momentum
 from mjcf.spring_spheres import spring_spheres_xml
 
 RHO = 1.3
-
-
-def _close_triple(gap: float, shape: str) -> np.ndarray:
-    """Spheres 0 and 1 (unit radius) at surface gap `gap`; sphere 2 on their line 2.5 R beyond
-    sphere 1, or off it near the gap."""
-    d = 2.0 + gap
-    third = [d + 2.5, 0.0, 0.0] if shape == "line" else [d / 2, 2.3, 0.4]
-    return np.array([[0.0, 0.0, 0.0], [d, 0.0, 0.0], third])
 
 
 @pytest.mark.parametrize(("R_i", "R_j"), [(1.0, 1.0), (1.0, 0.5), (0.5, 1.0)])
@@ -85,7 +77,7 @@ def test_near_contact_the_corrected_solve_converges_far_faster(shape: str) -> No
     there to about 1e-9), the corrected kernel at L = 12 is within 3e-6 of the largest entry of
     A, ten times closer than the plain solve at that degree; and the kernel is the numpy
     reference of the corrected sum (exact.near_field) at the same L to 1e-8."""
-    centres = _close_triple(0.1, shape)
+    centres = close_triple(0.1, shape)
     radii = np.ones(3)
     P, V = centres.ravel(), np.zeros(9)
     converged = multipole.added_mass_at(centres, radii, 30, rho=RHO)
@@ -107,7 +99,7 @@ def test_at_contact_the_solve_runs_and_settles_in_L(shape: str) -> None:
     like L^-2 there)."""
     radii = np.ones(3)
     for gap in (0.0, -0.01):
-        P, V = _close_triple(gap, shape).ravel(), np.zeros(9)
+        P, V = close_triple(gap, shape).ravel(), np.zeros(9)
         A8, A16 = (near_field.evaluate(RHO, radii, P, V, L, 1e-8)[0] for L in (8, 16))
         plain8, plain16 = (
             hydro_plugin.kernel.manybody.evaluate(RHO, radii, P, V, L)[0] for L in (8, 16)
@@ -124,7 +116,7 @@ def test_forces_are_the_derivatives_of_the_energy_near_contact() -> None:
     """Gap 0.02 R, off the line: g = -(dA/dt) V + dT/dP against central differences of
     T = 1/2 V.A(P) V and of A along P + t V, to 1e-8 of the largest term."""
     radii = np.array([1.0, 1.0, 0.7])
-    P = _close_triple(0.02, "off-line").ravel()
+    P = close_triple(0.02, "off-line").ravel()
     V = np.random.default_rng(4).normal(size=9)
     L, h = 7, 1e-6
 

@@ -28,6 +28,7 @@ from comparisons.scenarios.trajectory_runs import (
     contact_notes,
     plot_models,
     position_metric,
+    reference_separation,
     separation_error,
     simulate,
     trajectory_data,
@@ -74,7 +75,7 @@ def fig2(out: Path, progress: Progress = None, horizon: float = 1.0) -> Scenario
 
 def _separation_errors(tr: Trajectories, times) -> str:
     """'|d_avg - d_ref| = e at t = t (d = d), ...' at the given times (reference samples)."""
-    d_ref = np.linalg.norm(tr.reference.p[:, 1] - tr.reference.p[:, 0], axis=-1)
+    d_ref = reference_separation(tr)
     n = min(len(d_ref), len(tr.averaged.separation))
     t = tr.reference.t[:n]
     cells = []

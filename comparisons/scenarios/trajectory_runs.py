@@ -120,12 +120,17 @@ def position_metric(tr: Trajectories, t_max: float, tolerance: float) -> Metric:
     )
 
 
+def reference_separation(tr: Trajectories) -> np.ndarray:
+    """The reference run's centre distance of spheres 1 and 2 at its samples."""
+    return np.linalg.norm(tr.reference.p[:, 1] - tr.reference.p[:, 0], axis=-1)
+
+
 def separation_error(tr: Trajectories, d_min: float) -> tuple[float, float]:
     """Averaged vs reference separation error while the reference separation stays >= d_min.
 
     Returns (max error, time the reference separation first fell below d_min).
     """
-    d_ref = np.linalg.norm(tr.reference.p[:, 1] - tr.reference.p[:, 0], axis=-1)
+    d_ref = reference_separation(tr)
     d_avg = tr.averaged.separation
     n = min(len(d_ref), len(d_avg))
     below = np.flatnonzero(d_ref[:n] < d_min)
