@@ -131,11 +131,14 @@ def _pair_correction(L: int, L_hi: int, R_i: float, R_j: float, d: float) -> np.
 
 
 @single_blas_thread()
-def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.0) -> np.ndarray:
+def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.0,
+                       shared: bool = False) -> np.ndarray:  # fmt: skip
     """A (3N x 3N) of N spheres (touching allowed, overlap not) at degree L, with each pair
     (i, j) of `pairs` (disjoint: a sphere in one at most) reduced at degree L_hi and its
     converged coefficients added (module docstring); rho included, isolated added masses
-    included."""
+    included. shared=True lets a sphere be in several pairs, each reduced on its own, as the
+    compiled kernel reduces every pair (kernel.reduction): a check of that algebra, not a
+    converged reference (see the module docstring)."""
     centres = np.asarray(centres, dtype=float)
     radii = np.asarray(radii, dtype=float)
     if centres.ndim != 2 or centres.shape[1] != 3 or radii.shape != (len(centres),):
@@ -158,7 +161,7 @@ def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.
             if d < (Rs[i] + Rs[j]) * (1.0 - 1e-12):
                 raise ValueError(f"spheres {i} and {j} overlap (d = {d * ell} < R_i + R_j)")
     seen: dict[int, tuple] = {}
-    for pair in pairs:
+    for pair in pairs if not shared else ():
         for s in pair:
             if s in seen:
                 raise ValueError(
