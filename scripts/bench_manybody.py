@@ -25,6 +25,8 @@ from report import machine_line, publish  # scripts/ is on sys.path when a scrip
 
 from hydro_plugin.kernel import manybody, near_field
 
+NO_REDUCTION = (manybody.SOLVE_TOL, manybody.NO_REDUCTION)  # manybody_terms' last arguments
+
 L_REF = 20
 
 
@@ -52,15 +54,17 @@ def us_per_call(P0, V, L: int, budget: float, repeats: int) -> tuple[float, floa
     radii = np.ones(n)
     A, g = np.zeros((3 * n, 3 * n)), np.zeros(3 * n)
     scratch = manybody.manybody_scratch(n, L)
-    manybody.manybody_terms(1.0, radii, P0, V, L, A, g, scratch)  # compile, tables, cold start
+    # compile, tables, cold start
+    manybody.manybody_terms(1.0, radii, P0, V, L, A, g, scratch, *NO_REDUCTION)
     t0 = time.perf_counter()
-    manybody.manybody_terms(1.0, radii, path(P0, V, 1), V, L, A, g, scratch)
+    manybody.manybody_terms(1.0, radii, path(P0, V, 1), V, L, A, g, scratch, *NO_REDUCTION)
     calls = max(3, min(2000, int(budget / max(time.perf_counter() - t0, 1e-7))))
     times, sweeps, k = [], [], 2
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(calls):
-            status = manybody.manybody_terms(1.0, radii, path(P0, V, k), V, L, A, g, scratch)
+            Pk = path(P0, V, k)
+            status = manybody.manybody_terms(1.0, radii, Pk, V, L, A, g, scratch, *NO_REDUCTION)
             if status >= 0:
                 raise RuntimeError(f"manybody_terms refused pair {status} at L={L}")
             sweeps.append(scratch[3])

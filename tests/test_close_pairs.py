@@ -102,22 +102,21 @@ def test_at_contact_the_reduced_solve_converges_in_both_degrees(shape) -> None:
     assert _relative(plain, A[20, 400]) > 1e-3
 
 
-@pytest.mark.parametrize(
-    ("shape", "at_9", "at_20"), [("line", 4e-5, 6e-6), ("off-line", 3e-4, 5e-5)]
-)
-def test_the_plugins_solve_at_contact_against_the_converged_reference(shape, at_9, at_20) -> None:
-    """What the plugin's solve (many-body at L plus each pair's converged coefficients) misses at
-    contact, against the reduced reference at (20, 400): measured 1.7e-5 / 1.4e-4 (line /
-    off-line) at L = 9 and 2.7e-6 / 2.1e-5 at L = 20, falling with L (docs/exact.md)."""
+@pytest.mark.parametrize(("shape", "at_9"), [("line", 1e-5), ("off-line", 3e-6)])
+def test_the_plugins_solve_at_contact_meets_1e_6_at_degree_12(shape: str, at_9: float) -> None:
+    """What the plugin's solve (many-body at L with each pair's high degrees reduced, plus each
+    pair's converged coefficients) misses at contact, against the reduced reference at
+    (20, 400): measured 8.3e-6 / 2.1e-6 (line / off-line) at L = 9 and 8.2e-7 / 3.9e-7 at
+    L = 12 (before the kernel reduced the pairs: 1.7e-5 / 1.4e-4 at L = 9 and 9e-6 / 7e-5 at
+    L = 12, falling only like L^-2.3; docs/exact.md)."""
     centres, radii = close_triple(0.0, shape), np.ones(3)
     reference = close_pairs.reduced_added_mass(centres, radii, 20, 400, [(0, 1)])
     errors = [
         _relative(near_field.evaluate(1.0, radii, centres.ravel(), np.zeros(9), L)[0], reference)
-        for L in (9, 12, 16, 20)
+        for L in (9, 12)
     ]
     print(shape, " ".join(f"{x:.1e}" for x in errors))
-    assert errors == sorted(errors, reverse=True)
-    assert errors[0] < at_9 and errors[-1] < at_20
+    assert errors[0] < at_9 and errors[1] < 1e-6
 
 
 def _fluid_inertia(m: mujoco.MjModel) -> np.ndarray:
@@ -146,7 +145,8 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
     """The plugin's A at qpos0 (MJCF models, variant exact) against the converged reduced
     solve (close pairs, or each sphere and its image in the floor, reduced at degree 400):
     within the declared tolerance of its largest entry. Two spheres 0.02 R above a floor missed
-    1e-6 (1.6e-6 at L = 15) while the degree was chosen by the change from L - 1 alone."""
+    1e-6 (1.6e-6 at L = 15) while the degree was chosen by the change from L - 1 alone, and
+    needed more than L = 20 at 1e-8 before each pair (sphere and image) was reduced."""
     centres, wall = QPOS0[name]
     centres = np.array(centres, dtype=float)
     n = len(centres)
@@ -154,10 +154,6 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
         m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, "exact", tolerance))
         reference = close_pairs.reduced_added_mass(centres, np.ones(n), 20, 400, [(0, 1)])
     else:
-        if tolerance < 1e-6 and name.endswith("1.02"):  # beyond the cap: said at load
-            with pytest.warns(RuntimeWarning, match="needs a degree L above 20 for tolerance"):
-                walled(centres, tolerance)
-            return
         m = walled(centres, tolerance)
         copies = np.vstack([centres, centres * [1.0, 1.0, -1.0]])
         mirror = np.vstack([np.eye(3 * n), np.kron(np.eye(n), np.diag([1.0, 1.0, -1.0]))])

@@ -24,7 +24,8 @@ import pytest
 
 import hydro_plugin
 from hydro_plugin import exact
-from hydro_plugin.exact.near_field import corrected_added_mass
+from hydro_plugin.exact.close_pairs import reduced_added_mass
+from hydro_plugin.kernel.reduction_tables import pair_degree
 from hydro_plugin.state import generalized_inertia
 from mjcf.spring_spheres import spring_spheres_xml
 
@@ -57,11 +58,13 @@ def release(m: mujoco.MjModel, d: mujoco.MjData, start: float, steps: int) -> fl
 def error_at_degree(gap: float, L: int) -> float:
     """The error of A at degree L, in units of its largest entry, with sphere 0 at centre
     distance `gap` from sphere 1: the numpy reference of the plugin's solve (the multipole
-    solution with the pairs' converged near field, exact.near_field) against the numpy solver
-    converged to 1e-9, a thousandth of the tolerance."""
+    solution with every pair's high degrees reduced and the pairs' converged near field,
+    exact.close_pairs) against the numpy solver converged to 1e-9, a thousandth of the
+    tolerance."""
     centres = np.array([[SPACING - gap, 0.0, 0.0], [SPACING, 0.0, 0.0], [2 * SPACING, 0.0, 0.0]])
     converged = exact.added_mass(centres, np.ones(3), tol=1e-9).A
-    truncated = corrected_added_mass(centres, np.ones(3), L)
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    truncated = reduced_added_mass(centres, np.ones(3), L, pair_degree(L), pairs, shared=True)
     return float(np.abs(truncated - converged).max() / np.abs(converged).max())
 
 

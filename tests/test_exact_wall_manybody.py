@@ -21,7 +21,8 @@ import pytest
 from helpers import assert_coupled_acceleration, energy_drift
 
 import hydro_plugin
-from hydro_plugin.exact.near_field import corrected_added_mass
+from hydro_plugin.exact.close_pairs import reduced_added_mass
+from hydro_plugin.kernel.reduction_tables import pair_degree
 from hydro_plugin.state import generalized_inertia, generalized_terms
 from mjcf.spring_spheres import spring_spheres_xml
 
@@ -58,11 +59,13 @@ def fluid_block(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
 
 def doubled_reference(centres: np.ndarray, L: int) -> np.ndarray:
     """1/2 Jm^T A2 Jm: A2 of the spheres and their images in z = 0 (the numpy solver at degree
-    L with the pairs' converged near field, exact.near_field), Jm = (I; R), R = diag(1, 1, -1)
-    per sphere."""
+    L with every pair's high degrees reduced as the kernel reduces them and the pairs'
+    converged near field, exact.close_pairs), Jm = (I; R), R = diag(1, 1, -1) per sphere."""
     n = len(centres)
     images = centres * np.array([1.0, 1.0, -1.0])
-    A2 = corrected_added_mass(np.vstack([centres, images]), np.ones(2 * n), L, rho=RHO)
+    pairs = [(i, j) for i in range(2 * n) for j in range(i + 1, 2 * n)]
+    A2 = reduced_added_mass(np.vstack([centres, images]), np.ones(2 * n), L, pair_degree(L),
+                            pairs, RHO, shared=True)  # fmt: skip
     Jm = np.vstack([np.eye(3 * n), np.kron(np.eye(n), np.diag([1.0, 1.0, -1.0]))])
     return 0.5 * Jm.T @ A2 @ Jm
 
@@ -211,14 +214,14 @@ def test_a_sphere_reaching_the_wall_at_qpos0_is_refused_by_name() -> None:
     ],
 )
 def test_a_sphere_pushed_into_the_wall_fails_with_a_message(height: float, message: str) -> None:
-    """L is fixed at qpos0 (tolerance 1e-5, both spheres at height 1.25: L = 7); a sphere pushed
+    """L is fixed at qpos0 (tolerance 1e-5, both spheres at height 1.25: L = 6); a sphere pushed
     to height 0.9 (its image 1.8 R away, within the allowed overlap) leaves the solve at that
     degree unconverged (the message names the sphere and the wall closest), and at 0.8 it has
     passed into the wall: each step says so. At 0.97 (a
     soft contact's overlap) the step runs: the pair of sphere and image keeps its table's
     contact values."""
     m = walled(((0.0, 0.0, 1.25), (2.5, 0.0, 1.25)), 1e-5)
-    assert hydro_plugin.check(m).degree == 7
+    assert hydro_plugin.check(m).degree == 6
     d = mujoco.MjData(m)
     d.qpos[2] = 0.97 - 1.25
     d.qvel[:] = 0.1

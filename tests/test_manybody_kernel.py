@@ -13,6 +13,8 @@ from helpers import plain_python_errors
 from hydro_plugin.exact import coaxial, multipole
 from hydro_plugin.kernel import manybody, near_field
 
+NO_REDUCTION = (manybody.SOLVE_TOL, manybody.NO_REDUCTION)  # manybody_terms' last arguments
+
 RHO = 1.3
 S = 2.5  # spacing in radii (issue 11)
 TRIPLES = {
@@ -161,7 +163,7 @@ def test_warm_start_along_a_path_gives_the_cold_answer() -> None:
     A, g = np.zeros((9, 9)), np.zeros(9)
     for k in range(6):
         P = centres.ravel() + 0.01 * k * V
-        assert manybody.manybody_terms(RHO, np.ones(3), P, V, L, A, g, scratch) == -1
+        assert manybody.manybody_terms(RHO, np.ones(3), P, V, L, A, g, scratch, *NO_REDUCTION) == -1
         warm = scratch[3]
         A_cold, g_cold, cold = manybody.evaluate(RHO, np.ones(3), P, V, L)
         assert np.abs(A - A_cold).max() < 1e-12 * np.abs(A_cold).max()
@@ -178,7 +180,7 @@ def test_coincident_centres_name_the_pair() -> None:
     A, g = np.zeros((9, 9)), np.zeros(9)
     scratch = manybody.manybody_scratch(3, 3)
     P, V = centres.ravel(), np.zeros(9)
-    status = manybody.manybody_terms(RHO, np.ones(3), P, V, 3, A, g, scratch)
+    status = manybody.manybody_terms(RHO, np.ones(3), P, V, 3, A, g, scratch, *NO_REDUCTION)
     assert status == 2  # pairs (0,1), (0,2), (1,2)
     with pytest.raises(ValueError, match="spheres 1 and 2"):
         manybody.evaluate(RHO, np.ones(3), centres, np.zeros(9), 3)
@@ -188,6 +190,7 @@ _PLAIN = """
 import numpy as np
 from hydro_plugin.exact import multipole
 from hydro_plugin.kernel import manybody, near_field
+
 assert type(manybody.manybody_terms).__name__ == "function"
 c = np.array([[0.0, 0, 0], [2.5, 0, 0], [0.0, 2.5, 0.3]])
 V = np.arange(9.0) / 9

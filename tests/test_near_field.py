@@ -19,7 +19,6 @@ from helpers import close_triple, energy_drift, plain_python_errors
 
 import hydro_plugin
 from hydro_plugin.exact import coaxial, multipole
-from hydro_plugin.exact.near_field import corrected_added_mass
 from hydro_plugin.kernel import EXACT, near_field, pair_terms
 from hydro_plugin.kernel.exact import pack
 from hydro_plugin.state import linear_momentum
@@ -29,27 +28,38 @@ RHO = 1.3
 
 
 @pytest.mark.parametrize(("R_i", "R_j"), [(1.0, 1.0), (1.0, 0.5), (0.5, 1.0)])
-def test_a_pair_alone_at_degree_L_is_the_general_solvers_truncation(R_i, R_j) -> None:
-    """truncated_blocks (compiled, coaxial) against the general numpy N-sphere solver on the two
-    spheres at the same L (to 1e-12 of the largest entry), and its d-derivatives against central
-    differences of the numpy coaxial system (to 1e-6 of the largest derivative)."""
+def test_a_pair_alone_reduced_at_degree_L_is_its_truncation_at_the_pair_degree(R_i, R_j) -> None:
+    """truncated_blocks (compiled: the coaxial system at L with the pair's tabulated reduction)
+    against the numpy coaxial system at L_pair = pair_degree(L) (to 1e-9 of the largest entry
+    of A, the isolated added mass included: the reduction is exact, its tables interpolate to
+    about 1e-10 and are switched off below a tenth of the tolerance 1e-8), at contact, near
+    it, at a gap of 0.1 and far, and its d-derivatives against central differences of that
+    system (to 1e-6 of the largest; not at contact, where the tables are held)."""
+    from hydro_plugin.exact.near_field import pair_matrix
+    from hydro_plugin.kernel.reduction_tables import pair_degree
+
+    e = np.array([0.6, 0.0, 0.8])
     for L in (3, 8):
+        L_pair = pair_degree(L)
         near = near_field.pack([R_i, R_j], L, 1e-8)
         work = np.zeros(int(near_field.work_size(L)))
-        for d in (R_i + R_j + 1e-3, 1.1 * (R_i + R_j), 3.0):
-            b = np.array(near_field.truncated_blocks(near, RHO, R_i, R_j, d, work))
-            e = np.array([0.6, 0.0, 0.8])
-            A = multipole.added_mass_at(np.array([[0.0, 0, 0], d * e]), [R_i, R_j], L, rho=RHO)
-            A -= np.diag(np.repeat(RHO * 2 / 3 * math.pi * np.array([R_i, R_j]) ** 3, 3))
+        for s in (1.0, 1.0005, 1.1, 6.0):
+            d = s * (R_i + R_j)
+            b = np.array(near_field.truncated_blocks(near, RHO, R_i, R_j, d, work, 0))
+            A = pair_matrix(RHO * coaxial.excess_at(L_pair, R_i, R_j, d), e)
             mine = np.zeros((6, 6))
             for k, (r, c) in enumerate(((0, 0), (3, 3), (0, 3))):
                 block = b[k] * np.eye(3) + b[3 + k] * np.outer(e, e)
                 mine[r : r + 3, c : c + 3] = block
                 mine[c : c + 3, r : r + 3] = block
-            assert np.abs(mine - A).max() < 1e-12 * np.abs(A).max(), (L, d)
-            h = 1e-5 * d
-            fd = (coaxial.excess_at(L, R_i, R_j, d + h) - coaxial.excess_at(L, R_i, R_j, d - h))
-            fd = RHO * fd / (2 * h)  # (alpha_i, alpha_j, C_x, beta_i, beta_j, C_y)'
+            scale = np.abs(A).max() + RHO * 2 / 3 * math.pi * max(R_i, R_j) ** 3
+            assert np.abs(mine - A).max() < 1e-9 * scale, (L, d)
+            if s == 1.0:
+                continue
+            h = 1e-6 * (d - R_i - R_j)
+            fd = coaxial.excess_at(L_pair, R_i, R_j, d + h)
+            # (alpha_i, alpha_j, C_x, beta_i, beta_j, C_y)'
+            fd = RHO * (fd - coaxial.excess_at(L_pair, R_i, R_j, d - h)) / (2 * h)
             ref = np.array([fd[3], fd[4], fd[5], fd[0] - fd[3], fd[1] - fd[4], fd[2] - fd[5]])
             assert np.abs(b[6:] - ref).max() < 1e-6 * np.abs(ref).max(), (L, d)
 
@@ -87,7 +97,7 @@ def test_near_contact_the_corrected_solve_converges_far_faster(shape: str) -> No
     error, plain_error = (np.abs(X - converged).max() / scale for X in (A, plain))
     print(f"{shape}: L = 12, corrected {error:.1e}, plain {plain_error:.1e}")
     assert error < 3e-6 and plain_error > 10 * error
-    reference = corrected_added_mass(centres, radii, 12, rho=RHO)
+    reference = _every_pair_reduced(centres, radii, 12)
     assert np.abs(A - reference).max() < 1e-8 * scale
 
 
@@ -233,12 +243,23 @@ def test_a_far_third_sphere_leaves_the_touching_pairs_table() -> None:
         assert abs(diffs[D, 6] - diffs[D, 10]) < 0.05 * diffs[D, 10]
 
 
+def _every_pair_reduced(centres, radii, L: int) -> np.ndarray:
+    """The numpy reduced solve with each pair reduced at the kernel's pair degree."""
+    from hydro_plugin.exact.close_pairs import reduced_added_mass
+    from hydro_plugin.kernel.reduction_tables import pair_degree
+
+    n = len(radii)
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    return reduced_added_mass(centres, radii, L, pair_degree(L), pairs, RHO, shared=True)
+
+
 @pytest.mark.parametrize("walls", [0, 2])
 def test_unequal_radii_are_the_numpy_reference(walls: int) -> None:
     """Radii 0.5, 1.0, 0.7 (both orders of an unequal pair, so each table's swap is used), and
     radii 0.5, 1.0 beside a floor and a side wall (eight copies): the kernel's corrected A
-    against exact.near_field.corrected_added_mass (direct solves, no table) at L = 4 and 7, to
-    1e-9 of the largest entry (the tables' interpolation at tolerance 1e-10)."""
+    against exact.close_pairs.reduced_added_mass with every pair reduced (direct solves and
+    rotations, no tables) at L = 4 and 7, to 1e-9 of the largest entry (the tables'
+    interpolation at tolerance 1e-10)."""
     from hydro_plugin.kernel.manybody import SOLVE_TOL
     from hydro_plugin.kernel.walls import wall_manybody_terms
     from hydro_plugin.wall_images import images
@@ -248,7 +269,7 @@ def test_unequal_radii_are_the_numpy_reference(walls: int) -> None:
             radii = np.array([0.5, 1.0, 0.7])
             centres = np.array([[0.0, 0, 0], [1.6, 0, 0], [0.8, 1.9, 0.3]])
             A = near_field.evaluate(RHO, radii, centres.ravel(), np.zeros(9), L, 1e-10)[0]
-            reference = corrected_added_mass(centres, radii, L, rho=RHO)
+            reference = _every_pair_reduced(centres, radii, L)
         else:
             wall = np.array([0, 0, 0, 0, 0, 1.0, -1.5, 0, 0, 1.0, 0, 0])
             radii = np.array([0.5, 1.0])
@@ -265,7 +286,7 @@ def test_unequal_radii_are_the_numpy_reference(walls: int) -> None:
                 scratch, SOLVE_TOL, near,
             )  # fmt: skip
             assert status == -1
-            A2_ref = corrected_added_mass(copies, radii_c, L, rho=RHO)
+            A2_ref = _every_pair_reduced(copies, radii_c, L)
             signs = [np.diag([1.0 - 2 * (c >> 1 & 1), 1.0, 1.0 - 2 * (c & 1)]) for c in range(4)]
             J = np.vstack([np.kron(np.eye(n), s) for s in signs])
             reference = J.T @ A2_ref @ J / 4

@@ -20,7 +20,8 @@ import pytest
 from helpers import energy_drift
 
 import hydro_plugin
-from hydro_plugin.exact.near_field import corrected_added_mass
+from hydro_plugin.exact.close_pairs import reduced_added_mass
+from hydro_plugin.kernel.reduction_tables import pair_degree
 from hydro_plugin.state import generalized_inertia, generalized_terms
 from mjcf.spring_spheres import spring_spheres_xml
 
@@ -62,14 +63,18 @@ def fluid_block(m: mujoco.MjModel, d: mujoco.MjData | None = None) -> np.ndarray
 def copies_reference(centre: np.ndarray, axes: tuple[int, ...], L: int) -> np.ndarray:
     """2^-k sum_{a, b} R_a A2_ab R_b for one sphere and its images in the coordinate planes
     normal to `axes` through the origin (R_a = the diagonal sign flips of copy a), A2 of the
-    numpy solver at degree L with the pairs' converged near field (exact.near_field)."""
+    numpy solver at degree L with every pair's high degrees reduced as the kernel reduces them
+    and the pairs' converged near field (exact.close_pairs)."""
     signs = []
     for flips in itertools.product((1.0, -1.0), repeat=len(axes)):
         s = np.ones(3)
         for axis, f in zip(axes, flips, strict=True):
             s[axis] = f
         signs.append(s)
-    A2 = corrected_added_mass(np.array([centre * s for s in signs]), np.ones(len(signs)), L)
+    n = len(signs)
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    A2 = reduced_added_mass(np.array([centre * s for s in signs]), np.ones(n), L, pair_degree(L),
+                            pairs, shared=True)  # fmt: skip
     J = np.vstack([np.diag(s) for s in signs])  # W = J V: each copy's velocity
     return J.T @ A2 @ J / len(signs)
 

@@ -22,6 +22,11 @@ Method, in units of the largest radius ell (A = rho ell^3 A_s, g = rho ell^2 g_s
   no extra solve: the first is the dual table of the pair contracted with the gradient
   tables, the second one block per pair applied to x_V.
 
+With a reduction (:mod:`hydro_plugin.kernel.reduction`, the last argument), each pair within
+its reach gains -C(Q): C^{ij} is added to the stored block, C^{ii} and C^{jj} to per-sphere
+diagonal blocks that the sweeps treat by Gauss-Seidel within the block, and the forces and
+(dA/dt) V gain C's terms in the same formulas (reduction.forces).
+
 Overlapping spheres are not held at contact here: the truncated system at degree L is evaluated
 as it is (smooth in P, forces consistent with its energy); the multipole series itself needs
 separated spheres, so a caller holds or refuses such states.
@@ -34,6 +39,12 @@ import math
 import numpy as np
 
 from hydro_plugin.kernel.jit import kernel
+from hydro_plugin.kernel.manybody_solve import (
+    isolated_solution,
+    pair_index,
+    sweep_solve,
+    warm_start,
+)
 from hydro_plugin.kernel.manybody_tables import (
     accumulate_dual,
     fill_block,
@@ -44,11 +55,10 @@ from hydro_plugin.kernel.manybody_tables import (
     table_size,
 )
 from hydro_plugin.kernel.pairs import MIN_SEPARATION_FRACTION
+from hydro_plugin.kernel.reduction import fill, forces, function_count, functions, to_u
 
 #: Default relative tolerance on the Gauss-Seidel update of the solution.
 SOLVE_TOL = 1e-13
-#: Sweeps after which the solve is called failed (the spheres are too close for the degree).
-MAX_SWEEPS = 400
 _HEADER = 8  # [L, n, solutions kept (0, 1, 2), sweeps of the last call, ...]
 
 
@@ -57,7 +67,9 @@ def _offsets(n, L):
     """Start of each work array in the scratch (a tuple, no allocation), the last entry its
     total length: 0-3 cp, cm, ip, im; 4-5 degree, weight; 6 D; 7 blocks; 8 X; 9-10 sweep rows;
     11 x_V; 12 (dM/dt) x_V; 13 u; 14 Y; 15 dY; 16 dual table; 17 dY along r'; 18 one block;
-    19-20 radial scales; 21 scaled radii and centres; 22 the previous X; 23 P_1, P_2."""
+    19-20 radial scales; 21 scaled radii and centres; 22 the previous X; 23 P_1, P_2;
+    24 each sphere's reduction block (C^{ii} summed over its pairs); 25 whether it has one;
+    26 t, dt/dd, u, du/dd of one pair's reduction (kernel.reduction)."""
     K = L * (L + 2)
     K2 = K * K
     T2 = 2 * table_size(L)
@@ -85,8 +97,11 @@ def _offsets(n, L):
     o22 = o21 + 4 * n
     o23 = o22 + n * K * 3 * n
     o24 = o23 + 6 * n
+    o25 = o24 + n * K2
+    o26 = o25 + n
+    o27 = o26 + 12 * function_count(L)
     return (_HEADER, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, o12, o13, o14, o15, o16,
-            o17, o18, o19, o20, o21, o22, o23, o24)  # fmt: skip
+            o17, o18, o19, o20, o21, o22, o23, o24, o25, o26, o27)  # fmt: skip
 
 
 @kernel
@@ -94,31 +109,13 @@ def scratch_size(n, L):
     """Length of the float64 scratch :func:`manybody_terms` needs for n spheres at degree L
     (about (n (n - 1) / 2 + 6) (L (L + 2))^2 + 6 n^2 L (L + 2) numbers; 8.1 MB for n = 8,
     L = 12)."""
-    return _offsets(n, L)[24]
+    return _offsets(n, L)[27]
 
 
 @kernel
-def _x0(a, c, R):
-    """Isolated solution X0 (degree 1 of a sphere of radius R, unknown a < 3) for unit velocity
-    along c: x0 = -R g / 2 with e.n = U_z Y_1^0 + 2 Re(g_1 Y_1^1), g_1 = (U_x - i U_y)/sqrt 2."""
-    if a == 0 and c == 2:
-        return -0.5 * R
-    if a == 1 and c == 0:
-        return -0.5 * R / math.sqrt(2.0)
-    if a == 2 and c == 1:
-        return 0.5 * R / math.sqrt(2.0)
-    return 0.0
-
-
-@kernel
-def _pair(n, i, j):
-    """Index of the pair (i < j) in the order (0,1), (0,2), ..., (1,2), ..."""
-    return i * n - i * (i + 1) // 2 + (j - i - 1)
-
-
-@kernel
-def _build(n, L, Rs, Ps, o, scratch):
-    """D (per sphere and unknown) and the stored blocks M^{ij}, i < j, at the scaled centres."""
+def _build(n, L, Rs, Ps, o, scratch, red):
+    """D (per sphere and unknown) and the stored blocks M^{ij}, i < j, at the scaled centres,
+    with the pairs' reductions of `red` (kernel.reduction; empty: none) added."""
     K = L * (L + 2)
     cp, cm = scratch[o[0] : o[1]], scratch[o[1] : o[2]]
     ip, im = scratch[o[2] : o[3]], scratch[o[3] : o[4]]
@@ -129,113 +126,45 @@ def _build(n, L, Rs, Ps, o, scratch):
     for s in range(n):
         for a in range(K):
             D[s * K + a] = weight[a] * (degree[a] + 1.0) / degree[a] * Rs[s]
+    diag = scratch[o[24] : o[25]].reshape((n, K, K))
+    has = scratch[o[25] : o[26]]
+    has[:] = 0.0
+    if red.shape[0] > 0:
+        diag[:, :, :] = 0.0
+    F = function_count(L)
+    w = scratch[o[26] : o[27]]
+    t, dt, u, du = w[: 3 * F], w[3 * F : 6 * F], w[6 * F : 9 * F], w[9 * F :]
     for i in range(n):
         for j in range(i + 1, n):
-            start = o[7] + _pair(n, i, j) * K * K
+            start = o[7] + pair_index(n, i, j) * K * K
             blk = scratch[start : start + K * K].reshape((K, K))
-            irregular_table(L, Ps[3 * j] - Ps[3 * i], Ps[3 * j + 1] - Ps[3 * i + 1],
-                            Ps[3 * j + 2] - Ps[3 * i + 2], Y)  # fmt: skip
+            q0, q1 = Ps[3 * j] - Ps[3 * i], Ps[3 * j + 1] - Ps[3 * i + 1]
+            q2 = Ps[3 * j + 2] - Ps[3 * i + 2]
+            irregular_table(L, q0, q1, q2, Y)
             radial_scales(L, Rs[i], Rs[j], degree, rs, cs)
             fill_block(cp, cm, ip, im, rs, cs, Y, blk)
+            if red.shape[0] == 0:
+                continue
+            d = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+            if functions(red, pair_index(n, i, j), Rs[i] + Rs[j], d, t, dt):
+                to_u(red, d, t, dt, u, du)
+                fill(red, u, Y, diag[i], blk, diag[j])
+                has[i] = has[j] = 1.0
 
 
 @kernel
-def _start(n, K, Ps, X, X1, P12, Rs, scratch):
-    """The starting X of the sweeps: the isolated solutions (nothing kept), the last solution
-    (one kept) or the secant prediction (two kept); shifts the kept solutions and centres."""
-    m3 = 3 * n
-    kept = scratch[2]
-    if kept == 0.0:
-        X[:, :] = 0.0
-        for s in range(n):
-            for a in range(3):
-                for c in range(3):
-                    X[s * K + a, 3 * s + c] = _x0(a, c, Rs[s])
-    alpha = 0.0
-    if kept == 2.0:
-        num, den = 0.0, 0.0
-        for k in range(m3):
-            step = P12[m3 + k] - P12[k]
-            num += (Ps[k] - P12[m3 + k]) * step
-            den += step * step
-        if den > 0.0:
-            alpha = min(2.0, max(-2.0, num / den))
-    if kept > 0.0:
-        for q in range(n * K):
-            for c in range(m3):
-                x = X[q, c]
-                X[q, c] = x + alpha * (x - X1[q * m3 + c])
-                X1[q * m3 + c] = x
-    for k in range(m3):
-        P12[k] = P12[m3 + k]
-        P12[m3 + k] = Ps[k]
-
-
-@kernel
-def _solve(n, L, Rs, o, scratch, tol):
-    """X (n K, 3n) <- S^-1 X0 by block Gauss-Seidel from the X in the scratch; the number of
-    sweeps, or -1 if MAX_SWEEPS did not reach the tolerance. Stops when the last update, or
-    the error it predicts for the next one (ratio of successive updates), is below tol."""
-    K = L * (L + 2)
-    m3 = 3 * n
-    D = scratch[o[6] : o[7]]
-    X = scratch[o[8] : o[9]].reshape((n * K, m3))
-    new = scratch[o[9] : o[10]].reshape((K, m3))
-    acc = scratch[o[10] : o[11]].reshape((K, m3))
-    last = np.inf
-    for sweep in range(1, MAX_SWEEPS + 1):
-        change = 0.0
-        big = 0.0
-        for t in range(n):
-            new[:, :] = 0.0
-            acc[:, :] = 0.0
-            for s in range(n):
-                if s == t:
-                    continue
-                lo, hi = min(s, t), max(s, t)
-                start = o[7] + _pair(n, lo, hi) * K * K
-                blk = scratch[start : start + K * K].reshape((K, K))
-                if t < s:  # stored M^{ts}: new += M^{ts} X_s
-                    for a in range(K):
-                        for b in range(K):
-                            mab = blk[a, b]
-                            for c in range(m3):
-                                new[a, c] += mab * X[s * K + b, c]
-                else:  # M^{ts} = D_t^-1 (M^{st})^T D_s: acc += (M^{st})^T D_s X_s
-                    for a in range(K):
-                        for b in range(K):
-                            mab = blk[a, b] * D[s * K + a]
-                            for c in range(m3):
-                                acc[b, c] += mab * X[s * K + a, c]
-            for a in range(K):
-                inv = 1.0 / D[t * K + a]
-                for c in range(m3):
-                    v = new[a, c] + acc[a, c] * inv
-                    if a < 3:
-                        v += _x0(a, c - 3 * t, Rs[t])
-                    change = max(change, abs(v - X[t * K + a, c]))
-                    big = max(big, abs(v))
-                    X[t * K + a, c] = v
-        # the error left is about change r / (1 - r), r = change / last (geometric sweeps)
-        rate = change / last if sweep > 1 and last > 0.0 else 1.0
-        last = change
-        if change <= tol * big or (rate < 0.5 and change * rate <= 0.5 * tol * big):
-            return sweep  # (NaN fails both tests: keep sweeping, then fail)
-
-    return -1
-
-
-@kernel
-def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol=SOLVE_TOL):
+def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol, red):
     """Fill A (3n, 3n) with A_0 + A(P) and g (3n,) with -(dA/dt) V + dT/dP, many-body, degree L.
 
     The same contract as :func:`hydro_plugin.kernel.pairs.pair_terms` (T = 1/2 V.A V, sphere s
     at [3s, 3s + 3), A symmetric); scratch is a float64 array of :func:`scratch_size` (n, L)
     entries, zeros at first use (the degree tables are built then, and whenever n or L change);
     it carries the solution to the next call as a warm start. tol: relative change of the
-    solution at which the sweeps stop. Returns -1, or the index (pairs (i, j), i < j, in order)
-    of the first pair whose centres coincide, or of the closest pair when the solve fails
-    (spheres too deep in contact for degree L); scratch[3] holds the sweeps used."""
+    solution at which the sweeps stop. red: the close pairs' reduction
+    (:func:`hydro_plugin.kernel.reduction.pack` for these radii and L; empty: none). Returns
+    -1, or the index (pairs (i, j), i < j, in order) of the first pair whose centres coincide,
+    or of the closest pair when the solve fails (spheres too deep in contact for degree L);
+    scratch[3] holds the sweeps used."""
     n = radii.shape[0]
     K = L * (L + 2)
     m3 = 3 * n
@@ -248,9 +177,9 @@ def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol=SOLVE_TOL):
                 d += (P[3 * j + k] - P[3 * i + k]) ** 2
             d = math.sqrt(d)
             if not d > MIN_SEPARATION_FRACTION * (radii[i] + radii[j]):
-                return _pair(n, i, j)
+                return pair_index(n, i, j)
             if d / (radii[i] + radii[j]) < closest:
-                closest, p_closest = d / (radii[i] + radii[j]), _pair(n, i, j)
+                closest, p_closest = d / (radii[i] + radii[j]), pair_index(n, i, j)
     if scratch[0] != L or scratch[1] != n:
         cp, cm, ip = scratch[o[0] : o[1]], scratch[o[1] : o[2]], scratch[o[2] : o[3]]
         im, degree, weight = scratch[o[3] : o[4]], scratch[o[4] : o[5]], scratch[o[5] : o[6]]
@@ -266,20 +195,20 @@ def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol=SOLVE_TOL):
     for k in range(m3):
         Ps[k] = P[k] / ell
     X = scratch[o[8] : o[9]].reshape((n * K, m3))
-    _start(n, K, Ps, X, scratch[o[22] : o[23]], scratch[o[23] : o[24]], Rs, scratch)
-    _build(n, L, Rs, Ps, o, scratch)
-    sweeps = _solve(n, L, Rs, o, scratch, tol)
+    warm_start(n, K, Ps, X, scratch[o[22] : o[23]], scratch[o[23] : o[24]], Rs, scratch)
+    _build(n, L, Rs, Ps, o, scratch, red)
+    sweeps = sweep_solve(n, L, Rs, o, scratch, tol)
     scratch[3] = sweeps
     if sweeps < 0:
         scratch[2] = 0.0
         return p_closest
     scratch[2] = min(scratch[2] + 1.0, 2.0)
-    _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch)
+    _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch, red)
     return -1
 
 
 @kernel
-def _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch):
+def _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch, red):
     """A and g from the solved X (the formulas of the module docstring)."""
     K = L * (L + 2)
     m3 = 3 * n
@@ -299,10 +228,10 @@ def _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch):
             for c in range(3):
                 acc = 0.0
                 for a in range(3):
-                    x0 = _x0(a, c, Rs[s])
+                    x0 = isolated_solution(a, c, Rs[s])
                     if x0 != 0.0:
                         q = s * K + a
-                        own = _x0(a, r - 3 * s, Rs[s]) if r // 3 == s else 0.0
+                        own = isolated_solution(a, r - 3 * s, Rs[s]) if r // 3 == s else 0.0
                         acc += (X[q, r] - own) * D[q] * x0
                 A[r, 3 * s + c] = four_pi * acc
     for r in range(m3):
@@ -349,12 +278,47 @@ def _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch):
                     acc += tmp[a, b] * xV[j * K + b]
                     y[j * K + b] += tmp[a, b] * u[a] / D[j * K + b]
                 y[i * K + a] += acc
+            if red.shape[0] > 0:
+                _reduction_terms(red, n, L, i, j, Rs, Ps, rd, Y, dY, dYr, u, xV, D, y, dT, o,
+                                 scratch)  # fmt: skip
     scale_g = rho * ell**2
     for k in range(m3):
         acc = 0.0
         for q in range(n * K):
             acc += X[q, k] * D[q] * y[q]
         g[k] = scale_g * (dT[k] - four_pi * acc)
+
+
+@kernel
+def _reduction_terms(red, n, L, i, j, Rs, Ps, rd, Y, dY, dYr, Dxi, xV, D, y, dT, o, scratch):
+    """The pair's reduction in dT/dQ and in y = (dS/dt) x_V (kernel.reduction), if it has one
+    at this distance; Y, dY, dYr are the pair's tables, Dxi = D_i x_V,i."""
+    K = L * (L + 2)
+    F = function_count(L)
+    w = scratch[o[26] : o[27]]
+    t, dt, uf, du = w[: 3 * F], w[3 * F : 6 * F], w[6 * F : 9 * F], w[9 * F :]
+    q0, q1 = Ps[3 * j] - Ps[3 * i], Ps[3 * j + 1] - Ps[3 * i + 1]
+    q2 = Ps[3 * j + 2] - Ps[3 * i + 2]
+    d = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+    if not functions(red, pair_index(n, i, j), Rs[i] + Rs[j], d, t, dt):
+        return
+    to_u(red, d, t, dt, uf, du)
+    e0, e1, e2 = q0 / d, q1 / d, q2 / d
+    xi, xj = xV[i * K : (i + 1) * K], xV[j * K : (j + 1) * K]
+    Dxj = scratch[o[18] : o[18] + K]  # the block work array is free here
+    for a in range(K):
+        Dxj[a] = D[j * K + a] * xj[a]
+    vq = rd[0] * e0 + rd[1] * e1 + rd[2] * e2
+    f = forces(red, uf, du, Y, dY, dYr, e0, e1, e2, vq, Dxi, xi, Dxj, xj, D[j * K : (j + 1) * K],
+               y[i * K : (i + 1) * K], y[j * K : (j + 1) * K])  # fmt: skip
+    four_pi = 4.0 * math.pi
+    for c in range(3):
+        dT[3 * j + c] += four_pi * f[c]
+        dT[3 * i + c] -= four_pi * f[c]
+
+
+#: No reduction (:func:`manybody_terms`' last argument).
+NO_REDUCTION = np.zeros(0)
 
 
 def manybody_scratch(n: int, L: int) -> np.ndarray:
@@ -388,4 +352,4 @@ def evaluate_with(terms, rho: float, radii, P, V, L: int, scratch, *args) -> tup
 
 def evaluate(rho: float, radii, P, V, L: int, scratch: np.ndarray | None = None) -> tuple:
     """(A, g, sweeps) of :func:`manybody_terms` (:func:`evaluate_with`)."""
-    return evaluate_with(manybody_terms, rho, radii, P, V, L, scratch, SOLVE_TOL)
+    return evaluate_with(manybody_terms, rho, radii, P, V, L, scratch, SOLVE_TOL, NO_REDUCTION)

@@ -26,9 +26,16 @@ c^m_nk = (-1)^(k+m) n/(n+1) (n+k)!/sqrt((n-m)!(n+m)!(k-m)!(k+m)!) (coaxial._tran
 (I - M) x = x0 for unit velocities of i and of j; the excess is -4 pi R_s^2 (x - x0) at degree 1
 of sphere s, and its derivative solves (I - M) x' = M' x, M'_nk = -(n + k + 1)/d M_nk.
 
+With the pairs' reduction (:mod:`hydro_plugin.kernel.reduction`: each pair's high degrees up
+to L_pair eliminated, so that it answers the other spheres' flow as well), the many-body solve
+at L is the pair alone at L_pair, not at L, and so is the subtracted pair: its system gains the
+pair-frame reduction C_m (m = 0, 1) of the same tables, and the correction becomes
+A_ij(d) - A_ij,L_pair(d).
+
 Packed data (:func:`pack`, one float64 array, read only, in the plugin's instance buffer):
-[L, spheres, pairs, start of each pair's table, length of each, c^0 (L x L), c^1 (L x L), the
-tables (kernel.exact.pack form, one per radius pair)].
+[L, spheres, pairs, start of the reduction, start of each pair's table, length of each,
+c^0 (L x L), c^1 (L x L), the tables (kernel.exact.pack form, one per radius pair), the
+reduction (kernel.reduction.pack)].
 """
 
 from __future__ import annotations
@@ -45,6 +52,9 @@ from hydro_plugin.kernel.jit import kernel
 from hydro_plugin.kernel.manybody import SOLVE_TOL, evaluate_with, manybody_terms
 from hydro_plugin.kernel.manybody import scratch_size as manybody_size
 from hydro_plugin.kernel.pairs import add_blocks, pair_force, separation
+from hydro_plugin.kernel.reduction import function_count, functions, pair_frame_block
+from hydro_plugin.kernel.reduction import pack as pack_reduction
+from hydro_plugin.kernel.reduction_tables import drop_for
 from hydro_plugin.kernel.solve import lu_backsolve, lu_factor
 
 
@@ -58,13 +68,13 @@ def _translation_coefficients(m: int, L: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=16)
-def _packed(radii_key: tuple, L: int, tol: float) -> np.ndarray:
+def _packed(radii_key: tuple, L: int, tol: float, drop: float, centres_key=None) -> np.ndarray:
     radii = np.array(radii_key)
     n = len(radii)
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     tables: dict[tuple, tuple[int, int]] = {}  # (R_i, R_j): (start, length) in the pack
     body: list[np.ndarray] = []
-    offset = 3 + 2 * len(pairs) + 2 * L * L
+    offset = 4 + 2 * len(pairs) + 2 * L * L
     starts, lengths = [], []
     for i, j in pairs:
         key = (radii[i], radii[j])
@@ -75,9 +85,10 @@ def _packed(radii_key: tuple, L: int, tol: float) -> np.ndarray:
             offset += t.size
         starts.append(tables[key][0])
         lengths.append(tables[key][1])
-    parts = [np.array([L, n, len(pairs)], dtype=float), np.array(starts, dtype=float),
+    parts = [np.array([L, n, len(pairs), offset], dtype=float), np.array(starts, dtype=float),
              np.array(lengths, dtype=float), _translation_coefficients(0, L).ravel(),
-             _translation_coefficients(1, L).ravel(), *body]  # fmt: skip
+             _translation_coefficients(1, L).ravel(), *body,
+             pack_reduction(radii, L, drop, centres_key)]  # fmt: skip
     out = np.concatenate(parts)
     out.setflags(write=False)
     return out
@@ -88,30 +99,67 @@ def _packed(radii_key: tuple, L: int, tol: float) -> np.ndarray:
 TABLE_TOL = 1e-10
 
 
-def pack(radii, L: int, tol: float) -> np.ndarray:
+def pack(radii, L: int, tol: float, centres=None) -> np.ndarray:
     """The packed near-field data (module docstring) of spheres of `radii` (in the order the
     many-body kernel gets them) at degree L, tables at relative tolerance min(`tol`,
-    TABLE_TOL): one table per distinct radius ratio of a pair, built on first use in this
-    process (one to three seconds each, so a model of many different radii takes that long to
-    load) and then kept."""
+    TABLE_TOL), the pairs' reduction switched off where it is below a tenth of `tol`: one
+    table per distinct radius ratio of a pair, built on first use in this process (one to three
+    seconds each, so a model of many different radii takes that long to load) and then kept.
+    With `centres`, only the pairs within the reduction's reach there get its tables
+    (kernel.reduction.pack): for that configuration only."""
     if L < 1:
         raise ValueError(f"degree L must be at least 1, got {L}")
     radii_key = tuple(float(R) for R in np.asarray(radii, dtype=float))
-    return _packed(radii_key, int(L), min(float(tol), TABLE_TOL))
+    key = None if centres is None else tuple(map(tuple, np.reshape(centres, (-1, 3)).tolist()))
+    return _packed(radii_key, int(L), min(float(tol), TABLE_TOL), drop_for(float(tol)), key)
 
 
 @kernel
 def work_size(L):
     """Float64 words :func:`truncated_blocks` needs: the 2L x 2L system, M^{ij}, M^{ji}, the
-    pivots, two solutions, two derivatives and the powers."""
-    return 6 * L * L + 16 * L + 8
+    pivots, two solutions, two derivatives and the powers; then t and dt/dd of a pair's
+    reduction."""
+    return 6 * L * L + 16 * L + 8 + 6 * function_count(L)
 
 
 @kernel
-def _mode(coef, L, R_i, R_j, d, work):
-    """The 2 x 2 excess of one azimuthal order at degree L and its d-derivative (rho = 1):
+def _reduce(red, t, m, L, R_i, R_j, H, sign):
+    """H -= sign x the pair-frame reduction C_m (kernel.reduction.pair_frame_block) of the
+    functions t, on the 2L x 2L system [i's degrees 1..L, j's]; C^{ji} by the symmetry of D S:
+    C^{ji}(n, n') = D_i(n') C^{ij}(n', n) / D_j(n), D_s(n) = (n + 1)/n R_s."""
+    for a in range(L):
+        for b in range(L):
+            n, n2 = a + 1, b + 1
+            H[a, b] -= sign * pair_frame_block(red, t, m, n, n2, 0)
+            H[a, L + b] -= sign * pair_frame_block(red, t, m, n, n2, 1)
+            H[L + a, L + b] -= sign * pair_frame_block(red, t, m, n, n2, 2)
+            back = pair_frame_block(red, t, m, n2, n, 1)
+            H[L + a, b] -= sign * back * ((n2 + 1.0) / n2 * R_i) / ((n + 1.0) / n * R_j)
+
+
+@kernel
+def _reduced_rate(red, dt, m, L, R_i, R_j, x, out):
+    """out += C_m' x (C_m' of the functions' derivatives dt, as :func:`_reduce` builds C_m)."""
+    for a in range(L):
+        n = a + 1
+        si, sj = 0.0, 0.0
+        for b in range(L):
+            n2 = b + 1
+            si += pair_frame_block(red, dt, m, n, n2, 0) * x[b]
+            si += pair_frame_block(red, dt, m, n, n2, 1) * x[L + b]
+            back = pair_frame_block(red, dt, m, n2, n, 1)
+            sj += back * ((n2 + 1.0) / n2 * R_i) / ((n + 1.0) / n * R_j) * x[b]
+            sj += pair_frame_block(red, dt, m, n, n2, 2) * x[L + b]
+        out[a] += si
+        out[L + a] += sj
+
+
+@kernel
+def _mode(coef, L, R_i, R_j, d, work, red, reduced, m):
+    """The 2 x 2 excess of one azimuthal order m at degree L and its d-derivative (rho = 1):
     (e_ii, e_jj, e_ij, de_ii, de_jj, de_ij), e_ij the mean of the two off-diagonal entries;
-    NaNs when the truncated system is singular."""
+    NaNs when the truncated system is singular. With `reduced`, the system includes the pair's
+    reduction (t, dt/dd at the end of `work`)."""
     K2 = 2 * L
     H = work[: K2 * K2].reshape((K2, K2))
     o = K2 * K2
@@ -122,6 +170,9 @@ def _mode(coef, L, R_i, R_j, d, work):
     X = work[o + K2 : o + 3 * K2].reshape((2, K2))
     dX = work[o + 3 * K2 : o + 5 * K2].reshape((2, K2))
     pw = work[o + 5 * K2 : o + 5 * K2 + 2 * (L + 2)].reshape((2, L + 2))
+    F = function_count(L)
+    rt0 = work.shape[0] - 6 * F
+    t, dt = work[rt0 : rt0 + 3 * F], work[rt0 + 3 * F :]
     qi, qj = R_i / d, R_j / d
     pw[0, 0] = pw[1, 0] = 1.0
     for n in range(1, L + 2):
@@ -137,6 +188,8 @@ def _mode(coef, L, R_i, R_j, d, work):
             H[L + a, b] = -Mji[a, b]
     for q in range(K2):
         H[q, q] = 1.0
+    if reduced:
+        _reduce(red, t, m, L, R_i, R_j, H, 1.0)
     nan = math.nan
     if not lu_factor(H, piv):
         return nan, nan, nan, nan, nan, nan
@@ -152,6 +205,8 @@ def _mode(coef, L, R_i, R_j, d, work):
                 sj += f * Mji[a, b] * X[k, b]
             dX[k, a] = si
             dX[k, L + a] = sj
+        if reduced:
+            _reduced_rate(red, dt, m, L, R_i, R_j, X[k], dX[k])
         lu_backsolve(H, piv, dX[k])
     wi, wj = -4.0 * math.pi * R_i * R_i, -4.0 * math.pi * R_j * R_j
     e_ii = wi * (X[0, 0] + 0.5 * R_i)
@@ -163,15 +218,21 @@ def _mode(coef, L, R_i, R_j, d, work):
 
 
 @kernel
-def truncated_blocks(near, rho, R_i, R_j, d, work):
+def truncated_blocks(near, rho, R_i, R_j, d, work, pair):
     """The 12 numbers of :func:`hydro_plugin.kernel.coefficients.pair_blocks` for spheres i, j
-    alone, truncated at the degree L of `near` (:func:`pack`), not held at contact (the
-    truncated system is smooth through it, as the many-body solve is)."""
+    (the pair of index `pair`) alone, truncated at the degree L of `near` (:func:`pack`) and
+    reduced as the many-body solve reduces them, not held at contact (the truncated system is
+    smooth through it, as the many-body solve is)."""
     L = int(near[0])
-    c0 = 3 + 2 * int(near[2])
-    a_i, a_j, c_x, da_i, da_j, dc_x = _mode(near[c0 : c0 + L * L], L, R_i, R_j, d, work)
+    c0 = 4 + 2 * int(near[2])
+    red = near[int(near[3]) :]
+    F = function_count(L)
+    rt0 = work.shape[0] - 6 * F
+    reduced = functions(red, pair, R_i + R_j, d, work[rt0 : rt0 + 3 * F], work[rt0 + 3 * F :])
+    a_i, a_j, c_x, da_i, da_j, dc_x = _mode(near[c0 : c0 + L * L], L, R_i, R_j, d, work, red,
+                                            reduced, 0)  # fmt: skip
     b_i, b_j, c_y, db_i, db_j, dc_y = _mode(near[c0 + L * L : c0 + 2 * L * L], L, R_i, R_j, d,
-                                            work)  # fmt: skip
+                                            work, red, reduced, 1)  # fmt: skip
     values = (a_i, a_j, c_x, b_i, b_j, c_y)
     return pair_blocks_of(values, (da_i, da_j, dc_x, db_i, db_j, dc_y), rho, rho)
 
@@ -194,10 +255,10 @@ def near_field_terms(rho, radii, P, V, near, A, g, work):
             r0, r1, r2, d = separation(P, i, j)
             inv = 1.0 / d
             e0, e1, e2 = r0 * inv, r1 * inv, r2 * inv
-            start = int(near[3 + p])
-            table = near[start : start + int(near[3 + npairs + p])]
+            start = int(near[4 + p])
+            table = near[start : start + int(near[4 + npairs + p])]
             ex = exact_blocks(table, rho, radii[i], radii[j], d)
-            tr = truncated_blocks(near, rho, radii[i], radii[j], d, work)
+            tr = truncated_blocks(near, rho, radii[i], radii[j], d, work, p)
             if not math.isfinite(tr[0]):
                 return p
             blocks = (
@@ -233,7 +294,8 @@ def corrected_terms(rho, radii, P, V, L, A, g, scratch, tol, near):
     if near.shape[0] != 0 and (int(near[0]) != L or int(near[1]) != n):
         scratch[3] = -1.0
         return 0
-    status = manybody_terms(rho, radii, P, V, L, A, g, scratch[:base], tol)
+    red = near[int(near[3]) :] if near.shape[0] != 0 else near
+    status = manybody_terms(rho, radii, P, V, L, A, g, scratch[:base], tol, red)
     if status >= 0 or near.shape[0] == 0:
         return status
     p = near_field_terms(rho, radii, P, V, near, A, g, scratch[base:])
@@ -242,12 +304,13 @@ def corrected_terms(rho, radii, P, V, L, A, g, scratch, tol, near):
     return p
 
 
-def evaluate(rho: float, radii, P, V, L: int, tol: float = 1e-10) -> tuple:
+def evaluate(rho: float, radii, P, V, L: int, tol: float = 1e-10, centres=None) -> tuple:
     """(A, g, sweeps) of :func:`corrected_terms` from a cold start, with tables at relative
-    tolerance `tol` (Python API, tests, scripts); raises ValueError naming the pair if the
-    kernel refuses the configuration (manybody.evaluate_with)."""
+    tolerance `tol` (Python API, tests, scripts; `centres`: :func:`pack`'s, for tables of the
+    pairs in reach at P only); raises ValueError naming the pair if the kernel refuses the
+    configuration (manybody.evaluate_with)."""
     scratch = np.zeros(int(scratch_size(len(radii), L)))
-    near = pack(radii, L, tol)
+    near = pack(radii, L, tol, centres)
     return evaluate_with(corrected_terms, rho, radii, P, V, L, scratch, SOLVE_TOL, near)
 
 
@@ -274,7 +337,7 @@ def degree_for_tolerance(centres, radii, tol: float, L_max: int = 40, fold=None)
     V = np.zeros_like(P)
 
     def inertia(L: int) -> np.ndarray:
-        A = evaluate(1.0, radii, P, V, L, tol)[0]
+        A = evaluate(1.0, radii, P, V, L, tol, centres=P)[0]
         return A if fold is None else fold.T @ A @ fold
 
     prev = inertia(1)
