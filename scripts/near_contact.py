@@ -2,11 +2,13 @@
 
 For spheres 0 and 1 (unit radius) at surface gaps 0.1, 0.02 and 0 (touching), and sphere 2
 either on their line 2.5 R beyond sphere 1 or off it near the gap: the error of the 9 x 9 A
-(relative to its largest entry) of the plugin's solve (`kernel.near_field`, the pairs' converged
-coefficients added), of the plain multipole solve (`kernel.manybody`) and of the numpy solve with
-the close pair reduced (`exact.close_pairs`, pair at degree 400), against the degree L.
-Reference: the reduced solve at L = 20 (its changes to L = 24 and to the pair at degree 800 are
-printed); at gap 0.1 also the plain numpy solver at L = 30, independently. The numbers of
+(relative to its largest entry) of the plugin's solve (`kernel.near_field`: each pair's high
+degrees reduced, `kernel.reduction`, and the pairs' converged coefficients added), of the plain
+multipole solve (`kernel.manybody`) and of the numpy solve with the close pair reduced
+(`exact.close_pairs`, pair at degree 400), against the degree L. Reference: the reduced solve at
+L = 20 (its changes to L = 24 and to the pair at degree 800 are printed); at gap 0.1 also the
+plain numpy solver at L = 30, independently. Then a sphere with two close neighbours (chains
+and triangles at gaps 0.1 and 0.05), the plugin with and without the reduction. The numbers of
 docs/exact.md.
 
     .venv/bin/python scripts/near_contact.py --out results/exact/near_contact.md
@@ -43,9 +45,9 @@ def main() -> None:
         "# Three spheres down to contact (scripts/near_contact.py)",
         "",
         f"{machine_line()}. Error of A relative to its largest entry against the reduced solve "
-        f"at L = {L_REF} (close pair at {L_PAIR}): corrected (the plugin's: many-body solve plus "
-        "each pair's converged near field) / plain (the many-body solve alone) / reduced (the "
-        "close pair's high degrees eliminated, numpy).",
+        f"at L = {L_REF} (close pair at {L_PAIR}): corrected (the plugin's: many-body solve with "
+        "each pair's high degrees reduced, plus its converged near field) / plain (the "
+        "many-body solve alone) / reduced (the close pair's high degrees eliminated, numpy).",
         "",
         "| sphere 2 | gap / R | " + " | ".join(f"L = {L}" for L in DEGREES) + " |",
         "|---|---|" + "---|" * len(DEGREES),
@@ -84,8 +86,59 @@ def main() -> None:
         "",
     ]
     lines += [f"- {shape}, gap {gap:g}, {what}: {err:.1e}" for shape, gap, what, err in checks]
+    lines += chains()
     lines += ["", f"({time.perf_counter() - started:.0f} s)"]
     publish(lines, args.out)
+
+
+def _without_reduction(L: int) -> np.ndarray:
+    """near_field.pack for three unit spheres with every pair's reduction table removed (the
+    plugin's method before the reduction: each pair's converged near field only)."""
+    near = near_field.pack(np.ones(3), L, 1e-8).copy()
+    start = int(near[3])
+    near[start + 5 : start + 5 + int(near[start + 4])] = -1.0
+    return near
+
+
+def chains() -> list[str]:
+    """A sphere with two close neighbours (a chain of three, a triangle): the plugin reduces
+    both of its pairs, each on its own. Reference: the numpy solve with both (all) pairs reduced
+    the same way at L = 20, checked against the plain numpy solver at L = 30 (at these gaps
+    both converge; at contact neither does)."""
+    out = ["", "A sphere with two close neighbours (every pair at the gap): error of A with the",
+           "pairs reduced (the plugin's) / without the reduction (each pair's near field only):",
+           "", "| shape | gap / R | reference: L = 24 / plain L = 30 | L = 9 | L = 12 |",
+           "|---|---|---|---|---|"]  # fmt: skip
+    radii, zero = np.ones(3), np.zeros(9)
+    for gap in (0.1, 0.05):
+        d = 2.0 + gap
+        shapes = {"chain": ([[0, 0, 0], [d, 0, 0], [2 * d, 0, 0]], [(0, 1), (1, 2)]),
+                  "triangle": ([[0, 0, 0], [d, 0, 0], [d / 2, d * 3**0.5 / 2, 0]],
+                               [(0, 1), (0, 2), (1, 2)])}  # fmt: skip
+        for shape, (centres, pairs) in shapes.items():
+            centres = np.array(centres, dtype=float)
+
+            def reduced(L: int, centres=centres, pairs=pairs) -> np.ndarray:
+                return close_pairs.reduced_added_mass(centres, radii, L, L_PAIR, pairs,
+                                                      shared=True)  # fmt: skip
+
+            ref = reduced(L_REF)
+            scale = np.abs(ref).max()
+            plain = multipole.added_mass_at(centres, radii, 30)
+            checks = [np.abs(X - ref).max() / scale for X in (reduced(24), plain)]
+            cells = []
+            for L in (9, 12):
+                scratch = np.zeros(int(near_field.scratch_size(3, L)))
+                bare = manybody.evaluate_with(
+                    near_field.corrected_terms, 1.0, radii, centres.ravel(), zero, L, scratch,
+                    manybody.SOLVE_TOL, _without_reduction(L))[0]  # fmt: skip
+                plugin = near_field.evaluate(1.0, radii, centres.ravel(), zero, L, 1e-8)[0]
+                cells.append("{:.0e} / {:.0e}".format(
+                    *(np.abs(X - ref).max() / scale for X in (plugin, bare))))  # fmt: skip
+            out.append(f"| {shape} | {gap:g} | {checks[0]:.0e} / {checks[1]:.0e} | "
+                       + " | ".join(cells) + " |")  # fmt: skip
+            print(out[-1], flush=True)
+    return out
 
 
 if __name__ == "__main__":
