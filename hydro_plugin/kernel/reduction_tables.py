@@ -198,9 +198,12 @@ def _pair_frame_functions(L: int, L_pair: int, R_i: float, R_j: float, d: float,
 
 
 def _weighted_size(L: int, L_pair: int, R_i: float, R_j: float, d: float) -> float:
-    """max |C_m(n, n')| 2^-(n + n' - 2) over m, n, n': the size of what C adds to A. The flow
-    that another sphere k brings to sphere i has degree-n coefficients of order
-    (R_i / d_ik)^n <= 2^-n (equal radii touching), and C meets it on both sides."""
+    """max |C_m(n, n')| 2^-(n + n' - 2) over m, n, n': an estimate of what C adds to A. The
+    flow that another sphere k brings to sphere i has degree-n coefficients of order
+    (R_i / d_ik)^n <= 2^-n (equal radii touching), and C meets it on both sides. An estimate,
+    not a bound (the translations' factorials are left out): used for the whole pair at once
+    it meets every tolerance tests/test_close_pairs.py checks; used block by block it did not
+    (docs/exact.md)."""
     out = 0.0
     for m in range(L + 1):
         C = np.abs(pair_reduction(m, L, L_pair, R_i, R_j, d))
