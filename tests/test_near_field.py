@@ -292,3 +292,26 @@ def test_unequal_radii_are_the_numpy_reference(walls: int) -> None:
             reference = J.T @ A2_ref @ J / 4
             assert np.abs(A2 - A2_ref).max() < 1e-9 * np.abs(A2_ref).max()
         assert np.abs(A - reference).max() < 1e-9 * np.abs(reference).max(), L
+
+
+def test_spheres_far_inside_each_other_are_refused_not_nan() -> None:
+    """Spheres 1 and 2 overlapping by 27 % of R_1 + R_2 (a reviewer's configuration): the solve
+    at L = 6 ran its sweeps to an A of NaNs and returned it; it is refused naming the pair, with
+    and without the pairs' near field, and the solve that follows from the same scratch starts
+    cold and is finite."""
+    radii = np.array([1.0, 0.6, 0.8])
+    bad = np.array([[0.0, 0, 0], [-0.09145793, 2.48709185, -1.64120817], [0.3, 2.4, -0.7]])
+    with pytest.raises(ValueError, match="spheres 1 and 2"):
+        near_field.evaluate(RHO, radii, bad.ravel(), np.zeros(9), 6, 1e-8)
+    from hydro_plugin.kernel.manybody import SOLVE_TOL, evaluate_with
+
+    scratch = np.zeros(int(near_field.scratch_size(3, 6)))
+    near = near_field.pack(radii, 6, 1e-8)
+    good = np.array([[0.0, 0, 0], [0.0, 2.5, -1.7], [1.5, 2.4, 1.2]]).ravel()
+    for packed in (near, np.zeros(0)):
+        with pytest.raises(ValueError, match="spheres 1 and 2"):
+            evaluate_with(near_field.corrected_terms, RHO, radii, bad.ravel(), np.zeros(9), 6,
+                          scratch, SOLVE_TOL, packed)  # fmt: skip
+        A = evaluate_with(near_field.corrected_terms, RHO, radii, good, np.zeros(9), 6, scratch,
+                          SOLVE_TOL, packed)[0]  # fmt: skip
+        assert np.all(np.isfinite(A))

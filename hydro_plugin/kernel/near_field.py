@@ -287,7 +287,8 @@ def corrected_terms(rho, radii, P, V, L, A, g, scratch, tol, near):
     """:func:`hydro_plugin.kernel.manybody.manybody_terms` (same arguments, status and scratch
     header) with the pairs' near field of `near` (:func:`pack` at degree L) added; an empty
     `near` leaves the solve as it is. A singular truncated pair is reported like a solve that
-    did not converge (scratch[3] = -1, the pair's index returned); so is a `near` packed for
+    did not converge (scratch[3] = -1, the pair's index returned); so are an A or g that is
+    not finite (spheres far inside each other: the closest pair), and a `near` packed for
     another degree or number of spheres (pair 0), which would read the wrong tables."""
     n = radii.shape[0]
     base = manybody_size(n, L)
@@ -296,12 +297,43 @@ def corrected_terms(rho, radii, P, V, L, A, g, scratch, tol, near):
         return 0
     red = near[int(near[3]) :] if near.shape[0] != 0 else near
     status = manybody_terms(rho, radii, P, V, L, A, g, scratch[:base], tol, red)
-    if status >= 0 or near.shape[0] == 0:
+    if status >= 0:
         return status
-    p = near_field_terms(rho, radii, P, V, near, A, g, scratch[base:])
+    p = -1
+    if near.shape[0] != 0:
+        p = near_field_terms(rho, radii, P, V, near, A, g, scratch[base:])
+    if p < 0 and not _finite(A, g):  # spheres far inside each other: refused, not NaN
+        scratch[2] = 0.0  # no warm start from it
+        p = _closest(radii, P)
     if p >= 0:
         scratch[3] = -1.0
     return p
+
+
+@kernel
+def _finite(A, g):
+    """Whether every entry of A and g is finite."""
+    for k in range(g.shape[0]):
+        if not math.isfinite(g[k]):
+            return False
+        for c in range(g.shape[0]):
+            if not math.isfinite(A[k, c]):
+                return False
+    return True
+
+
+@kernel
+def _closest(radii, P):
+    """Index of the pair (i < j, in order) with the smallest d / (R_i + R_j)."""
+    n = radii.shape[0]
+    best, out, p = math.inf, 0, -1
+    for i in range(n):
+        for j in range(i + 1, n):
+            p += 1
+            r0, r1, r2, d = separation(P, i, j)
+            if d / (radii[i] + radii[j]) < best:
+                best, out = d / (radii[i] + radii[j]), p
+    return out
 
 
 def evaluate(rho: float, radii, P, V, L: int, tol: float = 1e-10, centres=None) -> tuple:
