@@ -28,8 +28,8 @@ uniform in x = log(eps + EPS0), as h = t_N s^p (s = 1 + eps, p = n + n' + 2 L + 
 which the i-to-i block falls off), by cubic splines; at and inside contact t_N is held at its
 contact value. The reduction is switched off smoothly where it no longer matters: with
 `drop` (:func:`drop_for`, a tenth of the declared tolerance), x_hi is the gap at which
-every entry of C, weighted by the size of the flows it meets (:func:`_weighted_size`), is
-below drop, and C is multiplied by w = 1 - 3 z^2 + 2 z^3,
+every entry of C, weighted by an estimate of the size of the flows it meets
+(:func:`_weighted_size`), is below drop, and C is multiplied by w = 1 - 3 z^2 + 2 z^3,
 z = (x - x_hi + TAPER) / TAPER on the last TAPER of x (C^1, so the energy stays a smooth function
 of the centres and the forces its exact derivative); beyond x_hi, C is zero. So the spheres of
 a configuration where no pair is close pay nothing for it.
