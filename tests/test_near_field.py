@@ -315,3 +315,9 @@ def test_spheres_far_inside_each_other_are_refused_not_nan() -> None:
         A = evaluate_with(near_field.corrected_terms, RHO, radii, good, np.zeros(9), 6, scratch,
                           SOLVE_TOL, packed)[0]  # fmt: skip
         assert np.all(np.isfinite(A))
+    from hydro_plugin.kernel import manybody
+
+    for overlap in (0.2, 0.3):  # the plain solve alone (a reviewer found NaNs there too)
+        line = np.array([[0.0, 0, 0], [1.6 * (1.0 - overlap), 0, 0], [1.0, 2.5, 0.3]])
+        with pytest.raises(ValueError, match="spheres 0 and 1"):
+            manybody.evaluate(RHO, radii, line.ravel(), np.zeros(9), 6)

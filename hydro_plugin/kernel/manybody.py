@@ -59,7 +59,7 @@ from hydro_plugin.kernel.reduction import fill, forces, function_count, function
 
 #: Default relative tolerance on the Gauss-Seidel update of the solution.
 SOLVE_TOL = 1e-13
-_HEADER = 8  # [L, n, solutions kept (0, 1, 2), sweeps of the last call, ...]
+_HEADER = 8  # [L, n, solutions kept (0, 1, 2), sweeps of the last call, closest pair, ...]
 
 
 @kernel
@@ -163,8 +163,9 @@ def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol, red):
     solution at which the sweeps stop. red: the close pairs' reduction
     (:func:`hydro_plugin.kernel.reduction.pack` for these radii and L; empty: none). Returns
     -1, or the index (pairs (i, j), i < j, in order) of the first pair whose centres coincide,
-    or of the closest pair when the solve fails (spheres too deep in contact for degree L);
-    scratch[3] holds the sweeps used."""
+    or of the closest pair when the solve fails or gives an A or g that is not finite (spheres
+    too deep in contact for degree L); scratch[3] holds the sweeps used (-1: failed), scratch[4]
+    the closest pair."""
     n = radii.shape[0]
     K = L * (L + 2)
     m3 = 3 * n
@@ -180,6 +181,7 @@ def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol, red):
                 return pair_index(n, i, j)
             if d / (radii[i] + radii[j]) < closest:
                 closest, p_closest = d / (radii[i] + radii[j]), pair_index(n, i, j)
+    scratch[4] = p_closest
     if scratch[0] != L or scratch[1] != n:
         cp, cm, ip = scratch[o[0] : o[1]], scratch[o[1] : o[2]], scratch[o[2] : o[3]]
         im, degree, weight = scratch[o[3] : o[4]], scratch[o[4] : o[5]], scratch[o[5] : o[6]]
@@ -204,7 +206,22 @@ def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol, red):
         return p_closest
     scratch[2] = min(scratch[2] + 1.0, 2.0)
     _assemble(rho, ell, n, L, Rs, Ps, V, A, g, o, scratch, red)
+    if not finite(A, g):  # spheres far inside each other: refused, not NaN
+        scratch[2], scratch[3] = 0.0, -1.0  # no warm start from it
+        return p_closest
     return -1
+
+
+@kernel
+def finite(A, g):
+    """Whether every entry of A and g is finite."""
+    for k in range(g.shape[0]):
+        if not math.isfinite(g[k]):
+            return False
+        for c in range(g.shape[0]):
+            if not math.isfinite(A[k, c]):
+                return False
+    return True
 
 
 @kernel

@@ -49,7 +49,7 @@ from hydro_plugin.exact.table import pair_blocks_of
 from hydro_plugin.kernel.exact import exact_blocks
 from hydro_plugin.kernel.exact import pack as pack_table
 from hydro_plugin.kernel.jit import kernel
-from hydro_plugin.kernel.manybody import SOLVE_TOL, evaluate_with, manybody_terms
+from hydro_plugin.kernel.manybody import SOLVE_TOL, evaluate_with, finite, manybody_terms
 from hydro_plugin.kernel.manybody import scratch_size as manybody_size
 from hydro_plugin.kernel.pairs import add_blocks, pair_force, separation
 from hydro_plugin.kernel.reduction import function_count, functions, pair_frame_block
@@ -123,43 +123,25 @@ def work_size(L):
 
 
 @kernel
-def _reduce(red, t, m, L, R_i, R_j, H, sign):
-    """H -= sign x the pair-frame reduction C_m (kernel.reduction.pair_frame_block) of the
-    functions t, on the 2L x 2L system [i's degrees 1..L, j's]; C^{ji} by the symmetry of D S:
+def _reduced_entry(red, t, m, L, R_i, R_j, r, c):
+    """Entry (r, c) of the pair-frame reduction C_m (kernel.reduction.pair_frame_block) of the
+    functions t on the 2L x 2L system [i's degrees 1..L, j's]; C^{ji} by the symmetry of D S:
     C^{ji}(n, n') = D_i(n') C^{ij}(n', n) / D_j(n), D_s(n) = (n + 1)/n R_s."""
-    for a in range(L):
-        for b in range(L):
-            n, n2 = a + 1, b + 1
-            H[a, b] -= sign * pair_frame_block(red, t, m, n, n2, 0)
-            H[a, L + b] -= sign * pair_frame_block(red, t, m, n, n2, 1)
-            H[L + a, L + b] -= sign * pair_frame_block(red, t, m, n, n2, 2)
-            back = pair_frame_block(red, t, m, n2, n, 1)
-            H[L + a, b] -= sign * back * ((n2 + 1.0) / n2 * R_i) / ((n + 1.0) / n * R_j)
+    n, n2 = r % L + 1, c % L + 1
+    if r < L:
+        return pair_frame_block(red, t, m, n, n2, 0 if c < L else 1)
+    if c >= L:
+        return pair_frame_block(red, t, m, n, n2, 2)
+    back = pair_frame_block(red, t, m, n2, n, 1)
+    return back * ((n2 + 1.0) / n2 * R_i) / ((n + 1.0) / n * R_j)
 
 
 @kernel
-def _reduced_rate(red, dt, m, L, R_i, R_j, x, out):
-    """out += C_m' x (C_m' of the functions' derivatives dt, as :func:`_reduce` builds C_m)."""
-    for a in range(L):
-        n = a + 1
-        si, sj = 0.0, 0.0
-        for b in range(L):
-            n2 = b + 1
-            si += pair_frame_block(red, dt, m, n, n2, 0) * x[b]
-            si += pair_frame_block(red, dt, m, n, n2, 1) * x[L + b]
-            back = pair_frame_block(red, dt, m, n2, n, 1)
-            sj += back * ((n2 + 1.0) / n2 * R_i) / ((n + 1.0) / n * R_j) * x[b]
-            sj += pair_frame_block(red, dt, m, n, n2, 2) * x[L + b]
-        out[a] += si
-        out[L + a] += sj
-
-
-@kernel
-def _mode(coef, L, R_i, R_j, d, work, red, reduced, m):
+def _mode(coef, L, R_i, R_j, d, work, red, t, dt, reduced, m):
     """The 2 x 2 excess of one azimuthal order m at degree L and its d-derivative (rho = 1):
     (e_ii, e_jj, e_ij, de_ii, de_jj, de_ij), e_ij the mean of the two off-diagonal entries;
     NaNs when the truncated system is singular. With `reduced`, the system includes the pair's
-    reduction (t, dt/dd at the end of `work`)."""
+    reduction of the functions t (kernel.reduction.functions) and its derivative from dt."""
     K2 = 2 * L
     H = work[: K2 * K2].reshape((K2, K2))
     o = K2 * K2
@@ -170,9 +152,6 @@ def _mode(coef, L, R_i, R_j, d, work, red, reduced, m):
     X = work[o + K2 : o + 3 * K2].reshape((2, K2))
     dX = work[o + 3 * K2 : o + 5 * K2].reshape((2, K2))
     pw = work[o + 5 * K2 : o + 5 * K2 + 2 * (L + 2)].reshape((2, L + 2))
-    F = function_count(L)
-    rt0 = work.shape[0] - 6 * F
-    t, dt = work[rt0 : rt0 + 3 * F], work[rt0 + 3 * F :]
     qi, qj = R_i / d, R_j / d
     pw[0, 0] = pw[1, 0] = 1.0
     for n in range(1, L + 2):
@@ -188,8 +167,10 @@ def _mode(coef, L, R_i, R_j, d, work, red, reduced, m):
             H[L + a, b] = -Mji[a, b]
     for q in range(K2):
         H[q, q] = 1.0
-    if reduced:
-        _reduce(red, t, m, L, R_i, R_j, H, 1.0)
+    if reduced:  # H -= C_m
+        for r in range(K2):
+            for c in range(K2):
+                H[r, c] -= _reduced_entry(red, t, m, L, R_i, R_j, r, c)
     nan = math.nan
     if not lu_factor(H, piv):
         return nan, nan, nan, nan, nan, nan
@@ -205,8 +186,10 @@ def _mode(coef, L, R_i, R_j, d, work, red, reduced, m):
                 sj += f * Mji[a, b] * X[k, b]
             dX[k, a] = si
             dX[k, L + a] = sj
-        if reduced:
-            _reduced_rate(red, dt, m, L, R_i, R_j, X[k], dX[k])
+        if reduced:  # + C_m' x
+            for r in range(K2):
+                for c in range(K2):
+                    dX[k, r] += _reduced_entry(red, dt, m, L, R_i, R_j, r, c) * X[k, c]
         lu_backsolve(H, piv, dX[k])
     wi, wj = -4.0 * math.pi * R_i * R_i, -4.0 * math.pi * R_j * R_j
     e_ii = wi * (X[0, 0] + 0.5 * R_i)
@@ -228,11 +211,12 @@ def truncated_blocks(near, rho, R_i, R_j, d, work, pair):
     red = near[int(near[3]) :]
     F = function_count(L)
     rt0 = work.shape[0] - 6 * F
-    reduced = functions(red, pair, R_i + R_j, d, work[rt0 : rt0 + 3 * F], work[rt0 + 3 * F :])
+    t, dt = work[rt0 : rt0 + 3 * F], work[rt0 + 3 * F :]
+    reduced = functions(red, pair, R_i + R_j, d, t, dt)
     a_i, a_j, c_x, da_i, da_j, dc_x = _mode(near[c0 : c0 + L * L], L, R_i, R_j, d, work, red,
-                                            reduced, 0)  # fmt: skip
+                                            t, dt, reduced, 0)  # fmt: skip
     b_i, b_j, c_y, db_i, db_j, dc_y = _mode(near[c0 + L * L : c0 + 2 * L * L], L, R_i, R_j, d,
-                                            work, red, reduced, 1)  # fmt: skip
+                                            work, red, t, dt, reduced, 1)  # fmt: skip
     values = (a_i, a_j, c_x, b_i, b_j, c_y)
     return pair_blocks_of(values, (da_i, da_j, dc_x, db_i, db_j, dc_y), rho, rho)
 
@@ -302,38 +286,12 @@ def corrected_terms(rho, radii, P, V, L, A, g, scratch, tol, near):
     p = -1
     if near.shape[0] != 0:
         p = near_field_terms(rho, radii, P, V, near, A, g, scratch[base:])
-    if p < 0 and not _finite(A, g):  # spheres far inside each other: refused, not NaN
+    if p < 0 and not finite(A, g):  # spheres far inside each other: refused, not NaN
         scratch[2] = 0.0  # no warm start from it
-        p = _closest(radii, P)
+        p = int(scratch[4])
     if p >= 0:
         scratch[3] = -1.0
     return p
-
-
-@kernel
-def _finite(A, g):
-    """Whether every entry of A and g is finite."""
-    for k in range(g.shape[0]):
-        if not math.isfinite(g[k]):
-            return False
-        for c in range(g.shape[0]):
-            if not math.isfinite(A[k, c]):
-                return False
-    return True
-
-
-@kernel
-def _closest(radii, P):
-    """Index of the pair (i < j, in order) with the smallest d / (R_i + R_j)."""
-    n = radii.shape[0]
-    best, out, p = math.inf, 0, -1
-    for i in range(n):
-        for j in range(i + 1, n):
-            p += 1
-            r0, r1, r2, d = separation(P, i, j)
-            if d / (radii[i] + radii[j]) < best:
-                best, out = d / (radii[i] + radii[j]), p
-    return out
 
 
 def evaluate(rho: float, radii, P, V, L: int, tol: float = 1e-10, centres=None) -> tuple:
