@@ -19,6 +19,7 @@ from helpers import FULLPHYSICS, bare_model, kick, state, trajectory
 import hydro_plugin
 import mjcf
 from mjcf import builder
+from mjcf.spring_spheres import spring_spheres_xml
 
 NSTEP = 300
 MODELS = {
@@ -126,3 +127,35 @@ def test_state_vector_round_trip_keeps_the_run() -> None:
     restored = mujoco.MjData(model)
     mujoco.mj_setState(model, restored, saved, FULLPHYSICS)
     np.testing.assert_array_equal(trajectory(model, 60, restored), ahead)
+
+
+@pytest.mark.filterwarnings("ignore:fluid spheres .* closer than at qpos0")
+def test_the_many_body_solve_continues_bit_for_bit_in_copies_and_after_reset() -> None:
+    """Variant exact with three spheres (the many-body solve, started each step from its last
+    solutions): a copy continues the run bit for bit, and a reset mjData runs as a new one.
+    The warm start travels with mj_copyData and is dropped by mj_resetData; without that the
+    runs differ in the last bits (about 1e-18 here), within the solve's tolerance."""
+    xml = spring_spheres_xml(
+        ((0.0, 0.0), (2.2, 0.0), (4.4, 0.3)), "exact", 1e-6, axes="xy", stiffness=3.0,
+        integrator="RK4", timestep=2e-3,
+    )  # fmt: skip
+    model = mujoco.MjModel.from_xml_string(xml)
+    assert hydro_plugin.check(model).degree > 0
+
+    def started(data: mujoco.MjData) -> mujoco.MjData:
+        data.qpos[:] = [0.05, 0.02, -0.04, 0.03, 0.02, -0.05]
+        return data
+
+    data = started(mujoco.MjData(model))
+    trajectory(model, 30, data)
+    for how in ("copy", "deepcopy", "mj_copyData"):
+        if how == "mj_copyData":
+            clone = mujoco.MjData(model)
+            mujoco.mj_copyData(clone, model, data)
+        else:
+            clone = getattr(copy, how)(data)
+        continued = trajectory(model, 30, clone)
+        np.testing.assert_array_equal(continued, trajectory(model, 30, data), err_msg=how)
+    fresh = trajectory(model, 30, started(mujoco.MjData(model)))
+    mujoco.mj_resetData(model, data)
+    np.testing.assert_array_equal(trajectory(model, 30, started(data)), fresh)

@@ -12,11 +12,13 @@ from numba import carray, cfunc, njit, types
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
+from hydro_plugin.kernel.manybody import carry_solution, forget_solution
 
 
 @cfunc(types.void(types.voidptr, types.voidptr, types.voidptr, types.int32), **x.JIT)
 def copy(dest, m, src, instance):
-    """mjpPlugin.copy (mj_copyData): the snapshot travels with the copied state."""
+    """mjpPlugin.copy (mj_copyData): the snapshot travels with the copied state, and so does
+    the many-body solve's warm start, so that the copy continues the run bit for bit."""
     dbuf = x.buffer(dest, instance)
     sbuf = x.buffer(src, instance)
     dh = carray(capi.voidptr(dbuf), I.H_SIZE, np.int64)
@@ -25,12 +27,17 @@ def copy(dest, m, src, instance):
     start = sh[x.S_SNAP_CTRL]
     stop = sh[x.S_SNAP_TIME] + 1
     x.f64s(dbuf + 8 * start, stop - start)[:] = x.f64s(sbuf + 8 * start, stop - start)
+    if sh[I.H_DEGREE] != 0:
+        carry_solution(x.whole(sbuf, sh, x.S_MANYBODY), x.whole(dbuf, dh, x.S_MANYBODY))
 
 
 @cfunc(types.void(types.voidptr, types.voidptr, types.voidptr, types.int32), **x.JIT)
 def reset(m, plugin_state, plugin_data, instance):
-    """mjpPlugin.reset (mj_resetData): forget the snapshot."""
+    """mjpPlugin.reset (mj_resetData): forget the snapshot and the many-body solve's warm
+    start, so that the run from the reset data is that of a new mjData bit for bit."""
     h = carray(plugin_data, I.H_SIZE, np.int64)
+    if h[I.H_DEGREE] != 0:
+        forget_solution(x.whole(capi.address_of(plugin_data), h, x.S_MANYBODY))
     h[I.H_SNAP] = 0
     h[I.H_REDO] = 0
     h[I.H_FAILED] = 0

@@ -113,6 +113,27 @@ def scratch_size(n, L):
 
 
 @kernel
+def carry_solution(source, target):
+    """target's next solve starts as source's would (mjData copies continue bit for bit): the
+    degree tables, the kept solutions and their centres of scratch `source` go to `target`
+    (both scratches of one model's instance, so of one size)."""
+    L, n = int(source[0]), int(source[1])
+    if L == 0:  # never solved: target starts fresh too
+        target[2] = 0.0
+        return
+    o = _offsets(n, L)
+    target[: o[6]] = source[: o[6]]  # header and degree tables
+    target[o[8] : o[9]] = source[o[8] : o[9]]  # the last solution X
+    target[o[22] : o[24]] = source[o[22] : o[24]]  # the one before, and both centres
+
+
+@kernel
+def forget_solution(scratch):
+    """The next solve starts from the isolated spheres, as in a new mjData (mj_resetData)."""
+    scratch[2] = 0.0
+
+
+@kernel
 def _build(n, L, Rs, Ps, o, scratch, red):
     """D (per sphere and unknown) and the stored blocks M^{ij}, i < j, at the scaled centres,
     with the pairs' reductions of `red` (kernel.reduction; empty: none) added."""
