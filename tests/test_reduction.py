@@ -20,8 +20,10 @@ from hydro_plugin.kernel.manybody_tables import irregular_table, table_size
 from hydro_plugin.kernel.reduction_tables import (
     EPS0,
     TAPER,
+    _weighted_size,
     drop_for,
     pair_degree,
+    reach,
     reduction_table,
 )
 
@@ -122,3 +124,32 @@ def test_where_no_pair_is_close_the_solve_is_the_one_without_reduction() -> None
         out.append(evaluate_with(near_field.corrected_terms, 1.0, radii, P, V, 9, scratch,
                                  SOLVE_TOL, packed))  # fmt: skip
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+
+
+@pytest.mark.parametrize("a", [0.5, round(1.0 / 1.7, 12)])
+def test_the_reach_is_where_the_weighted_size_falls_below_the_drop(a: float) -> None:
+    """reach: the first of the gaps 1e-3 x 1.25^k at which C's weighted size is below drop,
+    so below it there and still above one step nearer (L = 6, 9; tolerances 1e-6 and 1e-8)."""
+    for L in (6, 9):
+        for tol in (1e-6, 1e-8):
+            drop, eps = drop_for(tol), reach(a, L, drop_for(tol))
+            size = [_weighted_size(L, pair_degree(L), a, 1.0 - a, 1.0 + e)
+                    for e in (eps / 1.25, eps)]  # fmt: skip
+            assert size[1] < drop <= size[0], (L, tol, eps, size)
+
+
+def test_the_degree_search_sees_the_runs_inertia() -> None:
+    """The degree's choice at qpos0 evaluates A there with each close pair's functions at its
+    own gap (reduction_tables.point_table, no spline): the same A as the run's tables give at
+    that configuration, to their interpolation error (1e-10 of A's largest entry), for unequal
+    radii at contact, near it and at a gap of 0.1."""
+    radii = np.array([1.0, 1.0, 0.6])
+    V = np.zeros(9)
+    for gap in (0.0, 0.01, 0.1):
+        d = 2.0 + gap
+        P = np.array([0.0, 0, 0, d, 0, 0, d + 1.6 + gap, 0.3, 0.1])
+        for L in (6, 9):
+            search = near_field.evaluate(1.0, radii, P, V, L, 1e-8, centres=P)[0]
+            run = near_field.evaluate(1.0, radii, P, V, L, 1e-8)[0]
+            error = np.abs(search - run).max() / np.abs(run).max()
+            assert error < 1e-10, (gap, L, error)

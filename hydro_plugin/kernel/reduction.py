@@ -36,6 +36,7 @@ from hydro_plugin.kernel.reduction_tables import (
     TABLE_HEADER,
     TAPER,
     covariant_entries,
+    point_table,
     reach,
     reduction_table,
 )
@@ -191,18 +192,19 @@ def pair_frame_block(red, t, m, n, n2, kind):
 def pack(radii, L: int, drop: float, centres=None) -> np.ndarray:
     """The packed reduction data (module docstring) of spheres of `radii` at degree L, switched
     off where C is below `drop` (reduction_tables.drop_for): one table per ordered radius pair,
-    built on first use in this process and then kept. With `centres` (n x 3), only the pairs
-    within reach there get theirs (the others are off): for one configuration (the degree's
-    choice at load), not for a run."""
+    built on first use in this process and then kept. With `centres` (n x 3), for A at that
+    configuration only (the degree's choice at load), not for a run: the pairs within reach
+    there get a table that holds their functions at their gap (reduction_tables.point_table),
+    the others none."""
     radii = [float(R) for R in np.asarray(radii, dtype=float)]
     n = len(radii)
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     keys = [round(radii[i] / (radii[i] + radii[j]), 12) for i, j in pairs]
-    used = [True] * len(pairs)
+    used, gaps = [True] * len(pairs), [None] * len(pairs)
     if centres is not None:
         for p, (i, j) in enumerate(pairs):
             gap = np.linalg.norm(np.subtract(centres[j], centres[i])) / (radii[i] + radii[j]) - 1
-            used[p] = gap < reach(keys[p], L, drop)
+            used[p], gaps[p] = gap < reach(keys[p], L, drop), float(gap)
     if not any(used):  # nothing to reduce: no shared data either (functions() reads none)
         return np.concatenate([[L, function_count(L), 0, 0, len(pairs)], [-1.0] * len(pairs)])
     N_of, lam0, lam1, fstart, groups, entries = covariant_entries(L)
@@ -211,14 +213,14 @@ def pack(radii, L: int, drop: float, centres=None) -> np.ndarray:
                              entries.ravel()])  # fmt: skip
     offset = 5 + len(pairs) + shared.size
     starts, body, seen = [], [], {}
-    for key, use in zip(keys, used, strict=True):
+    for key, use, gap in zip(keys, used, gaps, strict=True):
         if not use:
             starts.append(-1)
             continue
-        if key not in seen:
-            table = reduction_table(key, L, drop)
-            seen[key] = offset
+        if (key, gap) not in seen:
+            table = reduction_table(key, L, drop) if gap is None else point_table(key, L, drop, gap)
+            seen[key, gap] = offset
             body.append(table)
             offset += table.size
-        starts.append(seen[key])
+        starts.append(seen[key, gap])
     return np.concatenate([[L, F, G, E, len(pairs)], starts, shared, *body])

@@ -129,27 +129,35 @@ def covariant_entries(L: int) -> tuple:
             b = np.broadcast_to(_unknowns(n2, mb, pb)[None, :], (len(ma), len(mb))).ravel()
             A_m, A_p = np.repeat(ma, len(mb)), np.repeat(pa, len(mb))
             B_m, B_p = np.tile(mb, len(ma)), np.tile(pb, len(ma))
-            for N in range(abs(n - n2), n + n2 + 1, 2):
-                f = len(N_of)
-                theta = np.einsum("q,qa,qc,qb->acb", w, P[:, n, : n + 1], P[:, N, : N + 1],
-                                  P[:, n2, : n2 + 1]) / norm_theta[:, None, None]  # fmt: skip
-                N_of.append(N)
-                lam0.append(theta[0, 0, 0])
-                lam1.append(theta[1, 0, 1])
-                for M, keep in ((np.abs(A_m - B_m), True), (A_m + B_m, A_m * B_m > 0)):
-                    for pc in (0, 1):
-                        ok = keep & (M <= N) & ((M > 0) | (pc == 0))
-                        Mk = np.where(ok, M, 0)
-                        g = theta[A_m, np.minimum(Mk, N), B_m] * F[A_m, A_p, B_m, B_p, Mk, pc]
-                        g = np.where(ok, g / norms_phi[A_m, A_p], 0.0)
-                        sel = np.abs(g) > 1e-14
-                        rows.append(a[sel]), cols.append(b[sel]), vals.append(g[sel])
-                        tabs.append((Mk[sel] + N * (N + 1) // 2) + pc * T)
-                        funs.append(np.full(int(sel.sum()), f))
+            Ns = np.arange(abs(n - n2), n + n2 + 1, 2)
+            f = len(N_of) + np.arange(len(Ns))[:, None]  # (N, 1): the functions of the block
+            # theta[N, a, b, t] = int P_n^a P_N^c P_n'^b d cos / norm for the two orders
+            # c = |a - b| (t = 0) and a + b (t = 1) that O_N's terms need, all N of the block
+            am, bm = np.arange(n + 1)[:, None], np.arange(n2 + 1)[None, :]
+            c = np.stack(np.broadcast_arrays(np.abs(am - bm), am + bm), axis=-1)
+            ab = w[:, None, None] * P[:, n, : n + 1, None] * P[:, n2, None, : n2 + 1]
+            theta = np.einsum("qab,qkabt->kabt", ab, P[:, Ns[:, None, None, None], c[None]])
+            theta = theta / norm_theta[None, :, None, None]
+            N_of.extend(Ns.tolist())
+            lam0.extend(theta[:, 0, 0, 0].tolist())
+            lam1.extend(theta[:, 1, 1, 0].tolist())
+            N = Ns[:, None]
+            for t, M, keep in ((0, np.abs(A_m - B_m), True), (1, A_m + B_m, A_m * B_m > 0)):
+                for pc in (0, 1):
+                    ok = keep & (M <= N) & ((M > 0) | (pc == 0))  # (N, unknown pairs)
+                    k, u = np.nonzero(ok)
+                    Mu, Au, Bu = M[u], A_m[u], B_m[u]
+                    g = theta[k, Au, Bu, t] * F[Au, A_p[u], Bu, B_p[u], Mu, pc]
+                    g = g / norms_phi[Au, A_p[u]]
+                    sel = np.abs(g) > 1e-14
+                    k, u = k[sel], u[sel]
+                    rows.append(a[u]), cols.append(b[u]), vals.append(g[sel])
+                    tabs.append(Mu[sel] + Ns[k] * (Ns[k] + 1) // 2 + pc * T)
+                    funs.append(f[k, 0])
             fstart.append(len(N_of))
     K = L * (L + 2)
     rows, cols, tabs, funs, vals = (np.concatenate(v) for v in (rows, cols, tabs, funs, vals))
-    order = np.lexsort((funs, cols, rows))
+    order = np.argsort((rows * K + cols) * len(N_of) + funs, kind="stable")
     rc = (rows * K + cols)[order]
     first = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
     groups = np.array([rc[first], np.r_[first[1:], len(rc)]], dtype=float)
@@ -226,12 +234,29 @@ def _powers(L: int, fstart: np.ndarray) -> np.ndarray:
 @single_blas_thread()
 def reach(a: float, L: int, drop: float) -> float:
     """The gap eps_hi (over R_i + R_j) beyond which the reduction of the pair of radii
-    (a, 1 - a) at degree L is off: where :func:`_weighted_size` falls below drop (at least
-    e^(2 TAPER) EPS0, so that the switch-off fits)."""
-    eps_hi = 1e-3
-    while _weighted_size(L, pair_degree(L), a, 1.0 - a, 1.0 + eps_hi) >= drop:
-        eps_hi *= 1.25
-    return max(eps_hi, math.exp(2.0 * TAPER) * EPS0)
+    (a, 1 - a) at degree L is off: the first of the gaps 1e-3 x 1.25^k at which
+    :func:`_weighted_size` is below drop (found by doubling k, then bisection: it falls with
+    the gap), at least e^(2 TAPER) EPS0, so that the switch-off fits."""
+
+    def above(k: int) -> bool:
+        return _weighted_size(L, pair_degree(L), a, 1.0 - a, 1.0 + 1e-3 * 1.25**k) >= drop
+
+    lo, hi = -1, 0  # above(lo) holds (k = -1 by convention); above(hi) is to be found out
+    while above(hi):
+        lo, hi = hi, 2 * hi + 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if above(mid) else (lo, mid)
+    return max(1e-3 * 1.25**hi, math.exp(2.0 * TAPER) * EPS0)
+
+
+def _scaled_functions(a: float, L: int, eps: np.ndarray) -> np.ndarray:
+    """h = t_N s^p (3, F) of the pair of radii (a, 1 - a) at degree L at each gap of eps."""
+    N_of, lam0, _, fstart, _, _ = covariant_entries(L)
+    inverses = _block_inverses(L, N_of, lam0, fstart)
+    p = _powers(L, fstart)
+    return np.array([_pair_frame_functions(L, pair_degree(L), a, 1.0 - a, 1.0 + e, inverses)
+                     * (1.0 + e) ** p for e in eps])  # fmt: skip
 
 
 @lru_cache(maxsize=32)
@@ -242,23 +267,29 @@ def reduction_table(a: float, L: int, drop: float) -> np.ndarray:
     [pieces, x0, h, x_hi], then the cubic pieces c0..c3 (highest power first, in x - x_k) of
     the 3 F functions (types ii, ij, jj, then f), pieces x 4 each. Built once per process
     (a second or two)."""
-    N_of, lam0, _, fstart, _, _ = covariant_entries(L)
-    inverses = _block_inverses(L, N_of, lam0, fstart)
-    L_pair = pair_degree(L)
-    R_i, R_j, S = a, 1.0 - a, 1.0
-
-    def values(eps: float) -> np.ndarray:
-        return _pair_frame_functions(L, L_pair, R_i, R_j, S * (1.0 + eps), inverses)
-
     x0, x_hi = math.log(EPS0), math.log(reach(a, L, drop) + EPS0)
     pieces = max(8, math.ceil((x_hi - x0) / STEP))
     x = np.linspace(x0, x_hi, pieces + 1)
     eps = np.exp(x) - EPS0
     eps[0] = 0.0
-    p = _powers(L, fstart)
-    h = np.array([values(e) * (1.0 + e) ** p for e in eps])  # (nodes, 3, F)
+    h = _scaled_functions(a, L, eps)  # (nodes, 3, F)
     spline = CubicSpline(x, h.reshape(len(x), -1), axis=0)
     coef = np.transpose(spline.c, (2, 1, 0))  # (3 F, pieces, 4)
     out = np.concatenate([[pieces, x0, (x_hi - x0) / pieces, x_hi], coef.ravel()])
+    out.setflags(write=False)
+    return out
+
+
+@single_blas_thread()
+def point_table(a: float, L: int, drop: float, eps: float) -> np.ndarray:
+    """A table of :func:`reduction_table`'s layout that holds the functions at the gap eps
+    (held at contact) on one constant piece: exact there, and nowhere else, with no
+    derivative. What A at one configuration needs (the degree's choice at qpos0, which
+    evaluates A at many degrees): one gap's solves instead of a table's hundred."""
+    x0, x_hi = math.log(EPS0), math.log(reach(a, L, drop) + EPS0)
+    h = _scaled_functions(a, L, np.array([max(eps, 0.0)]))[0].ravel()
+    coef = np.zeros((h.size, 1, 4))
+    coef[:, 0, 3] = h
+    out = np.concatenate([[1, x0, x_hi - x0, x_hi], coef.ravel()])
     out.setflags(write=False)
     return out
