@@ -8,7 +8,8 @@ multipole solve (`kernel.manybody`) and of the numpy solve with the close pair r
 (`exact.close_pairs`, pair at degree 400), against the degree L. Reference: the reduced solve at
 L = 20 (its changes to L = 24 and to the pair at degree 800 are printed); at gap 0.1 also the
 plain numpy solver at L = 30, independently. Then a sphere with two close neighbours (chains
-and triangles at gaps 0.1 and 0.05), the plugin with and without the reduction. The numbers of
+and triangles at gaps 0.1 and 0.05), the plugin with and without the reduction; and a chain of
+three down to contact against the chain's converged coaxial solve (exact.chain). The numbers of
 docs/exact.md.
 
     .venv/bin/python scripts/near_contact.py --out results/exact/near_contact.md
@@ -23,11 +24,12 @@ from pathlib import Path
 import numpy as np
 from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
-from hydro_plugin.exact import close_pairs, multipole
+from hydro_plugin.exact import chain, close_pairs, multipole
 from hydro_plugin.kernel import manybody, near_field
 
 L_REF, L_PAIR = 20, 400
 DEGREES = (6, 9, 12, 16, 20)
+CHAIN_DEGREES = (9, 12, 16, 20)
 
 
 def triple(gap: float, shape: str) -> np.ndarray:
@@ -87,6 +89,7 @@ def main() -> None:
     ]
     lines += [f"- {shape}, gap {gap:g}, {what}: {err:.1e}" for shape, gap, what, err in checks]
     lines += chains()
+    lines += touching_chain()
     lines += ["", f"({time.perf_counter() - started:.0f} s)"]
     publish(lines, args.out)
 
@@ -138,6 +141,29 @@ def chains() -> list[str]:
             out.append(f"| {shape} | {gap:g} | {checks[0]:.0e} / {checks[1]:.0e} | "
                        + " | ".join(cells) + " |")  # fmt: skip
             print(out[-1], flush=True)
+    return out
+
+
+def touching_chain() -> list[str]:
+    """Three unit spheres on a line with both gaps equal, down to contact, against the coaxial
+    solve of the whole chain (exact.chain: converged, extrapolated in L at contact): the
+    plugin's A against its degree L, where the pairs' reduction does not see each other."""
+    out = ["", "Three spheres on a line, both gaps equal, against the chain's coaxial solve "
+           "(hydro_plugin.exact.chain, degrees to 800; its own error estimate in the second "
+           "column): error of the plugin's A against L:", "",
+           "| gap / R | reference | " + " | ".join(f"L = {L}" for L in CHAIN_DEGREES) + " |",
+           "|---|---|" + "---|" * len(CHAIN_DEGREES)]  # fmt: skip
+    for gap in (0.1, 0.05, 0.02, 0.0):
+        d = 2.0 + gap
+        centres = np.array([[0.0, 0, 0], [d, 0, 0], [2 * d, 0, 0]])
+        ref, estimate = chain.chain_added_mass(centres, np.ones(3))
+        scale = np.abs(ref).max()
+        cells = []
+        for L in CHAIN_DEGREES:
+            A = near_field.evaluate(1.0, np.ones(3), centres.ravel(), np.zeros(9), L, 1e-8)[0]
+            cells.append(f"{np.abs(A - ref).max() / scale:.1e}")
+        out.append(f"| {gap:g} | {estimate:.0e} | " + " | ".join(cells) + " |")
+        print(out[-1], flush=True)
     return out
 
 

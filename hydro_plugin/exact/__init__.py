@@ -13,8 +13,10 @@ the d^-3 coupling. This package solves the potential-flow problem itself:
   radius ratio and interpolated with their d-derivatives, in the form of
   :func:`hydro_plugin.kernel.coefficients.pair_blocks`: :func:`exact_pair_blocks`.
 - :mod:`~hydro_plugin.exact.close_pairs`: N spheres down to contact, each close pair's high
-  degrees eliminated exactly (the converged reference of the plugin's many-body solve there):
-  :func:`reduced_added_mass`.
+  degrees eliminated exactly (the converged reference of the plugin's many-body solve there,
+  while no sphere has two close neighbours): :func:`reduced_added_mass`.
+- :mod:`~hydro_plugin.exact.chain`: spheres whose centres lie on one line, any number, down to
+  contact (coaxial, extrapolated in L): :func:`chain_added_mass`.
 
 Units and signs are those of :mod:`hydro_plugin.kernel.coefficients`: e points from sphere i to
 sphere j, e.C.e = C_x < 0 along the line of centres (Eq. 3's -N_x) and C_y > 0 across (Eq. 9's
@@ -24,6 +26,7 @@ vanishing of the velocity cross terms (the paper's Sec. III.B).
 
 from __future__ import annotations
 
+from hydro_plugin.exact.chain import chain_added_mass
 from hydro_plugin.exact.close_pairs import reduced_added_mass
 from hydro_plugin.exact.coaxial import PairExcess, contact_excess, pair_excess
 from hydro_plugin.exact.multipole import MultipoleSolution, added_mass, added_mass_at
@@ -45,6 +48,7 @@ __all__ = [
     "added_mass",
     "added_mass_at",
     "build_table",
+    "chain_added_mass",
     "contact_excess",
     "evaluate",
     "exact_pair_blocks",

@@ -29,12 +29,16 @@ fixes both, for the pairs it is given:
 What is left is the degree-L truncation of the interactions with the far spheres (geometric in
 L, as for separated spheres) and the pair's high degrees beyond L_hi in its response to them.
 
-Each sphere may be in one reduced pair at most (refused otherwise): a sphere between two close
-neighbours has one set of high degrees, which the two pairs would each solve for on their own.
-Tried, that does not converge in L at contact (three touching spheres on a line: 1.7e-4 at
-L = 20, a triangle 3e-4), so chains and clusters of contacts are outside this reference.
-Used to measure the plugin's solve at contact (scripts/near_contact.py), where the multipole
-solve itself does not converge.
+Each sphere may be in one reduced pair at most (refused otherwise, unless shared=True): a
+sphere between two close neighbours has one set of high degrees, which the two pairs would each
+solve for on their own. Measured (docs/exact.md, against :mod:`hydro_plugin.exact.chain` for
+chains): what that misses is the shared sphere's high-degree response to one neighbour as the
+other neighbour feels it, in its low degrees (73 to 96 % of the error at gaps) and in its own
+high degrees; the error then falls with L only as fast as without any reduction (like lam^(2L)
+at a gap, like L^-2 at contact: three touching spheres on a line 1.6e-3 at L = 12, 1.5e-4 at
+L = 40), so chains and clusters of contacts are outside this reference. Used to measure the
+plugin's solve at contact (scripts/near_contact.py), where the multipole solve itself does not
+converge.
 """
 
 from __future__ import annotations
