@@ -12,6 +12,7 @@ the degree the plugin chooses at qpos0 is shown to meet the declared tolerance.
 from __future__ import annotations
 
 import math
+import warnings
 
 import mujoco
 import numpy as np
@@ -21,7 +22,7 @@ from scipy.special import zeta
 from test_exact_wall_manybody import walled
 
 import hydro_plugin
-from hydro_plugin.exact import close_pairs, coaxial, multipole
+from hydro_plugin.exact import chain, close_pairs, coaxial, multipole
 from hydro_plugin.exact.near_field import pair_matrix
 from hydro_plugin.kernel import manybody, near_field
 from hydro_plugin.state import generalized_inertia
@@ -134,27 +135,42 @@ QPOS0 = {
     "triangle": ([[0, 0, 0], [S, 0, 0], [S / 2, S * math.sqrt(3) / 2, 0]], None),
     "L-shape": ([[0, 0, 0], [S, 0, 0], [0, S, 0]], None),
     "gap 0.1": ([[0, 0, 0], [2.1, 0, 0], [4.6, 0, 0]], None),
+    "chain, gaps 0.1": ([[0, 0, 0], [2.1, 0, 0], [4.2, 0, 0]], "chain"),
     "floor, h = 1.1": ([[0, 0, 1.1], [2.6, 0.3, 1.1]], "floor"),
     "floor, h = 1.02": ([[0, 0, 1.02], [2.6, 0.3, 1.02]], "floor"),
 }
+
+
+#: Where the largest degree, 20, does not meet the tolerance (a sphere with two close
+#: neighbours: docs/exact.md), which the model must say at load.
+NOT_MET_AT_20 = {("chain, gaps 0.1", 1e-8)}
 
 
 @pytest.mark.parametrize("tolerance", [1e-6, 1e-8])
 @pytest.mark.parametrize("name", list(QPOS0))
 def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: float) -> None:
     """The plugin's A at qpos0 (MJCF models, variant exact) against the converged reduced
-    solve (close pairs, or each sphere and its image in the floor, reduced at degree 400):
-    within the declared tolerance of its largest entry. Two spheres 0.02 R above a floor missed
-    1e-6 (1.6e-6 at L = 15) while the degree was chosen by the change from L - 1 alone, and
-    needed more than L = 20 at 1e-8 before each pair (sphere and image) was reduced."""
+    solve (close pairs, or each sphere and its image in the floor, reduced at degree 400; a
+    chain: its coaxial solve, exact.chain): within the declared tolerance of its largest entry,
+    or the model says at load that the largest degree does not meet it (a chain at gaps of
+    0.1 R at 1e-8: 1.5e-8 at L = 20). Two spheres 0.02 R above a floor missed 1e-6 (1.6e-6 at
+    L = 15) while the degree was chosen by the change from L - 1 alone, and needed more than
+    L = 20 at 1e-8 before each pair (sphere and image) was reduced."""
     centres, wall = QPOS0[name]
     centres = np.array(centres, dtype=float)
     n = len(centres)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        if wall == "floor":
+            m = walled(centres, tolerance)
+        else:
+            m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, "exact", tolerance))
+    capped = any("needs a degree L above 20" in str(w.message) for w in record)
     if wall is None:
-        m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, "exact", tolerance))
         reference = close_pairs.reduced_added_mass(centres, np.ones(n), 20, 400, [(0, 1)])
+    elif wall == "chain":
+        reference = chain.chain_added_mass(centres, np.ones(n))[0]
     else:
-        m = walled(centres, tolerance)
         copies = np.vstack([centres, centres * [1.0, 1.0, -1.0]])
         mirror = np.vstack([np.eye(3 * n), np.kron(np.eye(n), np.diag([1.0, 1.0, -1.0]))])
         pairs = [(s, n + s) for s in range(n)]
@@ -162,7 +178,10 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
         reference = 0.5 * mirror.T @ A2 @ mirror
     error = _relative(_fluid_inertia(m), reference)
     print(f"{name}, tolerance {tolerance:g}: L = {hydro_plugin.check(m).degree}, error {error:.1e}")
-    assert error < tolerance
+    if (name, tolerance) in NOT_MET_AT_20:
+        assert capped and error > tolerance, (capped, error)  # said at load, and true
+    else:
+        assert not capped and error < tolerance
 
 
 @pytest.mark.parametrize(
