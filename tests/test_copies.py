@@ -137,7 +137,7 @@ def test_the_many_body_solve_continues_bit_for_bit_in_copies_and_after_reset() -
     runs differ in the last bits (about 1e-18 here), within the solve's tolerance."""
     xml = spring_spheres_xml(
         ((0.0, 0.0), (2.2, 0.0), (4.4, 0.3)), "exact", 1e-6, axes="xy", stiffness=3.0,
-        integrator="RK4", timestep=2e-3,
+        timestep=2e-3,
     )  # fmt: skip
     model = mujoco.MjModel.from_xml_string(xml)
     assert hydro_plugin.check(model).degree > 0
