@@ -45,17 +45,21 @@ def test_copied_models_keep_the_fluid(how: str) -> None:
     np.testing.assert_array_equal(trajectory(clone, NSTEP), trajectory(model, NSTEP))
 
 
+def _copied(model: mujoco.MjModel, data: mujoco.MjData, how: str) -> mujoco.MjData:
+    """A copy of `data` made by copy.copy, copy.deepcopy or mj_copyData into a new MjData."""
+    if how == "mj_copyData":
+        clone = mujoco.MjData(model)
+        mujoco.mj_copyData(clone, model, data)
+        return clone
+    return getattr(copy, how)(data)
+
+
 @pytest.mark.parametrize("how", ["copy", "deepcopy", "mj_copyData"])
 def test_copied_data_continues_the_same_run(how: str) -> None:
     model = MODELS["line_compliant_rk4"]
     data = kick(model, mujoco.MjData(model))
     trajectory(model, 50, data)
-    if how == "mj_copyData":
-        clone = mujoco.MjData(model)
-        mujoco.mj_copyData(clone, model, data)
-    else:
-        clone = getattr(copy, how)(data)
-    continued = trajectory(model, 100, clone)
+    continued = trajectory(model, 100, _copied(model, data, how))
     np.testing.assert_array_equal(continued, trajectory(model, 100, data))
 
 
@@ -149,12 +153,7 @@ def test_the_many_body_solve_continues_bit_for_bit_in_copies_and_after_reset() -
     data = started(mujoco.MjData(model))
     trajectory(model, 30, data)
     for how in ("copy", "deepcopy", "mj_copyData"):
-        if how == "mj_copyData":
-            clone = mujoco.MjData(model)
-            mujoco.mj_copyData(clone, model, data)
-        else:
-            clone = getattr(copy, how)(data)
-        continued = trajectory(model, 30, clone)
+        continued = trajectory(model, 30, _copied(model, data, how))
         np.testing.assert_array_equal(continued, trajectory(model, 30, data), err_msg=how)
     fresh = trajectory(model, 30, started(mujoco.MjData(model)))
     mujoco.mj_resetData(model, data)
