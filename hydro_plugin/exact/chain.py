@@ -35,7 +35,16 @@ def _axis(centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarra
     if centres.ndim != 2 or centres.shape[1] != 3 or len(centres) != len(radii) or len(radii) < 2:
         raise ValueError(f"need n >= 2 centres (n x 3) and n radii, got {centres.shape}, "
                          f"{len(radii)}")  # fmt: skip
+    for k, R in enumerate(radii):
+        if not 0.0 < R < np.inf:
+            raise ValueError(f"sphere {k}: radius {R} is not a positive number")
+    if not np.all(np.isfinite(centres)):
+        raise ValueError("centres must be finite")
     e = centres[-1] - centres[0]
+    last = len(radii) - 1
+    if np.linalg.norm(e) < (radii[0] + radii[last]) * (1.0 - 1e-12):
+        raise ValueError(f"spheres 0 and {last} overlap: centre distance {np.linalg.norm(e):.6g} "
+                         f"< R_0 + R_{last} = {radii[0] + radii[last]:.6g}")  # fmt: skip
     e = e / np.linalg.norm(e)
     s = (centres - centres[0]) @ e
     scale = float(np.max(np.abs(s)))
@@ -95,9 +104,11 @@ def chain_added_mass_at(centres, radii, L: int, rho: float = 1.0) -> np.ndarray:
 def chain_added_mass(centres, radii, rho: float = 1.0, L_max: int = 800) -> tuple:
     """(A, error): A (3n x 3n) of spheres on one line, extrapolated in L, from ten even degrees
     between L_max / 4 and L_max fitted by coaxial's model (constant plus L^-2 and L^-3 with
-    logs; the constant is taken), and error, the change of A when the two highest degrees are
-    left out, relative to A's largest entry (an estimate). Away from contact the degrees have
-    converged and the fit returns them."""
+    logs; the constant is taken), and error, twice the change of A when the two highest degrees
+    are left out, relative to A's largest entry (an estimate, as in coaxial.contact_excess:
+    for touching chains of unequal spheres at L_max = 800 the change to L_max = 1600 was 0.8
+    to 1.25 times it, near a floor of about 1e-11). Away from contact the degrees have converged
+    and the fit returns them."""
     centres, radii = np.asarray(centres, dtype=float), np.asarray(radii, dtype=float)
     e, s = _axis(centres, radii)
     Ls = np.unique(2 * np.round(np.geomspace(L_max / 4, L_max, 10) / 2).astype(int))
@@ -111,4 +122,4 @@ def chain_added_mass(centres, radii, rho: float = 1.0, L_max: int = 800) -> tupl
     n = len(radii)
     A = _assemble(e, radii, hi[: n * n].reshape(n, n), hi[n * n :].reshape(n, n), rho)
     A_lo = _assemble(e, radii, lo[: n * n].reshape(n, n), lo[n * n :].reshape(n, n), rho)
-    return A, float(np.abs(A - A_lo).max() / np.abs(A).max())
+    return A, 2.0 * float(np.abs(A - A_lo).max() / np.abs(A).max())
