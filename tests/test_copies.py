@@ -46,15 +46,18 @@ def test_copied_models_keep_the_fluid(how: str) -> None:
 
 
 def _copied(model: mujoco.MjModel, data: mujoco.MjData, how: str) -> mujoco.MjData:
-    """A copy of `data` made by copy.copy, copy.deepcopy or mj_copyData into a new MjData."""
+    """A copy of `data` made by copy.copy, copy.deepcopy, pickle or mj_copyData (into a new
+    MjData)."""
     if how == "mj_copyData":
         clone = mujoco.MjData(model)
         mujoco.mj_copyData(clone, model, data)
         return clone
+    if how == "pickle":
+        return pickle.loads(pickle.dumps(data))
     return getattr(copy, how)(data)
 
 
-@pytest.mark.parametrize("how", ["copy", "deepcopy", "mj_copyData"])
+@pytest.mark.parametrize("how", ["copy", "deepcopy", "pickle", "mj_copyData"])
 def test_copied_data_continues_the_same_run(how: str) -> None:
     model = MODELS["line_compliant_rk4"]
     data = kick(model, mujoco.MjData(model))
@@ -136,9 +139,11 @@ def test_state_vector_round_trip_keeps_the_run() -> None:
 @pytest.mark.filterwarnings("ignore:fluid spheres .* closer than at qpos0")
 def test_the_many_body_solve_continues_bit_for_bit_in_copies_and_after_reset() -> None:
     """Variant exact with three spheres (the many-body solve, started each step from its last
-    solutions): a copy continues the run bit for bit, and a reset mjData runs as a new one.
-    The warm start travels with mj_copyData and is dropped by mj_resetData; without that the
-    runs differ in the last bits (about 1e-18 here), within the solve's tolerance."""
+    solutions): a copy (copy.copy, copy.deepcopy, pickle, mj_copyData) continues the run bit
+    for bit, also after an mj_forward (whose evaluation the next step reuses), and a reset
+    mjData runs as a new one. The warm start travels with the copy and is dropped by
+    mj_resetData; without that the runs differ in the last bits (1.5e-17 here), within the
+    solve's tolerance."""
     xml = spring_spheres_xml(
         ((0.0, 0.0), (2.2, 0.0), (4.4, 0.3)), "exact", 1e-6, axes="xy", stiffness=3.0,
         timestep=2e-3,
@@ -152,7 +157,8 @@ def test_the_many_body_solve_continues_bit_for_bit_in_copies_and_after_reset() -
 
     data = started(mujoco.MjData(model))
     trajectory(model, 30, data)
-    for how in ("copy", "deepcopy", "mj_copyData"):
+    for how in ("copy", "deepcopy", "pickle", "mj_copyData"):
+        mujoco.mj_forward(model, data)
         continued = trajectory(model, 30, _copied(model, data, how))
         np.testing.assert_array_equal(continued, trajectory(model, 30, data), err_msg=how)
     fresh = trajectory(model, 30, started(mujoco.MjData(model)))

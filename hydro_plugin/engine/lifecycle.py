@@ -12,7 +12,7 @@ from numba import carray, cfunc, njit, types
 from hydro_plugin.engine import access as x
 from hydro_plugin.engine import capi
 from hydro_plugin.engine import instance as I
-from hydro_plugin.kernel.manybody import carry_solution, forget_solution
+from hydro_plugin.kernel.manybody_state import carry_solution, forget_solution
 
 
 @cfunc(types.void(types.voidptr, types.voidptr, types.voidptr, types.int32), **x.JIT)

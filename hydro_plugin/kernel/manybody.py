@@ -113,24 +113,14 @@ def scratch_size(n, L):
 
 
 @kernel
-def carry_solution(source, target):
-    """target's next solve starts as source's would (mjData copies continue bit for bit): the
-    degree tables, the kept solutions and their centres of scratch `source` go to `target`
-    (both scratches of one model's instance, so of one size)."""
-    L, n = int(source[0]), int(source[1])
-    if L == 0:  # never solved: target starts fresh too
-        target[2] = 0.0
-        return
-    o = _offsets(n, L)
-    target[: o[6]] = source[: o[6]]  # header and degree tables
-    target[o[8] : o[9]] = source[o[8] : o[9]]  # the last solution X
-    target[o[22] : o[24]] = source[o[22] : o[24]]  # the one before, and both centres
-
-
-@kernel
-def forget_solution(scratch):
-    """The next solve starts from the isolated spheres, as in a new mjData (mj_resetData)."""
-    scratch[2] = 0.0
+def tables_for(n, L, o, scratch):
+    """The degree tables of the scratch made for n spheres at degree L, unless they are
+    already (a scratch of another n or L: its kept solutions are dropped then)."""
+    if scratch[0] != L or scratch[1] != n:
+        cp, cm, ip = scratch[o[0] : o[1]], scratch[o[1] : o[2]], scratch[o[2] : o[3]]
+        im, degree, weight = scratch[o[3] : o[4]], scratch[o[4] : o[5]], scratch[o[5] : o[6]]
+        fill_coefficients(L, cp, cm, ip, im, degree, weight)
+        scratch[0], scratch[1], scratch[2] = L, n, 0.0
 
 
 @kernel
@@ -203,11 +193,7 @@ def manybody_terms(rho, radii, P, V, L, A, g, scratch, tol, red):
             if d / (radii[i] + radii[j]) < closest:
                 closest, p_closest = d / (radii[i] + radii[j]), pair_index(n, i, j)
     scratch[4] = p_closest
-    if scratch[0] != L or scratch[1] != n:
-        cp, cm, ip = scratch[o[0] : o[1]], scratch[o[1] : o[2]], scratch[o[2] : o[3]]
-        im, degree, weight = scratch[o[3] : o[4]], scratch[o[4] : o[5]], scratch[o[5] : o[6]]
-        fill_coefficients(L, cp, cm, ip, im, degree, weight)
-        scratch[0], scratch[1], scratch[2] = L, n, 0.0
+    tables_for(n, L, o, scratch)
     ell = 0.0
     for s in range(n):
         ell = max(ell, radii[s])
