@@ -140,7 +140,7 @@ def test_state_vector_round_trip_keeps_the_run() -> None:
 def test_the_many_body_solve_continues_bit_for_bit_in_copies_and_after_reset() -> None:
     """Variant exact with three spheres (the many-body solve, started each step from its last
     solutions): a copy (copy.copy, copy.deepcopy, pickle, mj_copyData) continues the run bit
-    for bit, also after an mj_forward (whose evaluation the next step reuses), and a reset
+    for bit, also right after an mj_forward, and a reset
     mjData runs as a new one. The warm start travels with the copy and is dropped by
     mj_resetData; without that the runs differ in the last bits (1.5e-17 here), within the
     solve's tolerance."""
