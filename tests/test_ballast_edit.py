@@ -97,22 +97,39 @@ def test_a_ballast_given_rotational_inertia_between_steps_is_refused_by_name(cas
     _edit_fails(_spec(case).compile(), spin, "has rotational inertia")
 
 
-@pytest.mark.parametrize("radius", [0.0, -1.0, np.nan, np.inf])
-def test_a_radius_made_invalid_between_steps_is_refused_by_name(radius: float) -> None:
-    """A sphere's geom_size that is not a positive finite number is refused at the next step
-    under every variant, naming the sphere (init refuses it too)."""
+def _stepped_sphere() -> tuple:
+    """(model, data, geom, name): the model of _spec("euler") after five steps, and the geom
+    and body name of its first fluid sphere."""
     model = _spec("euler").compile()
     sphere = next(
         b for b in range(model.nbody) if model.body_plugin[b] >= 0 and model.body_geomnum[b]
     )
-    geom = int(model.body_geomadr[sphere])
     name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, sphere)
     data = kick(model, mujoco.MjData(model))
     trajectory(model, 5, data)
+    return model, data, int(model.body_geomadr[sphere]), name
+
+
+@pytest.mark.parametrize("radius", [0.0, -1.0, np.nan, np.inf])
+def test_a_radius_made_invalid_between_steps_is_refused_by_name(radius: float) -> None:
+    """A sphere's geom_size that is not a positive finite number is refused at the next step
+    under every variant, naming the sphere (init refuses it too)."""
+    model, data, geom, name = _stepped_sphere()
     model.geom_size[geom, 0] = radius
     with pytest.raises(
         mujoco.FatalError, match=rf"fluid sphere '{name}' has a radius .* not a positive"
     ):
+        mujoco.mj_step(model, data)
+
+
+@pytest.mark.parametrize("kind", ["box", "capsule"])
+def test_a_sphere_geom_made_another_type_between_steps_is_refused_by_name(kind: str) -> None:
+    """A fluid sphere's geom_type edited to another shape is refused at the next step, naming
+    the sphere (init refuses it too): the fluid would otherwise go on treating it as a sphere
+    of its geom_size[0]."""
+    model, data, geom, name = _stepped_sphere()
+    model.geom_type[geom] = getattr(mujoco.mjtGeom, f"mjGEOM_{kind.upper()}")
+    with pytest.raises(mujoco.FatalError, match=rf"fluid sphere '{name}' .* no longer a sphere"):
         mujoco.mj_step(model, data)
 
 

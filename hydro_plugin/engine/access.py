@@ -43,7 +43,7 @@ DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 (M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_M_ROWNNZ, M_M_ROWADR, M_M_COLIND,
  M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_BODY_MASS, M_BODY_GRAVCOMP, M_GEOM_POS,
  M_GEOM_QUAT, M_PLUGIN_ATTR, M_PLUGIN_ATTRADR, M_BODY_PLUGIN, M_DAMPINGPOLY, M_BODY_INERTIA,
- M_TIMESTEP,
+ M_GEOM_TYPE, M_TIMESTEP,
  M_INTEGRATOR, M_DISABLE, M_ENABLE, M_NOSLIP, M_NPLUGINATTR, M_NQ, M_NV, M_NU, M_NBODY,
  M_NTENDON) = range(
     I.H_MODEL, I.H_MODEL + len(layout.MODEL_ARRAYS) + len(layout.MODEL_VALUES))  # fmt: skip
@@ -52,6 +52,7 @@ IMPLICITFAST = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
 JNT_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 JNT_BALL = int(mujoco.mjtJoint.mjJNT_BALL)
 JNT_SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
+GEOM_SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 CONTACT_ELLIPTIC = int(mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC)
 
 # section and message indices as plain ints (numba freezes ints, not dicts)

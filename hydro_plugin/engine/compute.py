@@ -45,6 +45,7 @@ from hydro_plugin.engine.model_checks import (
     ballast,
     declaration_changed,
     free_centre_moved,
+    not_a_sphere,
     not_pd_row,
     radius_changed,
     radius_invalid,
@@ -192,6 +193,8 @@ def _evaluate(m, d, buf):
             P[3 * s + k] = x.f64(centre + 8 * k)
         radii[s] = x.f64(geom_size + 24 * geoms[s])
     row = radius_invalid(h, radii)
+    if row < 0:
+        row = not_a_sphere(ma, buf, h)
     if row < 0:
         row = radius_changed(h, buf, radii)
     if row >= 0:

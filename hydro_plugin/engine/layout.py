@@ -111,7 +111,7 @@ MODEL_ARRAYS = (
     "dof_damping", "geom_size", "dof_jntid", "jnt_actuatorid", "M_rownnz", "M_rowadr", "M_colind",
     "D_rownnz", "D_rowadr", "D_colind", "jnt_type", "body_mass", "body_gravcomp", "geom_pos",
     "geom_quat", "plugin_attr", "plugin_attradr", "body_plugin", "dof_dampingpoly",
-    "body_inertia",
+    "body_inertia", "geom_type",
 )  # fmt: skip
 #: mjModel and mjData fields of the actuator forces the plugin computes itself
 #: (:mod:`hydro_plugin.engine.actuation`).

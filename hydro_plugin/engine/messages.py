@@ -103,10 +103,11 @@ def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel |
             f"unstable actuator, or no contact with the wall?"
             for sphere in fluid.spheres
         ]
-    # one row per sphere (engine/model_checks.py: radius_invalid)
+    # one row per sphere (engine/model_checks.py: radius_invalid, not_a_sphere)
     rows += [
         f"fluid sphere '{sphere.name}' has a radius (geom_size) that is not a positive finite "
-        f"number (edited after init?); restore it"
+        f"number, or a geom that is no longer a sphere (geom_type; edited after init?); "
+        f"restore it"
         for sphere in (fluid.spheres if fluid is not None else ())
     ]
     for sphere in fluid.spheres if fluid is not None else ():  # its ballasts, in order

@@ -6,7 +6,8 @@ that differ) reaches the plugin only through these reads: the ballasts' masses (
 refused by name when one gains weight or, on a sphere that can turn, leaves its centre), the
 free spheres whose constant centre Jacobian rests on their centres at their bodies' origins,
 the walls' plane geoms (refused by name when one moved: the image system is made at init), the
-radii under variant ``exact`` (its tables and degree are made for the radii at init), the fluid
+spheres' geom types (refused by name when one is no longer a sphere), the radii under variant
+``exact`` (its tables and degree are made for the radii at init), the fluid
 declaration itself (:func:`declaration_changed`), and the joint to name when M + A_q is not
 positive definite.
 """
@@ -162,6 +163,19 @@ def radius_invalid(h, radii):
     n = h[I.H_N]
     for s in range(n):
         if not (radii[s] > 0.0 and radii[s] < np.inf):
+            return into_wall_row(h, h[I.H_WALL], s)
+    return -1
+
+
+@njit(**x.JIT)
+def not_a_sphere(ma, buf, h):
+    """Under every variant: the message row of radius_invalid for the first sphere whose geom is
+    no longer a sphere (``geom_type`` edited between steps; init refuses other types), else
+    -1."""
+    geoms = carray(capi.voidptr(buf + 8 * h[x.S_GEOMS]), h[I.H_N], np.int64)
+    types = x.i64(ma + h[x.M_GEOM_TYPE])
+    for s in range(h[I.H_N]):
+        if x.i32(types + 4 * geoms[s]) != x.GEOM_SPHERE:
             return into_wall_row(h, h[I.H_WALL], s)
     return -1
 
