@@ -40,13 +40,13 @@ def _ours(model: mujoco.MjModel) -> list[int]:
 
 def _sections(data: mujoco.MjData, instance: int) -> tuple | None:
     """(header, snapshot, many-body scratch) of the instance's buffer, as arrays over it (the
-    scratch None where the model has no many-body solve); None for a buffer that init did not
-    lay out (a declaration it refused)."""
+    scratch None where the model has no many-body solve; init lays out every section, also
+    for a declaration it refused); None for a buffer that is not the fluid's."""
     from hydro_plugin.engine.instance import H_DEGREE, H_MAGIC, H_SIZE, MAGIC, S
 
     address = int(data.plugin_data[instance])
     header = np.ctypeslib.as_array((ctypes.c_int64 * H_SIZE).from_address(address))
-    if header[H_MAGIC] != MAGIC or header[S["snap_time"]] == 0:
+    if header[H_MAGIC] != MAGIC:
         return None
 
     def words(name: str, stop: int) -> np.ndarray:

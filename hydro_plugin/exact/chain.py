@@ -87,11 +87,10 @@ def chain_excess(s: np.ndarray, radii: np.ndarray, L: int) -> tuple[np.ndarray, 
 def _assemble(e: np.ndarray, radii: np.ndarray, along: np.ndarray, across: np.ndarray,
               rho: float) -> np.ndarray:  # fmt: skip
     """A (3n x 3n, sphere s at [3s, 3s + 3)) from the excess along and across e."""
-    n = len(radii)
     ee = np.outer(e, e)
     A = np.kron(along, ee) + np.kron(across, np.eye(3) - ee)
     A += np.kron(np.diag((2.0 / 3.0) * math.pi * radii**3), np.eye(3))
-    return rho * A.reshape(3 * n, 3 * n)
+    return rho * A
 
 
 def chain_added_mass_at(centres, radii, L: int, rho: float = 1.0) -> np.ndarray:

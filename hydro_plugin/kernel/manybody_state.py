@@ -50,11 +50,14 @@ def saved_solution(scratch: np.ndarray) -> np.ndarray:
 
 def restore_solution(scratch: np.ndarray, saved: np.ndarray) -> None:
     """Put a :func:`saved_solution` into a scratch of the same instance (its degree tables are
-    made first, which would otherwise drop the kept solutions at the next solve)."""
+    made first, which would otherwise drop the kept solutions at the next solve); nothing for
+    a scratch too short for its n and L (saved by another version's choice of degree)."""
     if saved.size == 0:
         return
     L, n = int(saved[0]), int(saved[1])
     o = _offsets(n, L)
+    if o[27] > scratch.shape[0] or saved.size != 3 + (o[9] - o[8]) + (o[24] - o[22]):
+        return
     tables_for(n, L, o, scratch)
     k = o[9] - o[8]
     scratch[2] = saved[2]

@@ -166,8 +166,11 @@ def covariant_entries(L: int) -> tuple:
             np.array(fstart, dtype=float), groups, entries)  # fmt: skip
 
 
-def _block_inverses(L: int, N_of: np.ndarray, lam0: np.ndarray, fstart: np.ndarray) -> list:
-    """Per block (n, n'): the inverse of lambda_N(n, n', m) (rows m = 0..min, columns N)."""
+@lru_cache(maxsize=8)
+def _block_inverses(L: int) -> tuple:
+    """Per block (n, n'): the inverse of lambda_N(n, n', m) (rows m = 0..min, columns N); kept
+    per degree (every table and point table of that degree uses them)."""
+    N_of, lam0, _, fstart, _, _ = covariant_entries(L)
     nq = 2 * L + 2
     x, w = np.polynomial.legendre.leggauss(nq)
     P = np.array([multipole.legendre_table(2 * L, xi, math.sqrt(1.0 - xi * xi)) for xi in x])
@@ -182,7 +185,7 @@ def _block_inverses(L: int, N_of: np.ndarray, lam0: np.ndarray, fstart: np.ndarr
                 N = int(N_of[f0 + col])
                 lam[:, col] = np.einsum("q,qm,q,qm->m", w, P[:, n, :k], P[:, N, 0], P[:, n2, :k])
             out.append(np.linalg.inv(lam / norm[:k, None]))
-    return out
+    return tuple(out)
 
 
 def _pair_frame_functions(L: int, L_pair: int, R_i: float, R_j: float, d: float,
@@ -252,9 +255,8 @@ def reach(a: float, L: int, drop: float) -> float:
 
 def _scaled_functions(a: float, L: int, eps: np.ndarray) -> np.ndarray:
     """h = t_N s^p (3, F) of the pair of radii (a, 1 - a) at degree L at each gap of eps."""
-    N_of, lam0, _, fstart, _, _ = covariant_entries(L)
-    inverses = _block_inverses(L, N_of, lam0, fstart)
-    p = _powers(L, fstart)
+    inverses = _block_inverses(L)
+    p = _powers(L, covariant_entries(L)[3])
     return np.array([_pair_frame_functions(L, pair_degree(L), a, 1.0 - a, 1.0 + e, inverses)
                      * (1.0 + e) ** p for e in eps])  # fmt: skip
 
