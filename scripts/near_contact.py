@@ -9,8 +9,9 @@ multipole solve (`kernel.manybody`) and of the numpy solve with the close pair r
 L = 20 (its changes to L = 24 and to the pair at degree 800 are printed); at gap 0.1 also the
 plain numpy solver at L = 30, independently. Then a sphere with two close neighbours (chains
 and triangles at gaps 0.1 and 0.05), the plugin with and without the reduction; and a chain of
-three down to contact against the chain's converged coaxial solve (exact.chain). The numbers of
-docs/exact.md.
+three down to contact against the chain's converged coaxial solve (exact.chain); and for such
+clusters closing in from qpos0, the error at the gap where the proximity warning starts. The
+numbers of docs/exact.md.
 
     .venv/bin/python scripts/near_contact.py --out results/exact/near_contact.md
 """
@@ -26,6 +27,7 @@ from report import machine_line, publish  # scripts/ is on sys.path when a scrip
 
 from hydro_plugin.exact import chain, close_pairs, multipole
 from hydro_plugin.kernel import manybody, near_field
+from hydro_plugin.manybody_degree import choose_degree, slowest_pair, warning_rate
 
 L_REF, L_PAIR = 20, 400
 DEGREES = (6, 9, 12, 16, 20)
@@ -90,6 +92,7 @@ def main() -> None:
     lines += [f"- {shape}, gap {gap:g}, {what}: {err:.1e}" for shape, gap, what, err in checks]
     lines += chains()
     lines += touching_chain()
+    lines += warning_threshold()
     lines += ["", f"({time.perf_counter() - started:.0f} s)"]
     publish(lines, args.out)
 
@@ -163,6 +166,54 @@ def touching_chain() -> list[str]:
             A = near_field.evaluate(1.0, np.ones(3), centres.ravel(), np.zeros(9), L, 1e-8)[0]
             cells.append(f"{np.abs(A - ref).max() / scale:.1e}")
         out.append(f"| {gap:g} | {estimate:.0e} | " + " | ".join(cells) + " |")
+        print(out[-1], flush=True)
+    return out
+
+
+def _cluster(shape: str, gap: float) -> np.ndarray:
+    d = 2.0 + gap
+    return d * np.array({"chain": [[0, 0, 0], [1, 0, 0], [2, 0, 0]],
+                         "triangle": [[0, 0, 0], [1, 0, 0], [0.5, 0.5 * 3**0.5, 0]],
+                         "L-shape": [[0, 0, 0], [1, 0, 0], [1, 1, 0]]}[shape], float)  # fmt: skip
+
+
+def warning_threshold() -> list[str]:
+    """Clusters of three unit spheres declared with gaps gap0 at qpos0 (the degree L chosen
+    there for the tolerance), all gaps shrinking together: the gap below which the proximity
+    warning fires (the slowest pair's rate above manybody_degree.warning_rate, by bisection)
+    and the error of the plugin's A there, in units of the tolerance. Reference: the chain's
+    coaxial solve on the line (its error estimate in the last column), else the plain numpy
+    solve at L = 34 (its change from L = 30 there)."""
+    out = ["", "Clusters closing in from qpos0 (all gaps equal): the plugin's error in units of "
+           "the tolerance at qpos0, halfway, and at the gap where the proximity warning starts "
+           "(it warns when its bound passes 10 x the tolerance):", "",
+           "| shape | tolerance | gap0 / R | L | warns below gap / R | qpos0 | halfway | "
+           "at the warning | reference's change |", "|---" * 9 + "|"]  # fmt: skip
+    radii = np.ones(3)
+    for shape, tol, gap0 in [("chain", 1e-4, 0.1), ("chain", 1e-6, 0.3), ("chain", 1e-6, 0.1),
+                             ("triangle", 1e-4, 0.1), ("triangle", 1e-6, 0.2),
+                             ("L-shape", 1e-4, 0.1), ("L-shape", 1e-6, 0.2)]:  # fmt: skip
+        L = choose_degree(_cluster(shape, gap0), radii, tol)[0]
+        threshold = warning_rate(slowest_pair(_cluster(shape, gap0), radii)[0], L)
+        lo, hi = 0.0, gap0
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            closer = slowest_pair(_cluster(shape, mid), radii)[0] > threshold
+            lo, hi = (mid, hi) if closer else (lo, mid)
+        cells, change = [], 0.0
+        for gap in (gap0, 0.5 * (gap0 + hi), hi):
+            centres = _cluster(shape, gap)
+            if shape == "chain":
+                ref, estimate = chain.chain_added_mass(centres, radii)
+                change = max(change, estimate)
+            else:
+                ref = multipole.added_mass_at(centres, radii, 34)
+                change = max(change, np.abs(multipole.added_mass_at(centres, radii, 30) - ref).max()
+                             / np.abs(ref).max())  # fmt: skip
+            A = near_field.evaluate(1.0, radii, centres.ravel(), np.zeros(9), L, tol)[0]
+            cells.append(f"{np.abs(A - ref).max() / np.abs(ref).max() / tol:.2f}")
+        out.append(f"| {shape} | {tol:g} | {gap0:g} | {L} | {hi:.4f} | " + " | ".join(cells)
+                   + f" | {change:.0e} |")  # fmt: skip
         print(out[-1], flush=True)
     return out
 

@@ -9,6 +9,8 @@ model's L misses the declared tolerance, warns once per mjData through MuJoCo's 
 (the run goes on), naming the two spheres, L, the tolerance and the remedy; a run that stays
 within 2.45 R, where A still meets the tolerance, does not; a sphere swinging down towards a
 wall names the sphere and the wall; the Python API warns (warnings.warn) for the close state.
+A sphere with two close neighbours, whose error the pairs' reduction does not bring down
+(docs/exact.md), is still never more than 10 x the tolerance off before the warning.
 
 MuJoCo prints a warning on stdout through C's stdio (so capfd sees it only after a flush);
 its Python hook for warnings is ``mujoco.set_mju_user_warning``, which the fixture uses.
@@ -24,6 +26,7 @@ import pytest
 
 import hydro_plugin
 from hydro_plugin import exact
+from hydro_plugin.exact import chain, multipole
 from hydro_plugin.exact.close_pairs import reduced_added_mass
 from hydro_plugin.kernel.reduction_tables import pair_degree
 from hydro_plugin.state import generalized_inertia
@@ -149,3 +152,65 @@ def test_python_api_warns_for_the_close_state(mujoco_warnings) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         generalized_inertia(m, d)
+
+
+def _cluster(shape: str, gap: float) -> np.ndarray:
+    """Three unit spheres with gaps `gap` (in R) between the neighbours of `shape`: a line
+    (sphere 1 between 0 and 2), an equilateral triangle (every pair), an L (sphere 1 at the
+    corner)."""
+    d = 2.0 + gap
+    return d * np.array({
+        "line": [[0, 0, 0], [1, 0, 0], [2, 0, 0]],
+        "triangle": [[0, 0, 0], [1, 0, 0], [0.5, 0.5 * np.sqrt(3), 0]],
+        "L-shape": [[0, 0, 0], [1, 0, 0], [1, 1, 0]],
+    }[shape], dtype=float)  # fmt: skip
+
+
+def _converged(centres: np.ndarray) -> np.ndarray:
+    """A converged far below the tolerance: the chain's coaxial solve on a line (degrees to
+    800), else the plain multipole solve at L = 30, whose change from L = 26 is checked."""
+    if np.allclose(centres[:, 1], 0.0):
+        return chain.chain_added_mass(centres, np.ones(3))[0]
+    A = multipole.added_mass_at(centres, np.ones(3), 30)
+    assert np.abs(A - multipole.added_mass_at(centres, np.ones(3), 26)).max() < (
+        1e-2 * TOLERANCE * np.abs(A).max()
+    )
+    return A
+
+
+@pytest.mark.parametrize(("shape", "gap0"), [("line", 0.2), ("triangle", 0.3), ("L-shape", 0.3)])
+def test_a_cluster_closing_in_is_within_ten_tolerances_until_the_warning(
+    mujoco_warnings, shape: str, gap0: float
+) -> None:
+    """Three spheres whose gaps shrink together from `gap0` at qpos0 by 8 % a time (MJCF model,
+    x, y, z sliders on each sphere): at every configuration before the plugin's warning the
+    plugin's A (generalized_inertia less MuJoCo's M) is within 10 x the tolerance of its
+    largest entry from the converged A, and the warning comes before the gaps reach a third of
+    gap0. The pairs' reduction leaves such clusters at the plain solve's rate of convergence,
+    so the warning's bound is the one that matters here (measured: 0.7 to 0.8 x the tolerance
+    at the last silent step; 0.4 to 3 x right at the warning's threshold,
+    scripts/near_contact.py)."""
+    centres0 = _cluster(shape, gap0)
+    m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres0, "exact", TOLERANCE))
+    d = mujoco.MjData(m)
+    M = np.zeros((m.nv, m.nv))
+    gap, silent = gap0, []
+    while not mujoco_warnings and gap > gap0 / 3:
+        d.qpos[:] = (_cluster(shape, gap) - centres0).ravel()
+        mujoco.mj_forward(m, d)
+        if not mujoco_warnings:
+            silent.append(gap)
+        gap *= 0.92
+    assert mujoco_warnings and "are closer than" in mujoco_warnings[0], (shape, gap)
+    assert len(silent) >= 2, silent  # qpos0 and at least one closer configuration
+    for gap in (silent[0], silent[-1]):  # qpos0, where the error is smallest, and the last
+        d.qpos[:] = (_cluster(shape, gap) - centres0).ravel()
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, M)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # the Python API agrees: no warning
+            A = generalized_inertia(m, d) - M
+        reference = _converged(_cluster(shape, gap))
+        error = np.abs(A - reference).max() / np.abs(reference).max()
+        print(f"{shape}: gap {gap:.4f} R, L = {hydro_plugin.check(m).degree}: {error:.1e}")
+        assert error < (TOLERANCE if gap == gap0 else 10 * TOLERANCE), (gap, error)
