@@ -9,9 +9,10 @@ multipole solve (`kernel.manybody`) and of the numpy solve with the close pair r
 L = 20 (its changes to L = 24 and to the pair at degree 800 are printed); at gap 0.1 also the
 plain numpy solver at L = 30, independently. Then a sphere with two close neighbours (chains
 and triangles at gaps 0.1 and 0.05), the plugin with and without the reduction; and a chain of
-three down to contact against the chain's converged coaxial solve (exact.chain); and for such
-clusters closing in from qpos0, the error at the gap where the proximity warning starts. The
-numbers of docs/exact.md.
+three down to contact against the chain's converged coaxial solve (exact.chain); a touching
+triangle and L-shape against the matrix-free solve at degrees to 144, extrapolated
+(exact.cluster); and for such clusters closing in from qpos0, the error at the gap where the
+proximity warning starts. The numbers of docs/exact.md.
 
     .venv/bin/python scripts/near_contact.py --out results/exact/near_contact.md
 """
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from report import machine_line, publish  # scripts/ is on sys.path when a script runs
 
-from hydro_plugin.exact import chain, close_pairs, multipole
+from hydro_plugin.exact import chain, close_pairs, cluster, multipole
 from hydro_plugin.kernel import manybody, near_field
 from hydro_plugin.manybody_degree import choose_degree, slowest_pair, warning_rate
 
@@ -92,6 +93,7 @@ def main() -> None:
     lines += [f"- {shape}, gap {gap:g}, {what}: {err:.1e}" for shape, gap, what, err in checks]
     lines += chains()
     lines += touching_chain()
+    lines += touching_clusters()
     lines += warning_threshold()
     lines += ["", f"({time.perf_counter() - started:.0f} s)"]
     publish(lines, args.out)
@@ -166,6 +168,28 @@ def touching_chain() -> list[str]:
             A = near_field.evaluate(1.0, np.ones(3), centres.ravel(), np.zeros(9), L, 1e-8)[0]
             cells.append(f"{np.abs(A - ref).max() / scale:.1e}")
         out.append(f"| {gap:g} | {estimate:.0e} | " + " | ".join(cells) + " |")
+        print(out[-1], flush=True)
+    return out
+
+
+def touching_clusters() -> list[str]:
+    """Three touching unit spheres in a triangle and an L against the matrix-free solve
+    extrapolated from degrees 36 to 144 (exact.cluster; its error estimate in the second
+    column): the error of the plugin's A against its degree L."""
+    out = ["", "Three touching spheres off a line, against the matrix-free solve extrapolated from "
+           "degrees 36 to 144 (hydro_plugin.exact.cluster; its own error estimate in the second "
+           "column): error of the plugin's A against L:", "",
+           "| shape | reference | " + " | ".join(f"L = {L}" for L in CHAIN_DEGREES) + " |",
+           "|---|---|" + "---|" * len(CHAIN_DEGREES)]  # fmt: skip
+    for shape in ("triangle", "L-shape"):
+        centres = _cluster(shape, 0.0)
+        ref, estimate = cluster.cluster_added_mass(centres, np.ones(3), progress=True)
+        scale = np.abs(ref).max()
+        cells = []
+        for L in CHAIN_DEGREES:
+            A = near_field.evaluate(1.0, np.ones(3), centres.ravel(), np.zeros(9), L, 1e-8)[0]
+            cells.append(f"{np.abs(A - ref).max() / scale:.1e}")
+        out.append(f"| {shape} | {estimate:.0e} | " + " | ".join(cells) + " |")
         print(out[-1], flush=True)
     return out
 

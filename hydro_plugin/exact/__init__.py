@@ -17,6 +17,10 @@ the d^-3 coupling. This package solves the potential-flow problem itself:
   while no sphere has two close neighbours): :func:`reduced_added_mass`.
 - :mod:`~hydro_plugin.exact.chain`: spheres whose centres lie on one line, any number, down to
   contact (coaxial, extrapolated in L): :func:`chain_added_mass`.
+- :mod:`~hydro_plugin.exact.cluster`: N spheres in general position at degrees in the hundreds
+  (each pair translated along its own axis, harmonics rotated; matrix-free GMRES), down to
+  contact by extrapolation in L: the reference for clusters (a sphere with several close
+  neighbours): :func:`cluster_added_mass`.
 
 Units and signs are those of :mod:`hydro_plugin.kernel.coefficients`: e points from sphere i to
 sphere j, e.C.e = C_x < 0 along the line of centres (Eq. 3's -N_x) and C_y > 0 across (Eq. 9's
@@ -28,6 +32,7 @@ from __future__ import annotations
 
 from hydro_plugin.exact.chain import chain_added_mass
 from hydro_plugin.exact.close_pairs import reduced_added_mass
+from hydro_plugin.exact.cluster import cluster_added_mass, cluster_added_mass_at
 from hydro_plugin.exact.coaxial import PairExcess, contact_excess, pair_excess
 from hydro_plugin.exact.multipole import MultipoleSolution, added_mass, added_mass_at
 from hydro_plugin.exact.table import PairTable, build_table, evaluate, exact_pair_blocks
@@ -49,6 +54,8 @@ __all__ = [
     "added_mass_at",
     "build_table",
     "chain_added_mass",
+    "cluster_added_mass",
+    "cluster_added_mass_at",
     "contact_excess",
     "evaluate",
     "exact_pair_blocks",
