@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
-from hydro_plugin.exact.coaxial import _extrapolation_basis, _translation
+from hydro_plugin.exact.coaxial import _translation, extrapolate
 
 
 def _axis(centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -111,14 +111,8 @@ def chain_added_mass(centres, radii, rho: float = 1.0, L_max: int = 800) -> tupl
     centres, radii = np.asarray(centres, dtype=float), np.asarray(radii, dtype=float)
     e, s = _axis(centres, radii)
     Ls = np.unique(2 * np.round(np.geomspace(L_max / 4, L_max, 10) / 2).astype(int))
-    vals = []
-    for L in Ls:
-        along, across = chain_excess(s, radii, int(L))
-        vals.append(np.concatenate([along.ravel(), across.ravel()]))
-    B = _extrapolation_basis(Ls.astype(float))
-    hi = np.linalg.lstsq(B, np.array(vals), rcond=None)[0][0]
-    lo = np.linalg.lstsq(B[:-2], np.array(vals)[:-2], rcond=None)[0][0]
+    hi, lo = extrapolate(Ls, [np.concatenate(chain_excess(s, radii, int(L))) for L in Ls])
     n = len(radii)
-    A = _assemble(e, radii, hi[: n * n].reshape(n, n), hi[n * n :].reshape(n, n), rho)
-    A_lo = _assemble(e, radii, lo[: n * n].reshape(n, n), lo[n * n :].reshape(n, n), rho)
+    A = _assemble(e, radii, hi[:n], hi[n:], rho)
+    A_lo = _assemble(e, radii, lo[:n], lo[n:], rho)
     return A, 2.0 * float(np.abs(A - A_lo).max() / np.abs(A).max())

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
-from hydro_plugin.exact.coaxial import _translation
+from hydro_plugin.exact.coaxial import _translation, extrapolate
 
 
 def _phase_sign(m: np.ndarray) -> np.ndarray:
@@ -241,16 +241,11 @@ def cluster_added_mass(centres, radii, rho: float = 1.0, L_max: int = 144, step:
     have converged and the fit returns them. `progress`: a bar over the degrees (tqdm)."""
     from tqdm import tqdm
 
-    from hydro_plugin.exact.coaxial import _extrapolation_basis
-
     Ls = [L for L in range(step, L_max + 1, step) if L >= L_max / 4]
     if len(Ls) < 9:
         raise ValueError(f"need at least 9 degrees for the fit, got {Ls} (L_max {L_max}, "
                          f"step {step})")  # fmt: skip
     vals = np.array([cluster_added_mass_at(centres, radii, L, rho)[0]
                      for L in tqdm(Ls, desc="cluster degrees", disable=not progress)])  # fmt: skip
-    B = _extrapolation_basis(np.array(Ls, dtype=float))
-    flat = vals.reshape(len(Ls), -1)
-    A = np.linalg.lstsq(B, flat, rcond=None)[0][0].reshape(vals.shape[1:])
-    A_lo = np.linalg.lstsq(B[:-2], flat[:-2], rcond=None)[0][0].reshape(vals.shape[1:])
+    A, A_lo = extrapolate(Ls, vals)
     return A, 2.0 * float(np.abs(A - A_lo).max() / np.abs(A).max())

@@ -215,6 +215,19 @@ def _extrapolation_basis(L: np.ndarray) -> np.ndarray:
     )
 
 
+def extrapolate(Ls, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(value, value_lo): the constant of the fit of :func:`_extrapolation_basis` to `vals`
+    (one row per degree of `Ls`, any trailing shape), with every degree and without the two
+    highest (their difference is the error estimate of contact_excess, exact.chain and
+    exact.cluster)."""
+    vals = np.asarray(vals)
+    flat = vals.reshape(len(vals), -1)
+    B = _extrapolation_basis(np.asarray(Ls, dtype=float))
+    hi = np.linalg.lstsq(B, flat, rcond=None)[0][0]
+    lo = np.linalg.lstsq(B[:-2], flat[:-2], rcond=None)[0][0]
+    return hi.reshape(vals.shape[1:]), lo.reshape(vals.shape[1:])
+
+
 @single_blas_thread()
 def contact_excess(R_1: float, R_2: float, rho: float = 1.0, L_max: int = 400) -> PairExcess:
     """The excess inertia of two spheres in contact (d = R_1 + R_2), extrapolated in L.
@@ -227,10 +240,7 @@ def contact_excess(R_1: float, R_2: float, rho: float = 1.0, L_max: int = 400) -
     """
     d = R_1 + R_2
     Ls = np.unique(np.round(np.geomspace(L_max / 4, L_max, 10)).astype(int))
-    vals = np.array([excess_at(int(L), R_1, R_2, d) for L in Ls])
-    B = _extrapolation_basis(Ls.astype(float))
-    hi = np.linalg.lstsq(B, vals, rcond=None)[0][0]
-    lo = np.linalg.lstsq(B[:-2], vals[:-2], rcond=None)[0][0]
+    hi, lo = extrapolate(Ls, [excess_at(int(L), R_1, R_2, d) for L in Ls])
     err = 2.0 * float(np.max(np.abs(hi - lo) / _scales(R_1, R_2, d)))
     v = rho * hi
     return PairExcess(*(float(x) for x in v), L=int(Ls[-1]), error=err)
