@@ -127,14 +127,20 @@ def model_degree(view, spheres, tolerance: float, label: str) -> int:
     refuse_overlap(spheres, centres, label)
     L, capped = choose_degree(centres, radii, tolerance)
     if capped:
-        warnings.warn(
-            f"{label}: variant 'exact' needs a degree L above {L} for tolerance "
-            f"{tolerance:g} at qpos0 (spheres close together); using L = {L}, so the "
-            f"tolerance is not met there",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        warn_capped(label, L, tolerance, "spheres close together")
     return L
+
+
+def warn_capped(label: str, L: int, tolerance: float, why: str) -> None:
+    """The load-time warning when the degree search reaches MAX_DEGREE without showing the
+    tolerance met: "may", since the search is conservative where the changes with L oscillate
+    (a triangle 0.05 R apart is within 1e-6 at L = 20, tests/test_close_pairs.py)."""
+    warnings.warn(
+        f"{label}: variant 'exact' could not show tolerance {tolerance:g} met at qpos0 by the "
+        f"largest degree, L = {L} ({why}); using L = {L}, where the tolerance may not be met",
+        RuntimeWarning,
+        stacklevel=3,
+    )
 
 
 #: The proximity warning's threshold on the bound of A's error, in units of the tolerance.

@@ -21,12 +21,16 @@ from __future__ import annotations
 
 import ctypes
 import math
-import warnings
 
 import mujoco
 import numpy as np
 
-from hydro_plugin.manybody_degree import choose_degree, qpos0_centres, refuse_overlap
+from hydro_plugin.manybody_degree import (
+    choose_degree,
+    qpos0_centres,
+    refuse_overlap,
+    warn_capped,
+)
 
 #: |n_i . n_j| below this: perpendicular walls; above 1 - this: parallel walls.
 PERPENDICULAR = 1e-9
@@ -143,11 +147,5 @@ def model_degree(view, spheres, walls, tolerance: float, label: str) -> int:
     wall = np.concatenate([np.asarray(plane, dtype=float) for _, plane in walls])
     L, capped = choose_degree(*images(centres, radii, wall), tolerance, folding(len(radii), wall))
     if capped:
-        warnings.warn(
-            f"{label}: variant 'exact' needs a degree L above {L} for tolerance "
-            f"{tolerance:g} at qpos0 (spheres close to each other or to a wall); using L = "
-            f"{L}, so the tolerance is not met there",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        warn_capped(label, L, tolerance, "spheres close to each other or to a wall")
     return L

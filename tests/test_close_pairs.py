@@ -22,7 +22,7 @@ from scipy.special import zeta
 from test_exact_wall_manybody import walled
 
 import hydro_plugin
-from hydro_plugin.exact import chain, close_pairs, coaxial, multipole
+from hydro_plugin.exact import chain, close_pairs, cluster, coaxial, multipole
 from hydro_plugin.exact.near_field import pair_matrix
 from hydro_plugin.kernel import manybody, near_field
 from hydro_plugin.state import generalized_inertia
@@ -136,14 +136,20 @@ QPOS0 = {
     "L-shape": ([[0, 0, 0], [S, 0, 0], [0, S, 0]], None),
     "gap 0.1": ([[0, 0, 0], [2.1, 0, 0], [4.6, 0, 0]], None),
     "chain, gaps 0.1": ([[0, 0, 0], [2.1, 0, 0], [4.2, 0, 0]], "chain"),
+    "triangle, gaps 0.05": ([[0, 0, 0], [2.05, 0, 0], [1.025, 2.05 * math.sqrt(3) / 2, 0]],
+                            "cluster"),  # fmt: skip
     "floor, h = 1.1": ([[0, 0, 1.1], [2.6, 0.3, 1.1]], "floor"),
     "floor, h = 1.02": ([[0, 0, 1.02], [2.6, 0.3, 1.02]], "floor"),
 }
 
 
-#: Where the largest degree, 20, does not meet the tolerance (a sphere with two close
-#: neighbours: docs/exact.md), which the model must say at load.
-NOT_MET_AT_20 = {("chain, gaps 0.1", 1e-8)}
+#: Where the degree search reaches the largest degree, 20, without showing the tolerance met,
+#: which the model must say at load (a sphere with two close neighbours: docs/exact.md), and
+#: whether A at L = 20 is then off by more than the tolerance: the chain's 1.5e-8 is, the
+#: triangle's 1.4e-7 at 1e-6 is not (its changes with L oscillate, so the search cannot show
+#: convergence; the warning says "may").
+CAPPED = {("chain, gaps 0.1", 1e-8): True, ("triangle, gaps 0.05", 1e-6): False,
+          ("triangle, gaps 0.05", 1e-8): True}  # fmt: skip
 
 
 @pytest.mark.parametrize("tolerance", [1e-6, 1e-8])
@@ -151,11 +157,11 @@ NOT_MET_AT_20 = {("chain, gaps 0.1", 1e-8)}
 def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: float) -> None:
     """The plugin's A at qpos0 (MJCF models, variant exact) against the converged reduced
     solve (close pairs, or each sphere and its image in the floor, reduced at degree 400; a
-    chain: its coaxial solve, exact.chain): within the declared tolerance of its largest entry,
-    or the model says at load that the largest degree does not meet it (a chain at gaps of
-    0.1 R at 1e-8: 1.5e-8 at L = 20). Two spheres 0.02 R above a floor missed 1e-6 (1.6e-6 at
-    L = 15) while the degree was chosen by the change from L - 1 alone, and needed more than
-    L = 20 at 1e-8 before each pair (sphere and image) was reduced."""
+    chain: its coaxial solve, exact.chain; a triangle: the matrix-free solve at L = 72,
+    exact.cluster): within the declared tolerance of its largest entry, or the model says at
+    load that the largest degree may not meet it (CAPPED). Two spheres 0.02 R above a floor
+    missed 1e-6 (1.6e-6 at L = 15) while the degree was chosen by the change from L - 1 alone,
+    and needed more than L = 20 at 1e-8 before each pair (sphere and image) was reduced."""
     centres, wall = QPOS0[name]
     centres = np.array(centres, dtype=float)
     n = len(centres)
@@ -165,11 +171,14 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
             m = walled(centres, tolerance)
         else:
             m = mujoco.MjModel.from_xml_string(spring_spheres_xml(centres, "exact", tolerance))
-    capped = any("needs a degree L above 20" in str(w.message) for w in record)
+    capped = any("could not show tolerance" in str(w.message) and "L = 20" in str(w.message)
+                 for w in record)  # fmt: skip
     if wall is None:
         reference = close_pairs.reduced_added_mass(centres, np.ones(n), 20, 400, [(0, 1)])
     elif wall == "chain":
         reference = chain.chain_added_mass(centres, np.ones(n))[0]
+    elif wall == "cluster":  # converged at L = 72 (lam^(2L) below 1e-13 at these gaps)
+        reference = cluster.cluster_added_mass_at(centres, np.ones(n), 72)[0]
     else:
         copies = np.vstack([centres, centres * [1.0, 1.0, -1.0]])
         mirror = np.vstack([np.eye(3 * n), np.kron(np.eye(n), np.diag([1.0, 1.0, -1.0]))])
@@ -178,8 +187,8 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
         reference = 0.5 * mirror.T @ A2 @ mirror
     error = _relative(_fluid_inertia(m), reference)
     print(f"{name}, tolerance {tolerance:g}: L = {hydro_plugin.check(m).degree}, error {error:.1e}")
-    if (name, tolerance) in NOT_MET_AT_20:
-        assert capped and error > tolerance, (capped, error)  # said at load, and true
+    if (name, tolerance) in CAPPED:
+        assert capped and (error > tolerance) == CAPPED[name, tolerance], (capped, error)
     else:
         assert not capped and error < tolerance
 
