@@ -149,6 +149,21 @@ def chains() -> list[str]:
     return out
 
 
+def _plugin_rows(cases) -> list[str]:
+    """A table row per (label, centres, (reference, its error estimate)) of three unit spheres:
+    the error of the plugin's A against the reference at each of CHAIN_DEGREES."""
+    rows = []
+    for label, centres, (ref, estimate) in cases:
+        scale = np.abs(ref).max()
+        cells = []
+        for L in CHAIN_DEGREES:
+            A = near_field.evaluate(1.0, np.ones(3), centres.ravel(), np.zeros(9), L, 1e-8)[0]
+            cells.append(f"{np.abs(A - ref).max() / scale:.1e}")
+        rows.append(f"| {label} | {estimate:.0e} | " + " | ".join(cells) + " |")
+        print(rows[-1], flush=True)
+    return rows
+
+
 def touching_chain() -> list[str]:
     """Three unit spheres on a line with both gaps equal, down to contact, against the coaxial
     solve of the whole chain (exact.chain: converged, extrapolated in L at contact): the
@@ -158,18 +173,9 @@ def touching_chain() -> list[str]:
            "column): error of the plugin's A against L:", "",
            "| gap / R | reference | " + " | ".join(f"L = {L}" for L in CHAIN_DEGREES) + " |",
            "|---|---|" + "---|" * len(CHAIN_DEGREES)]  # fmt: skip
-    for gap in (0.1, 0.05, 0.02, 0.0):
-        d = 2.0 + gap
-        centres = np.array([[0.0, 0, 0], [d, 0, 0], [2 * d, 0, 0]])
-        ref, estimate = chain.chain_added_mass(centres, np.ones(3))
-        scale = np.abs(ref).max()
-        cells = []
-        for L in CHAIN_DEGREES:
-            A = near_field.evaluate(1.0, np.ones(3), centres.ravel(), np.zeros(9), L, 1e-8)[0]
-            cells.append(f"{np.abs(A - ref).max() / scale:.1e}")
-        out.append(f"| {gap:g} | {estimate:.0e} | " + " | ".join(cells) + " |")
-        print(out[-1], flush=True)
-    return out
+    lines = (_cluster("chain", gap) for gap in (0.1, 0.05, 0.02, 0.0))
+    return out + _plugin_rows((f"{c[1, 0] - 2.0:.2g}", c, chain.chain_added_mass(c, np.ones(3)))
+                              for c in lines)  # fmt: skip
 
 
 def touching_clusters() -> list[str]:
@@ -181,17 +187,9 @@ def touching_clusters() -> list[str]:
            "column): error of the plugin's A against L:", "",
            "| shape | reference | " + " | ".join(f"L = {L}" for L in CHAIN_DEGREES) + " |",
            "|---|---|" + "---|" * len(CHAIN_DEGREES)]  # fmt: skip
-    for shape in ("triangle", "L-shape"):
-        centres = _cluster(shape, 0.0)
-        ref, estimate = cluster.cluster_added_mass(centres, np.ones(3), progress=True)
-        scale = np.abs(ref).max()
-        cells = []
-        for L in CHAIN_DEGREES:
-            A = near_field.evaluate(1.0, np.ones(3), centres.ravel(), np.zeros(9), L, 1e-8)[0]
-            cells.append(f"{np.abs(A - ref).max() / scale:.1e}")
-        out.append(f"| {shape} | {estimate:.0e} | " + " | ".join(cells) + " |")
-        print(out[-1], flush=True)
-    return out
+    shapes = ("triangle", "L-shape")
+    return out + _plugin_rows((shape, _cluster(shape, 0.0), cluster.cluster_added_mass(
+        _cluster(shape, 0.0), np.ones(3), progress=True)) for shape in shapes)  # fmt: skip
 
 
 def _cluster(shape: str, gap: float) -> np.ndarray:
