@@ -50,6 +50,37 @@ def test_at_a_fixed_degree_it_is_the_dense_solver() -> None:
     assert np.abs(A - B).max() < 1e-13 * np.abs(B).max()
 
 
+@pytest.mark.parametrize("tilt", [0.0, 1e-9, 3e-8, math.pi - 1e-9])
+def test_a_pair_on_or_near_the_z_axis_is_the_dense_solver(tilt: float) -> None:
+    """Two unequal spheres whose line of centres is the z axis or tilted off it by as little as
+    1e-9 rad (near +z and near -z): multipole's dense system at L = 8 to round-off (the pair's
+    polar angle taken by acos lost sqrt(eps) there: 3e-10)."""
+    q = 2.5 * np.array([math.sin(tilt), 0.0, math.cos(tilt)])
+    centres, radii = np.array([[0.0, 0.0, 0.0], q]), np.array([1.0, 0.6])
+    A = cluster.cluster_added_mass_at(centres, radii, 8)[0]
+    B = multipole.added_mass_at(centres, radii, 8)
+    assert np.abs(A - B).max() < 1e-14 * np.abs(B).max()
+
+
+def test_one_sphere_alone_has_the_isolated_added_mass() -> None:
+    A = cluster.cluster_added_mass_at(np.zeros((1, 3)), np.array([1.5]), 4)[0]
+    assert np.array_equal(A, np.eye(3) * (2.0 / 3.0) * math.pi * 1.5**3)
+
+
+def test_an_unconverged_solve_raises_instead_of_returning() -> None:
+    """GMRES on a singular operator (a column of B outside its range) and a solve allowed too
+    few products: RuntimeError, never a silently wrong X."""
+    D = np.diag([1.0, 2.0, 0.0])
+    with pytest.raises(RuntimeError, match="did not reach"):
+        cluster._block_gmres(lambda X: D @ X, np.array([[1.0], [1.0], [1.0]]), 1e-10)
+    D = np.diag(np.linspace(1.0, 100.0, 40))
+    B = np.ones((40, 2))
+    with pytest.raises(RuntimeError, match="did not reach"):
+        cluster._block_gmres(lambda X: D @ X, B, 1e-12, restart=2, cycles=3)
+    X = cluster._block_gmres(lambda X: D @ X, B, 1e-12)[0]  # enough products: converged
+    assert np.abs(D @ X - B).max() < 1e-11
+
+
 @pytest.mark.parametrize("gap", [0.1, 0.0])
 def test_a_tilted_line_is_the_chains_coaxial_solve(gap: float) -> None:
     """Three unit spheres on a line tilted out of every coordinate plane, at L = 40: exact.chain
@@ -94,9 +125,19 @@ def test_two_touching_equal_spheres_extrapolate_to_the_zeta3_closed_forms() -> N
         ([[0, 0, 0], [1.9, 0, 0]], [1.0, 1.0], "spheres 0 and 1 overlap"),
         ([[0, 0, 0], [3, 0, 0]], [1.0, -1.0], "sphere 1: radius -1.0 is not a positive"),
         ([[0, 0, 0], [3, 0, 0]], [1.0], r"centres must be \(N, 3\) and radii \(N,\)"),
+        (np.zeros((0, 3)), [], r"N >= 1"),
+        ([[0, 0, 0], [2 * (1 - 1e-11), 0, 0]], [1.0, 1.0], "overlap by 1e-11 of R_0 \\+ R_1"),
         ([[0, 0, 0], [np.nan, 0, 0]], [1.0, 1.0], "centres must be finite"),
     ],
 )
 def test_bad_input_is_refused_naming_it(centres, radii, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         cluster.cluster_added_mass_at(np.array(centres, float), np.array(radii, float), 4)
+
+
+@pytest.mark.parametrize("L", [0, -1, 4.0])
+def test_a_degree_that_is_not_a_positive_integer_is_refused(L) -> None:
+    with pytest.raises(ValueError, match="the degree L must be an integer >= 1"):
+        cluster.cluster_added_mass_at(np.array([[0.0, 0, 0], [3, 0, 0]]), np.ones(2), L)
+    with pytest.raises(ValueError, match="L_max and step must be integers >= 1"):
+        cluster.cluster_added_mass(np.array([[0.0, 0, 0], [3, 0, 0]]), np.ones(2), step=L)

@@ -7,9 +7,12 @@ stops near L = 30 to 60, which converges only for gaps above about 0.05 R; the c
 translation from sphere j to sphere i is done in the frame of their line of centres, where it
 keeps the order m (coaxial's translation, :func:`hydro_plugin.exact.coaxial._translation`):
 rotate the coefficients of degree n by a (2n+1)^2 matrix, translate per m, rotate back. The
-storage is a few L^3 numbers per pair and one product with I - M costs about 10 L^3 operations
-per pair, so the system (the same equations and unknowns as multipole's, in complex form) is
-solved by GMRES at degrees in the hundreds.
+storage is a few L^3 numbers per pair, and one product with I - M costs about 10 L^3
+operations per pair and right-hand side (the 3N motions are solved together), so the system
+(the same equations and unknowns as multipole's, in complex form) is solved by GMRES at
+degrees in the hundreds. Memory: the pairs' matrices (130 MB per pair at L = 144) and the
+Krylov basis (61 vectors of N (L + 1)^2 x 3N complex numbers: 550 MB for three spheres at
+L = 144, growing like N^2; beyond about five spheres at that degree it needs gigabytes).
 
 Harmonics: Y_n^m = sqrt((n-|m|)!/(n+|m|)!) P_n^|m|(cos theta) e^{i m varphi}, no Condon-Shortley
 phase, as in multipole. A rotation acts on each degree linearly: y_n(Rot u) = W_n y_n(u) for
@@ -88,7 +91,7 @@ class _Pair:
 
     def __init__(self, L: int, R_i: float, R_j: float, q: np.ndarray):
         d = float(np.linalg.norm(q))
-        theta = math.acos(max(-1.0, min(1.0, q[2] / d)))
+        theta = math.atan2(math.hypot(q[0], q[1]), q[2])  # acos loses sqrt(eps) at the axis
         varphi = math.atan2(q[1], q[0])
         size = (L + 1) ** 2
         rows, cols, vals = [], [], []
@@ -99,7 +102,7 @@ class _Pair:
             vals.append(W.ravel())
         U = scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
                                      np.concatenate(cols))), shape=(size, size))  # fmt: skip
-        self.U, self.UH = U, U.conj().T.tocsr()
+        self.U = U
         self.to_i = self._coaxial(L, R_i, R_j, d)  # source j at +d z
         self.to_j = self._coaxial(L, R_j, R_i, -d)
 
@@ -119,7 +122,10 @@ class _Pair:
     def apply(self, X_i: np.ndarray, X_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(M^ij X_j, M^ji X_i): what each sphere's condition gets from the other (columns of
         X are independent right-hand sides)."""
-        return self.UH @ (self.to_i @ (self.U @ X_j)), self.UH @ (self.to_j @ (self.U @ X_i))
+        def back(Y: np.ndarray) -> np.ndarray:  # U^H Y without storing U^H
+            return (self.U.T @ Y.conj()).conj()
+
+        return back(self.to_i @ (self.U @ X_j)), back(self.to_j @ (self.U @ X_i))
 
 
 def _block_gmres(apply, B: np.ndarray, rtol: float, restart: int = 60,
@@ -158,29 +164,38 @@ def _block_gmres(apply, B: np.ndarray, rtol: float, restart: int = 60,
                 X = X + sum(V[j] * np.array([y[j] for y in ys]) for j in range(k + 1))
                 break
     Rk = B - apply(X)
-    if not np.all(np.linalg.norm(Rk, axis=0) <= 10 * goal):
+    products += 1
+    if not np.all(np.linalg.norm(Rk, axis=0) <= goal):
         raise RuntimeError(f"cluster: GMRES did not reach {rtol} in {products} products")
     return X, products
 
 
-def _check(centres: np.ndarray, radii: np.ndarray) -> None:
-    """Refuses bad shapes, radii that are not positive numbers and overlapping spheres, naming
-    them; touching spheres (to 1e-12 of R_i + R_j) are allowed: the system at a fixed degree is
-    regular there."""
-    if centres.ndim != 2 or centres.shape[1] != 3 or radii.shape != (len(centres),):
-        raise ValueError(f"centres must be (N, 3) and radii (N,), got {centres.shape} and "
-                         f"{radii.shape}")  # fmt: skip
+def _check(centres: np.ndarray, radii: np.ndarray, L: int) -> None:
+    """Refuses a degree that is not an integer >= 1, bad shapes, radii that are not positive
+    numbers and overlapping spheres, naming them; touching spheres (to 1e-12 of R_i + R_j) are
+    allowed: the system at a fixed degree is regular there. Distances in units of the largest
+    radius (no underflow at any scale)."""
+    if not (isinstance(L, (int, np.integer)) and L >= 1):
+        raise ValueError(f"the degree L must be an integer >= 1, got {L!r}")
+    if centres.ndim != 2 or centres.shape[1] != 3 or radii.shape != (len(centres),) or (
+        len(radii) == 0
+    ):
+        raise ValueError(f"centres must be (N, 3) and radii (N,), N >= 1, got {centres.shape} "
+                         f"and {radii.shape}")  # fmt: skip
     if not np.all(np.isfinite(centres)):
         raise ValueError("centres must be finite")
     for k, R in enumerate(radii):
         if not 0.0 < R < np.inf:
             raise ValueError(f"sphere {k}: radius {R} is not a positive number")
+    ell = float(np.max(radii))
     for i in range(len(radii)):
         for j in range(i + 1, len(radii)):
-            d = float(np.linalg.norm(centres[j] - centres[i]))
-            if d < (radii[i] + radii[j]) * (1.0 - 1e-12):
-                raise ValueError(f"spheres {i} and {j} overlap: centre distance {d:.6g} < "
-                                 f"R_{i} + R_{j} = {radii[i] + radii[j]:.6g}")  # fmt: skip
+            d = float(np.linalg.norm((centres[j] - centres[i]) / ell))
+            reach = (radii[i] + radii[j]) / ell
+            if d < reach * (1.0 - 1e-12):
+                raise ValueError(f"spheres {i} and {j} overlap by {1.0 - d / reach:.3g} of "
+                                 f"R_{i} + R_{j} (centre distance {d * ell:.17g}, R_{i} + R_{j} "
+                                 f"= {reach * ell:.17g})")  # fmt: skip
 
 
 def _degree_one() -> np.ndarray:
@@ -197,7 +212,7 @@ def cluster_added_mass_at(centres, radii, L: int, rho: float = 1.0,
     once (the number of products with the operator returned). Spheres may touch."""
     centres = np.asarray(centres, dtype=float)
     radii = np.asarray(radii, dtype=float)
-    _check(centres, radii)
+    _check(centres, radii, L)
     ell = float(np.max(radii))
     centres, radii = centres / ell, radii / ell
     N = len(radii)
@@ -241,6 +256,8 @@ def cluster_added_mass(centres, radii, rho: float = 1.0, L_max: int = 144, step:
     have converged and the fit returns them. `progress`: a bar over the degrees (tqdm)."""
     from tqdm import tqdm
 
+    if not all(isinstance(k, (int, np.integer)) and k >= 1 for k in (L_max, step)):
+        raise ValueError(f"L_max and step must be integers >= 1, got {L_max!r}, {step!r}")
     Ls = [L for L in range(step, L_max + 1, step) if L >= L_max / 4]
     if len(Ls) < 9:
         raise ValueError(f"need at least 9 degrees for the fit, got {Ls} (L_max {L_max}, "
