@@ -119,6 +119,33 @@ def test_two_touching_equal_spheres_extrapolate_to_the_zeta3_closed_forms() -> N
     assert error < 1e-6
 
 
+@pytest.mark.slow
+def test_a_touching_tilted_line_extrapolates_to_the_chains_converged_solve() -> None:
+    """Three touching unit spheres on a tilted line, extrapolated from degrees 36 to 144 (the
+    default): exact.chain extrapolated from degrees to 800 (about 1e-10), to 1e-7 of A's largest
+    entry, and the estimate says as much (measured: 2.3e-8, estimate 2.8e-8). About 4 min."""
+    e = np.array([1.0, 2.0, -0.5]) / math.sqrt(5.25)
+    centres = np.outer([0.0, 2.0, 4.0], e)
+    A, error = cluster.cluster_added_mass(centres, np.ones(3))
+    B = chain.chain_added_mass(centres, np.ones(3))[0]
+    true = np.abs(A - B).max() / np.abs(B).max()
+    assert true < 1e-7 and error < 1e-7 and true < 3 * error, (true, error)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shape", ["triangle", "L-shape"])
+def test_touching_clusters_off_a_line_extrapolate_consistently(shape: str) -> None:
+    """A touching equilateral triangle and L of unit spheres (periods 6 and 4 of the degree's
+    error, both sampled at one phase by multiples of 12): the fit's own estimate (twice its
+    change without the two highest degrees) below 1e-7 (measured 1e-8 and 3e-9), and the
+    symmetric A positive definite. About 5 min each."""
+    rows = {"triangle": [[0, 0, 0], [1, 0, 0], [0.5, 0.5 * math.sqrt(3), 0]],
+            "L-shape": [[0, 0, 0], [1, 0, 0], [1, 1, 0]]}  # fmt: skip
+    A, error = cluster.cluster_added_mass(2.0 * np.array(rows[shape], float), np.ones(3))
+    assert error < 1e-7, error
+    assert np.linalg.eigvalsh(A).min() > 0
+
+
 @pytest.mark.parametrize(
     ("centres", "radii", "message"),
     [
