@@ -374,3 +374,14 @@ def test_bad_input_names_the_spheres() -> None:
         exact.added_mass(np.array([[0.0, 0, 0], [5.0, 0, 0]]), np.array([1.0, -1.0]))
     with pytest.raises(ValueError, match="contact_excess"):
         exact.pair_excess(1.0, 1.0, 2.0)
+
+
+@pytest.mark.parametrize(("radius", "centre", "message"), [
+    (np.inf, 3.0, "sphere 1: radius must be positive and finite, got inf"),
+    (1.0, np.nan, "centres must be finite"),
+])  # fmt: skip
+def test_the_dense_solver_refuses_an_infinite_radius_and_nan_centres(radius, centre,
+                                                                     message) -> None:  # fmt: skip
+    """multipole once took an infinite radius and refused NaN centres as 'touch or overlap'."""
+    with pytest.raises(ValueError, match=message):
+        multipole.added_mass_at(np.array([[0.0, 0, 0], [centre, 0, 0]]), np.array([1.0, radius]), 4)

@@ -180,11 +180,14 @@ def _check(centres: np.ndarray, radii: np.ndarray) -> None:
             f"centres must be (N, 3) and radii (N,), got {centres.shape} and {radii.shape}"
         )
     for s, R in enumerate(radii):
-        if not R > 0:
-            raise ValueError(f"sphere {s}: radius must be positive, got {R}")
+        if not 0.0 < R < np.inf:
+            raise ValueError(f"sphere {s}: radius must be positive and finite, got {R}")
+    if not np.all(np.isfinite(centres)):
+        raise ValueError("centres must be finite")
+    ell = float(np.max(radii))  # distances in its units: no underflow at any scale
     for i in range(len(radii)):
         for j in range(i + 1, len(radii)):
-            d = float(np.linalg.norm(centres[j] - centres[i]))
+            d = float(np.linalg.norm((centres[j] - centres[i]) / ell)) * ell
             if not d > radii[i] + radii[j]:
                 raise ValueError(
                     f"spheres {i} and {j} touch or overlap (d={d}, R_i + R_j="
