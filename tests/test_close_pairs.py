@@ -152,8 +152,15 @@ CAPPED = {("chain, gaps 0.1", 1e-8): True, ("triangle, gaps 0.05", 1e-6): False,
           ("triangle, gaps 0.05", 1e-8): True}  # fmt: skip
 
 
-@pytest.mark.parametrize("tolerance", [1e-6, 1e-8])
-@pytest.mark.parametrize("name", list(QPOS0))
+#: 1e-8 cases run with -m slow where 1e-6 shows the same (the default suite's time).
+SLOW_AT_1E8 = {"line", "triangle", "L-shape", "gap 0.1", "triangle, gaps 0.05"}
+
+
+@pytest.mark.parametrize(
+    ("name", "tolerance"),
+    [pytest.param(name, tol, marks=[pytest.mark.slow] if tol == 1e-8 and name in SLOW_AT_1E8
+                  else []) for name in QPOS0 for tol in (1e-6, 1e-8)],
+)  # fmt: skip
 def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: float) -> None:
     """The plugin's A at qpos0 (MJCF models, variant exact) against the converged reduced
     solve (close pairs, or each sphere and its image in the floor, reduced at degree 400; a

@@ -167,10 +167,11 @@ def _cluster(shape: str, gap: float) -> np.ndarray:
 
 
 def _converged(centres: np.ndarray) -> np.ndarray:
-    """A converged far below the tolerance: the chain's coaxial solve on a line (degrees to
-    800), else the plain multipole solve at L = 30, whose change from L = 26 is checked."""
+    """A converged far below the tolerance: the chain's coaxial solve on a line at L = 200
+    (at these gaps, 0.1 R and more, lam^400 < 1e-50), else the plain multipole solve at L = 30,
+    whose change from L = 26 is checked."""
     if np.allclose(centres[:, 1], 0.0):
-        return chain.chain_added_mass(centres, np.ones(3))[0]
+        return chain.chain_added_mass_at(centres, np.ones(3), 200)
     A = multipole.added_mass_at(centres, np.ones(3), 30)
     assert np.abs(A - multipole.added_mass_at(centres, np.ones(3), 26)).max() < (
         1e-2 * TOLERANCE * np.abs(A).max()
