@@ -149,47 +149,45 @@ def chains() -> list[str]:
     return out
 
 
-def _plugin_rows(cases) -> list[str]:
-    """A table row per (label, centres, (reference, its error estimate)) of three unit spheres:
-    the error of the plugin's A against the reference at each of CHAIN_DEGREES."""
-    rows = []
+def _plugin_table(intro: str, first: str, cases) -> list[str]:
+    """`intro`, then a table row per (label, centres, (reference, its error estimate)) of three
+    unit spheres (`first` the label's column): the error of the plugin's A against the
+    reference at each of CHAIN_DEGREES."""
+    out = ["", intro, "", f"| {first} | reference | " + " | ".join(
+           f"L = {L}" for L in CHAIN_DEGREES) + " |", "|---|---|" + "---|" * len(CHAIN_DEGREES)]
     for label, centres, (ref, estimate) in cases:
         scale = np.abs(ref).max()
         cells = []
         for L in CHAIN_DEGREES:
             A = near_field.evaluate(1.0, np.ones(3), centres.ravel(), np.zeros(9), L, 1e-8)[0]
             cells.append(f"{np.abs(A - ref).max() / scale:.1e}")
-        rows.append(f"| {label} | {estimate:.0e} | " + " | ".join(cells) + " |")
-        print(rows[-1], flush=True)
-    return rows
+        out.append(f"| {label} | {estimate:.0e} | " + " | ".join(cells) + " |")
+        print(out[-1], flush=True)
+    return out
 
 
 def touching_chain() -> list[str]:
     """Three unit spheres on a line with both gaps equal, down to contact, against the coaxial
     solve of the whole chain (exact.chain: converged, extrapolated in L at contact): the
     plugin's A against its degree L, where the pairs' reduction does not see each other."""
-    out = ["", "Three spheres on a line, both gaps equal, against the chain's coaxial solve "
-           "(hydro_plugin.exact.chain, degrees to 800; its own error estimate in the second "
-           "column): error of the plugin's A against L:", "",
-           "| gap / R | reference | " + " | ".join(f"L = {L}" for L in CHAIN_DEGREES) + " |",
-           "|---|---|" + "---|" * len(CHAIN_DEGREES)]  # fmt: skip
-    lines = (_cluster("chain", gap) for gap in (0.1, 0.05, 0.02, 0.0))
-    return out + _plugin_rows((f"{c[1, 0] - 2.0:.2g}", c, chain.chain_added_mass(c, np.ones(3)))
-                              for c in lines)  # fmt: skip
+    intro = ("Three spheres on a line, both gaps equal, against the chain's coaxial solve "
+             "(hydro_plugin.exact.chain, degrees to 800; its own error estimate in the second "
+             "column): error of the plugin's A against L:")  # fmt: skip
+    gaps = (0.1, 0.05, 0.02, 0.0)
+    return _plugin_table(intro, "gap / R", ((f"{gap:g}", c, chain.chain_added_mass(c, np.ones(3)))
+                                            for gap in gaps for c in [_cluster("chain", gap)]))
 
 
 def touching_clusters() -> list[str]:
     """Three touching unit spheres in a triangle and an L against the matrix-free solve
     extrapolated from degrees 36 to 144 (exact.cluster; its error estimate in the second
     column): the error of the plugin's A against its degree L."""
-    out = ["", "Three touching spheres off a line, against the matrix-free solve extrapolated from "
-           "degrees 36 to 144 (hydro_plugin.exact.cluster; its own error estimate in the second "
-           "column): error of the plugin's A against L:", "",
-           "| shape | reference | " + " | ".join(f"L = {L}" for L in CHAIN_DEGREES) + " |",
-           "|---|---|" + "---|" * len(CHAIN_DEGREES)]  # fmt: skip
+    intro = ("Three touching spheres off a line, against the matrix-free solve extrapolated from "
+             "degrees 36 to 144 (hydro_plugin.exact.cluster; its own error estimate in the second "
+             "column): error of the plugin's A against L:")  # fmt: skip
     shapes = ("triangle", "L-shape")
-    return out + _plugin_rows((shape, _cluster(shape, 0.0), cluster.cluster_added_mass(
-        _cluster(shape, 0.0), np.ones(3), progress=True)) for shape in shapes)  # fmt: skip
+    return _plugin_table(intro, "shape", ((shape, c, cluster.cluster_added_mass(
+        c, np.ones(3), progress=True)) for shape in shapes for c in [_cluster(shape, 0.0)]))
 
 
 def _cluster(shape: str, gap: float) -> np.ndarray:

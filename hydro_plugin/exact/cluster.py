@@ -76,12 +76,16 @@ def harmonics(L: int, u: np.ndarray) -> np.ndarray:
     return np.where(np.abs(m) <= n, vals, 0.0)
 
 
-def _index(L: int) -> tuple[np.ndarray, np.ndarray]:
-    """(n, m) of each coefficient of one sphere in its storage order n^2 + n + m, n = 0..L
-    (n = 0 is kept, unused, so that the index is that simple)."""
-    n = np.concatenate([np.full(2 * k + 1, k) for k in range(L + 1)])
-    m = np.concatenate([np.arange(-k, k + 1) for k in range(L + 1)])
-    return n, m
+def _block_matrix(size: int, blocks) -> scipy.sparse.csr_matrix:
+    """A sparse (size x size) matrix from (indices, dense block) pairs: each block placed at
+    the rows and columns of its indices."""
+    rows, cols, vals = [], [], []
+    for k, M in blocks:
+        rows.append(np.repeat(k, len(k)))
+        cols.append(np.tile(k, len(k)))
+        vals.append(M.ravel())
+    return scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
+                                    np.concatenate(cols))), shape=(size, size))  # fmt: skip
 
 
 class _Pair:
@@ -93,31 +97,21 @@ class _Pair:
         d = float(np.linalg.norm(q))
         theta = math.atan2(math.hypot(q[0], q[1]), q[2])  # acos loses sqrt(eps) at the axis
         varphi = math.atan2(q[1], q[0])
-        size = (L + 1) ** 2
-        rows, cols, vals = [], [], []
-        for n in range(1, L + 1):
-            k = np.arange(n * n, n * n + 2 * n + 1)
-            W = rotation_y(n, -theta) * np.exp(1j * np.arange(-n, n + 1) * varphi)[None, :]
-            rows.append(np.repeat(k, 2 * n + 1)), cols.append(np.tile(k, 2 * n + 1))
-            vals.append(W.ravel())
-        U = scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
-                                     np.concatenate(cols))), shape=(size, size))  # fmt: skip
-        self.U = U
+        self.U = _block_matrix((L + 1) ** 2, (
+            (np.arange(n * n, n * n + 2 * n + 1),
+             rotation_y(n, -theta) * np.exp(1j * np.arange(-n, n + 1) * varphi)[None, :])
+            for n in range(1, L + 1)))  # fmt: skip
         self.to_i = self._coaxial(L, R_i, R_j, d)  # source j at +d z
         self.to_j = self._coaxial(L, R_j, R_i, -d)
 
     @staticmethod
     def _coaxial(L: int, R_t: float, R_s: float, c: float) -> scipy.sparse.csr_matrix:
-        rows, cols, vals = [], [], []
-        for m in range(-L, L + 1):
+        """Coaxial's translation per order m (degrees max(1, |m|)..L), source at c z."""
+        def block(m: int) -> tuple[np.ndarray, np.ndarray]:
             n = np.arange(max(1, abs(m)), L + 1)
-            k = n * n + n + m
-            T = _translation(abs(m), L, R_t, R_s, c)
-            rows.append(np.repeat(k, len(k))), cols.append(np.tile(k, len(k)))
-            vals.append(T.ravel())
-        size = (L + 1) ** 2
-        return scipy.sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
-                                        np.concatenate(cols))), shape=(size, size))  # fmt: skip
+            return n * n + n + m, _translation(abs(m), L, R_t, R_s, c)
+
+        return _block_matrix((L + 1) ** 2, (block(m) for m in range(-L, L + 1)))
 
     def apply(self, X_i: np.ndarray, X_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(M^ij X_j, M^ji X_i): what each sphere's condition gets from the other (columns of
@@ -136,13 +130,13 @@ def _block_gmres(apply, B: np.ndarray, rtol: float, restart: int = 60,
     and the number of products."""
     X = np.zeros_like(B)
     goal = rtol * np.linalg.norm(B, axis=0)
-    products = 0
-    for _ in range(cycles):
-        Rk = B - apply(X)
-        products += 1
+    Rk, products = B.copy(), 0  # the residual of the start X = 0
+    for cycle in range(cycles + 1):
         beta = np.linalg.norm(Rk, axis=0)
         if np.all(beta <= goal):
             return X, products
+        if cycle == cycles:
+            break
         V = [Rk / np.where(beta > 0, beta, 1.0)]
         H = np.zeros((restart + 1, restart, B.shape[1]), dtype=B.dtype)
         for k in range(restart):
@@ -163,11 +157,9 @@ def _block_gmres(apply, B: np.ndarray, rtol: float, restart: int = 60,
             if np.all(np.array(res) <= goal) or k == restart - 1:
                 X = X + sum(V[j] * np.array([y[j] for y in ys]) for j in range(k + 1))
                 break
-    Rk = B - apply(X)
-    products += 1
-    if not np.all(np.linalg.norm(Rk, axis=0) <= goal):
-        raise RuntimeError(f"cluster: GMRES did not reach {rtol} in {products} products")
-    return X, products
+        Rk = B - apply(X)  # the true residual, checked at the top
+        products += 1
+    raise RuntimeError(f"cluster: GMRES did not reach {rtol} in {products} products")
 
 
 def _check(centres: np.ndarray, radii: np.ndarray, L: int) -> None:
