@@ -105,17 +105,17 @@ def pair_reduction(m: int, L: int, L_hi: int, R_i: float, R_j: float, d: float) 
     """C_m of the module docstring: (2 k x 2 k, k = L - max(1, m) + 1; rows and columns sphere
     i's degrees max(1, m)..L, then j's), sphere j at d z from sphere i."""
     n0 = max(1, m)
-    K = L_hi - n0 + 1
-    Mij = coaxial._translation(m, L_hi, R_i, R_j, d)
-    Mji = coaxial._translation(m, L_hi, R_j, R_i, -d)
-    M = np.zeros((2 * K, 2 * K))
-    M[:K, K:] = Mij
-    M[K:, :K] = Mji
     k = L - n0 + 1
-    low = np.r_[0:k, K : K + k]
-    high = np.r_[k:K, K + k : 2 * K]
-    S_hh = np.eye(len(high)) - M[np.ix_(high, high)]
-    return M[np.ix_(low, high)] @ np.linalg.solve(S_hh, M[np.ix_(high, low)])
+    A = coaxial._translation(m, L_hi, R_i, R_j, d)  # on i from j: rows i's degrees
+    B = coaxial._translation(m, L_hi, R_j, R_i, -d)  # on j from i
+    # M couples the spheres only: the high unknowns (x_i, x_j) solve x_i = A_hh x_j + A_hl y_j,
+    # x_j = B_hh x_i + B_hl y_i for the low ones y; eliminate x_j (one solve of half the size)
+    A_hh, B_hh = A[k:, k:], B[k:, k:]
+    S = np.eye(A_hh.shape[0]) - A_hh @ B_hh
+    x_i = np.linalg.solve(S, np.hstack([A_hh @ B[k:, :k], A[k:, :k]]))  # columns: y_i, y_j
+    x_j = B_hh @ x_i
+    x_j[:, :k] += B[k:, :k]
+    return np.vstack([A[:k, k:] @ x_j, B[:k, k:] @ x_i])  # rows: i's low degrees, then j's
 
 
 def _pair_correction(L: int, L_hi: int, R_i: float, R_j: float, d: float) -> np.ndarray:

@@ -61,8 +61,30 @@ def _translation_base(m: int, L: int):
     return n, k, log_fact, sign, parity
 
 
+#: Largest L of the direct form of :func:`_translation` (its factorial ratios, below
+#: e^(2 L log 2), stay finite in float64 up to about L = 510).
+DIRECT_L = 128
+
+
+@lru_cache(maxsize=64)
+def _direct_base(m: int, L: int):
+    """(n, k, sign exp(log_fact), parity) of :func:`_translation_base`, L <= DIRECT_L (64 of
+    these, a few hundred kB each: a table's sweep over m and both orders of a pair stay)."""
+    n, k, log_fact, sign, parity = _translation_base(m, L)
+    return n, k, sign * np.exp(log_fact), parity
+
+
 def _translation(m: int, L: int, R_i: float, R_j: float, c: float) -> np.ndarray:
-    """M_nn' (n, n' = max(1, m)..L) of the condition on sphere i from sphere j at c z from it."""
+    """M_nn' (n, n' = max(1, m)..L) of the condition on sphere i from sphere j at c z from it.
+
+    Up to DIRECT_L as the factorial ratio times the powers (R_i/|c|)^n (R_j/|c|)^(n'+1) (both
+    below 1 for spheres that do not overlap, so nothing overflows; an entry that underflows is
+    below 1e-300 of the factorial ratio); beyond, through logarithms."""
+    if L <= DIRECT_L:
+        n, k, ratio, parity = _direct_base(m, L)
+        a = abs(c)
+        out = ratio * (R_i / a) ** n * (R_j / a) ** (k + 1.0)
+        return out if c > 0 else out * parity
     n, k, log_fact, sign, parity = _translation_base(m, L)
     log_mag = (
         log_fact
