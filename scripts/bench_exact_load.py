@@ -8,13 +8,19 @@ The models of scripts/bench_exact_step.py (unit spheres on a line, a square and 
 so the time is what a user waits at the first load in a session: the plugin's init, the degree's
 choice at qpos0 (A at each degree up to L) and the tables of the chosen degree (the pairs'
 coefficient tables, the close pairs' reduction tables). Wall-clock seconds, one run each.
+
+Two loads per case: the first with an empty table cache (a fresh COUPLED_SPHERES_CACHE folder:
+every table is built), the second in another fresh process with the cache the first one
+filled (:mod:`hydro_plugin.exact.disk_cache`: what every later process of the machine waits).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from bench_manybody import configuration  # scripts/ is on sys.path when a script runs
@@ -35,10 +41,12 @@ print(time.perf_counter() - t, hydro_plugin.check(model).degree)
 """
 
 
-def load_seconds(centres, tol: float) -> tuple[float, int]:
-    """(seconds, L) of one load in a fresh process."""
+def load_seconds(centres, tol: float, cache: str) -> tuple[float, int]:
+    """(seconds, L) of one load in a fresh process with the table cache folder `cache`."""
+    env = {**os.environ, "COUPLED_SPHERES_CACHE": cache}
     out = subprocess.run([sys.executable, "-c", _LOAD, repr(centres.tolist()), repr(tol)],
-                         capture_output=True, text=True, check=True, timeout=600)  # fmt: skip
+                         capture_output=True, text=True, check=True, timeout=600,
+                         env=env)  # fmt: skip
     seconds, L = out.stdout.split()[-2:]
     return float(seconds), int(L)
 
@@ -57,13 +65,16 @@ def main() -> None:
         "",
         f"{machine_line()}. Each load in a fresh process after `import hydro_plugin`; one run.",
         "",
-        "| spheres | tolerance | L | load (s) |",
-        "|---|---|---|---|",
+        "| spheres | tolerance | L | first load, tables built (s) | next load, tables read (s) |",
+        "|---|---|---|---|---|",
     ]
     for label, centres in cases:
         for tol in TOLERANCES:
-            seconds, L = load_seconds(centres, tol)
-            lines.append(f"| {label} | {tol:g} | {L} | {seconds:.1f} |")
+            with tempfile.TemporaryDirectory(prefix="table-cache.") as cache:
+                first, L = load_seconds(centres, tol, cache)
+                second, L2 = load_seconds(centres, tol, cache)
+            assert L2 == L, (label, tol, L, L2)
+            lines.append(f"| {label} | {tol:g} | {L} | {first:.1f} | {second:.1f} |")
             print(lines[-1], flush=True)
     publish(lines, args.out)
 

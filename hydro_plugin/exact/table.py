@@ -35,6 +35,7 @@ from scipy.interpolate import CubicSpline
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
 from hydro_plugin.exact.coaxial import contact_excess, pair_excess
+from hydro_plugin.exact.disk_cache import on_disk
 
 #: Powers of s in the leading forms of (alpha_i, alpha_j, C_x, beta_i, beta_j, C_y).
 POWERS = np.array([6.0, 6.0, 3.0, 6.0, 6.0, 3.0])
@@ -120,7 +121,6 @@ def _near_contact_fit(x, G, G0, n_fit: int) -> np.ndarray:
     return out
 
 
-@single_blas_thread()
 def build_table(
     a: float,
     eps_lo: float = 1e-3,
@@ -130,9 +130,23 @@ def build_table(
     contact_L: int = 400,
 ) -> PairTable:
     """Tabulate G for radius fraction a in (0, 1) with direct solves (coaxial.pair_excess at
-    relative tolerance ``tol``) on the nodes, and the contact values by L-extrapolation."""
+    relative tolerance ``tol``) on the nodes, and the contact values by L-extrapolation (kept
+    on disk for the next process: :mod:`hydro_plugin.exact.disk_cache`)."""
     if not 0.0 < a < 1.0:
         raise ValueError(f"radius fraction a = R_i/(R_i + R_j) must be in (0, 1), got {a}")
+    ends, coef, contact, near, lead = _table_arrays(
+        float(a), float(eps_lo), float(eps_hi), float(h), float(tol), int(contact_L)
+    )
+    return PairTable(a=a, x0=float(ends[0]), h=h, coef=coef, contact=contact, near=near,
+                     lead=lead, eps_lo=eps_lo, eps_hi=float(ends[1]), tol=tol)  # fmt: skip
+
+
+@on_disk("pair_table")
+@single_blas_thread()
+def _table_arrays(a: float, eps_lo: float, eps_hi: float, h: float, tol: float,
+                  contact_L: int) -> tuple:  # fmt: skip
+    """The arrays of :func:`build_table`'s table: ([x0, eps_hi on the last node], coef,
+    contact, near, lead)."""
     R_1, R_2 = a, 1.0 - a
     lead = leading_forms(a)
     x_lo, x_hi = math.log(eps_lo), math.log(eps_hi)
@@ -151,8 +165,7 @@ def build_table(
     slope = eps_lo * (near @ near_basis(eps_lo)[1])  # dG/dx of the near form at x_lo: C^1
     spline = CubicSpline(x, G, axis=1, bc_type=((1, slope), "not-a-knot"))
     coef = np.ascontiguousarray(np.transpose(spline.c[::-1], (2, 1, 0)))  # (6, n-1, 4)
-    return PairTable(a=a, x0=x_lo, h=h, coef=coef, contact=G0, near=near, lead=lead,
-                     eps_lo=eps_lo, eps_hi=math.exp(x[-1]), tol=tol)  # fmt: skip
+    return np.array([x_lo, math.exp(x[-1])]), coef, G0, near, lead
 
 
 #: Offsets of the parts of :attr:`PairTable.packed`.

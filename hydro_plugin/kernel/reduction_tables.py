@@ -46,6 +46,7 @@ from scipy.interpolate import CubicSpline
 from hydro_plugin.exact import multipole
 from hydro_plugin.exact.blas_threads import single_blas_thread
 from hydro_plugin.exact.close_pairs import pair_reduction
+from hydro_plugin.exact.disk_cache import on_disk
 from hydro_plugin.kernel.manybody_tables import table_size
 
 #: Offset of the spline variable x = log(eps + EPS0): the nodes resolve gaps down to about it.
@@ -104,6 +105,7 @@ def _unknowns(n: int, m: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
+@on_disk("covariant_entries")
 def covariant_entries(L: int) -> tuple:
     """The degree-only data of the covariant form (module docstring), as float arrays:
     (N, lam0, lam1, fstart, groups, entries). Function f (one per (n, n', N), in the order n,
@@ -168,13 +170,15 @@ def covariant_entries(L: int) -> tuple:
 
 @lru_cache(maxsize=8)
 def _block_inverses(L: int) -> tuple:
-    """Per block (n, n'): the inverse of lambda_N(n, n', m) (rows m = 0..min, columns N); kept
-    per degree (every table and point table of that degree uses them)."""
+    """The inverses of lambda_N(n, n', m) (rows m = 0..min(n, n'), columns N), grouped by
+    their size k = min(n, n') + 1: per k, (n - 1, n' - 1 of its blocks, the inverses stacked
+    (blocks, k, k), the positions of their functions (blocks, k)); kept per degree (every
+    table and point table of that degree uses them)."""
     N_of, lam0, _, fstart, _, _ = covariant_entries(L)
     nq = 2 * L + 2
     x, w = np.polynomial.legendre.leggauss(nq)
     P = np.array([multipole.legendre_table(2 * L, xi, math.sqrt(1.0 - xi * xi)) for xi in x])
-    out = []
+    by_size: dict[int, list] = {}
     for n in range(1, L + 1):
         norm = np.einsum("q,qm,qm->m", w, P[:, n, : n + 1], P[:, n, : n + 1])
         for n2 in range(1, L + 1):
@@ -184,27 +188,30 @@ def _block_inverses(L: int) -> tuple:
             for col in range(k):
                 N = int(N_of[f0 + col])
                 lam[:, col] = np.einsum("q,qm,q,qm->m", w, P[:, n, :k], P[:, N, 0], P[:, n2, :k])
-            out.append(np.linalg.inv(lam / norm[:k, None]))
-    return tuple(out)
+            by_size.setdefault(k, []).append((n - 1, n2 - 1, np.linalg.inv(lam / norm[:k, None]),
+                                              f0 + np.arange(k)))  # fmt: skip
+    return tuple(
+        (np.array([b[0] for b in blocks]), np.array([b[1] for b in blocks]),
+         np.stack([b[2] for b in blocks]), np.stack([b[3] for b in blocks]))
+        for blocks in by_size.values()
+    )  # fmt: skip
 
 
 def _pair_frame_functions(L: int, L_pair: int, R_i: float, R_j: float, d: float,
-                          inverses: list) -> np.ndarray:  # fmt: skip
-    """t_N at separation d for the three block types (ii, ij, jj): (3, F)."""
-    Cm = [pair_reduction(m, L, L_pair, R_i, R_j, d) for m in range(L + 1)]
-    F = sum(inv.shape[0] for inv in inverses)
-    out = np.empty((3, F))
-    for kind, (ra, ca) in enumerate(((0, 0), (0, 1), (1, 1))):
-        f = 0
-        for blk, inv in enumerate(inverses):
-            n, n2 = divmod(blk, L)
-            n, n2 = n + 1, n2 + 1
-            c = np.empty(inv.shape[0])
-            for m in range(inv.shape[0]):
-                k = L - max(1, m) + 1
-                c[m] = Cm[m][ra * k + n - max(1, m), ca * k + n2 - max(1, m)]
-            out[kind, f : f + len(c)] = inv @ c
-            f += len(c)
+                          inverses: tuple) -> np.ndarray:  # fmt: skip
+    """t_N at separation d for the three block types (ii, ij, jj): (3, F), from the pair-frame
+    blocks C_m(n, n') (close_pairs.pair_reduction) of every m <= min(n, n')."""
+    C = np.zeros((3, L + 1, L, L))  # [type, m, n - 1, n' - 1]
+    for m in range(L + 1):
+        Cm = pair_reduction(m, L, L_pair, R_i, R_j, d)
+        n0 = max(1, m)
+        k = L - n0 + 1
+        for kind, (ra, ca) in enumerate(((0, 0), (0, 1), (1, 1))):
+            C[kind, m, n0 - 1 :, n0 - 1 :] = Cm[ra * k : (ra + 1) * k, ca * k : (ca + 1) * k]
+    out = np.empty((3, int(covariant_entries(L)[3][-1])))
+    for n, n2, inv, where in inverses:
+        c = C[:, : inv.shape[1], n, n2]  # (3, k, blocks)
+        out[:, where] = np.einsum("bmk,tkb->tbm", inv, c)
     return out
 
 
@@ -234,12 +241,18 @@ def _powers(L: int, fstart: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=256)
-@single_blas_thread()
 def reach(a: float, L: int, drop: float) -> float:
     """The gap eps_hi (over R_i + R_j) beyond which the reduction of the pair of radii
     (a, 1 - a) at degree L is off: the first of the gaps 1e-3 x 1.25^k at which
     :func:`_weighted_size` is below drop (found by doubling k, then bisection: it falls with
     the gap), at least e^(2 TAPER) EPS0, so that the switch-off fits."""
+    return float(_reach(a, L, drop)[0])
+
+
+@on_disk("reach")
+@single_blas_thread()
+def _reach(a: float, L: int, drop: float) -> np.ndarray:
+    """:func:`reach` as a one-element array (what the disk cache keeps)."""
 
     def above(k: int) -> bool:
         return _weighted_size(L, pair_degree(L), a, 1.0 - a, 1.0 + 1e-3 * 1.25**k) >= drop
@@ -250,7 +263,7 @@ def reach(a: float, L: int, drop: float) -> float:
     while hi - lo > 1:
         mid = (lo + hi) // 2
         lo, hi = (mid, hi) if above(mid) else (lo, mid)
-    return max(1e-3 * 1.25**hi, math.exp(2.0 * TAPER) * EPS0)
+    return np.array([max(1e-3 * 1.25**hi, math.exp(2.0 * TAPER) * EPS0)])
 
 
 def _scaled_functions(a: float, L: int, eps: np.ndarray) -> np.ndarray:
@@ -262,6 +275,7 @@ def _scaled_functions(a: float, L: int, eps: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
+@on_disk("reduction_table")
 @single_blas_thread()
 def reduction_table(a: float, L: int, drop: float) -> np.ndarray:
     """The packed table at degree L of the ordered pair of radii (a, 1 - a) (C depends on the
@@ -282,6 +296,7 @@ def reduction_table(a: float, L: int, drop: float) -> np.ndarray:
     return out
 
 
+@on_disk("point_table")
 @single_blas_thread()
 def point_table(a: float, L: int, drop: float, eps: float) -> np.ndarray:
     """A table of :func:`reduction_table`'s layout that holds the functions at the gap eps
