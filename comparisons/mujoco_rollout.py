@@ -16,6 +16,7 @@ its own time (a control held over the step would make the command only first-ord
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -211,11 +212,12 @@ def rollout(
             # after mj_step, xpos still holds the kinematics of the step's start: bring it to
             # the current qpos before reading sphere centres (the dynamics are not affected)
             mujoco.mj_kinematics(model, data)
+            centres = sphere_centres(fluid, data)
             if step % sample_every == 0:
                 out["t"][k] = data.time
                 out["qpos"][k] = data.qpos
                 out["qvel"][k] = data.qvel
-                out["centres"][k] = sphere_centres(fluid, data)
+                out["centres"][k] = centres
                 out["target"][k] = [inp.value(data.time) for inp in inputs.values()]
                 if record_invariants:
                     energy[k] = total_energy(model, data, fluid)
@@ -223,14 +225,14 @@ def rollout(
                 k += 1
             if step == nsteps:
                 break
-            centres = sphere_centres(fluid, data)
-            if stop_at_contact and any(
-                np.linalg.norm(centres[j] - centres[i]) <= r for i, j, r in contact_radius
-            ):
-                contact_time = float(data.time)
-                break
+            if stop_at_contact:
+                c = centres.tolist()
+                if any(math.dist(c[i], c[j]) <= r for i, j, r in contact_radius):
+                    contact_time = float(data.time)
+                    break
             mujoco.mj_step(model, data)
-            _check_warnings(model, data)
+            if data.warning.number.any():
+                _check_warnings(model, data)
             if progress is not None and step % 1000 == 0:
                 progress(step / nsteps)
         if progress is not None:
@@ -272,6 +274,7 @@ def _commanding(model: mujoco.MjModel, inputs: Mapping[str, Input]) -> Iterator[
 
 
 def _check_warnings(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Raise RuntimeError naming the first warning MuJoCo counted in `data`, if any."""
     for name, w in mujoco.mjtWarning.__members__.items():
         if name != "mjNWARNING" and data.warning[int(w)].number > 0:
             raise RuntimeError(
