@@ -168,3 +168,16 @@ def test_old_fingerprints_are_pruned_but_the_most_recent(cache) -> None:
     kept = sorted(p.name for p in cache.iterdir())
     newest = [f"old{5 - k}" for k in range(disk_cache.KEEP_OTHERS)]
     assert kept == sorted([disk_cache.fingerprint(), *newest])
+
+
+def test_a_cache_that_reads_but_does_not_write_still_serves(cache, monkeypatch) -> None:
+    build, calls = _counting([[1.0, 3.0]])
+    disk_cache.load_or_build("t", (11,), build)
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(os, "utime", refuse)
+    out = disk_cache.load_or_build("t", (11,), build)
+    assert len(calls) == 1
+    np.testing.assert_array_equal(out[0], [1.0, 3.0])

@@ -22,6 +22,7 @@ arrays in a cache directory instead, one ``.npz`` per call:
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
@@ -46,10 +47,15 @@ _state: dict = {"warned": False, "pruned": False}
 
 
 def cache_root() -> Path | None:
-    """The cache directory (not created here), or None when the cache is off."""
+    """The cache directory (not created here), or None when the cache is off (by
+    CACHE_ENV, or where the package has no source files to key on)."""
     value = os.environ.get(CACHE_ENV)
+    if value is not None and value.strip().lower() in ("off", "0", ""):
+        return None
+    if not fingerprint():
+        return None
     if value is not None:
-        return None if value.strip().lower() in ("off", "0", "") else Path(value)
+        return Path(value)
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache")
     return Path(base) / "coupled-spheres"
 
@@ -61,9 +67,11 @@ def fingerprint() -> str:
     digest = hashlib.sha256()
     digest.update(f"{sys.version_info[:3]} {np.__version__} {scipy.__version__}".encode())
     package = Path(__file__).resolve().parent.parent
-    for folder in ("exact", "kernel"):
-        for path in sorted((package / folder).glob("*.py")):
-            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    sources = [p for folder in ("exact", "kernel") for p in sorted((package / folder).glob("*.py"))]
+    if not sources:  # no source to key on (a build without .py files): no cache
+        return ""
+    for path in sources:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()[:20]
 
 
@@ -140,7 +148,8 @@ def load_or_build(
             except OSError as exc:
                 _warn_once(root, exc)
     else:
-        os.utime(folder)  # most recently used (for _prune)
+        with contextlib.suppress(OSError):  # a cache one may read but not write
+            os.utime(folder)  # most recently used (for _prune)
     for a in arrays:
         a.setflags(write=False)
     return arrays
