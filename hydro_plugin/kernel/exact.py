@@ -34,8 +34,8 @@ def _built(a_key: float, tol: float) -> _table.PairTable:
 @cache
 def pack(R_i: float, R_j: float, tol: float) -> np.ndarray:
     """The packed table of the pair (R_i, R_j) at relative tolerance `tol`, read-only (built on
-    first use in this process: about a second per radius ratio; then shared, since the Python
-    API asks for it at every evaluation)."""
+    first use, 1.5 s per radius ratio, then read from the table cache by later processes; kept
+    in this process, since the Python API asks for it at every evaluation)."""
     a = R_i / (R_i + R_j)
     swap = a > 0.5
     t = _built(round(1.0 - a if swap else a, 12), float(tol))

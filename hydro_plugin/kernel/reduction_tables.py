@@ -281,8 +281,8 @@ def reduction_table(a: float, L: int, drop: float) -> np.ndarray:
     """The packed table at degree L of the ordered pair of radii (a, 1 - a) (C depends on the
     radii over d only, so on a = R_i / (R_i + R_j) and s; read only): header
     [pieces, x0, h, x_hi], then the cubic pieces c0..c3 (highest power first, in x - x_k) of
-    the 3 F functions (types ii, ij, jj, then f), pieces x 4 each. Built once per process
-    (a second or two)."""
+    the 3 F functions (types ii, ij, jj, then f), pieces x 4 each. Built once per machine
+    (half a second; then read from the table cache, :mod:`hydro_plugin.exact.disk_cache`)."""
     x0, x_hi = math.log(EPS0), math.log(reach(a, L, drop) + EPS0)
     pieces = max(8, math.ceil((x_hi - x0) / STEP))
     x = np.linspace(x0, x_hi, pieces + 1)
