@@ -332,8 +332,12 @@ def test_ctrl_c_stops_the_workers_and_keeps_what_finished(tmp_path) -> None:
     workers = psutil.Process(job.pid).children(recursive=True)
     assert workers, "the scenarios run on worker processes"
     job.send_signal(signal.SIGINT)  # (to the main process only)
-    assert job.wait(timeout=60) == 130
-    assert "interrupted" in job.stderr.read().decode()
+    status = job.wait(timeout=60)
+    err = job.stderr.read().decode()
+    # (a run of `make test-slow` once saw status 0 here; it did not recur in 9 tries, with and
+    # without load: what the job said and had written then is what to look at)
+    assert status == 130, (status, sorted(json.loads(metrics.read_text())), err[-2000:])
+    assert "interrupted" in err
     assert set(json.loads(metrics.read_text())) == {"fig3"}
     _, alive = psutil.wait_procs(workers, timeout=10)
     assert not alive, alive
