@@ -34,7 +34,7 @@ from hydro_plugin.state import (
     sphere_centres,
     total_energy,
 )
-from mjcf.builder import servo_ctrl
+from mjcf.builder import servo_ctrl, servo_gains
 
 #: qpos and qvel widths per joint type (free: position + quaternion; ball: quaternion).
 _WIDTHS = {
@@ -256,13 +256,15 @@ def rollout(
 def _commanding(model: mujoco.MjModel, inputs: Mapping[str, Input]) -> Iterator[None]:
     """Drive the servos of `model` from `inputs` at MuJoCo's current time while inside."""
     servos = [(servo_for_joint(model, j), inp) for j, inp in inputs.items()]
+    servos = [(a, inp, servo_gains(model, a)) for a, inp in servos]  # (read once: 2 us a call)
     address = model._address
     previous = mujoco.get_mjcb_control()
 
     def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
         if m._address == address:
-            for actuator, inp in servos:
-                d.ctrl[actuator] = servo_ctrl(m, actuator, inp.value(d.time), inp.rate(d.time))
+            t = d.time
+            for actuator, inp, gains in servos:
+                d.ctrl[actuator] = servo_ctrl(m, actuator, inp.value(t), inp.rate(t), gains)
         elif previous is not None:
             previous(m, d)
 

@@ -293,14 +293,21 @@ def write_all(directory: Path | str) -> list[Path]:
     return paths
 
 
-def servo_ctrl(model: mujoco.MjModel, actuator: int, xi: float, xi_dot: float) -> float:
+def servo_ctrl(
+    model: mujoco.MjModel,
+    actuator: int,
+    xi: float,
+    xi_dot: float,
+    gains: tuple[float, float] | None = None,
+) -> float:
     """Control for position servo `actuator` to track xi(t) with velocity feed-forward.
 
     A MuJoCo position actuator applies kp (ctrl - q) - kv q'. Setting ctrl = xi + (kv / kp) xi'
     gives kp (xi - q) + kv (xi' - q'): the servo tracks position and velocity, and its error is
-    set by the unmodelled acceleration only, about |xi''| / omega^2.
+    set by the unmodelled acceleration only, about |xi''| / omega^2. `gains`: (kp, kv) read
+    before (:func:`servo_gains`), for a caller that sets the control at every step.
     """
-    kp, kv = servo_gains(model, actuator)
+    kp, kv = servo_gains(model, actuator) if gains is None else gains
     return xi + kv / kp * xi_dot
 
 
