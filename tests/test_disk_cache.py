@@ -54,19 +54,17 @@ def test_a_table_read_back_is_the_table_built(cache, monkeypatch) -> None:
 def test_the_plugins_reduction_data_is_the_same_with_and_without_the_cache(cache, monkeypatch):
     args = ([1.0, 0.7, 1.0], 4, reduction_tables.drop_for(1e-6))
     centres = np.array([[0.0, 0, 0], [1.72, 0, 0], [3.5, 0.2, 0]])
-    for fn in (reduction_tables.reduction_table, reduction_tables.covariant_entries,
-               reduction_tables.reach):  # fmt: skip
-        fn.cache_clear()  # the process's own cache would hide the disk
-    with_cache = [pack_reduction(*args), pack_reduction(*args, centres=centres)]
-    for fn in (reduction_tables.reduction_table, reduction_tables.covariant_entries,
-               reduction_tables.reach):  # fmt: skip
-        fn.cache_clear()
-    read_back = [pack_reduction(*args), pack_reduction(*args, centres=centres)]
+
+    def packed() -> list[np.ndarray]:
+        for fn in (reduction_tables.reduction_table, reduction_tables.covariant_entries,
+                   reduction_tables.reach):  # fmt: skip
+            fn.cache_clear()  # the process's own cache would hide the disk
+        return [pack_reduction(*args), pack_reduction(*args, centres=centres)]
+
+    with_cache = packed()
+    read_back = packed()
     monkeypatch.setenv(disk_cache.CACHE_ENV, "off")
-    for fn in (reduction_tables.reduction_table, reduction_tables.covariant_entries,
-               reduction_tables.reach):  # fmt: skip
-        fn.cache_clear()
-    without = [pack_reduction(*args), pack_reduction(*args, centres=centres)]
+    without = packed()
     assert len(_files(cache)) >= 4  # covariant data, reach, a table, point tables
     for a, b, c in zip(with_cache, read_back, without, strict=True):
         np.testing.assert_array_equal(a, c)

@@ -28,7 +28,6 @@ import hashlib
 import os
 import shutil
 import sys
-import tempfile
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -36,6 +35,8 @@ from typing import TypeVar
 
 import numpy as np
 import scipy
+
+from hydro_plugin.atomic_files import replace_atomically
 
 #: The environment variable naming the cache directory (``off``: no cache).
 CACHE_ENV = "COUPLED_SPHERES_CACHE"
@@ -113,15 +114,12 @@ def _read(path: Path, key: str) -> tuple[np.ndarray, ...] | None:
 
 
 def _write(path: Path, key: str, arrays: tuple[np.ndarray, ...]) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".part.", suffix=".npz", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
+    def save(tmp: Path) -> None:  # through a handle: savez would add .npz to a path
+        with open(tmp, "wb") as fh:
             named = {f"a{k}": a for k, a in enumerate(arrays)}
             np.savez(fh, key=np.array(key), count=np.array(len(arrays)), **named)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    replace_atomically(path, save)
 
 
 def load_or_build(
