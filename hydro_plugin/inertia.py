@@ -8,12 +8,10 @@ many-body solve, walls), and their generalized forms; :func:`generalized_inertia
 
 from __future__ import annotations
 
-import warnings
-
 import mujoco
 import numpy as np
 
-from hydro_plugin import declaration, manybody_degree, support
+from hydro_plugin import declaration, manybody_degree, support, user_warning
 from hydro_plugin.declaration import DeclarationError, FluidModel
 from hydro_plugin.kernel import (
     generalized,
@@ -125,7 +123,7 @@ def fluid_terms(
         view = declaration.ModelView(model._address)
         message = manybody_degree.proximity_warning(view, fluid, P.reshape(-1, 3))
         if message is not None:
-            warnings.warn(message, RuntimeWarning, stacklevel=2)
+            user_warning.warn(message)
     # MuJoCo's own bias force carries the ballast's share of J' q' (the ballast is a body), so
     # the velocity-product force is that of the inertia the plugin adds, the ballast removed
     plugin_share(fluid.ballasts, True, centre_bias_acceleration(model, data, fluid), A, g)

@@ -13,18 +13,17 @@ from __future__ import annotations
 
 import ctypes
 import math
-import warnings
 
 import mujoco
 import numpy as np
 
-from hydro_plugin import sensor_subtrees
+from hydro_plugin import sensor_subtrees, user_warning
 from mjcf import schema
 
 
 def _warn(text: str) -> None:
     """A RuntimeWarning, attributed to the caller of the declaration's reader."""
-    warnings.warn(text, RuntimeWarning, stacklevel=3)
+    user_warning.warn(text)
 
 
 #: A sphere that moves, without a ballast, on a rigid body (the sphere's body and what is welded

@@ -9,11 +9,11 @@ converter, so the file can be converted once for good.
 from __future__ import annotations
 
 import os
-import warnings
 from pathlib import Path
 
 import mujoco
 
+from hydro_plugin import user_warning
 from mjcf import upgrade
 
 
@@ -23,12 +23,11 @@ def load_model(source: str | os.PathLike) -> mujoco.MjModel:
     text = path.read_text() if path is not None else str(source)
     if upgrade.is_legacy(text):
         where = f"'{path}'" if path is not None else "the XML text"
-        warnings.warn(
+        user_warning.warn(
             f"{where} declares the fluid in an older form; converted on the fly. Convert "
             f"it once with `python -m hydro_plugin.upgrade {path or 'FILE'}` "
             f"(or hydro_plugin.upgrade_xml)",
             DeprecationWarning,
-            stacklevel=2,
         )
         text = upgrade.upgrade_xml(text)
     if path is None:

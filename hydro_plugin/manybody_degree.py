@@ -32,16 +32,17 @@ instance buffer at init). It is a bound: with the near field the error is usuall
 (tests/test_exact_proximity.py prints the error where it fires). The message names the pair (or
 the sphere and the wall), L, the tolerance and the remedy (:func:`proximity_rows`). The check
 is compiled (engine/terms.py, ``_warn_if_closer``); ``hydro_plugin.state`` warns the same way
-(warnings.warn, :func:`proximity_warning`).
+(:func:`proximity_warning`).
 """
 
 from __future__ import annotations
 
 import ctypes
-import warnings
 
 import mujoco
 import numpy as np
+
+from hydro_plugin import user_warning
 
 #: The largest degree the many-body solve is given: its cost grows like N^2 L^4 per step
 #: (scripts/bench_manybody.py: N = 8, L = 12 takes 34 ms per call on the 2-core VM), its
@@ -135,11 +136,9 @@ def warn_capped(label: str, L: int, tolerance: float, why: str) -> None:
     """The load-time warning when the degree search reaches MAX_DEGREE without showing the
     tolerance met: "may", since the search is conservative where the changes with L oscillate
     (a triangle 0.05 R apart is within 1e-6 at L = 20, tests/test_close_pairs.py)."""
-    warnings.warn(
+    user_warning.warn(
         f"{label}: variant 'exact' could not show tolerance {tolerance:g} met at qpos0 by the "
-        f"largest degree, L = {L} ({why}); using L = {L}, where the tolerance may not be met",
-        RuntimeWarning,
-        stacklevel=3,
+        f"largest degree, L = {L} ({why}); using L = {L}, where the tolerance may not be met"
     )
 
 

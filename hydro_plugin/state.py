@@ -9,11 +9,10 @@ plugin runs (:mod:`hydro_plugin.kernel`).
 
 from __future__ import annotations
 
-import warnings
-
 import mujoco
 import numpy as np
 
+from hydro_plugin import user_warning
 from hydro_plugin.declaration import FluidModel
 from hydro_plugin.inertia import (
     centre_bias_acceleration,
@@ -181,12 +180,10 @@ def gravity_energy(
     weight = np.array(model.body_mass, dtype=float)
     passive_off = int(mujoco.mjtDisableBit.mjDSBL_SPRING) | int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
     if model.ngravcomp == 0 and np.any(np.asarray(model.body_gravcomp) != 0):
-        warnings.warn(
+        user_warning.warn(
             "body_gravcomp is set but the model was compiled without gravity compensation "
             "(ngravcomp = 0), so MuJoCo applies none (mj_setConst recounts it); the energy "
-            "weighs every body fully, as MuJoCo does",
-            RuntimeWarning,
-            stacklevel=2,
+            "weighs every body fully, as MuJoCo does"
         )
     elif model.opt.disableflags & passive_off != passive_off:
         weight *= 1.0 - np.asarray(model.body_gravcomp)  # a ballast's c_b = 1: no weight

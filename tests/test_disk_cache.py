@@ -153,6 +153,7 @@ def test_an_unwritable_cache_is_a_file_in_the_way(tmp_path, monkeypatch) -> None
         disk_cache.load_or_build("t", (9,), build)
     assert [w.category for w in got] == [RuntimeWarning]
     assert str(blocker) in str(got[0].message)
+    assert got[0].filename == __file__  # the caller's line, not disk_cache's
     np.testing.assert_array_equal(out[0], [1.0, 2.0])
 
 

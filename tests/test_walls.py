@@ -9,6 +9,8 @@ against the independent multipole solver with the image as a second sphere).
 
 from __future__ import annotations
 
+import sys
+
 import mujoco
 import numpy as np
 import pytest
@@ -200,3 +202,20 @@ def test_a_plane_that_can_touch_the_spheres_but_is_not_a_wall_is_named(
     texts = _plane_warnings(spec)
     assert bool(texts) == warned
     assert not warned or "'seabed'" in texts[0]
+
+
+def test_a_load_warning_names_the_line_that_made_the_data() -> None:
+    """The warning is raised inside the plugin's init, which MuJoCo calls from MjData(); it is
+    attributed to the caller's line, not to the plugin's module."""
+    import warnings
+
+    spec = builder.build_spec(builder.line())
+    spec.worldbody.add_geom(name="seabed", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0, 0, -3],
+                            size=[20, 20, 1])  # fmt: skip
+    model = spec.compile()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        line = sys._getframe().f_lineno + 1
+        mujoco.MjData(model)
+    [w] = [w for w in caught if "not declared as walls" in str(w.message)]
+    assert (w.filename, w.lineno) == (__file__, line)

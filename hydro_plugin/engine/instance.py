@@ -21,12 +21,11 @@ from __future__ import annotations
 
 import ctypes
 import traceback
-import warnings
 
 import mujoco
 import numpy as np
 
-from hydro_plugin import declaration, manybody_degree, support
+from hydro_plugin import declaration, manybody_degree, support, user_warning
 from hydro_plugin.engine import capi, layout, pickling, trees
 from hydro_plugin.engine.messages import (  # noqa: F401 (G, GENERIC, MSG_WIDTH: the layout)
     GENERIC,
@@ -303,7 +302,7 @@ def _init(model_address: int, data_address: int, instance: int) -> int:
         ctypes.c_uint64.from_address(plugin_data + 8 * instance).value = address
         pickling.remember(data_address, instance, address)
         if problem is not None:
-            warnings.warn(PREFIX + problem, RuntimeWarning, stacklevel=1)
+            user_warning.warn(PREFIX + problem)
         return 0
     except Exception:  # noqa: BLE001 - MuJoCo can only be told "failed"; say why on stderr
         traceback.print_exc()

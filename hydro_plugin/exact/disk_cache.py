@@ -28,7 +28,6 @@ import hashlib
 import os
 import shutil
 import sys
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
@@ -36,6 +35,7 @@ from typing import TypeVar
 import numpy as np
 import scipy
 
+from hydro_plugin import user_warning
 from hydro_plugin.atomic_files import replace_atomically
 
 #: The environment variable naming the cache directory (``off``: no cache).
@@ -79,12 +79,10 @@ def fingerprint() -> str:
 def _warn_once(root: Path, exc: OSError) -> None:
     if not _state["warned"]:
         _state["warned"] = True
-        warnings.warn(
+        user_warning.warn(
             f"cannot write the fluid plugin's table cache in {root} ({exc.strerror or exc}): "
             f"tables are built in each process; set {CACHE_ENV} to a writable directory, or "
-            f"to 'off'",
-            RuntimeWarning,
-            stacklevel=4,
+            f"to 'off'"
         )
 
 
