@@ -81,5 +81,5 @@ def test_bad_chains_are_refused_naming_the_sphere() -> None:
     folded = np.array([[0.0, 0, 0], [2.5, 0, 0], [0.0, 0, 0]])  # (no axis: was NaN)
     with pytest.raises(ValueError, match="spheres 0 and 2 overlap"):
         chain.chain_added_mass_at(folded, np.ones(3), 10)
-    with pytest.raises(ValueError, match="sphere 1: radius 0.0 is not a positive number"):
+    with pytest.raises(ValueError, match="sphere 1: radius 0.0 is not a positive finite number"):
         chain.chain_added_mass_at(C, np.array([1.0, 0.0, 1.0]), 10)

@@ -206,7 +206,7 @@ def test_the_degree_chosen_at_qpos0_meets_the_tolerance(name: str, tolerance: fl
         ({"pairs": [(0, 0)]}, r"pair \(0, 0\): two different sphere indices"),
         ({"pairs": [(0, 3)]}, r"pair \(0, 3\): two different sphere indices below 3"),
         ({"L": 6, "L_hi": 6}, "1 <= L < L_hi"),
-        ({"radii": np.array([1.0, 0.0, 1.0])}, "radii must be positive"),
+        ({"radii": np.array([1.0, 0.0, 1.0])}, "sphere 1: radius 0.0 is not a positive"),
         ({"centres": np.zeros((3, 2))}, r"centres must be \(N, 3\)"),
         ({"centres": np.array([[0.0, 0, 0], [1.5, 0, 0], [5.0, 0, 0]])}, "spheres 0 and 1 overlap"),
     ],

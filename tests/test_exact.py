@@ -377,7 +377,7 @@ def test_bad_input_names_the_spheres() -> None:
 
 
 @pytest.mark.parametrize(("radius", "centre", "message"), [
-    (np.inf, 3.0, "sphere 1: radius must be positive and finite, got inf"),
+    (np.inf, 3.0, "sphere 1: radius inf is not a positive finite number"),
     (1.0, np.nan, "centres must be finite"),
 ])  # fmt: skip
 def test_the_dense_solver_refuses_an_infinite_radius_and_nan_centres(radius, centre,

@@ -27,24 +27,14 @@ import numpy as np
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
 from hydro_plugin.exact.coaxial import _translation, extrapolate
+from hydro_plugin.exact.spheres import checked_spheres
 
 
 def _axis(centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(e, s): the unit axis through the first and last centre and each centre's coordinate on
     it; refuses centres off the line (naming the sphere) and spheres that overlap."""
-    if centres.ndim != 2 or centres.shape[1] != 3 or len(centres) != len(radii) or len(radii) < 2:
-        raise ValueError(f"need n >= 2 centres (n x 3) and n radii, got {centres.shape}, "
-                         f"{len(radii)}")  # fmt: skip
-    for k, R in enumerate(radii):
-        if not 0.0 < R < np.inf:
-            raise ValueError(f"sphere {k}: radius {R} is not a positive number")
-    if not np.all(np.isfinite(centres)):
-        raise ValueError("centres must be finite")
+    checked_spheres(centres, radii, touching=True, least=2)
     e = centres[-1] - centres[0]
-    last = len(radii) - 1
-    if np.linalg.norm(e) < (radii[0] + radii[last]) * (1.0 - 1e-12):
-        raise ValueError(f"spheres 0 and {last} overlap: centre distance {np.linalg.norm(e):.6g} "
-                         f"< R_0 + R_{last} = {radii[0] + radii[last]:.6g}")  # fmt: skip
     e = e / np.linalg.norm(e)
     s = (centres - centres[0]) @ e
     scale = float(np.max(np.abs(s)))
@@ -53,11 +43,6 @@ def _axis(centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarra
         if off > 1e-12 * scale:
             raise ValueError(f"sphere {k} is {off:.3g} off the line of spheres 0 and "
                              f"{len(radii) - 1}: not a chain")  # fmt: skip
-    order = np.argsort(s)
-    for a, b in zip(order[:-1], order[1:], strict=True):
-        if s[b] - s[a] < (radii[a] + radii[b]) * (1.0 - 1e-12):
-            raise ValueError(f"spheres {a} and {b} overlap: centre distance {s[b] - s[a]:.6g} "
-                             f"< R_{a} + R_{b} = {radii[a] + radii[b]:.6g}")  # fmt: skip
     return e, s
 
 

@@ -50,6 +50,7 @@ import numpy as np
 from hydro_plugin.exact import coaxial, multipole
 from hydro_plugin.exact.blas_threads import single_blas_thread
 from hydro_plugin.exact.near_field import pair_matrix
+from hydro_plugin.exact.spheres import checked_spheres
 
 
 def _harmonic_values(L: int, U: np.ndarray) -> np.ndarray:
@@ -143,14 +144,7 @@ def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.
     included. shared=True lets a sphere be in several pairs, each reduced on its own, as the
     compiled kernel reduces every pair (kernel.reduction): a check of that algebra, not a
     converged reference (see the module docstring)."""
-    centres = np.asarray(centres, dtype=float)
-    radii = np.asarray(radii, dtype=float)
-    if centres.ndim != 2 or centres.shape[1] != 3 or radii.shape != (len(centres),):
-        raise ValueError(
-            f"centres must be (N, 3) and radii (N,), got {centres.shape}, {radii.shape}"
-        )
-    if not np.all(radii > 0) or not np.all(np.isfinite(centres)):
-        raise ValueError("radii must be positive and centres finite")
+    centres, radii = checked_spheres(centres, radii, touching=True)
     if not 1 <= L < L_hi:
         raise ValueError(f"degrees must satisfy 1 <= L < L_hi, got L = {L}, L_hi = {L_hi}")
     ell = float(np.max(radii))
@@ -159,11 +153,6 @@ def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.
     for pair in pairs:
         if len(pair) != 2 or pair[0] == pair[1] or not all(0 <= s < n for s in pair):
             raise ValueError(f"pair {tuple(pair)}: two different sphere indices below {n} needed")
-    for i in range(n):
-        for j in range(i + 1, n):
-            d = float(np.linalg.norm(P[j] - P[i]))
-            if d < (Rs[i] + Rs[j]) * (1.0 - 1e-12):
-                raise ValueError(f"spheres {i} and {j} overlap (d = {d * ell} < R_i + R_j)")
     seen: dict[int, tuple] = {}
     for pair in pairs if not shared else ():
         for s in pair:

@@ -36,6 +36,7 @@ import scipy.sparse
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
 from hydro_plugin.exact.coaxial import _translation, extrapolate
+from hydro_plugin.exact.spheres import checked_spheres
 
 
 def _phase_sign(m: np.ndarray) -> np.ndarray:
@@ -162,34 +163,6 @@ def _block_gmres(apply, B: np.ndarray, rtol: float, restart: int = 60,
     raise RuntimeError(f"cluster: GMRES did not reach {rtol} in {products} products")
 
 
-def _check(centres: np.ndarray, radii: np.ndarray, L: int) -> None:
-    """Refuses a degree that is not an integer >= 1, bad shapes, radii that are not positive
-    numbers and overlapping spheres, naming them; touching spheres (to 1e-12 of R_i + R_j) are
-    allowed: the system at a fixed degree is regular there. Distances in units of the largest
-    radius (no underflow at any scale)."""
-    if not (isinstance(L, (int, np.integer)) and L >= 1):
-        raise ValueError(f"the degree L must be an integer >= 1, got {L!r}")
-    if centres.ndim != 2 or centres.shape[1] != 3 or radii.shape != (len(centres),) or (
-        len(radii) == 0
-    ):
-        raise ValueError(f"centres must be (N, 3) and radii (N,), N >= 1, got {centres.shape} "
-                         f"and {radii.shape}")  # fmt: skip
-    if not np.all(np.isfinite(centres)):
-        raise ValueError("centres must be finite")
-    for k, R in enumerate(radii):
-        if not 0.0 < R < np.inf:
-            raise ValueError(f"sphere {k}: radius {R} is not a positive number")
-    ell = float(np.max(radii))
-    for i in range(len(radii)):
-        for j in range(i + 1, len(radii)):
-            d = float(np.linalg.norm((centres[j] - centres[i]) / ell))
-            reach = (radii[i] + radii[j]) / ell
-            if d < reach * (1.0 - 1e-12):
-                raise ValueError(f"spheres {i} and {j} overlap by {1.0 - d / reach:.3g} of "
-                                 f"R_{i} + R_{j} (centre distance {d * ell:.17g}, R_{i} + R_{j} "
-                                 f"= {reach * ell:.17g})")  # fmt: skip
-
-
 def _degree_one() -> np.ndarray:
     """g (3, 3): row e = x, y, z, columns m = -1, 0, 1: e . n = sum_m g_m Y_1^m."""
     s = 1.0 / math.sqrt(2.0)
@@ -202,9 +175,9 @@ def cluster_added_mass_at(centres, radii, L: int, rho: float = 1.0,
     """(A, products): A (3N x 3N, rho and the isolated added masses included) of spheres at
     `centres` at the fixed degree L, the system solved by GMRES to `rtol` for the 3N motions at
     once (the number of products with the operator returned). Spheres may touch."""
-    centres = np.asarray(centres, dtype=float)
-    radii = np.asarray(radii, dtype=float)
-    _check(centres, radii, L)
+    if not (isinstance(L, (int, np.integer)) and L >= 1):
+        raise ValueError(f"the degree L must be an integer >= 1, got {L!r}")
+    centres, radii = checked_spheres(centres, radii, touching=True)
     ell = float(np.max(radii))
     centres, radii = centres / ell, radii / ell
     N = len(radii)

@@ -37,6 +37,7 @@ from scipy.special import gammaln
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
 from hydro_plugin.exact.coaxial import limit_ratio
+from hydro_plugin.exact.spheres import checked_spheres
 
 #: Largest degree the adaptive solver will try (the system has N L (L + 2) real unknowns).
 L_MAX = 60
@@ -174,33 +175,10 @@ class MultipoleSolution:
     error: float
 
 
-def _check(centres: np.ndarray, radii: np.ndarray) -> None:
-    if centres.ndim != 2 or centres.shape[1] != 3 or radii.shape != (centres.shape[0],):
-        raise ValueError(
-            f"centres must be (N, 3) and radii (N,), got {centres.shape} and {radii.shape}"
-        )
-    for s, R in enumerate(radii):
-        if not 0.0 < R < np.inf:
-            raise ValueError(f"sphere {s}: radius must be positive and finite, got {R}")
-    if not np.all(np.isfinite(centres)):
-        raise ValueError("centres must be finite")
-    ell = float(np.max(radii))  # distances in its units: no underflow at any scale
-    for i in range(len(radii)):
-        for j in range(i + 1, len(radii)):
-            d = float(np.linalg.norm((centres[j] - centres[i]) / ell)) * ell
-            if not d > radii[i] + radii[j]:
-                raise ValueError(
-                    f"spheres {i} and {j} touch or overlap (d={d}, R_i + R_j="
-                    f"{radii[i] + radii[j]}); the multipole solver needs separated spheres"
-                )
-
-
 def _scaled(centres, radii) -> tuple:
     """Checked centres and radii in units of the largest radius ell (so that R^n and
     rho^-(n+1) neither overflow nor underflow where it matters), and ell."""
-    centres = np.asarray(centres, dtype=float)
-    radii = np.asarray(radii, dtype=float)
-    _check(centres, radii)
+    centres, radii = checked_spheres(centres, radii, touching=False)
     ell = float(np.max(radii))
     return centres / ell, radii / ell, ell
 
