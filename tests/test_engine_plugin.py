@@ -115,6 +115,32 @@ def test_mj_step1_set_ctrl_mj_step2_is_mj_step(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", list(MODELS))
+def test_stages_one_by_one_with_a_new_ctrl_then_the_integrator_are_mj_step(name: str) -> None:
+    """mj_fwdPosition and mj_fwdVelocity (the fluid solved for the old controls), a new ctrl,
+    the acceleration stages, then the integrator mj_step would call: the plugin redoes the
+    step, so each is mj_step's. (Under RK4 mj_RungeKutta's later stages saw the new controls
+    and the step went uncorrected: 1e-3 off in qvel, found by a helper trying the product.)"""
+    model = MODELS[name]
+    rk4 = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    data = kick(model, mujoco.MjData(model))
+    u = controls(model, NSTEP)
+    out = []
+    for k in range(NSTEP):
+        mujoco.mj_fwdPosition(model, data)
+        mujoco.mj_fwdVelocity(model, data)
+        data.ctrl[:] = u[k]
+        mujoco.mj_fwdActuation(model, data)
+        mujoco.mj_fwdAcceleration(model, data)
+        mujoco.mj_fwdConstraint(model, data)
+        if rk4:
+            mujoco.mj_RungeKutta(model, data, 4)
+        else:
+            mujoco.mj_Euler(model, data)
+        out.append(row(data))
+    np.testing.assert_array_equal(np.array(out), trajectory(model, NSTEP))
+
+
+@pytest.mark.parametrize("name", list(MODELS))
 def test_threaded_rollout_is_mj_step(name: str) -> None:
     model = MODELS[name]
     reference = reference_states(model, NSTEP)

@@ -56,7 +56,12 @@ from hydro_plugin.engine.sphere_space import (
     sparse_transpose_product,
     sphere_space_solve,
 )
-from hydro_plugin.engine.stepping import save_state
+from hydro_plugin.engine.stepping import (
+    SNAP_STALE_START,
+    SNAP_TAKEN,
+    keeps_step_start,
+    save_state,
+)
 from hydro_plugin.engine.terms import free_terms, wall_terms_of
 from hydro_plugin.kernel import (
     coupled_solve,
@@ -248,6 +253,7 @@ def _evaluate(m, d, buf):
         generalized_of(x.whole(buf, h, S_JNZ), h[I.H_JNZ], A, g, A_q, G_q)
 
     # 3. every other smooth force
+    keep_start = keeps_step_start(ma, d, buf, h)  # (before the control callback writes ctrl)
     control = x.i64(h[I.H_CONTROL])
     if control != 0:
         capi.call_generic(control, m, d)
@@ -324,13 +330,16 @@ def _evaluate(m, d, buf):
         passive[a] += tau[a]
         fluid[a] += tau[a]
 
-    # snapshot of the inputs and the state this evaluation used
+    # snapshot of the inputs and the state this evaluation used (or of the step's start, kept)
+    if keep_start:
+        h[I.H_SNAP] = SNAP_STALE_START
+        return
     x.copy(x.section(buf, h, x.S_SNAP_CTRL, nu), ctrl)
     x.copy(x.section(buf, h, x.S_SNAP_APPLIED, nv), applied)
     x.copy(x.section(buf, h, x.S_SNAP_XFRC, 6 * nbody), xfrc_applied)
     x.section(buf, h, x.S_SNAP_TIME, 1)[0] = x.f64(da + h[I.H_TIME])
     save_state(m, d, buf, h)
-    h[I.H_SNAP] = 1
+    h[I.H_SNAP] = SNAP_TAKEN
 
 
 @cfunc(types.void(types.voidptr, types.voidptr, types.int32, types.int32), **x.JIT)

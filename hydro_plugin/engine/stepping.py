@@ -30,6 +30,10 @@ from hydro_plugin.kernel.jit import inline
 G_ACTUATION_DIFFERS = I.G["actuation_differs"]
 #: Fixed-point passes of :func:`_step_start` at most (each one solve with Euler's W).
 RECONSTRUCTION_PASSES = 4
+#: H_SNAP: no snapshot since the last step; a snapshot of the last evaluation; the snapshot of
+#: an RK4 step's first evaluation, kept because its inputs were changed before the step's
+#: later stages (:func:`keeps_step_start`), so the step is redone at its end.
+SNAP_NONE, SNAP_TAKEN, SNAP_STALE_START = 0, 1, 2
 
 
 @inline
@@ -153,6 +157,27 @@ def _inputs_changed(d, buf, h):
 
 
 @inline
+def keeps_step_start(ma, d, buf, h):
+    """Whether the evaluation now starting is a later stage of an RK4 step (``mj_RungeKutta``)
+    whose first evaluation was made for other inputs: ctrl, qfrc_applied or xfrc_applied were
+    changed after it, as when the stages are called one by one (``mj_fwdVelocity``, a new
+    ``ctrl``, ``mj_fwdActuation``, ...) before ``mj_RungeKutta``. The first stage's
+    acceleration is then not the fluid's, so that evaluation's snapshot is kept and ``advance``
+    redoes the step from it (MuJoCo's RK4 forms its second stage at time + h/2 and its last at
+    time + h; Euler's step has no later stage, and ``advance`` finds the inputs changed)."""
+    if h[I.H_SNAP] == SNAP_NONE or h[I.H_REDO] != 0:
+        return False
+    if x.i32(ma + h[x.M_INTEGRATOR]) != x.RK4:
+        return False
+    step = x.f64(ma + h[x.M_TIMESTEP])
+    start = x.section(buf, h, x.S_SNAP_TIME, 1)[0]
+    late = x.f64(capi.address_of(d) + h[I.H_TIME]) - start
+    if h[I.H_SNAP] == SNAP_STALE_START:  # its third and fourth stage (else: abandoned)
+        return 0.25 * step < late < 1.25 * step
+    return abs(late - 0.5 * step) < 0.25 * step and _inputs_changed(d, buf, h)
+
+
+@inline
 def _actuation_differs(d, buf, h):
     """Whether the actuator forces MuJoCo computed for this step differ from those the plugin
     computed itself for its solve (engine/actuation.py); if so, this mjData takes MuJoCo's from
@@ -196,7 +221,14 @@ def advance(m, d, instance):
         return
     if h[I.H_STATUS] >= 0:
         return
-    if h[I.H_SNAP] == 0:
+    if h[I.H_SNAP] == SNAP_STALE_START:  # redo from the step's start, with the inputs now
+        h[I.H_SNAP] = SNAP_NONE
+        _state(m, d, buf, h, False)
+        h[I.H_REDO] = 1
+        capi.call_generic(h[x.F_STEP], m, d)
+        h[I.H_REDO] = 0
+        return
+    if h[I.H_SNAP] == SNAP_NONE:
         _fail(d, buf, h, x.generic(h, x.G_NO_PASSIVE))
         return
     ma = capi.address_of(m)
@@ -206,7 +238,7 @@ def advance(m, d, instance):
     at_start = x.section(buf, h, x.S_SNAP_TIME, 1)[0] < now - 0.5 * step
     rk4_by_euler = x.i32(ma + h[x.M_INTEGRATOR]) == x.RK4 and at_start
     changed = _inputs_changed(d, buf, h)
-    h[I.H_SNAP] = 0
+    h[I.H_SNAP] = SNAP_NONE
     differed = not changed and h[I.H_ACTDIRECT] != 0 and _actuation_differs(d, buf, h)
     if not (changed or rk4_by_euler or differed):
         return
