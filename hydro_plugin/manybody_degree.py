@@ -212,7 +212,7 @@ def proximity_rows(fluid) -> list[str]:
 
 
 def _proximity_message(fluid, who: str) -> str:
-    """Short enough for a message row (engine.instance.MSG_WIDTH) with names of a few words."""
+    """One line (a message row of the instance buffer, engine/messages.py)."""
     return (
         f"{who} are closer than at qpos0, where L = {fluid.degree} met tolerance "
         f"{fluid.tolerance:g}: A's error may now exceed {PROXIMITY_FACTOR:g} x it; declare "

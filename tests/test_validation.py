@@ -181,6 +181,24 @@ def test_spheres_moved_onto_each_other_are_refused() -> None:
     mujoco.mj_forward(model, mujoco.MjData(model))  # a fresh state is fine again
 
 
+
+def test_a_refusal_naming_long_bodies_is_whole() -> None:
+    """The plugin's messages are as long as the longest (MuJoCo's 1024-byte subject at most):
+    with 80-character sphere names the overlap refusal ends with its cause (at a fixed 256
+    bytes it had been cut to '... the stat')."""
+    spec = builder.build_spec(builder.line())
+    long = {"sphere1": "left_" + "a" * 75, "sphere2": "right_" + "b" * 74}
+    for body in spec.bodies:
+        body.name = long.get(body.name, body.name)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[model.joint("x2").qposadr[0]] = data.qpos[model.joint("x1").qposadr[0]] + 0.5
+    with pytest.raises(mujoco.FatalError) as refused:
+        mujoco.mj_forward(model, data)
+    text = str(refused.value)
+    assert f"'{long['sphere1']}' and '{long['sphere2']}' overlap" in text
+    assert text.endswith("the state is not physical") and len(text) > 256
+
 # ------------------------------------------------------------------ unsupported settings
 def test_an_unsupported_option_is_named() -> None:
     model = mjcf.load("line")

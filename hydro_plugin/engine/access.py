@@ -322,7 +322,7 @@ def intercepted(h):
 @njit(**JIT)
 def message(buf, h, row):
     """Address of message row `row` of the instance buffer (a NUL-terminated string)."""
-    return buf + 8 * h[S_MESSAGES] + I.MSG_WIDTH * row
+    return buf + 8 * h[S_MESSAGES] + h[I.H_MSG_WIDTH] * row
 
 
 @njit(**JIT)
@@ -387,7 +387,7 @@ def _layout_key() -> int:
         [p.read_bytes() for p in linked],
         sorted((k, v) for k, v in vars(I).items() if k.startswith("H_") and isinstance(v, int)),
         I.SECTIONS, I.GENERIC, layout.DATA_ARRAYS, layout.MODEL_ARRAYS, layout.MODEL_VALUES,
-        I.ACTUATION_FIELDS, capi.FUNCTIONS, I.MSG_WIDTH,
+        I.ACTUATION_FIELDS, capi.FUNCTIONS,
     ]  # fmt: skip
     return zlib.crc32(repr(parts).encode())
 

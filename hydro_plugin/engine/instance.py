@@ -27,12 +27,11 @@ import numpy as np
 
 from hydro_plugin import declaration, manybody_degree, support, user_warning
 from hydro_plugin.engine import capi, layout, pickling, trees
-from hydro_plugin.engine.messages import (  # noqa: F401 (G, GENERIC, MSG_WIDTH: the layout)
+from hydro_plugin.engine.messages import (  # noqa: F401 (G, GENERIC: the layout)
     GENERIC,
-    MSG_WIDTH,
     PREFIX,
     G,
-    encode,
+    encode_all,
     entity_messages,
     generic_messages,
 )
@@ -82,7 +81,8 @@ ACTUATION_FIELDS = (
 # MuJoCo's sparse M; H_WBUILDS, how many times they were built
 H_WFIXED = H_ACTUATION + len(ACTUATION_FIELDS)
 H_WREADY, H_WK, H_WNC, H_WBUILDS = H_WFIXED + 1, H_WFIXED + 2, H_WFIXED + 3, H_WFIXED + 4
-H_SECTION = H_WFIXED + 5  # word offsets of the sections below, in order
+H_MSG_WIDTH = H_WFIXED + 5  # bytes per message row (section "messages"; messages.encode_all)
+H_SECTION = H_WFIXED + 6  # word offsets of the sections below, in order
 SECTIONS = (
     "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
     "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
@@ -177,7 +177,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     degree = fluid.degree if fluid is not None and problem is None else 0
     near = manybody_degree.proximity_rows(fluid) if degree else []
     generic = generic_messages(problem)
-    messages = [encode(row) for row in entity + generic + near]
+    messages = encode_all(entity + generic + near)
     # what the fluid was set up from: the instance's config and the tagged bodies, checked at
     # every evaluation against the model stepped (engine/model_checks.declaration_changed)
     attr = _config_bytes(view, instance)
@@ -205,7 +205,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "ballast_bodies": 2 + 3 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
         "wall_geoms": nwalls, "wall_frames": 7 * nwalls, "radii0": n,
         "declaration0": 2 + (len(attr) + 7) // 8, "body_plugin0": nbody,
-        "messages": len(messages) * MSG_WIDTH // 8,
+        "messages": messages.size // 8,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
     address = capi.LIB.mju_malloc(8 * words)
@@ -290,8 +290,9 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[start + 2 : start + 2 + (len(attr) + 7) // 8].view(np.uint8)[: len(attr)] = attr
     start = ints[S["body_plugin0"]]
     ints[start : start + nbody] = view.array("body_plugin", nbody)
-    rows = ints[ints[S["messages"]] :].view(np.uint8).reshape(len(messages), MSG_WIDTH)
-    rows[:] = np.stack(messages)
+    ints[H_MSG_WIDTH] = messages.shape[1]
+    start = ints[S["messages"]]
+    ints[start : start + messages.size // 8].view(np.uint8)[:] = messages.ravel()
     return address, problem
 
 

@@ -3,8 +3,8 @@
 A compiled function reports a failure by the index of a row (engine/access.py: ``fail``): the
 per-entity rows name the user's joints, actuators, bodies and spheres (:func:`entity_messages`),
 the generic ones follow (:data:`GENERIC`, :func:`generic_messages`), then the many-body solve's
-proximity warnings (hydro_plugin.manybody_degree.proximity_rows). Each row is :data:`MSG_WIDTH`
-bytes, NUL-terminated (:func:`encode`).
+proximity warnings (hydro_plugin.manybody_degree.proximity_rows). The rows of an instance have
+one width, that of its longest message (:func:`encode_all`), each NUL-terminated.
 """
 
 from __future__ import annotations
@@ -15,7 +15,9 @@ import numpy as np
 from hydro_plugin import declaration, support
 from hydro_plugin.kernel import MAX_OVERLAP_FRACTION
 
-MSG_WIDTH = 256  # bytes per message row (32 words)
+#: The longest message row in bytes, its NUL included: MuJoCo formats mju_error and mju_warning
+#: into a subject of 1024 chars (mjLogMessage in mjtype.h).
+MAX_MSG_WIDTH = 1024
 
 #: Messages after the per-entity ones (qpos entries, dofs, actuators, sphere pairs), in order.
 GENERIC = (
@@ -40,15 +42,23 @@ G = {name: k for k, name in enumerate(GENERIC)}
 PREFIX = "fluid plugin: "
 
 
-def encode(message: str) -> np.ndarray:
-    """A NUL-terminated row of MSG_WIDTH bytes; '%' doubled (mju_error formats like printf).
-    Longer messages are cut (only names of the user's objects make a message long)."""
-    raw = (PREFIX + message).replace("%", "%%").encode("utf-8", "replace")[: MSG_WIDTH - 1]
-    if (len(raw) - len(raw.rstrip(b"%"))) % 2:
-        raw = raw[:-1]
-    row = np.zeros(MSG_WIDTH, dtype=np.uint8)
-    row[: len(raw)] = np.frombuffer(raw, dtype=np.uint8)
-    return row
+def encode_all(messages: list[str]) -> np.ndarray:
+    """The message rows (len(messages), width) of uint8: each message with PREFIX, '%' doubled
+    (mju_error formats like printf), NUL-terminated; width is the longest one's, NUL included,
+    rounded up to whole words, at most MAX_MSG_WIDTH (a longer message is cut there: only the
+    names of the user's objects make a message long)."""
+    raws = []
+    for message in messages:
+        raw = (PREFIX + message).replace("%", "%%").encode("utf-8", "replace")
+        raw = raw[: MAX_MSG_WIDTH - 1]
+        if (len(raw) - len(raw.rstrip(b"%"))) % 2:
+            raw = raw[:-1]
+        raws.append(raw)
+    width = min(MAX_MSG_WIDTH, -(-(1 + max(map(len, raws), default=0)) // 8) * 8)
+    rows = np.zeros((len(raws), width), dtype=np.uint8)
+    for row, raw in zip(rows, raws, strict=True):
+        row[: len(raw)] = np.frombuffer(raw, dtype=np.uint8)
+    return rows
 
 
 def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel | None) -> list:
