@@ -6,7 +6,8 @@ and the fluid's spheres (:class:`hydro_plugin.declaration.FluidSphere`) and warn
 sphere, geom, sensor or option: a sphere without a ballast in a model with constraints, or too
 light against the fluid; a colliding part of a sphere's rigid body outside the sphere; a force or
 torque sensor above spheres; MuJoCo's own fluid model acting as well; a colliding plane that is
-not a declared wall; a body shaped like a ballast but not tagged as one.
+not a declared wall; any other colliding geom outside the fluid's spheres; a body shaped like a
+ballast but not tagged as one.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def warn_all(view, spheres: tuple, rho: float, walls: tuple) -> None:
     force_sensors(view, spheres, rho, walls)
     mujoco_fluid(view)
     undeclared_planes(view, walls, spheres)
+    unseen_geoms(view, spheres, walls)
     flexes(view)
     untagged_ballasts(view, spheres, rho)
 
@@ -282,6 +284,51 @@ def undeclared_planes(view, walls: tuple, spheres: tuple) -> None:
             f"fluid does not see them, so spheres near them move as in an unbounded fluid; to "
             f"model one by images, name it and list it in the fluid's 'walls' config (a "
             f"world-body plane; up to three, mutually perpendicular)"
+        )
+
+
+def unseen_geoms(view, spheres: tuple, walls: tuple) -> None:
+    """RuntimeWarning naming the colliding geoms (contype or conaffinity set, contacts and
+    constraints enabled) that the flow does not see and that are not warned about elsewhere:
+    not a fluid sphere, not a plane (:func:`undeclared_planes`), not part of a fluid sphere's
+    rigid body (:func:`outer_geoms`) and not inside a fluid sphere at qpos0 (an internal mass).
+    A sphere whose body was not tagged with the fluid's instance is one; so is a fixed obstacle
+    in the tank. The flow is solved for the tagged spheres alone, so each moves through it, or
+    stands in it, as in empty space."""
+    m = view.m
+    off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    if m.opt.disableflags & off or not spheres:
+        return
+    types = view.array("geom_type", m.ngeom)
+    geom_body = view.array("geom_bodyid", m.ngeom)
+    contype = view.array("geom_contype", m.ngeom)
+    conaffinity = view.array("geom_conaffinity", m.ngeom)
+    rbound = view.array("geom_rbound", m.ngeom, ctypes.c_double)
+    ours = {s.geom for s in spheres}
+    carried = {b for s in spheres for b in welded_bodies(view, s.body)}
+    candidates = [
+        g for g in range(m.ngeom)
+        if (contype[g] or conaffinity[g]) and g not in ours
+        and int(types[g]) != int(mujoco.mjtGeom.mjGEOM_PLANE) and int(geom_body[g]) not in carried
+    ]  # fmt: skip
+    if not candidates:
+        return
+    from hydro_plugin.manybody_degree import qpos0_centres
+
+    centres = qpos0_centres(view, [s.geom for s in spheres] + candidates)
+    balls, parts = centres[: len(spheres)], centres[len(spheres) :]
+    radii = np.array([s.R for s in spheres])
+    unseen = [
+        view.name("geom", g) for g, centre in zip(candidates, parts, strict=True)
+        if not np.any(np.linalg.norm(balls - centre, axis=1) + rbound[g] <= radii * (1 + 1e-9))
+    ]  # fmt: skip
+    if unseen:
+        listed = ", ".join(f"'{name}'" for name in unseen)
+        _warn(
+            f"geom(s) {listed} collide but are not in the fluid: the flow is solved for the "
+            f"tagged spheres (and declared walls) alone, so they move through it, or stand in "
+            f"it, as in empty space; a sphere geom enters the fluid when its body is tagged "
+            f"(<plugin instance=...>)"
         )
 
 

@@ -54,7 +54,7 @@ ANCHORS = (
     ("    if x.first_nonfinite(tau) >= 0:", "before", "W and the coupled solve"),
     ("    # snapshot of the inputs", "before", "fluid force out"),
     ("    save_state(m, d, buf, h)\n", "before", "snapshot of inputs"),
-    ("    h[I.H_SNAP] = 1\n", "after", "snapshot of state"),
+    ("    h[I.H_SNAP] = SNAP_TAKEN\n", "after", "snapshot of state"),
 )  # fmt: skip
 
 COUNTER = '''

@@ -476,3 +476,34 @@ def test_a_flex_in_a_fluid_model_warns_naming_it() -> None:
     model = mujoco.MjModel.from_xml_string(text[:at] + cloth + text[at:])
     with pytest.warns(RuntimeWarning, match="flex 'cloth': the fluid is solved for the tagged"):
         mujoco.MjData(model)
+
+
+@pytest.mark.parametrize(
+    ("case", "warned"),
+    [("untagged sphere", True), ("obstacle", True), ("visual", False), ("contacts off", False),
+     ("internal mass", False)],
+)  # fmt: skip
+def test_a_colliding_geom_outside_the_fluid_warns_naming_it(case: str, warned: bool) -> None:
+    """The flow is solved for the tagged spheres alone: a sphere whose body was not tagged (an
+    easy slip) or a fixed obstacle in the tank is not in it, which the model says at load; a
+    visual geom, contacts disabled, or a geom inside a shell (an internal mass) is not."""
+    spec = builder.build_spec(builder.line())
+    if case in ("untagged sphere", "visual", "contacts off"):
+        stray = spec.worldbody.add_body(name="stray", pos=[0, 6, 0])
+        stray.add_freejoint()
+        bits = 0 if case == "visual" else 1
+        stray.add_geom(name="extra", size=[1, 0, 0], contype=bits, conaffinity=bits)
+    if case == "obstacle":
+        spec.worldbody.add_geom(name="extra", type=mujoco.mjtGeom.mjGEOM_BOX, size=[1, 1, 1],
+                                pos=[0, -6, 0])  # fmt: skip
+    if case == "internal mass":
+        spec.body("mass1").add_geom(name="extra", size=[0.3, 0, 0])  # inside sphere1
+    if case == "contacts off":
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    model = spec.compile()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mujoco.MjData(model)
+    found = [str(w.message) for w in caught if "collide but are not in the fluid" in str(w.message)]
+    assert bool(found) == warned, [str(w.message) for w in caught]
+    assert not warned or found[0].startswith("geom(s) 'extra' collide")
