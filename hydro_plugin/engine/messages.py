@@ -183,7 +183,8 @@ def generic_messages(problem: str | None) -> list[str]:
     rows["declaration_changed"] = (
         "the model stepped declares another fluid (density, variant, bodymass, tolerance or "
         "walls as written, tagged bodies, sizes) than the model its mjData was made from: "
-        "models that share an mjData must declare the same fluid"
+        "its config or tags were edited since (make a new MjData), or another model shares "
+        "the mjData (models that share one must declare the same fluid)"
     )
     rows["constraint_not_converged"] = (
         "the constrained solve under the fluid's inertia did not converge (100 Newton steps)"
