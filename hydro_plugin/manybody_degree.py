@@ -48,7 +48,7 @@ from hydro_plugin import user_warning
 #: (scripts/bench_manybody.py: N = 8, L = 12 takes 34 ms per call on the 2-core VM), its
 #: scratch like (N^2/2 + 6) L^4 words (N = 8, L = 20: about 50 MB).
 MAX_DEGREE = 20
-_CACHE: dict[tuple, tuple[int, bool]] = {}
+_CACHE: dict[str, tuple[int, bool]] = {}
 
 
 def qpos0_centres(view, geoms: list[int]) -> np.ndarray:
@@ -84,20 +84,30 @@ def choose_degree(
 ) -> tuple[int, bool]:
     """(L, capped): the degree for `tolerance` at `centres` (n, 3), or MAX_DEGREE with capped
     True when that does not reach it; `fold` as in degree_for_tolerance (an image system's
-    spheres). Cached per (radii, centres, tolerance, fold): MuJoCo makes an instance buffer for
-    every mjData."""
+    spheres). Kept per (radii, centres, tolerance, fold) in this process (MuJoCo makes an
+    instance buffer for every mjData) and in the table cache on disk (its dense solves are most
+    of a later load's time)."""
+    from hydro_plugin.exact import disk_cache
+
     centres = np.ascontiguousarray(centres, dtype=float)
     radii = np.ascontiguousarray(radii, dtype=float)
-    fold_key = None if fold is None else np.ascontiguousarray(fold, dtype=float).tobytes()
-    key = (radii.tobytes(), centres.tobytes(), float(tolerance), fold_key)
+    fold = None if fold is None else np.ascontiguousarray(fold, dtype=float)
+    args = (radii.tolist(), centres.tolist(), float(tolerance),
+            None if fold is None else fold.tolist(), MAX_DEGREE)  # fmt: skip
+    key = repr(args)
     if key not in _CACHE:
-        from hydro_plugin.kernel.near_field import degree_for_tolerance
 
-        try:
-            L = degree_for_tolerance(centres, radii, tolerance, MAX_DEGREE, fold)
-            _CACHE[key] = (L, False)
-        except RuntimeError:
-            _CACHE[key] = (MAX_DEGREE, True)
+        def search() -> tuple[np.ndarray]:
+            from hydro_plugin.kernel.near_field import degree_for_tolerance
+
+            try:
+                return (np.array([degree_for_tolerance(centres, radii, tolerance, MAX_DEGREE,
+                                                       fold), 0.0]),)  # fmt: skip
+            except RuntimeError:
+                return (np.array([MAX_DEGREE, 1.0]),)
+
+        (found,) = disk_cache.load_or_build("degree", args, search)
+        _CACHE[key] = (int(found[0]), bool(found[1]))
     return _CACHE[key]
 
 

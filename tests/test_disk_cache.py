@@ -180,3 +180,22 @@ def test_a_cache_that_reads_but_does_not_write_still_serves(cache, monkeypatch) 
     out = disk_cache.load_or_build("t", (11,), build)
     assert len(calls) == 1
     np.testing.assert_array_equal(out[0], [1.0, 3.0])
+
+
+def test_the_degree_chosen_at_qpos0_is_read_back_not_searched_again(cache, monkeypatch) -> None:
+    """The degree search's dense solves were most of a later load: its result is kept too, and
+    what is read back is the degree searched with the cache off."""
+    from hydro_plugin import manybody_degree
+    from hydro_plugin.kernel import near_field
+
+    centres, radii = np.array([[0.0, 0, 0], [2.3, 0, 0], [1.1, 2.0, 0]]), np.ones(3)
+    monkeypatch.setattr(manybody_degree, "_CACHE", {})
+    searched = manybody_degree.choose_degree(centres, radii, 1e-6)
+    with monkeypatch.context() as patch:
+        patch.setattr(manybody_degree, "_CACHE", {})
+        patch.setattr(near_field, "degree_for_tolerance", lambda *a: pytest.fail("searched"))
+        assert manybody_degree.choose_degree(centres, radii, 1e-6) == searched
+    monkeypatch.setenv(disk_cache.CACHE_ENV, "off")
+    monkeypatch.setattr(manybody_degree, "_CACHE", {})
+    assert manybody_degree.choose_degree(centres, radii, 1e-6) == searched
+    assert searched[0] > 1 and not searched[1]

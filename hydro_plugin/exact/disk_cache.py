@@ -1,7 +1,8 @@
 """Tables built at load, kept on disk so that the next process reads them instead.
 
 The ``exact`` variant builds, per radius ratio and degree, tables of converged solves (a
-two-sphere table: about 2 s; a close pair's reduction table: 1-5 s; their degree-only data).
+two-sphere table: about 2 s; a close pair's reduction table: 1-5 s; their degree-only data), and
+the many-body solve chooses its degree at qpos0 with dense solves (hydro_plugin.manybody_degree).
 Every process that compiles such a model builds them again: a test run or a sweep on several
 worker processes, a dm_control environment per process. :func:`on_disk` keeps a builder's
 arrays in a cache directory instead, one ``.npz`` per call:
