@@ -40,7 +40,7 @@ def _files(root):
 
 
 def test_a_table_read_back_is_the_table_built(cache, monkeypatch) -> None:
-    coarse = (0.4, 1e-2, 10.0, 0.5, 1e-8, 60)  # a, eps_lo, eps_hi, h, tol, contact_L
+    coarse = (0.4, 1e-2, 10.0, 0.5, 1e-8, 1e-3)  # a, eps_lo, eps_hi, h, tol, contact_tol
     built = build_table(*coarse)  # empty cache: built and written
     assert len(_files(cache)) == 1
     read = build_table(*coarse)  # from the file

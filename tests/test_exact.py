@@ -336,7 +336,7 @@ def test_interpolant_matches_direct_solves(pair_table: table.PairTable) -> None:
         v = table.evaluate(*pair_table.arrays(), RHO, a, 1 - a, s)
         got = _six(v[6:])
         assert np.max(np.abs(got - slope) / np.abs(slope)) < 1e-5, s
-    contact = coaxial.contact_excess(a, 1 - a, rho=RHO).values()
+    contact = coaxial.converged_contact_excess(a, 1 - a, rho=RHO).values()
     for s in (1.0, 0.97):
         v = table.evaluate(*pair_table.arrays(), RHO, a, 1 - a, s)
         np.testing.assert_allclose(_six(v), contact, rtol=1e-9)

@@ -5,7 +5,8 @@ the d^-3 coupling. This package solves the potential-flow problem itself:
 
 - :mod:`~hydro_plugin.exact.coaxial`: two spheres of any radii, in the frame of their line of
   centres, to any degree L (contact included, by extrapolation in L): :func:`pair_excess`,
-  :func:`contact_excess`, :func:`pair_coefficients`.
+  :func:`contact_excess` (at a fixed L_max), :func:`converged_contact_excess` (L_max raised to a
+  tolerance), :func:`pair_coefficients`.
 - :mod:`~hydro_plugin.exact.multipole`: N spheres of any radii in general position, the full
   3N x 3N added-mass matrix A with many-body terms (T = 1/2 V.A V, isolated parts included):
   :func:`added_mass`.
@@ -33,7 +34,12 @@ from __future__ import annotations
 from hydro_plugin.exact.chain import chain_added_mass
 from hydro_plugin.exact.close_pairs import reduced_added_mass
 from hydro_plugin.exact.cluster import cluster_added_mass, cluster_added_mass_at
-from hydro_plugin.exact.coaxial import PairExcess, contact_excess, pair_excess
+from hydro_plugin.exact.coaxial import (
+    PairExcess,
+    contact_excess,
+    converged_contact_excess,
+    pair_excess,
+)
 from hydro_plugin.exact.multipole import MultipoleSolution, added_mass, added_mass_at
 from hydro_plugin.exact.table import PairTable, build_table, evaluate, exact_pair_blocks
 
@@ -42,7 +48,7 @@ def pair_coefficients(rho: float, R_1: float, R_2: float, d: float) -> PairExces
     """Converged excess coefficients of a pair at centre distance d (direct solve, no table);
     held at contact for d <= R_1 + R_2, as the kernel holds every variant."""
     if d <= R_1 + R_2:
-        return contact_excess(R_1, R_2, rho=rho)
+        return converged_contact_excess(R_1, R_2, rho=rho)
     return pair_excess(R_1, R_2, d, rho=rho)
 
 
@@ -57,6 +63,7 @@ __all__ = [
     "cluster_added_mass",
     "cluster_added_mass_at",
     "contact_excess",
+    "converged_contact_excess",
     "evaluate",
     "exact_pair_blocks",
     "pair_coefficients",

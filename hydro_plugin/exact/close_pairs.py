@@ -176,7 +176,7 @@ def reduced_added_mass(centres, radii, L: int, L_hi: int, pairs, rho: float = 1.
                 block = Dinv @ C[a * K : (a + 1) * K, b * K : (b + 1) * K] @ D
                 S[s * K : (s + 1) * K, t * K : (t + 1) * K] -= block
         if d <= (Rs[i] + Rs[j]) * (1.0 + 1e-12):
-            converged = coaxial.contact_excess(float(Rs[i]), float(Rs[j])).values()
+            converged = coaxial.converged_contact_excess(float(Rs[i]), float(Rs[j])).values()
         else:
             converged = coaxial.pair_excess(float(Rs[i]), float(Rs[j]), d, tol=1e-12).values()
         truncated = coaxial.excess_at(L_hi, float(Rs[i]), float(Rs[j]), d)

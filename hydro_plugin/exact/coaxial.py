@@ -34,13 +34,14 @@ centre i. At contact lam = 1 and the motions that squeeze the gap converge algeb
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
 from numba.extending import register_jitable
 from scipy.special import gammaln
 
+from hydro_plugin import user_warning
 from hydro_plugin.exact.blas_threads import single_blas_thread
 
 #: Largest degree the adaptive solver will use away from contact (a 2L x 2L dense solve).
@@ -266,3 +267,40 @@ def contact_excess(R_1: float, R_2: float, rho: float = 1.0, L_max: int = 400) -
     err = 2.0 * float(np.max(np.abs(hi - lo) / _scales(R_1, R_2, d)))
     v = rho * hi
     return PairExcess(*(float(x) for x in v), L=int(Ls[-1]), error=err)
+
+
+#: The estimated relative error to which :func:`converged_contact_excess` takes a contact value:
+#: ten times below the 1e-6 promised at contact.
+CONTACT_TOL = 1e-7
+#: The largest L_max it goes to (the ten degrees up to 3200 take about 40 s on a 2-core VM).
+CONTACT_L_CAP = 3200
+
+
+def converged_contact_excess(R_1: float, R_2: float, rho: float = 1.0,
+                             tol: float = CONTACT_TOL) -> PairExcess:  # fmt: skip
+    """:func:`contact_excess` at L_max = 400, 800, 1600, ... until its error is estimated
+    within `tol`: its own estimate at 400 (relative to the far-field sizes, which at contact
+    are at most the entries' sizes), or the change from the previous L_max relative to each
+    coefficient whole (a self entry with its isolated added mass; the change bounds the
+    previous value's error, and so, the extrapolation converging fast, this one's). Unequal
+    spheres need more degrees, the gap's flow being finer on the smaller sphere's scale. At a
+    fixed L_max = 400 the table of radius ratio 0.2 had been 1.9e-6 of the coefficient
+    (6.3e-6 of the excess) off at contact, against a bispherical solution written apart by a
+    reviewing helper (tests/test_bispherical.py). A RuntimeWarning, naming the radii, when
+    CONTACT_L_CAP does not reach `tol`."""
+    result = contact_excess(R_1, R_2, rho, L_max=400)
+    L_max = 400
+    isolated = rho * (2.0 / 3.0) * math.pi * np.array([R_1**3, R_2**3, 0.0, R_1**3, R_2**3, 0.0])
+    while result.error > tol and L_max < CONTACT_L_CAP:
+        L_max *= 2
+        finer = contact_excess(R_1, R_2, rho, L_max=L_max)
+        whole = np.abs(finer.values()) + isolated
+        change = float(np.max(np.abs(finer.values() - result.values()) / whole))
+        result = replace(finer, error=change)
+    if result.error > tol:
+        user_warning.warn(
+            f"the contact coefficients of spheres of radii {R_1:g} and {R_2:g} are estimated "
+            f"within {result.error:.1e} only (degrees to L = {L_max}; asked {tol:g}): the "
+            f"smaller sphere's gap flow needs more; expect that error at and near contact"
+        )
+    return result

@@ -34,7 +34,7 @@ from numba.extending import register_jitable
 from scipy.interpolate import CubicSpline
 
 from hydro_plugin.exact.blas_threads import single_blas_thread
-from hydro_plugin.exact.coaxial import contact_excess, pair_excess
+from hydro_plugin.exact.coaxial import CONTACT_TOL, converged_contact_excess, pair_excess
 from hydro_plugin.exact.disk_cache import on_disk
 
 #: Powers of s in the leading forms of (alpha_i, alpha_j, C_x, beta_i, beta_j, C_y).
@@ -127,15 +127,16 @@ def build_table(
     eps_hi: float = 1e4,
     h: float = 0.05,
     tol: float = 1e-11,
-    contact_L: int = 400,
+    contact_tol: float = CONTACT_TOL,
 ) -> PairTable:
     """Tabulate G for radius fraction a in (0, 1) with direct solves (coaxial.pair_excess at
-    relative tolerance ``tol``) on the nodes, and the contact values by L-extrapolation (kept
-    on disk for the next process: :mod:`hydro_plugin.exact.disk_cache`)."""
+    relative tolerance ``tol``) on the nodes, and the contact values by L-extrapolation to
+    ``contact_tol`` (coaxial.converged_contact_excess); kept on disk for the next process
+    (:mod:`hydro_plugin.exact.disk_cache`)."""
     if not 0.0 < a < 1.0:
         raise ValueError(f"radius fraction a = R_i/(R_i + R_j) must be in (0, 1), got {a}")
     ends, coef, contact, near, lead = _table_arrays(
-        float(a), float(eps_lo), float(eps_hi), float(h), float(tol), int(contact_L)
+        float(a), float(eps_lo), float(eps_hi), float(h), float(tol), float(contact_tol)
     )
     return PairTable(a=a, x0=float(ends[0]), h=h, coef=coef, contact=contact, near=near,
                      lead=lead, eps_lo=eps_lo, eps_hi=float(ends[1]), tol=tol)  # fmt: skip
@@ -144,7 +145,7 @@ def build_table(
 @on_disk("pair_table")
 @single_blas_thread()
 def _table_arrays(a: float, eps_lo: float, eps_hi: float, h: float, tol: float,
-                  contact_L: int) -> tuple:  # fmt: skip
+                  contact_tol: float) -> tuple:  # fmt: skip
     """The arrays of :func:`build_table`'s table: ([x0, eps_hi on the last node], coef,
     contact, near, lead)."""
     R_1, R_2 = a, 1.0 - a
@@ -156,7 +157,7 @@ def _table_arrays(a: float, eps_lo: float, eps_hi: float, h: float, tol: float,
     for k, xk in enumerate(x):
         s = 1.0 + math.exp(xk)
         G[:, k] = pair_excess(R_1, R_2, s, tol=tol).values() * s**POWERS / lead
-    G0 = contact_excess(R_1, R_2, L_max=contact_L).values() / lead
+    G0 = converged_contact_excess(R_1, R_2, tol=contact_tol).values() / lead
     if a == 0.5:  # equal spheres: the two self entries are one function
         for g in (G, G0):
             g[[0, 1]] = g[[1, 0]] = 0.5 * (g[0] + g[1])
