@@ -140,6 +140,58 @@ def test_stages_one_by_one_with_a_new_ctrl_then_the_integrator_are_mj_step(name:
     np.testing.assert_array_equal(np.array(out), trajectory(model, NSTEP))
 
 
+def test_a_state_written_between_the_stages_is_not_undone_under_rk4() -> None:
+    """A qvel written after mj_fwdVelocity, before mj_RungeKutta, is not undone by a redo from
+    the evaluation's snapshot (the first version of the RK4 redo did that, exactly: a reviewer
+    found it). Such a step is not redone at all: it integrates the written state with the first
+    stage's fluid force of the old controls (README, 'calling the stages one by one')."""
+    model = MODELS["line_compliant_rk4"]
+
+    def stepped(write: bool, staged: bool) -> np.ndarray:
+        data = kick(model, mujoco.MjData(model))
+        data.ctrl[:] = 0.3
+        mujoco.mj_step(model, data)
+        if staged:
+            mujoco.mj_fwdPosition(model, data)
+            mujoco.mj_fwdVelocity(model, data)
+        data.ctrl[:] = 0.7
+        data.qvel[0] += 0.05 if write else 0.0
+        if staged:
+            mujoco.mj_fwdActuation(model, data)
+            mujoco.mj_fwdAcceleration(model, data)
+            mujoco.mj_fwdConstraint(model, data)
+            mujoco.mj_RungeKutta(model, data, 4)
+        else:
+            mujoco.mj_step(model, data)
+        return np.r_[data.qpos, data.qvel]
+
+    got = stepped(write=True, staged=True)
+    assert np.abs(got - stepped(write=False, staged=False)).max() > 1e-3
+    assert np.abs(got - stepped(write=False, staged=True)).max() > 1e-3
+
+
+def test_one_mjdata_switched_between_simulations_half_a_step_apart_steps_each() -> None:
+    """mj_step1 of one simulation, mj_setState to another half a step later with other
+    controls, then mj_step1 and mj_step2: the second one's step is its own mj_step exactly
+    (its evaluation looks like a second RK4 stage of the first's, with inputs changed; the
+    first version of the RK4 redo took it for one and redid the step from the first's state)."""
+    model = MODELS["line_compliant_rk4"]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_CTRL
+    other = mujoco.MjData(model)
+    other.qvel[:] = -0.3
+    other.time, other.ctrl[:] = 0.5 * model.opt.timestep, 0.6
+    saved = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, other, saved, spec)
+    data = kick(model, mujoco.MjData(model))
+    data.ctrl[:] = 0.2
+    mujoco.mj_step1(model, data)
+    mujoco.mj_setState(model, data, saved, spec)
+    mujoco.mj_step1(model, data)
+    mujoco.mj_step2(model, data)
+    mujoco.mj_step(model, other)
+    np.testing.assert_array_equal(row(data), row(other))
+
+
 @pytest.mark.parametrize("name", list(MODELS))
 def test_threaded_rollout_is_mj_step(name: str) -> None:
     model = MODELS[name]

@@ -38,7 +38,7 @@ DSBL_GRAVITY = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 (D_QPOS, D_QVEL, D_ACT, D_CTRL, D_APPLIED, D_XFRC, D_XIPOS, D_GEOM_XPOS, D_PASSIVE, D_FLUID,
  D_ACTUATOR, D_PLUGIN_DATA, D_SMOOTH, D_CONSTRAINT, D_EFC_J, D_EFC_ROWNNZ, D_EFC_ROWADR,
  D_EFC_COLIND, D_EFC_D, D_EFC_R, D_EFC_FLOSS, D_EFC_AREF, D_EFC_TYPE, D_QDERIV,
- D_WARMSTART, D_M, D_CDOF, D_XPOS) = range(
+ D_WARMSTART, D_M, D_CDOF, D_XPOS, D_QACC) = range(
     I.H_DATA, I.H_DATA + len(layout.DATA_ARRAYS))  # fmt: skip
 (M_DAMPING, M_GEOM_SIZE, M_DOF_JNTID, M_JNT_ACTUATORID, M_M_ROWNNZ, M_M_ROWADR, M_M_COLIND,
  M_D_ROWNNZ, M_D_ROWADR, M_D_COLIND, M_JNT_TYPE, M_BODY_MASS, M_BODY_GRAVCOMP, M_GEOM_POS,
@@ -79,6 +79,7 @@ S_F = I.S["f"]
 S_G = I.S["g"]
 S_GEOMS = I.S["geoms"]
 S_MESSAGES = I.S["messages"]
+S_MESSAGE_OFFSETS = I.S["message_offsets"]
 S_QACC = I.S["qacc"]
 S_RADII = I.S["radii"]
 S_RHO = I.S["rho"]
@@ -322,7 +323,7 @@ def intercepted(h):
 @njit(**JIT)
 def message(buf, h, row):
     """Address of message row `row` of the instance buffer (a NUL-terminated string)."""
-    return buf + 8 * h[S_MESSAGES] + h[I.H_MSG_WIDTH] * row
+    return buf + 8 * h[S_MESSAGES] + i64(buf + 8 * (h[S_MESSAGE_OFFSETS] + row))
 
 
 @njit(**JIT)

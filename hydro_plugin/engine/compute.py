@@ -253,7 +253,7 @@ def _evaluate(m, d, buf):
         generalized_of(x.whole(buf, h, S_JNZ), h[I.H_JNZ], A, g, A_q, G_q)
 
     # 3. every other smooth force
-    keep_start = keeps_step_start(ma, d, buf, h)  # (before the control callback writes ctrl)
+    keep_start = keeps_step_start(m, d, buf, h)  # (before the control callback writes ctrl)
     control = x.i64(h[I.H_CONTROL])
     if control != 0:
         capi.call_generic(control, m, d)

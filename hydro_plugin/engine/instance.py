@@ -81,8 +81,7 @@ ACTUATION_FIELDS = (
 # MuJoCo's sparse M; H_WBUILDS, how many times they were built
 H_WFIXED = H_ACTUATION + len(ACTUATION_FIELDS)
 H_WREADY, H_WK, H_WNC, H_WBUILDS = H_WFIXED + 1, H_WFIXED + 2, H_WFIXED + 3, H_WFIXED + 4
-H_MSG_WIDTH = H_WFIXED + 5  # bytes per message row (section "messages"; messages.encode_all)
-H_SECTION = H_WFIXED + 6  # word offsets of the sections below, in order
+H_SECTION = H_WFIXED + 5  # word offsets of the sections below, in order
 SECTIONS = (
     "geoms", "bodies", "rho", "ballast", "radii", "P", "V", "g", "A", "J", "Jdot", "c", "A_q",
     "M", "G_q", "bias", "f", "xfrc", "qacc", "tau", "poly", "W", "Mp", "H", "a", "grad", "delta",
@@ -91,7 +90,7 @@ SECTIONS = (
     "pivs", "chain", "jval", "tinfo", "wblk", "wpiv", "xblk", "sblk", "pblk", "ppiv", "damp",
     "svec", "krylov", "hess", "givens", "manybody", "proximity", "actf", "jnz", "wkey", "wrows",
     "wpos", "wp", "ws", "wk", "jaxes", "ballast_bodies", "free_centres", "wall_geoms",
-    "wall_frames", "radii0", "declaration0", "body_plugin0", "messages",
+    "wall_frames", "radii0", "declaration0", "body_plugin0", "messages", "message_offsets",
 )  # fmt: skip
 H_SIZE = H_SECTION + len(SECTIONS)
 assert H_CONTROL < H_SLIDEONLY and H_DEGREE < H_DATA and H_NEFC < H_MODEL, "header overlap"
@@ -177,7 +176,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     degree = fluid.degree if fluid is not None and problem is None else 0
     near = manybody_degree.proximity_rows(fluid) if degree else []
     generic = generic_messages(problem)
-    messages = encode_all(entity + generic + near)
+    text, offsets = encode_all(entity + generic + near)
     # what the fluid was set up from: the instance's config and the tagged bodies, checked at
     # every evaluation against the model stepped (engine/model_checks.declaration_changed)
     attr = _config_bytes(view, instance)
@@ -205,7 +204,7 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
         "ballast_bodies": 2 + 3 * len(ballast_bodies), "free_centres": 1 + 2 * len(free_centres),
         "wall_geoms": nwalls, "wall_frames": 7 * nwalls, "radii0": n,
         "declaration0": 2 + (len(attr) + 7) // 8, "body_plugin0": nbody,
-        "messages": messages.size // 8,
+        "messages": text.size // 8, "message_offsets": offsets.size,
     }  # fmt: skip
     words = H_SIZE + sum(sizes.values())
     address = capi.LIB.mju_malloc(8 * words)
@@ -290,9 +289,10 @@ def allocate(model_address: int, instance: int) -> tuple[int, str | None]:
     ints[start + 2 : start + 2 + (len(attr) + 7) // 8].view(np.uint8)[: len(attr)] = attr
     start = ints[S["body_plugin0"]]
     ints[start : start + nbody] = view.array("body_plugin", nbody)
-    ints[H_MSG_WIDTH] = messages.shape[1]
     start = ints[S["messages"]]
-    ints[start : start + messages.size // 8].view(np.uint8)[:] = messages.ravel()
+    ints[start : start + text.size // 8].view(np.uint8)[:] = text
+    start = ints[S["message_offsets"]]
+    ints[start : start + offsets.size] = offsets
     return address, problem
 
 

@@ -3,8 +3,8 @@
 A compiled function reports a failure by the index of a row (engine/access.py: ``fail``): the
 per-entity rows name the user's joints, actuators, bodies and spheres (:func:`entity_messages`),
 the generic ones follow (:data:`GENERIC`, :func:`generic_messages`), then the many-body solve's
-proximity warnings (hydro_plugin.manybody_degree.proximity_rows). The rows of an instance have
-one width, that of its longest message (:func:`encode_all`), each NUL-terminated.
+proximity warnings (hydro_plugin.manybody_degree.proximity_rows). They are stored one after the
+other, each NUL-terminated and as long as it is, with the byte offset of each (:func:`encode_all`).
 """
 
 from __future__ import annotations
@@ -42,23 +42,23 @@ G = {name: k for k, name in enumerate(GENERIC)}
 PREFIX = "fluid plugin: "
 
 
-def encode_all(messages: list[str]) -> np.ndarray:
-    """The message rows (len(messages), width) of uint8: each message with PREFIX, '%' doubled
-    (mju_error formats like printf), NUL-terminated; width is the longest one's, NUL included,
-    rounded up to whole words, at most MAX_MSG_WIDTH (a longer message is cut there: only the
-    names of the user's objects make a message long)."""
+def encode_all(messages: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(text, offsets): the messages, each with PREFIX, '%' doubled (mju_error formats like
+    printf) and NUL-terminated, one after the other in `text` (uint8, padded to whole words),
+    and the byte offset of each (int64). A message is cut at MAX_MSG_WIDTH bytes, its NUL
+    included (only the names of the user's objects make a message long)."""
     raws = []
     for message in messages:
         raw = (PREFIX + message).replace("%", "%%").encode("utf-8", "replace")
         raw = raw[: MAX_MSG_WIDTH - 1]
         if (len(raw) - len(raw.rstrip(b"%"))) % 2:
             raw = raw[:-1]
-        raws.append(raw)
-    width = min(MAX_MSG_WIDTH, -(-(1 + max(map(len, raws), default=0)) // 8) * 8)
-    rows = np.zeros((len(raws), width), dtype=np.uint8)
-    for row, raw in zip(rows, raws, strict=True):
-        row[: len(raw)] = np.frombuffer(raw, dtype=np.uint8)
-    return rows
+        raws.append(raw + b"\0")
+    offsets = np.cumsum([0] + [len(raw) for raw in raws[:-1]], dtype=np.int64)[: len(raws)]
+    joined = b"".join(raws)
+    text = np.zeros(-(-len(joined) // 8) * 8, dtype=np.uint8)
+    text[: len(joined)] = np.frombuffer(joined, dtype=np.uint8)
+    return text, offsets
 
 
 def entity_messages(view: declaration.ModelView, fluid: declaration.FluidModel | None) -> list:

@@ -115,16 +115,24 @@ def _step_start(m, d, buf, h):
             return True  # written: MuJoCo's own guard sees it in the redone step
         if settled:
             break
-    # written unless within round-off of the snapshot (a non-finite state counts as written,
-    # so MuJoCo's own guard sees it in the redone step)
+    return not _is_snapshot_state(buf, h, start_qpos, start_qvel)
+
+
+@inline
+def _is_snapshot_state(buf, h, qpos, qvel):
+    """Whether qpos and qvel are the snapshot's to 1e-9 (round-off of a reconstruction; a
+    non-finite state is not, so MuJoCo's own guard sees it in a redone step)."""
+    nq, nv = h[I.H_NQ], h[I.H_NV]
+    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
+    offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
     for k in range(nq):
-        if not abs(start_qpos[k] - state[offset + k]) <= 1e-9 * (1.0 + abs(state[offset + k])):
-            return True
+        if not abs(qpos[k] - state[offset + k]) <= 1e-9 * (1.0 + abs(state[offset + k])):
+            return False
     for a in range(nv):
         v = state[offset + nq + a]
-        if not abs(start_qvel[a] - v) <= 1e-9 * (1.0 + abs(v)):
-            return True
-    return False
+        if not abs(qvel[a] - v) <= 1e-9 * (1.0 + abs(v)):
+            return False
+    return True
 
 
 @inline
@@ -157,16 +165,20 @@ def _inputs_changed(d, buf, h):
 
 
 @inline
-def keeps_step_start(ma, d, buf, h):
+def keeps_step_start(m, d, buf, h):
     """Whether the evaluation now starting is a later stage of an RK4 step (``mj_RungeKutta``)
     whose first evaluation was made for other inputs: ctrl, qfrc_applied or xfrc_applied were
     changed after it, as when the stages are called one by one (``mj_fwdVelocity``, a new
     ``ctrl``, ``mj_fwdActuation``, ...) before ``mj_RungeKutta``. The first stage's
     acceleration is then not the fluid's, so that evaluation's snapshot is kept and ``advance``
     redoes the step from it (MuJoCo's RK4 forms its second stage at time + h/2 and its last at
-    time + h; Euler's step has no later stage, and ``advance`` finds the inputs changed)."""
+    time + h; Euler's step has no later stage, and ``advance`` finds the inputs changed). Only
+    a state that is the snapshot's second stage (:func:`_second_stage_of_snapshot`) counts: a
+    state written after the first evaluation, or another simulation's set into this mjData,
+    is integrated as before (not redone)."""
     if h[I.H_SNAP] == SNAP_NONE or h[I.H_REDO] != 0:
         return False
+    ma = capi.address_of(m)
     if x.i32(ma + h[x.M_INTEGRATOR]) != x.RK4:
         return False
     step = x.f64(ma + h[x.M_TIMESTEP])
@@ -174,7 +186,32 @@ def keeps_step_start(ma, d, buf, h):
     late = x.f64(capi.address_of(d) + h[I.H_TIME]) - start
     if h[I.H_SNAP] == SNAP_STALE_START:  # its third and fourth stage (else: abandoned)
         return 0.25 * step < late < 1.25 * step
-    return abs(late - 0.5 * step) < 0.25 * step and _inputs_changed(d, buf, h)
+    return (
+        abs(late - 0.5 * step) < 0.25 * step
+        and _inputs_changed(d, buf, h)
+        and _second_stage_of_snapshot(m, d, buf, h, 0.5 * step)
+    )
+
+
+@inline
+def _second_stage_of_snapshot(m, d, buf, h, half):
+    """Whether the mjData's qpos and qvel are RK4's second stage from the snapshot's (to 1e-9):
+    mj_RungeKutta sets q' = q'_0 + (h/2) q''_0 and q = q_0 (+) (h/2) q'_0, q''_0 being the first
+    stage's acceleration, still in qacc while the second stage's passive forces are formed."""
+    da = capi.address_of(d)
+    nq, nv = h[I.H_NQ], h[I.H_NV]
+    qvel = x.f64s(x.i64(da + h[x.D_QVEL]), nv)
+    qacc = x.f64s(x.i64(da + h[x.D_QACC]), nv)
+    start_qpos = x.section(buf, h, x.S_RECON_QPOS, nq)
+    start_qvel = x.section(buf, h, x.S_RECON_QVEL, nv)
+    start_qpos[:] = x.f64s(x.i64(da + h[x.D_QPOS]), nq)
+    for a in range(nv):
+        start_qvel[a] = qvel[a] - half * qacc[a]
+    capi.call_integrate_pos(
+        h[x.F_INTEGRATE_POS], m, capi.voidptr(start_qpos.ctypes.data),
+        capi.voidptr(start_qvel.ctypes.data), -half,
+    )  # fmt: skip
+    return _is_snapshot_state(buf, h, start_qpos, start_qvel)
 
 
 @inline
