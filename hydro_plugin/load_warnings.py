@@ -277,14 +277,19 @@ def undeclared_planes(view, walls: tuple, spheres: tuple) -> None:
         if int(types[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE) and touches(g)
     ]  # fmt: skip
     undeclared = [name for name in undeclared if name not in declared]
-    if undeclared:
-        listed = ", ".join(f"'{name}'" for name in undeclared)
-        _warn(
-            f"plane geom(s) {listed} can touch fluid spheres but are not declared as walls: the "
-            f"fluid does not see them, so spheres near them move as in an unbounded fluid; to "
-            f"model one by images, name it and list it in the fluid's 'walls' config (a "
-            f"world-body plane; up to three, mutually perpendicular)"
-        )
+    _warn_naming(
+        undeclared,
+        "plane geom(s) {} can touch fluid spheres but are not declared as walls: the fluid does "
+        "not see them, so spheres near them move as in an unbounded fluid; to model one by "
+        "images, name it and list it in the fluid's 'walls' config (a world-body plane; up to "
+        "three, mutually perpendicular)",
+    )
+
+
+def _warn_naming(names: list[str], text: str) -> None:
+    """_warn(text) with the quoted names listed at its '{}', if there are any."""
+    if names:
+        _warn(text.format(", ".join(f"'{name}'" for name in names)))
 
 
 def unseen_geoms(view, spheres: tuple, walls: tuple) -> None:
@@ -322,23 +327,19 @@ def unseen_geoms(view, spheres: tuple, walls: tuple) -> None:
         view.name("geom", g) for g, centre in zip(candidates, parts, strict=True)
         if not np.any(np.linalg.norm(balls - centre, axis=1) + rbound[g] <= radii * (1 + 1e-9))
     ]  # fmt: skip
-    if unseen:
-        listed = ", ".join(f"'{name}'" for name in unseen)
-        _warn(
-            f"geom(s) {listed} collide but are not in the fluid: the flow is solved for the "
-            f"tagged spheres (and declared walls) alone, so they move through it, or stand in "
-            f"it, as in empty space; a sphere geom enters the fluid when its body is tagged "
-            f"(<plugin instance=...>)"
-        )
+    _warn_naming(
+        unseen,
+        "geom(s) {} collide but are not in the fluid: the flow is solved for the tagged spheres "
+        "(and declared walls) alone, so they move through it, or stand in it, as in empty "
+        "space; a sphere geom enters the fluid when its body is tagged (<plugin instance=...>)",
+    )
 
 
 def flexes(view) -> None:
     """RuntimeWarning naming the model's flexes (deformable objects): the fluid is solved for the
     tagged spheres alone, so a flex moves through it as through empty space."""
-    m = view.m
-    if m.nflex > 0:
-        listed = ", ".join(f"'{view.name('flex', f)}'" for f in range(m.nflex))
-        _warn(
-            f"flex {listed}: the fluid is solved for the tagged spheres alone, so a deformable "
-            f"object moves through it as through empty space (no added mass, no coupling)"
-        )
+    _warn_naming(
+        [view.name("flex", f) for f in range(view.m.nflex)],
+        "flex {}: the fluid is solved for the tagged spheres alone, so a deformable object moves "
+        "through it as through empty space (no added mass, no coupling)",
+    )
