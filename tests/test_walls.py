@@ -219,3 +219,21 @@ def test_a_load_warning_names_the_line_that_made_the_data() -> None:
         mujoco.MjData(model)
     [w] = [w for w in caught if "not declared as walls" in str(w.message)]
     assert (w.filename, w.lineno) == (__file__, line)
+
+
+def test_a_load_warning_through_dm_control_names_the_users_line() -> None:
+    """dm_control's Physics makes the mjData in its own frames; the warning skips them too."""
+    import warnings
+
+    from dm_control import mujoco as dm_mujoco
+
+    spec = builder.build_spec(builder.line())
+    spec.worldbody.add_geom(name="seabed", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0, 0, -3],
+                            size=[20, 20, 1])  # fmt: skip
+    xml = spec.to_xml()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        line = sys._getframe().f_lineno + 1
+        dm_mujoco.Physics.from_xml_string(xml)
+    found = [w for w in caught if "not declared as walls" in str(w.message)]
+    assert found and all((w.filename, w.lineno) == (__file__, line) for w in found)
