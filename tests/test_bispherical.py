@@ -45,3 +45,18 @@ def test_the_table_is_the_bispherical_solution_down_to_contact(ratio: float) -> 
         ref = bispherical.excess(1.0, ratio, d)
         error = np.abs(_table(1.0, ratio, d) - ref) / np.abs(ref + isolated)
         assert np.max(error) < 1e-6, (gap, error)
+
+
+@pytest.mark.parametrize("h", [1.02, 1.1, 2.0])
+def test_a_sphere_beside_a_wall_is_the_bispherical_pair_with_its_image(h: float) -> None:
+    """Issue 11's walls, 1e-6 at h/a >= 1.02: the plugin's added mass of a sphere of radius a
+    beside a declared floor (variant exact, generalized_inertia) is that of the sphere and its
+    image at d = 2h moving mirror-wise, half the pair's energy: A_11 - A_12 along the normal,
+    A_11 + A_12 along the wall (bispherical, written apart)."""
+    from test_walls import A_RADIUS, added_masses, walled
+
+    normal, parallel = added_masses(walled(h * A_RADIUS, "exact"))
+    alpha, _, C_x, beta, _, C_y = bispherical.excess(A_RADIUS, A_RADIUS, 2.0 * h * A_RADIUS)
+    isolated = 2.0 * math.pi / 3.0 * A_RADIUS**3  # (rho = 1, as the walled model)
+    assert normal == pytest.approx((isolated + alpha - C_x) / isolated, rel=1e-6)
+    assert parallel == pytest.approx((isolated + beta + C_y) / isolated, rel=1e-6)
