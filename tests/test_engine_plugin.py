@@ -170,6 +170,88 @@ def test_a_state_written_between_the_stages_is_not_undone_under_rk4() -> None:
     assert np.abs(got - stepped(write=False, staged=True)).max() > 1e-3
 
 
+def _free_spheres_with_filters() -> mujoco.MjModel:
+    """Two free spheres under RK4, each with an internal mass driven through a first-order
+    filter (activations): quaternions and act in the state."""
+    from mjcf.fluid import declare_fluid, tag_fluid_sphere
+
+    spec = mujoco.MjSpec()
+    spec.option.gravity = [0, 0, 0]
+    spec.option.timestep = 2e-3
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    declare_fluid(spec, 1.0, "paper")
+    for name, pos in (("a", (0, 0, 0)), ("b", (2.6, 0.4, 0.2))):
+        body = spec.worldbody.add_body(name=name, pos=list(pos), mass=1.0, ipos=[0, 0, 0],
+                                       inertia=[0.6] * 3, explicitinertial=True)  # fmt: skip
+        body.add_freejoint(name=f"{name}_free")
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1, 0, 0], contype=0, conaffinity=0)
+        tag_fluid_sphere(body)
+        builder.add_ballast(body, 1.0, 1.0)
+        mass = body.add_body(name=f"{name}_m", mass=2.0, ipos=[0, 0, 0], inertia=[0.1] * 3,
+                             explicitinertial=True)  # fmt: skip
+        mass.add_joint(name=f"{name}_xi", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0.3, 0])
+        servo = spec.add_actuator(name=f"{name}_servo", target=f"{name}_xi",
+                                  trntype=mujoco.mjtTrn.mjTRN_JOINT)  # fmt: skip
+        servo.gainprm[0], servo.biastype, servo.biasprm[1] = 50, mujoco.mjtBias.mjBIAS_AFFINE, -50
+        servo.dyntype, servo.dynprm[0] = mujoco.mjtDyn.mjDYN_FILTER, 0.05
+    return spec.compile()
+
+
+def test_staged_rk4_with_quaternions_not_of_unit_length_and_activations_is_mj_step() -> None:
+    """mj_integratePos normalizes quaternions, so the second stage of a start written with a
+    non-unit one is matched forwards, as MuJoCo forms it (a reviewer found the first check,
+    run backwards, missed it: 3e-4 off); activations are part of the state matched."""
+    model = _free_spheres_with_filters()
+
+    def run(staged: bool) -> np.ndarray:
+        data = mujoco.MjData(model)
+        data.qvel[:] = np.linspace(0.4, -0.5, model.nv)
+        data.qpos[3:7] = [1.0, 0.2, -0.1, 0.3]
+        out = []
+        for k in range(20):
+            u = 0.8 * np.sin(0.3 * k + np.arange(model.nu))
+            if staged:
+                mujoco.mj_fwdPosition(model, data)
+                mujoco.mj_fwdVelocity(model, data)
+            data.ctrl[:] = u
+            if staged:
+                mujoco.mj_fwdActuation(model, data)
+                mujoco.mj_fwdAcceleration(model, data)
+                mujoco.mj_fwdConstraint(model, data)
+                mujoco.mj_RungeKutta(model, data, 4)
+            else:
+                mujoco.mj_step(model, data)
+            out.append(np.r_[data.qpos, data.qvel, data.act])
+        return np.array(out)
+
+    assert model.na == 2
+    np.testing.assert_array_equal(run(staged=True), run(staged=False))
+
+
+def test_an_act_written_between_the_stages_is_not_undone_under_rk4() -> None:
+    """An act written with the new ctrl after mj_fwdVelocity is not replaced by the snapshot's
+    in a redo (a reviewer found it was): the step is not redone (README)."""
+    model = _free_spheres_with_filters()
+
+    def stepped(write: bool) -> np.ndarray:
+        data = mujoco.MjData(model)
+        data.qvel[:] = np.linspace(0.4, -0.5, model.nv)
+        data.ctrl[:] = 0.3
+        mujoco.mj_step(model, data)
+        mujoco.mj_fwdPosition(model, data)
+        mujoco.mj_fwdVelocity(model, data)
+        data.ctrl[:] = 0.7
+        if write:
+            data.act[:] = 0.9
+        mujoco.mj_fwdActuation(model, data)
+        mujoco.mj_fwdAcceleration(model, data)
+        mujoco.mj_fwdConstraint(model, data)
+        mujoco.mj_RungeKutta(model, data, 4)
+        return np.r_[data.qpos, data.qvel, data.act]
+
+    assert np.abs(stepped(write=True) - stepped(write=False)).max() > 1e-3
+
+
 def test_one_mjdata_switched_between_simulations_half_a_step_apart_steps_each() -> None:
     """mj_step1 of one simulation, mj_setState to another half a step later with other
     controls, then mj_step1 and mj_step2: the second one's step is its own mj_step exactly

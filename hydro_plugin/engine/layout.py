@@ -103,7 +103,7 @@ DATA_ARRAYS = (
     "qfrc_passive", "qfrc_fluid", "qfrc_actuator", "plugin_data", "qfrc_smooth",
     "qfrc_constraint", "efc_J", "efc_J_rownnz", "efc_J_rowadr", "efc_J_colind", "efc_D", "efc_R",
     "efc_frictionloss", "efc_aref", "efc_type", "qDeriv", "qacc_warmstart", "M", "cdof", "xpos",
-    "qacc",
+    "qacc", "act_dot",
 )  # fmt: skip
 #: mjData value fields the plugin reads or writes (not pointers).
 DATA_VALUES = ("time", "warning", "ne", "nf", "nefc")

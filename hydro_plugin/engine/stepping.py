@@ -126,11 +126,10 @@ def _is_snapshot_state(buf, h, qpos, qvel):
     state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
     offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
     for k in range(nq):
-        if not abs(qpos[k] - state[offset + k]) <= 1e-9 * (1.0 + abs(state[offset + k])):
+        if not _close(qpos[k], state[offset + k]):
             return False
     for a in range(nv):
-        v = state[offset + nq + a]
-        if not abs(qvel[a] - v) <= 1e-9 * (1.0 + abs(v)):
+        if not _close(qvel[a], state[offset + nq + a]):
             return False
     return True
 
@@ -195,23 +194,46 @@ def keeps_step_start(m, d, buf, h):
 
 @inline
 def _second_stage_of_snapshot(m, d, buf, h, half):
-    """Whether the mjData's qpos and qvel are RK4's second stage from the snapshot's (to 1e-9):
-    mj_RungeKutta sets q' = q'_0 + (h/2) q''_0 and q = q_0 (+) (h/2) q'_0, q''_0 being the first
-    stage's acceleration, still in qacc while the second stage's passive forces are formed."""
+    """Whether the mjData's qpos, qvel and act are RK4's second stage from the snapshot's (to
+    1e-9), formed as mj_RungeKutta forms it: q = q_0 (+) (h/2) q'_0 (mj_integratePos, which
+    normalizes quaternions, so a non-unit one written before the step matches),
+    q' = q'_0 + (h/2) q''_0 and act = act_0 + (h/2) act_dot_0, q''_0 and act_dot_0 the first
+    stage's, still in qacc and act_dot while the second stage's passive forces are formed."""
     da = capi.address_of(d)
-    nq, nv = h[I.H_NQ], h[I.H_NV]
+    nq, nv, na = h[I.H_NQ], h[I.H_NV], h[I.H_NA]
+    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
+    offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
+    stage_qpos = x.section(buf, h, x.S_RECON_QPOS, nq)
+    start_qvel = x.section(buf, h, x.S_RECON_QVEL, nv)
+    for k in range(nq):
+        stage_qpos[k] = state[offset + k]
+    for a in range(nv):
+        start_qvel[a] = state[offset + nq + a]
+    capi.call_integrate_pos(
+        h[x.F_INTEGRATE_POS], m, capi.voidptr(stage_qpos.ctypes.data),
+        capi.voidptr(start_qvel.ctypes.data), half,
+    )  # fmt: skip
+    qpos = x.f64s(x.i64(da + h[x.D_QPOS]), nq)
     qvel = x.f64s(x.i64(da + h[x.D_QVEL]), nv)
     qacc = x.f64s(x.i64(da + h[x.D_QACC]), nv)
-    start_qpos = x.section(buf, h, x.S_RECON_QPOS, nq)
-    start_qvel = x.section(buf, h, x.S_RECON_QVEL, nv)
-    start_qpos[:] = x.f64s(x.i64(da + h[x.D_QPOS]), nq)
+    act = x.f64s(x.i64(da + h[x.D_ACT]), na)
+    act_dot = x.f64s(x.i64(da + h[x.D_ACT_DOT]), na)
+    for k in range(nq):
+        if not _close(qpos[k], stage_qpos[k]):
+            return False
     for a in range(nv):
-        start_qvel[a] = qvel[a] - half * qacc[a]
-    capi.call_integrate_pos(
-        h[x.F_INTEGRATE_POS], m, capi.voidptr(start_qpos.ctypes.data),
-        capi.voidptr(start_qvel.ctypes.data), -half,
-    )  # fmt: skip
-    return _is_snapshot_state(buf, h, start_qpos, start_qvel)
+        if not _close(qvel[a], start_qvel[a] + half * qacc[a]):
+            return False
+    for j in range(na):
+        if not _close(act[j], state[offset + nq + nv + j] + half * act_dot[j]):
+            return False
+    return True
+
+
+@inline
+def _close(value, expected):
+    """To 1e-9 (round-off of a reconstruction); a non-finite value is not close."""
+    return abs(value - expected) <= 1e-9 * (1.0 + abs(expected))
 
 
 @inline
