@@ -50,7 +50,7 @@ def encode_all(messages: list[str]) -> tuple[np.ndarray, np.ndarray]:
     raws = []
     for message in messages:
         raw = (PREFIX + message).replace("%", "%%").encode("utf-8", "replace")
-        raw = raw[: MAX_MSG_WIDTH - 1]
+        raw = raw[: MAX_MSG_WIDTH - 1].decode("utf-8", "ignore").encode()  # no half character
         if (len(raw) - len(raw.rstrip(b"%"))) % 2:
             raw = raw[:-1]
         raws.append(raw + b"\0")
