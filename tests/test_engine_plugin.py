@@ -114,6 +114,26 @@ def test_mj_step1_set_ctrl_mj_step2_is_mj_step(name: str) -> None:
     np.testing.assert_array_equal(np.array(out), trajectory(model, NSTEP))
 
 
+def step(model: mujoco.MjModel, data: mujoco.MjData, inputs, staged: bool = True) -> None:
+    """One step with `inputs(data)` (the new ctrl, a write) set after the passive stage: the
+    stages one by one, then the integrator mj_step would call; or, not staged, set before
+    mj_step."""
+    if not staged:
+        inputs(data)
+        mujoco.mj_step(model, data)
+        return
+    mujoco.mj_fwdPosition(model, data)
+    mujoco.mj_fwdVelocity(model, data)
+    inputs(data)
+    mujoco.mj_fwdActuation(model, data)
+    mujoco.mj_fwdAcceleration(model, data)
+    mujoco.mj_fwdConstraint(model, data)
+    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+        mujoco.mj_RungeKutta(model, data, 4)
+    else:
+        mujoco.mj_Euler(model, data)
+
+
 @pytest.mark.parametrize("name", list(MODELS))
 def test_stages_one_by_one_with_a_new_ctrl_then_the_integrator_are_mj_step(name: str) -> None:
     """mj_fwdPosition and mj_fwdVelocity (the fluid solved for the old controls), a new ctrl,
@@ -121,21 +141,11 @@ def test_stages_one_by_one_with_a_new_ctrl_then_the_integrator_are_mj_step(name:
     step, so each is mj_step's. (Under RK4 mj_RungeKutta's later stages saw the new controls
     and the step went uncorrected: 1e-3 off in qvel, found by a helper trying the product.)"""
     model = MODELS[name]
-    rk4 = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     data = kick(model, mujoco.MjData(model))
     u = controls(model, NSTEP)
     out = []
     for k in range(NSTEP):
-        mujoco.mj_fwdPosition(model, data)
-        mujoco.mj_fwdVelocity(model, data)
-        data.ctrl[:] = u[k]
-        mujoco.mj_fwdActuation(model, data)
-        mujoco.mj_fwdAcceleration(model, data)
-        mujoco.mj_fwdConstraint(model, data)
-        if rk4:
-            mujoco.mj_RungeKutta(model, data, 4)
-        else:
-            mujoco.mj_Euler(model, data)
+        step(model, data, lambda d, u=u[k]: np.copyto(d.ctrl, u))
         out.append(row(data))
     np.testing.assert_array_equal(np.array(out), trajectory(model, NSTEP))
 
@@ -151,18 +161,12 @@ def test_a_state_written_between_the_stages_is_not_undone_under_rk4() -> None:
         data = kick(model, mujoco.MjData(model))
         data.ctrl[:] = 0.3
         mujoco.mj_step(model, data)
-        if staged:
-            mujoco.mj_fwdPosition(model, data)
-            mujoco.mj_fwdVelocity(model, data)
-        data.ctrl[:] = 0.7
-        data.qvel[0] += 0.05 if write else 0.0
-        if staged:
-            mujoco.mj_fwdActuation(model, data)
-            mujoco.mj_fwdAcceleration(model, data)
-            mujoco.mj_fwdConstraint(model, data)
-            mujoco.mj_RungeKutta(model, data, 4)
-        else:
-            mujoco.mj_step(model, data)
+
+        def inputs(d: mujoco.MjData) -> None:
+            d.ctrl[:] = 0.7
+            d.qvel[0] += 0.05 if write else 0.0
+
+        step(model, data, inputs, staged)
         return np.r_[data.qpos, data.qvel]
 
     got = stepped(write=True, staged=True)
@@ -210,17 +214,7 @@ def test_staged_rk4_with_quaternions_not_of_unit_length_and_activations_is_mj_st
         out = []
         for k in range(20):
             u = 0.8 * np.sin(0.3 * k + np.arange(model.nu))
-            if staged:
-                mujoco.mj_fwdPosition(model, data)
-                mujoco.mj_fwdVelocity(model, data)
-            data.ctrl[:] = u
-            if staged:
-                mujoco.mj_fwdActuation(model, data)
-                mujoco.mj_fwdAcceleration(model, data)
-                mujoco.mj_fwdConstraint(model, data)
-                mujoco.mj_RungeKutta(model, data, 4)
-            else:
-                mujoco.mj_step(model, data)
+            step(model, data, lambda d, u=u: np.copyto(d.ctrl, u), staged)
             out.append(np.r_[data.qpos, data.qvel, data.act])
         return np.array(out)
 
@@ -238,15 +232,13 @@ def test_an_act_written_between_the_stages_is_not_undone_under_rk4() -> None:
         data.qvel[:] = np.linspace(0.4, -0.5, model.nv)
         data.ctrl[:] = 0.3
         mujoco.mj_step(model, data)
-        mujoco.mj_fwdPosition(model, data)
-        mujoco.mj_fwdVelocity(model, data)
-        data.ctrl[:] = 0.7
-        if write:
-            data.act[:] = 0.9
-        mujoco.mj_fwdActuation(model, data)
-        mujoco.mj_fwdAcceleration(model, data)
-        mujoco.mj_fwdConstraint(model, data)
-        mujoco.mj_RungeKutta(model, data, 4)
+
+        def inputs(d: mujoco.MjData) -> None:
+            d.ctrl[:] = 0.7
+            if write:
+                d.act[:] = 0.9
+
+        step(model, data, inputs)
         return np.r_[data.qpos, data.qvel, data.act]
 
     assert np.abs(stepped(write=True) - stepped(write=False)).max() > 1e-3

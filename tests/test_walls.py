@@ -204,25 +204,11 @@ def test_a_plane_that_can_touch_the_spheres_but_is_not_a_wall_is_named(
     assert not warned or "'seabed'" in texts[0]
 
 
-def test_a_load_warning_names_the_line_that_made_the_data() -> None:
-    """The warning is raised inside the plugin's init, which MuJoCo calls from MjData(); it is
-    attributed to the caller's line, not to the plugin's module."""
-    import warnings
-
-    spec = builder.build_spec(builder.line())
-    spec.worldbody.add_geom(name="seabed", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0, 0, -3],
-                            size=[20, 20, 1])  # fmt: skip
-    model = spec.compile()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        line = sys._getframe().f_lineno + 1
-        mujoco.MjData(model)
-    [w] = [w for w in caught if "not declared as walls" in str(w.message)]
-    assert (w.filename, w.lineno) == (__file__, line)
-
-
-def test_a_load_warning_through_dm_control_names_the_users_line() -> None:
-    """dm_control's Physics makes the mjData in its own frames; the warning skips them too."""
+@pytest.mark.parametrize("through", ["MjData", "dm_control"])
+def test_a_load_warning_names_the_users_line(through: str) -> None:
+    """The warning is raised inside the plugin's init, which MuJoCo calls from MjData() (from
+    dm_control's Physics, in its own frames); it is attributed to the caller's line, not to the
+    plugin's module or dm_control's."""
     import warnings
 
     from dm_control import mujoco as dm_mujoco
@@ -230,10 +216,14 @@ def test_a_load_warning_through_dm_control_names_the_users_line() -> None:
     spec = builder.build_spec(builder.line())
     spec.worldbody.add_geom(name="seabed", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0, 0, -3],
                             size=[20, 20, 1])  # fmt: skip
-    xml = spec.to_xml()
+    model, xml = spec.compile(), spec.to_xml()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        line = sys._getframe().f_lineno + 1
-        dm_mujoco.Physics.from_xml_string(xml)
+        if through == "MjData":
+            line = sys._getframe().f_lineno + 1
+            mujoco.MjData(model)
+        else:
+            line = sys._getframe().f_lineno + 1
+            dm_mujoco.Physics.from_xml_string(xml)
     found = [w for w in caught if "not declared as walls" in str(w.message)]
     assert found and all((w.filename, w.lineno) == (__file__, line) for w in found)
