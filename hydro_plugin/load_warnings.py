@@ -23,7 +23,7 @@ from mjcf import schema
 
 
 def _warn(text: str) -> None:
-    """A RuntimeWarning, attributed to the caller of the declaration's reader."""
+    """A RuntimeWarning, attributed to the user's line (:mod:`hydro_plugin.user_warning`)."""
     user_warning.warn(text)
 
 
@@ -41,7 +41,7 @@ def warn_all(view, spheres: tuple, rho: float, walls: tuple) -> None:
     force_sensors(view, spheres, rho, walls)
     mujoco_fluid(view)
     undeclared_planes(view, walls, spheres)
-    unseen_geoms(view, spheres, walls)
+    unseen_geoms(view, spheres)
     flexes(view)
     untagged_ballasts(view, spheres, rho)
 
@@ -245,8 +245,7 @@ def undeclared_planes(view, walls: tuple, spheres: tuple) -> None:
     floor or a tank side that the flow does not see (the spheres move beside it as in an
     unbounded fluid)."""
     m = view.m
-    off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-    if m.opt.disableflags & off:
+    if _no_contacts(m):
         return
     types = view.array("geom_type", m.ngeom)
     geom_body = view.array("geom_bodyid", m.ngeom)
@@ -292,7 +291,13 @@ def _warn_naming(names: list[str], text: str) -> None:
         _warn(text.format(", ".join(f"'{name}'" for name in names)))
 
 
-def unseen_geoms(view, spheres: tuple, walls: tuple) -> None:
+def _no_contacts(m) -> bool:
+    """Whether contacts or constraints are disabled (no geom then touches a sphere)."""
+    off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    return bool(m.opt.disableflags & off)
+
+
+def unseen_geoms(view, spheres: tuple) -> None:
     """RuntimeWarning naming the colliding geoms (contype or conaffinity set, contacts and
     constraints enabled) that the flow does not see and that are not warned about elsewhere:
     not a fluid sphere, not a plane (:func:`undeclared_planes`), not part of a fluid sphere's
@@ -301,8 +306,7 @@ def unseen_geoms(view, spheres: tuple, walls: tuple) -> None:
     in the tank. The flow is solved for the tagged spheres alone, so each moves through it, or
     stands in it, as in empty space."""
     m = view.m
-    off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-    if m.opt.disableflags & off or not spheres:
+    if _no_contacts(m) or not spheres:
         return
     types = view.array("geom_type", m.ngeom)
     geom_body = view.array("geom_bodyid", m.ngeom)

@@ -61,6 +61,16 @@ def _state(m, d, buf, h, save):
         x.f64s(da + h[I.H_TIME], 1)[0] = x.section(buf, h, x.S_SNAP_TIME, 1)[0]
 
 
+@inline
+def _snapshot_parts(buf, h):
+    """Views of the snapshot state's qpos, qvel and act (mjSTATE_FULLPHYSICS starts with the
+    time; then qpos, qvel, act in either layout)."""
+    nq, nv, na = h[I.H_NQ], h[I.H_NV], h[I.H_NA]
+    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
+    o = 1 if h[I.H_FULLSNAP] else 0
+    return state[o : o + nq], state[o + nq : o + nq + nv], state[o + nq + nv : o + nq + nv + na]
+
+
 @njit(**x.JIT)
 def _step_start(m, d, buf, h):
     """Recover the state an ``mj_step2`` step started from, out of the integrated one, and tell
@@ -92,9 +102,7 @@ def _step_start(m, d, buf, h):
         h[x.F_INTEGRATE_POS], m, capi.voidptr(start_qpos.ctypes.data),
         capi.voidptr(qvel.ctypes.data), -step,
     )  # fmt: skip
-    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
-    offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
-    start_qvel[:] = state[offset + nq : offset + nq + nv]
+    start_qvel[:] = _snapshot_parts(buf, h)[1]
     end_qvel = x.section(buf, h, x.S_RHS, nv)  # (free of the solves here)
     end_qvel[:] = qvel
     used = x.EULER if integrator == x.RK4 else integrator  # mj_step2 steps RK4 with Euler
@@ -120,18 +128,9 @@ def _step_start(m, d, buf, h):
 
 @inline
 def _is_snapshot_state(buf, h, qpos, qvel):
-    """Whether qpos and qvel are the snapshot's to 1e-9 (round-off of a reconstruction; a
-    non-finite state is not, so MuJoCo's own guard sees it in a redone step)."""
-    nq, nv = h[I.H_NQ], h[I.H_NV]
-    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
-    offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
-    for k in range(nq):
-        if not _close(qpos[k], state[offset + k]):
-            return False
-    for a in range(nv):
-        if not _close(qvel[a], state[offset + nq + a]):
-            return False
-    return True
+    """Whether qpos and qvel are the snapshot's to 1e-9 (:func:`_all_close`)."""
+    snap_qpos, snap_qvel, _ = _snapshot_parts(buf, h)
+    return _all_close(qpos, snap_qpos) and _all_close(qvel, snap_qvel)
 
 
 @inline
@@ -201,31 +200,24 @@ def _second_stage_of_snapshot(m, d, buf, h, half):
     stage's, still in qacc and act_dot while the second stage's passive forces are formed."""
     da = capi.address_of(d)
     nq, nv, na = h[I.H_NQ], h[I.H_NV], h[I.H_NA]
-    state = x.section(buf, h, x.S_SNAP_STATE, h[I.H_NSTATE])
-    offset = 1 if h[I.H_FULLSNAP] else 0  # mjSTATE_FULLPHYSICS starts with the time
+    snap_qpos, snap_qvel, snap_act = _snapshot_parts(buf, h)
     stage_qpos = x.section(buf, h, x.S_RECON_QPOS, nq)
-    start_qvel = x.section(buf, h, x.S_RECON_QVEL, nv)
-    for k in range(nq):
-        stage_qpos[k] = state[offset + k]
-    for a in range(nv):
-        start_qvel[a] = state[offset + nq + a]
+    stage_qpos[:] = snap_qpos
     capi.call_integrate_pos(
         h[x.F_INTEGRATE_POS], m, capi.voidptr(stage_qpos.ctypes.data),
-        capi.voidptr(start_qvel.ctypes.data), half,
+        capi.voidptr(snap_qvel.ctypes.data), half,
     )  # fmt: skip
-    qpos = x.f64s(x.i64(da + h[x.D_QPOS]), nq)
+    if not _all_close(x.f64s(x.i64(da + h[x.D_QPOS]), nq), stage_qpos):
+        return False
     qvel = x.f64s(x.i64(da + h[x.D_QVEL]), nv)
     qacc = x.f64s(x.i64(da + h[x.D_QACC]), nv)
+    for a in range(nv):
+        if not _close(qvel[a], snap_qvel[a] + half * qacc[a]):
+            return False
     act = x.f64s(x.i64(da + h[x.D_ACT]), na)
     act_dot = x.f64s(x.i64(da + h[x.D_ACT_DOT]), na)
-    for k in range(nq):
-        if not _close(qpos[k], stage_qpos[k]):
-            return False
-    for a in range(nv):
-        if not _close(qvel[a], start_qvel[a] + half * qacc[a]):
-            return False
     for j in range(na):
-        if not _close(act[j], state[offset + nq + nv + j] + half * act_dot[j]):
+        if not _close(act[j], snap_act[j] + half * act_dot[j]):
             return False
     return True
 
@@ -234,6 +226,15 @@ def _second_stage_of_snapshot(m, d, buf, h, half):
 def _close(value, expected):
     """To 1e-9 (round-off of a reconstruction); a non-finite value is not close."""
     return abs(value - expected) <= 1e-9 * (1.0 + abs(expected))
+
+
+@inline
+def _all_close(values, expected):
+    """:func:`_close` entry by entry."""
+    for k in range(values.shape[0]):
+        if not _close(values[k], expected[k]):
+            return False
+    return True
 
 
 @inline
@@ -270,6 +271,14 @@ def _fail(d, buf, h, row):
     _end_failed(d, h)
 
 
+@inline
+def _redo(m, d, h):
+    """The step again, by mj_step from the state now in the mjData (H_REDO marks it)."""
+    h[I.H_REDO] = 1
+    capi.call_generic(h[x.F_STEP], m, d)
+    h[I.H_REDO] = 0
+
+
 @cfunc(types.void(types.voidptr, types.voidptr, types.int32), **x.JIT)
 def advance(m, d, instance):
     """mjpPlugin.advance (end of each step): redo the step if its inputs changed after compute."""
@@ -283,9 +292,7 @@ def advance(m, d, instance):
     if h[I.H_SNAP] == SNAP_STALE_START:  # redo from the step's start, with the inputs now
         h[I.H_SNAP] = SNAP_NONE
         _state(m, d, buf, h, False)
-        h[I.H_REDO] = 1
-        capi.call_generic(h[x.F_STEP], m, d)
-        h[I.H_REDO] = 0
+        _redo(m, d, h)
         return
     if h[I.H_SNAP] == SNAP_NONE:
         _fail(d, buf, h, x.generic(h, x.G_NO_PASSIVE))
@@ -315,9 +322,8 @@ def advance(m, d, instance):
         nq, nv = h[I.H_NQ], h[I.H_NV]
         x.f64s(x.i64(da + h[x.D_QPOS]), nq)[:] = x.section(buf, h, x.S_RECON_QPOS, nq)
         x.f64s(x.i64(da + h[x.D_QVEL]), nv)[:] = x.section(buf, h, x.S_RECON_QVEL, nv)
-    h[I.H_REDO] = 1
-    capi.call_generic(h[x.F_STEP], m, d)
-    h[I.H_REDO] = 0
+    _redo(m, d, h)
+
 
 
 @njit(**x.JIT)
